@@ -1,0 +1,33 @@
+# Quick start: `make demo` (the main job) and `make test` (the test suite).
+# Both create .venv on first use and install binpick into it.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+# Offline copy of Drake's drake_models package (unset to let Drake download it).
+export BINPICK_DRAKE_MODELS ?= $(abspath ../shared/drake_models)
+
+.PHONY: demo test test-all bench lint clean
+
+$(BIN)/binpick: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $@
+
+demo: $(BIN)/binpick
+	$(BIN)/binpick scene --objects 10 --seed 0 --out results/scene.yaml
+
+test: $(BIN)/binpick
+	$(BIN)/python -m pytest -n 2 -q
+
+test-all: $(BIN)/binpick
+	$(BIN)/python -m pytest -n 2 -q -m ""
+
+bench: $(BIN)/binpick
+	$(BIN)/python benchmarks/run_all.py
+
+lint: $(BIN)/binpick
+	$(BIN)/ruff check src tests benchmarks
+
+clean:
+	rm -rf $(VENV) results

@@ -1,0 +1,1 @@
+"""Model library: objects, bins, and resolution of drake_models URLs."""

@@ -1,0 +1,106 @@
+"""Registering library objects and bins with a MultibodyPlant.
+
+Objects get compliant hydroelastic collision geometry (with point-contact
+properties too, for the fallback and the point model); bins are rigid
+hydroelastic. Contact parameters all come from the scenario's PhysicsSpec.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.geometry import (
+    AddCompliantHydroelasticProperties,
+    AddContactMaterial,
+    AddRigidHydroelasticProperties,
+    Box,
+    Capsule,
+    Cylinder,
+    Ellipsoid,
+    Mesh,
+    ProximityProperties,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
+from pydrake.multibody.tree import RigidBody, RotationalInertia, SpatialInertia
+
+from binpick.config import PhysicsSpec
+from binpick.models.bins import BinGeometry
+from binpick.models.objects import ObjectSpec, Shape
+from binpick.models.resolve import resolve_url
+
+BIN_COLOR = np.array([0.55, 0.6, 0.65, 1.0])
+
+
+def drake_shape(shape: Shape):
+    """The Drake geometry for a library Shape."""
+    s = shape.size
+    if shape.kind == "box":
+        return Box(*s)
+    if shape.kind == "cylinder":
+        return Cylinder(s[0], s[1])
+    if shape.kind == "sphere":
+        return Sphere(s[0])
+    if shape.kind == "capsule":
+        return Capsule(s[0], s[1])
+    return Ellipsoid(*s)
+
+
+def _hydro_resolution(shape: Shape) -> float:
+    """m, a tetrahedral mesh resolution hint: coarse, since piles need speed, not detail."""
+    return max(0.5 * min(shape.size), 0.01)
+
+
+def proximity_properties(physics: PhysicsSpec, compliant: bool,
+                         resolution_hint: float = 0.02) -> ProximityProperties:
+    """Contact properties from ``physics``: compliant (objects) or rigid (bins, fixtures)."""
+    props = ProximityProperties()
+    friction = CoulombFriction(physics.static_friction, physics.dynamic_friction)
+    AddContactMaterial(dissipation=physics.hunt_crossley_dissipation,
+                       point_stiffness=physics.point_stiffness, friction=friction,
+                       properties=props)
+    props.AddProperty("material", "relaxation_time", physics.relaxation_time)
+    if physics.contact_model != "point":
+        if compliant:
+            AddCompliantHydroelasticProperties(resolution_hint, physics.hydroelastic_modulus,
+                                               props)
+        else:
+            AddRigidHydroelasticProperties(resolution_hint, props)
+    return props
+
+
+def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
+               instance_name: str) -> RigidBody:
+    """Add ``spec`` as a free rigid body in its own model instance; returns the body."""
+    instance = plant.AddModelInstance(instance_name)
+    Ixx, Iyy, Izz, Ixy, Ixz, Iyz = spec.inertia
+    I_Cm = RotationalInertia(Ixx, Iyy, Izz, Ixy, Ixz, Iyz)
+    M_OCm = SpatialInertia.MakeFromCentralInertia(spec.mass, np.array(spec.p_OCm), I_Cm)
+    body = plant.AddRigidBody(spec.name, instance, M_OCm)
+    for i, shape in enumerate(spec.collision):
+        X_OS = RigidTransform(RollPitchYaw(*shape.rpy_OS), np.array(shape.p_OS))
+        props = proximity_properties(physics, compliant=True,
+                                     resolution_hint=_hydro_resolution(shape))
+        plant.RegisterCollisionGeometry(body, X_OS, drake_shape(shape), f"collision{i}", props)
+        if spec.visual is None:
+            plant.RegisterVisualGeometry(body, X_OS, drake_shape(shape), f"visual{i}",
+                                         np.array(spec.color))
+    if spec.visual is not None:
+        X_OV = RigidTransform(RollPitchYaw(*spec.visual.rpy_OV), np.array(spec.visual.p_OV))
+        mesh = Mesh(str(resolve_url(spec.visual.url)))
+        plant.RegisterVisualGeometry(body, X_OV, mesh, "visual", np.array(spec.color))
+    return body
+
+
+def add_bin(plant: MultibodyPlant, bin_: BinGeometry, physics: PhysicsSpec) -> RigidBody:
+    """Weld ``bin_`` to the world: a floor and four rigid walls."""
+    instance = plant.AddModelInstance(bin_.name)
+    body = plant.AddRigidBody(f"{bin_.name}_body", instance,
+                              SpatialInertia.SolidBoxWithMass(10.0, 0.1, 0.1, 0.1))
+    props = proximity_properties(physics, compliant=False)
+    for piece in bin_.pieces():
+        X_BP = RigidTransform(np.array(piece.p_BP))
+        plant.RegisterCollisionGeometry(body, X_BP, Box(*piece.size), piece.name, props)
+        plant.RegisterVisualGeometry(body, X_BP, Box(*piece.size), piece.name, BIN_COLOR)
+    plant.WeldFrames(plant.world_frame(), body.body_frame(), bin_.X_WB)
+    return body

@@ -1,0 +1,1 @@
+"""Perception: camera rig, depth to cloud, crop, normals, merge, down-sample."""

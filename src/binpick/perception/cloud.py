@@ -1,0 +1,56 @@
+"""ProcessedCloud: the perception pipeline's output and the grasp planner's input."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from binpick.errors import ScenarioError
+
+
+@dataclass(frozen=True)
+class ProcessedCloud:
+    """A point cloud with normals, all in frame W.
+
+    xyz: (N, 3) float, metres, points in W.
+    normals: (N, 3) float, unit normals in W, each pointing toward the camera that saw it.
+    curvature: (N,) float, lambda_min / sum(lambda) of the local covariance (0 = flat).
+    camera: (N,) int, index of the source camera (-1 when unknown).
+    status: "ok", or why the cloud is empty ("empty_crop", "no_points", ...).
+    """
+
+    xyz: np.ndarray
+    normals: np.ndarray
+    curvature: np.ndarray = field(default=None)  # type: ignore[assignment]
+    camera: np.ndarray = field(default=None)  # type: ignore[assignment]
+    status: str = "ok"
+
+    def __post_init__(self):
+        xyz = np.asarray(self.xyz, dtype=float).reshape(-1, 3)
+        n = len(xyz)
+        normals = np.asarray(self.normals, dtype=float).reshape(-1, 3)
+        if len(normals) != n:
+            raise ScenarioError(f"cloud has {n} points but {len(normals)} normals; expected equal")
+        curvature = (np.zeros(n) if self.curvature is None
+                     else np.asarray(self.curvature, dtype=float).reshape(-1))
+        camera = (np.full(n, -1, dtype=int) if self.camera is None
+                  else np.asarray(self.camera, dtype=int).reshape(-1))
+        if len(curvature) != n or len(camera) != n:
+            raise ScenarioError(f"cloud has {n} points but {len(curvature)} curvatures and "
+                                f"{len(camera)} camera indices; expected equal")
+        object.__setattr__(self, "xyz", xyz)
+        object.__setattr__(self, "normals", normals)
+        object.__setattr__(self, "curvature", curvature)
+        object.__setattr__(self, "camera", camera)
+
+    def __len__(self) -> int:
+        return len(self.xyz)
+
+    @property
+    def empty(self) -> bool:
+        return len(self.xyz) == 0
+
+    @classmethod
+    def empty_cloud(cls, status: str) -> ProcessedCloud:
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), status=status)

@@ -1,0 +1,1 @@
+"""Random cluttered scenes: drop-and-settle (3D and planar) and SceneState."""

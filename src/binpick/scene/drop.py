@@ -1,0 +1,237 @@
+"""Drop-and-settle clutter generation, in 3D and in the planar (x, z, theta) case.
+
+``generate(scenario)`` draws objects, places them above the receiving bin,
+simulates with MultibodyPlant until every object rests (or a timeout), and
+returns a SceneState with a quality report. A blow-up is a reported status.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import SceneGraph
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import PlanarJoint, RigidBody
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from binpick.config import Scenario
+from binpick.models.bins import BinGeometry, capacity_check, station_bins
+from binpick.models.objects import ObjectSpec, draw_objects
+from binpick.models.register import add_bin, add_object
+from binpick.scene.placement import drop_poses_W, staggered_positions_B
+from binpick.scene.state import QualityReport, SceneState, SceneTimings
+from binpick.station.physics import add_plant
+
+log = logging.getLogger(__name__)
+
+# Seeded streams of the scenario seed, one per kind of draw.
+STREAM_OBJECTS, STREAM_POSES = 0, 1
+# A body farther than this from the origin (m) has left the world.
+WORLD_RADIUS = 5.0
+# Lever arm (m) that turns angular speed into a comparable surface speed.
+ROTATION_LEVER = 0.05
+
+ProgressFn = Callable[[float, float], None]
+
+
+@dataclass
+class ScenePlant:
+    """A built scene: the diagram and handles into it."""
+
+    diagram: object
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    bins: tuple[BinGeometry, BinGeometry]
+    bodies: list[RigidBody]
+    planar_joints: list[PlanarJoint]
+
+
+def planar_frame_pose(bin_: BinGeometry) -> RigidTransform:
+    """X_WF for the plane of planar scenes: F's x, y are B's x, z (F's z is -y_B)."""
+    return bin_.X_WB.multiply(RigidTransform(RollPitchYaw(math.pi / 2, 0.0, 0.0), np.zeros(3)))
+
+
+def build_scene_plant(scenario: Scenario, objects: list[ObjectSpec], *, meshcat=None,
+                      builder: DiagramBuilder | None = None, finalize: bool = True) -> ScenePlant:
+    """The plant with both station bins and ``objects`` (free, or planar-jointed).
+
+    With ``finalize=False`` the caller may add more to the plant (a gripper,
+    cameras) and must call ``plant.Finalize()`` and build the diagram itself;
+    ``diagram`` is then None.
+    """
+    spec, physics = scenario.scene, scenario.physics
+    builder = builder or DiagramBuilder()
+    plant, scene_graph = add_plant(builder, physics)
+    bins = station_bins(spec.bin)
+    for b in bins:
+        add_bin(plant, b, physics)
+    bodies = [add_object(plant, o, physics, f"object{i:02d}_{o.name}")
+              for i, o in enumerate(objects)]
+    joints = []
+    if spec.planar:
+        X_WF = planar_frame_pose(bins[spec.bin_index])
+        from pydrake.multibody.tree import FixedOffsetFrame
+
+        F = plant.AddFrame(FixedOffsetFrame("planar_frame", plant.world_frame(), X_WF))
+        joints = [plant.AddJoint(PlanarJoint(f"planar{i:02d}", F, b.body_frame(),
+                                             np.zeros(3)))
+                  for i, b in enumerate(bodies)]
+    if not finalize:
+        return ScenePlant(None, plant, scene_graph, bins, bodies, joints)
+    plant.Finalize()
+    if meshcat is not None:
+        from binpick.viz.meshcat import add_visualizer
+
+        add_visualizer(builder, scene_graph, meshcat)
+    return ScenePlant(builder.Build(), plant, scene_graph, bins, bodies, joints)
+
+
+def draw_scene_objects(scenario: Scenario) -> list[ObjectSpec]:
+    """The scenario's objects, drawn from its seed, with mass overrides applied."""
+    spec, physics = scenario.scene, scenario.physics
+
+    def mass_of(o: ObjectSpec) -> float:
+        return physics.masses.get(o.name, o.mass) * physics.mass_scale
+
+    rng = scenario.rng(STREAM_OBJECTS)
+    return draw_objects(spec.objects, rng, spec.primitives, mass_of)
+
+
+def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
+             progress: ProgressFn | None = None,
+             objects: list[ObjectSpec] | None = None) -> SceneState:
+    """Drop the scenario's objects into its bin and simulate them to rest.
+
+    meshcat: show the fall live; with ``record`` (a path), also write an HTML replay.
+    progress(t, timeout) is called as simulated time advances (seconds).
+    ``objects`` overrides the drawn objects (used by tests and benchmarks).
+    """
+    t0 = time.perf_counter()
+    scenario.validate()
+    spec = scenario.scene
+    objects = draw_scene_objects(scenario) if objects is None else list(objects)
+    target = station_bins(spec.bin)[spec.bin_index]
+    capacity_check(target, sum(o.volume for o in objects), len(objects))
+
+    scene = build_scene_plant(scenario, objects, meshcat=meshcat)
+    simulator = Simulator(scene.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
+    _set_start_poses(scene, plant_context, objects, target, scenario)
+    simulator.Initialize()
+    if meshcat is not None:
+        from binpick.viz.meshcat import start_recording
+
+        start_recording(scene.diagram)
+    build_wall = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress)
+    simulate_wall = time.perf_counter() - t1
+    if meshcat is not None and record:
+        from binpick.viz.meshcat import save_recording
+
+        save_recording(scene.diagram, meshcat, record)
+
+    X_WO = np.array([scene.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
+                     for b in scene.bodies])
+    quality = _quality(scene, context, target, X_WO, settle, spec.max_penetration)
+    q_planar = (np.array([j.get_translation(plant_context).tolist()
+                          + [j.get_rotation(plant_context)] for j in scene.planar_joints])
+                if spec.planar else None)
+    log.info("scene seed=%d: %d objects, %s in %.2f s wall (%.2f s simulated)", scenario.seed,
+             len(objects), quality.status, simulate_wall, settle.sim_time)
+    return SceneState(
+        scenario=scenario, objects=objects, X_WO=X_WO, quality=quality, q_planar=q_planar,
+        timings=SceneTimings(build_wall, simulate_wall, settle.sim_time),
+    )
+
+
+def _set_start_poses(scene: ScenePlant, plant_context, objects, target: BinGeometry,
+                     scenario: Scenario) -> None:
+    rng = scenario.rng(STREAM_POSES)
+    radii = np.array([o.bounding_radius for o in objects])
+    gap = scenario.scene.drop_gap
+    if scenario.scene.planar:
+        # Planar frame F: x along B's x, y along B's z; theta about F's z.
+        p_B = staggered_positions_B(radii, target, rng, gap, planar=True)
+        thetas = rng.uniform(-math.pi, math.pi, len(objects))
+        for joint, p, theta in zip(scene.planar_joints, p_B, thetas):
+            joint.set_pose(plant_context, np.array([p[0], p[2]]), float(theta))
+        return
+    for body, X_WO in zip(scene.bodies, drop_poses_W(radii, target, rng, gap)):
+        scene.plant.SetFreeBodyPose(plant_context, body, X_WO)
+
+
+@dataclass
+class _Settle:
+    at_rest: bool
+    sim_time: float
+    max_speed: float
+    blew_up: bool = False
+    reason: str = ""
+
+
+def _simulate_to_rest(simulator: Simulator, scene: ScenePlant, plant_context,
+                      scenario: Scenario, progress: ProgressFn | None) -> _Settle:
+    settle = scenario.scene.settle
+    plant = scene.plant
+    t, rest_since, speed = 0.0, None, math.inf
+    while t < settle.timeout - 1e-12:
+        t = min(t + settle.check_period, settle.timeout)
+        try:
+            simulator.AdvanceTo(t)
+        except RuntimeError as e:  # e.g. the contact solver failed to converge
+            return _Settle(False, t, math.inf, True, f"simulator failed: {str(e)[:200]}")
+        if progress is not None:
+            progress(t, settle.timeout)
+        state = plant.GetPositionsAndVelocities(plant_context)
+        if not np.all(np.isfinite(state)):
+            return _Settle(False, t, math.inf, True, "non-finite state")
+        p_WO = np.array([plant.EvalBodyPoseInWorld(plant_context, b).translation()
+                         for b in scene.bodies])
+        if np.any(np.linalg.norm(p_WO, axis=1) > WORLD_RADIUS):
+            return _Settle(False, t, math.inf, True, "an object left the world")
+        V = np.array([plant.EvalBodySpatialVelocityInWorld(plant_context, b).get_coeffs()
+                      for b in scene.bodies])
+        speeds = np.maximum(np.linalg.norm(V[:, 3:], axis=1),
+                            ROTATION_LEVER * np.linalg.norm(V[:, :3], axis=1))
+        speed = float(speeds.max())
+        if speed < settle.speed_threshold:
+            rest_since = t if rest_since is None else rest_since
+            if t - rest_since >= settle.hold_time - 1e-12:
+                return _Settle(True, t, speed)
+        else:
+            rest_since = None
+    return _Settle(False, t, speed)
+
+
+def _quality(scene: ScenePlant, context, target: BinGeometry, X_WO: np.ndarray,
+             settle: _Settle, max_penetration: float) -> QualityReport:
+    p_WO = X_WO[:, :3, 3]
+    if settle.blew_up:
+        return QualityReport(False, False, math.inf, tuple(range(len(p_WO))), True,
+                             settle.max_speed, settle.reason, max_penetration)
+    p_BO = target.to_bin_frame(p_WO)
+    inside = target.contains_xy(p_WO) & (p_BO[:, 2] > 0.0)
+    depth = max_penetration_depth(scene, context)
+    return QualityReport(
+        at_rest=settle.at_rest, inside_bin=bool(inside.all()), max_penetration=depth,
+        lost=tuple(int(i) for i in np.flatnonzero(~inside)), blew_up=False,
+        max_speed=settle.max_speed, max_penetration_allowed=max_penetration,
+    )
+
+
+def max_penetration_depth(scene: ScenePlant, context) -> float:
+    """m, the deepest penetration among all geometry pairs, from SceneGraph."""
+    sg_context = scene.scene_graph.GetMyContextFromRoot(context)
+    query = scene.scene_graph.get_query_output_port().Eval(sg_context)
+    pairs = query.ComputePointPairPenetration()
+    return max((p.depth for p in pairs), default=0.0)

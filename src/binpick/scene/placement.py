@@ -1,0 +1,60 @@
+"""Initial poses for a drop: uniform in the bin's xy, staggered in height.
+
+Each object is bounded by a sphere about its origin. Objects are placed one
+after another, each at the lowest height where its sphere clears the floor,
+the walls and every sphere placed before it, so that no two start in
+penetration while the pile starts as low (and falls as briefly) as possible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common import RandomGenerator
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import UniformlyRandomRotationMatrix as _UniformRotation
+
+from binpick.models.bins import BinGeometry
+
+
+def staggered_positions_B(radii: np.ndarray, bin_: BinGeometry, rng: np.random.Generator,
+                          gap: float, planar: bool = False) -> np.ndarray:
+    """(N, 3) start positions in B for spheres of ``radii`` (m).
+
+    xy is uniform inside the walls, shrunk by each radius (y = 0 when planar);
+    z is the lowest height clearing the floor and all earlier spheres by ``gap``.
+    An object too wide to fit between the walls starts above the rim instead.
+    """
+    half = bin_.inner_half[:2]
+    n = len(radii)
+    p_B = np.zeros((n, 3))
+    for i, r in enumerate(radii):  # sequential by nature: each placement depends on the last
+        room = np.maximum(half - r - gap, 0.0)
+        xy = rng.uniform(-room, room)
+        if planar:
+            xy[1] = 0.0
+        fits = bool(np.all(half - r - gap > 0))
+        z = r + gap if fits else bin_.rim_height + r + gap
+        if i:
+            d_xy = np.linalg.norm(p_B[:i, :2] - xy, axis=1)
+            reach = radii[:i] + r + gap
+            overlap = d_xy < reach
+            if np.any(overlap):
+                z_clear = p_B[:i, 2][overlap] + np.sqrt(reach[overlap] ** 2 - d_xy[overlap] ** 2)
+                z = max(z, float(z_clear.max()))
+        p_B[i] = (xy[0], xy[1], z)
+    return p_B
+
+
+def random_rotations(count: int, rng: np.random.Generator) -> list[RotationMatrix]:
+    """``count`` uniformly random rotations from Drake, seeded from ``rng``."""
+    generator = RandomGenerator(int(rng.integers(0, 2**31 - 1)))
+    return [_UniformRotation(generator) for _ in range(count)]
+
+
+def drop_poses_W(radii: np.ndarray, bin_: BinGeometry, rng: np.random.Generator,
+                 gap: float) -> list[RigidTransform]:
+    """Random start poses X_WO for a 3D drop into ``bin_``."""
+    p_B = staggered_positions_B(radii, bin_, rng, gap)
+    X_WB = bin_.X_WB
+    return [X_WB.multiply(RigidTransform(R, p)) for R, p in
+            zip(random_rotations(len(radii), rng), p_B)]

@@ -1,0 +1,165 @@
+"""SceneState: a settled scene, its quality report, and exact save/load.
+
+Poses are stored as 4x4 homogeneous matrices X_WO (metres, in W). Floats
+are written with Python's round-trip repr, so a saved scene loads back to
+bit-identical poses.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from binpick.config import Scenario, from_dict, to_dict, write_text
+from binpick.errors import ScenarioError
+from binpick.models.objects import ObjectSpec
+
+STATUS_OK = "ok"
+STATUS_NOT_SETTLED = "not_settled"
+STATUS_OUTSIDE = "outside_bin"
+STATUS_PENETRATION = "penetration"
+STATUS_BLEW_UP = "blew_up"
+
+
+@dataclass(frozen=True)
+class QualityReport:
+    """How good a settled pile is.
+
+    at_rest: every object stayed below the speed threshold for the hold time.
+    inside_bin: every object's origin is within the receiving bin's inner walls,
+        above its floor.
+    max_penetration: m, the deepest point-pair penetration (SceneGraph query).
+    lost: indices of objects that left the bin (or the world).
+    blew_up: the simulation produced a non-finite state, an object left the
+        world, or the solver failed; ``reason`` says which.
+    max_speed: m/s, the largest object speed at the end.
+    """
+
+    at_rest: bool
+    inside_bin: bool
+    max_penetration: float
+    lost: tuple[int, ...] = ()
+    blew_up: bool = False
+    max_speed: float = 0.0
+    reason: str = ""
+    max_penetration_allowed: float = 0.002
+
+    @property
+    def status(self) -> str:
+        if self.blew_up:
+            return STATUS_BLEW_UP
+        if not self.inside_bin or self.lost:
+            return STATUS_OUTSIDE
+        if not self.at_rest:
+            return STATUS_NOT_SETTLED
+        if self.max_penetration > self.max_penetration_allowed:
+            return STATUS_PENETRATION
+        return STATUS_OK
+
+    @property
+    def passed(self) -> bool:
+        return self.status == STATUS_OK
+
+
+@dataclass(frozen=True)
+class SceneTimings:
+    """Wall-clock seconds to build and simulate, and simulated seconds."""
+
+    build_wall: float = 0.0
+    simulate_wall: float = 0.0
+    sim_time: float = 0.0
+
+    @property
+    def total_wall(self) -> float:
+        return self.build_wall + self.simulate_wall
+
+
+@dataclass
+class SceneState:
+    """A generated scene.
+
+    X_WO: (N, 4, 4) float, metres, pose of each object frame O in W.
+    q_planar: (N, 3) PlanarJoint positions (x, z, theta) for planar scenes, else None.
+    """
+
+    scenario: Scenario
+    objects: list[ObjectSpec]
+    X_WO: np.ndarray
+    quality: QualityReport
+    timings: SceneTimings = field(default_factory=SceneTimings)
+    q_planar: np.ndarray | None = None
+
+    @property
+    def seed(self) -> int:
+        return self.scenario.seed
+
+    @property
+    def planar(self) -> bool:
+        return self.scenario.scene.planar
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+    def to_dict(self) -> dict:
+        return {
+            "format": "binpick.SceneState/1",
+            "seed": self.seed,
+            "scenario": to_dict(self.scenario),
+            "objects": [to_dict(o) for o in self.objects],
+            "X_WO": [[[float(v) for v in row] for row in X] for X in self.X_WO],
+            "q_planar": None if self.q_planar is None else self.q_planar.tolist(),
+            "quality": {**to_dict(self.quality), "status": self.quality.status},
+            "timings": to_dict(self.timings),
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write YAML (``.yaml``/``.yml``) or JSON (any other suffix)."""
+        path = Path(path)
+        data = self.to_dict()
+        if path.suffix in (".yaml", ".yml"):
+            text = yaml.safe_dump(data, sort_keys=False, width=120)
+        else:
+            text = json.dumps(data, indent=1)
+        return write_text(path, text)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SceneState:
+        if not isinstance(data, dict) or data.get("format") != "binpick.SceneState/1":
+            raise ScenarioError("not a binpick SceneState file (expected format: "
+                                "binpick.SceneState/1)")
+        try:
+            objects = [from_dict(ObjectSpec, o, f"objects[{i}]")
+                       for i, o in enumerate(data["objects"])]
+            X_WO = np.array(data["X_WO"], dtype=float).reshape(len(objects), 4, 4)
+            quality = dict(data["quality"])
+            quality.pop("status", None)
+            q = data.get("q_planar")
+            return cls(
+                scenario=from_dict(Scenario, data["scenario"], "scenario").validate(),
+                objects=objects,
+                X_WO=X_WO,
+                quality=from_dict(QualityReport, quality, "quality"),
+                timings=from_dict(SceneTimings, data.get("timings", {}), "timings"),
+                q_planar=None if q is None else np.array(q, dtype=float),
+            )
+        except (KeyError, ValueError, TypeError) as e:
+            if isinstance(e, ScenarioError):
+                raise
+            raise ScenarioError(f"malformed SceneState: {e}") from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> SceneState:
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as e:
+            raise ScenarioError(f"scene file {str(path)!r} cannot be read: {e.strerror}") from None
+        try:
+            data = yaml.safe_load(text)  # JSON is YAML
+        except yaml.YAMLError as e:
+            raise ScenarioError(f"scene file {str(path)!r} is malformed: {e}") from None
+        return cls.from_dict(data)

@@ -1,0 +1,1 @@
+"""Drake diagrams: the physics plant and the stations built on it."""

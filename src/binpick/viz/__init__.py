@@ -1,0 +1,1 @@
+"""Meshcat views, recordings and plots."""

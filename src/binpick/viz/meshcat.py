@@ -1,0 +1,40 @@
+"""Meshcat: a viewer bound to loopback by default, visualizers and HTML recordings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer
+
+from binpick.config import write_text
+
+# Drake's default host '*' listens on every interface; the viewer stays local unless asked.
+DEFAULT_HOST = "127.0.0.1"
+
+
+def make_meshcat(host: str = DEFAULT_HOST, port: int | None = None) -> Meshcat:
+    """A Meshcat server listening on ``host`` (loopback unless the user says otherwise)."""
+    return Meshcat(MeshcatParams(host=host, port=port, show_stats_plot=False))
+
+
+def add_visualizer(builder, scene_graph, meshcat: Meshcat) -> MeshcatVisualizer:
+    """Illustration-role visualizer on ``meshcat``; recordable."""
+    return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+
+
+def _visualizers(diagram) -> list[MeshcatVisualizer]:
+    return [s for s in diagram.GetSystems() if isinstance(s, MeshcatVisualizer)]
+
+
+def start_recording(diagram) -> None:
+    """Start recording every MeshcatVisualizer in ``diagram``."""
+    for v in _visualizers(diagram):
+        v.StartRecording(set_transforms_while_recording=True)
+
+
+def save_recording(diagram, meshcat: Meshcat, path: str | Path) -> Path:
+    """Publish the recording of ``diagram``'s visualizers and write a self-contained HTML file."""
+    for v in _visualizers(diagram):
+        v.StopRecording()
+        v.PublishRecording()
+    return write_text(path, meshcat.StaticHtml())
