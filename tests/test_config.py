@@ -46,9 +46,11 @@ def test_unknown_scenario_name_lists_choices():
 
 
 def test_rpy_tag_converts_degrees():
-    from binpick.config import _Loader
     import math
+
     import yaml
+
+    from binpick.config import _Loader
 
     assert yaml.load("!Rpy {deg: [0, 90, 180]}", Loader=_Loader) == pytest.approx(
         [0, math.pi / 2, math.pi])

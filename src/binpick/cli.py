@@ -11,7 +11,6 @@ import argparse
 import dataclasses
 import logging
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 from binpick.config import Scenario, load_scenario
@@ -19,16 +18,6 @@ from binpick.errors import BinPickError, OutputError, ScenarioError
 
 DEFAULT_SCENARIO = "clutter_3d"
 DEFAULT_PLANAR_SCENARIO = "clutter_planar"
-
-_COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
-
-
-def command(name: str):
-    def register(fn):
-        _COMMANDS[name] = fn
-        return fn
-    return register
-
 
 # -------------------------------------------------------------- shared options
 
@@ -150,9 +139,9 @@ def _scene_parser(sub) -> None:
                    default=None, help="contact model")
     add_viewer_options(p)
     p.add_argument("--out", default="scene.yaml", help="where to write the SceneState")
+    p.set_defaults(func=_scene)
 
 
-@command("scene")
 def _scene(args: argparse.Namespace) -> int:
     from binpick.scene.drop import generate
 
@@ -188,10 +177,10 @@ def _scene(args: argparse.Namespace) -> int:
 
 
 def _objects_parser(sub) -> None:
-    sub.add_parser("objects", help="list the object library and its sets")
+    p = sub.add_parser("objects", help="list the object library and its sets")
+    p.set_defaults(func=_objects)
 
 
-@command("objects")
 def _objects(args: argparse.Namespace) -> int:
     from binpick.models.objects import library
 
@@ -200,6 +189,8 @@ def _objects(args: argparse.Namespace) -> int:
     return 0
 
 
+# Each entry adds subparsers to ``sub`` and binds them with set_defaults(func=...).
+# Areas keep their own commands in ``binpick.<area>.commands.add_parsers``.
 PARSERS = [_scene_parser, _objects_parser]
 
 
@@ -217,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
-        return _COMMANDS[args.command](args)
+        return args.func(args)
     except (BinPickError, ScenarioError) as e:
         print(f"binpick {args.command}: error: {e}", file=sys.stderr)
         return 2
