@@ -9,3 +9,7 @@ scene:
     set: foam_brick
   planar: true
   bin_index: 0
+physics:
+  # SAP with PlanarJoints and hydroelastic bricks is unstable at 4 ms steps here
+  # (bricks are ejected); 1 ms is stable and still fast for a handful of bricks.
+  time_step: 0.001

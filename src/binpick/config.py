@@ -37,19 +37,22 @@ class PhysicsSpec:
     hunt_crossley_dissipation: s/m, contact damping.
     relaxation_time: s, SAP's linear-dissipation time scale.
     point_stiffness: N/m, the point-contact penalty stiffness.
+    angular_damping: N m s, on each object's free (or planar) joint; it stands in
+        for rolling resistance so that round objects come to rest.
     mass_scale: multiplies every object's mass and inertia.
     masses: kg, per object name, overriding the library mass.
     """
 
-    time_step: float = 2e-3
+    time_step: float = 4e-3
     contact_model: ContactModel = "hydroelastic_with_fallback"
-    discrete_contact_approximation: ContactApproximation = "lagged"
+    discrete_contact_approximation: ContactApproximation = "sap"
     static_friction: float = 0.9
     dynamic_friction: float = 0.7
-    hydroelastic_modulus: float = 2e6
+    hydroelastic_modulus: float = 5e7
     hunt_crossley_dissipation: float = 5.0
     relaxation_time: float = 0.05
-    point_stiffness: float = 2e4
+    point_stiffness: float = 2e5
+    angular_damping: float = 1e-3
     mass_scale: float = 1.0
     masses: dict[str, float] = field(default_factory=dict)
 
@@ -66,6 +69,7 @@ class PhysicsSpec:
         _nonneg(self.hunt_crossley_dissipation, f"{path}.hunt_crossley_dissipation")
         _nonneg(self.relaxation_time, f"{path}.relaxation_time")
         _positive(self.point_stiffness, f"{path}.point_stiffness")
+        _nonneg(self.angular_damping, f"{path}.angular_damping")
         _positive(self.mass_scale, f"{path}.mass_scale")
         for name, mass in self.masses.items():
             _positive(mass, f"{path}.masses.{name}")

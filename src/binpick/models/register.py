@@ -22,7 +22,12 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
-from pydrake.multibody.tree import RigidBody, RotationalInertia, SpatialInertia
+from pydrake.multibody.tree import (
+    QuaternionFloatingJoint,
+    RigidBody,
+    RotationalInertia,
+    SpatialInertia,
+)
 
 from binpick.config import PhysicsSpec
 from binpick.models.bins import BinGeometry
@@ -30,6 +35,7 @@ from binpick.models.objects import ObjectSpec, Shape
 from binpick.models.resolve import resolve_url
 
 BIN_COLOR = np.array([0.55, 0.6, 0.65, 1.0])
+GROUND_SIZE = (4.0, 4.0, 0.1)  # m
 
 
 def drake_shape(shape: Shape):
@@ -70,8 +76,13 @@ def proximity_properties(physics: PhysicsSpec, compliant: bool,
 
 
 def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
-               instance_name: str) -> RigidBody:
-    """Add ``spec`` as a free rigid body in its own model instance; returns the body."""
+               instance_name: str, free: bool = True) -> RigidBody:
+    """Add ``spec`` as a rigid body in its own model instance; returns the body.
+
+    With ``free`` the body gets a 6-DoF floating joint to the world whose angular
+    damping (physics.angular_damping) stands in for rolling resistance, which
+    rigid-body contact lacks: without it a sphere on a flat floor rolls forever.
+    """
     instance = plant.AddModelInstance(instance_name)
     Ixx, Iyy, Izz, Ixy, Ixz, Iyz = spec.inertia
     I_Cm = RotationalInertia(Ixx, Iyy, Izz, Ixy, Ixz, Iyz)
@@ -89,7 +100,20 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
         X_OV = RigidTransform(RollPitchYaw(*spec.visual.rpy_OV), np.array(spec.visual.p_OV))
         mesh = Mesh(str(resolve_url(spec.visual.url)))
         plant.RegisterVisualGeometry(body, X_OV, mesh, "visual", np.array(spec.color))
+    if free:
+        plant.AddJoint(QuaternionFloatingJoint(f"{instance_name}_free", plant.world_frame(),
+                                               body.body_frame(), physics.angular_damping, 0.0))
     return body
+
+
+def add_ground(plant: MultibodyPlant, physics: PhysicsSpec, z: float) -> None:
+    """The floor the bins stand on: a rigid slab whose top face is at height ``z`` (m).
+
+    A box rather than a HalfSpace, which Drake's deformable contact warns about.
+    """
+    props = proximity_properties(physics, compliant=False)
+    X_WG = RigidTransform(np.array([0.0, 0.0, z - 0.5 * GROUND_SIZE[2]]))
+    plant.RegisterCollisionGeometry(plant.world_body(), X_WG, Box(*GROUND_SIZE), "ground", props)
 
 
 def add_bin(plant: MultibodyPlant, bin_: BinGeometry, physics: PhysicsSpec) -> RigidBody:

@@ -24,7 +24,7 @@ from pydrake.systems.framework import DiagramBuilder
 from binpick.config import Scenario
 from binpick.models.bins import BinGeometry, capacity_check, station_bins
 from binpick.models.objects import ObjectSpec, draw_objects
-from binpick.models.register import add_bin, add_object
+from binpick.models.register import add_bin, add_ground, add_object
 from binpick.scene.placement import drop_poses_W, staggered_positions_B
 from binpick.scene.state import QualityReport, SceneState, SceneTimings
 from binpick.station.physics import add_plant
@@ -70,9 +70,10 @@ def build_scene_plant(scenario: Scenario, objects: list[ObjectSpec], *, meshcat=
     builder = builder or DiagramBuilder()
     plant, scene_graph = add_plant(builder, physics)
     bins = station_bins(spec.bin)
+    add_ground(plant, physics, -spec.bin.floor_thickness)
     for b in bins:
         add_bin(plant, b, physics)
-    bodies = [add_object(plant, o, physics, f"object{i:02d}_{o.name}")
+    bodies = [add_object(plant, o, physics, f"object{i:02d}_{o.name}", free=not spec.planar)
               for i, o in enumerate(objects)]
     joints = []
     if spec.planar:
@@ -80,8 +81,8 @@ def build_scene_plant(scenario: Scenario, objects: list[ObjectSpec], *, meshcat=
         from pydrake.multibody.tree import FixedOffsetFrame
 
         F = plant.AddFrame(FixedOffsetFrame("planar_frame", plant.world_frame(), X_WF))
-        joints = [plant.AddJoint(PlanarJoint(f"planar{i:02d}", F, b.body_frame(),
-                                             np.zeros(3)))
+        damping = np.array([0.0, 0.0, physics.angular_damping])  # (x, y, theta)
+        joints = [plant.AddJoint(PlanarJoint(f"planar{i:02d}", F, b.body_frame(), damping))
                   for i, b in enumerate(bodies)]
     if not finalize:
         return ScenePlant(None, plant, scene_graph, bins, bodies, joints)

@@ -1,0 +1,143 @@
+"""Drop-and-settle scenes: determinism, quality, round trips, planar, library, bad input."""
+
+import logging
+
+import numpy as np
+import pytest
+
+from binpick.config import load_scenario
+from binpick.errors import ScenarioError
+from binpick.models.objects import NAMES, make_object
+from binpick.scene.drop import generate
+from binpick.scene.state import SceneState
+
+
+def small(seed=3, count=3, **scene):
+    return load_scenario({"seed": seed, "scene": {"objects": {"count": count, "set": "primitives"},
+                                                  **scene}})
+
+
+@pytest.fixture(scope="module")
+def settled():
+    return generate(small())
+
+
+def test_same_seed_same_poses_different_seed_different(settled):
+    again = generate(small())
+    assert np.array_equal(settled.X_WO, again.X_WO)
+    other = generate(small(seed=4))
+    assert other.X_WO.shape == settled.X_WO.shape
+    assert not np.allclose(other.X_WO, settled.X_WO)
+
+
+def test_settled_scene_passes_quality(settled):
+    q = settled.quality
+    assert q.passed, q
+    assert q.at_rest and q.inside_bin and not q.lost
+    assert 0.0 <= q.max_penetration < 0.002
+    assert settled.timings.sim_time < settled.scenario.scene.settle.timeout
+    # Resting objects sit inside bin 0, below the rim plus one object size.
+    from binpick.models.bins import station_bins
+
+    bin0 = station_bins(settled.scenario.scene.bin)[0]
+    p_B = bin0.to_bin_frame(settled.X_WO[:, :3, 3])
+    assert np.all(p_B[:, 2] > 0) and np.all(p_B[:, 2] < bin0.rim_height)
+
+
+@pytest.mark.parametrize("suffix", [".yaml", ".json"])
+def test_scene_state_round_trip_is_exact(settled, tmp_path, suffix):
+    path = settled.save(tmp_path / f"scene{suffix}")
+    loaded = SceneState.load(path)
+    assert np.array_equal(loaded.X_WO, settled.X_WO)
+    assert loaded.objects == settled.objects
+    assert loaded.scenario == settled.scenario
+    assert loaded.quality == settled.quality
+
+
+def test_scene_file_that_is_not_a_scene_is_rejected(tmp_path):
+    path = tmp_path / "x.yaml"
+    path.write_text("hello: world\n")
+    with pytest.raises(ScenarioError, match="SceneState"):
+        SceneState.load(path)
+    with pytest.raises(ScenarioError, match="cannot be read"):
+        SceneState.load(tmp_path / "missing.yaml")
+
+
+def test_planar_scene_keeps_objects_in_plane():
+    scenario = load_scenario("clutter_planar")
+    state = generate(scenario)
+    assert state.quality.passed, state.quality
+    from binpick.models.bins import station_bins
+
+    bin0 = station_bins(scenario.scene.bin)[0]
+    p_B = bin0.to_bin_frame(state.X_WO[:, :3, 3])
+    np.testing.assert_allclose(p_B[:, 1], 0.0, atol=1e-9)  # the plane is B's xz plane
+    # The bodies only rotate about the plane normal: each body's z axis stays on it.
+    from binpick.scene.drop import planar_frame_pose
+
+    z_F_W = planar_frame_pose(bin0).rotation().matrix()[:, 2]
+    np.testing.assert_allclose(state.X_WO[:, :3, 2], np.tile(z_F_W, (len(state), 1)), atol=1e-9)
+    assert state.q_planar.shape == (len(state), 3)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_each_library_object_loads_and_simulates_without_drake_warnings(name, caplog):
+    obj = make_object(name, np.random.default_rng(0))
+    scenario = load_scenario({"seed": 0, "scene": {"objects": {"count": 1},
+                                                   "settle": {"timeout": 0.3}}})
+    with caplog.at_level(logging.WARNING):
+        state = generate(scenario, objects=[obj])
+    drake_warnings = [r for r in caplog.records if r.name.startswith("drake")]
+    assert not drake_warnings, [r.getMessage() for r in drake_warnings]
+    assert not state.quality.blew_up
+    assert obj.mass > 0 and all(i > 0 for i in obj.inertia[:3])
+
+
+def test_ycb_meshes_resolve_through_the_environment_variable(monkeypatch, tmp_path):
+    import os
+
+    from binpick.models.objects import YCB
+    from binpick.models.resolve import ENV_VAR, resolve_url
+
+    folder = os.environ[ENV_VAR]
+    for name in YCB:
+        url = make_object(name, None).visual.url
+        assert str(resolve_url(url)).startswith(str(__import__("pathlib").Path(folder).resolve()))
+
+
+def test_mix_weights_select_objects():
+    from binpick.config import ObjectSelection
+    from binpick.models.objects import draw_objects
+
+    sel = ObjectSelection(count=200, mix={"sphere": 3.0, "ycb": 1.0})
+    names = [o.name for o in draw_objects(sel, np.random.default_rng(0))]
+    share = names.count("sphere") / len(names)
+    assert 0.65 < share < 0.85  # expected 0.75
+    assert set(names) - {"sphere"} <= set(__import__("binpick.models.objects").models.objects.YCB)
+
+
+@pytest.mark.parametrize("scene, match", [
+    ({"objects": {"set": "furniture"}}, "furniture.*neither an object nor a set"),
+    ({"objects": {"names": ["box", "teapot"]}}, "teapot"),
+    ({"objects": {"mix": {"anvil": 1.0}}}, "anvil"),
+])
+def test_unknown_objects_and_sets_are_named(scene, match):
+    with pytest.raises(ScenarioError, match=match):
+        generate(load_scenario({"scene": scene}))
+
+
+def test_more_objects_than_the_bin_holds_is_refused():
+    with pytest.raises(ScenarioError, match=r"count=400.*exceeds what bin bin0 can hold"):
+        generate(load_scenario({"scene": {"objects": {"count": 400, "set": "ycb"}}}))
+
+
+def test_blow_up_is_a_reported_status(monkeypatch):
+    from pydrake.systems.analysis import Simulator
+
+    def explode(self, t):
+        raise RuntimeError("solver failed to converge")
+
+    monkeypatch.setattr(Simulator, "AdvanceTo", explode)
+    state = generate(small())
+    assert state.quality.blew_up and state.quality.status == "blew_up"
+    assert "converge" in state.quality.reason
