@@ -36,6 +36,8 @@ from binpick.models.resolve import resolve_url
 
 BIN_COLOR = np.array([0.55, 0.6, 0.65, 1.0])
 GROUND_SIZE = (4.0, 4.0, 0.1)  # m
+CORNER_RADIUS = 1e-4  # m, point-contact corner spheres on boxes and cylinder rims
+RIM_POINTS = 8  # per cylinder rim
 
 
 def drake_shape(shape: Shape):
@@ -54,7 +56,7 @@ def drake_shape(shape: Shape):
 
 def _hydro_resolution(shape: Shape) -> float:
     """m, a tetrahedral mesh resolution hint: coarse, since piles need speed, not detail."""
-    return max(0.5 * min(shape.size), 0.01)
+    return max(min(shape.size), 0.01)
 
 
 def proximity_properties(physics: PhysicsSpec, compliant: bool,
@@ -93,6 +95,8 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
         props = proximity_properties(physics, compliant=True,
                                      resolution_hint=_hydro_resolution(shape))
         plant.RegisterCollisionGeometry(body, X_OS, drake_shape(shape), f"collision{i}", props)
+        if shape.kind in ("box", "cylinder") and physics.contact_model == "point":
+            _add_corner_points(plant, body, X_OS, shape, physics, f"collision{i}")
         if spec.visual is None:
             plant.RegisterVisualGeometry(body, X_OS, drake_shape(shape), f"visual{i}",
                                          np.array(spec.color))
@@ -104,6 +108,28 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
         plant.AddJoint(QuaternionFloatingJoint(f"{instance_name}_free", plant.world_frame(),
                                                body.body_frame(), physics.angular_damping, 0.0))
     return body
+
+
+def _add_corner_points(plant, body, X_OS, shape: Shape, physics: PhysicsSpec, name: str) -> None:
+    """Tiny spheres on a box's corners or a cylinder's rims, for point contact only.
+
+    Point contact reports a single deepest point per pair, so a box or a cylinder
+    resting on a face rocks and sinks; corner points give it a support polygon.
+    """
+    props = proximity_properties(physics, compliant=False)
+    if shape.kind == "box":
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij")).reshape(3, -1).T
+        corners_S = 0.5 * signs * np.array(shape.size)
+    else:
+        angles = np.linspace(0.0, 2 * np.pi, RIM_POINTS, endpoint=False)
+        ring = np.column_stack([np.cos(angles), np.sin(angles)]) * shape.size[0]
+        half = 0.5 * shape.size[1]
+        corners_S = np.vstack([np.column_stack([ring, np.full(RIM_POINTS, z)])
+                               for z in (-half, half)])
+    for k, p_SC in enumerate(corners_S):
+        X_OC = X_OS.multiply(RigidTransform(p_SC))
+        plant.RegisterCollisionGeometry(body, X_OC, Sphere(CORNER_RADIUS), f"{name}_corner{k}",
+                                        props)
 
 
 def add_ground(plant: MultibodyPlant, physics: PhysicsSpec, z: float) -> None:

@@ -1,0 +1,1 @@
+"""Experiments: episodes, benchmarks, statistics and result tables."""
