@@ -38,6 +38,7 @@ BIN_COLOR = np.array([0.55, 0.6, 0.65, 1.0])
 GROUND_SIZE = (4.0, 4.0, 0.1)  # m
 CORNER_RADIUS = 1e-4  # m, point-contact corner spheres on boxes and cylinder rims
 RIM_POINTS = 8  # per cylinder rim
+HYDRO_CHORD_TOLERANCE = 5e-4  # m, see _hydro_resolution
 
 
 def drake_shape(shape: Shape):
@@ -55,8 +56,14 @@ def drake_shape(shape: Shape):
 
 
 def _hydro_resolution(shape: Shape) -> float:
-    """m, a tetrahedral mesh resolution hint: coarse, since piles need speed, not detail."""
-    return max(min(shape.size), 0.01)
+    """m, the tetrahedral mesh's edge length for a compliant hydroelastic shape.
+
+    Chosen so the mesh's chordal error on the tightest curvature radius r stays
+    below HYDRO_CHORD_TOLERANCE (edge ~ 2 sqrt(2 tol r)): the mesh is inscribed in
+    the true shape, which therefore penetrates by up to that error. Coarser is faster.
+    """
+    r = min(shape.size) if shape.kind != "cylinder" and shape.kind != "capsule" else shape.size[0]
+    return 2.0 * float(np.sqrt(2.0 * HYDRO_CHORD_TOLERANCE * r))
 
 
 def proximity_properties(physics: PhysicsSpec, compliant: bool,

@@ -14,6 +14,8 @@ def plant_config(physics: PhysicsSpec) -> MultibodyPlantConfig:
         time_step=physics.time_step,
         contact_model=physics.contact_model,
         discrete_contact_approximation=physics.discrete_contact_approximation,
+        # Outputs are evaluated on demand, not latched every step: cheaper for us.
+        use_sampled_output_ports=False,
     )
 
 
