@@ -111,16 +111,18 @@ class _Progress:
     def __init__(self, desc: str, unit: str = "s"):
         from tqdm import tqdm
 
-        self.bar = tqdm(total=1.0, desc=desc, unit=unit, file=sys.stderr,
+        self.bar = tqdm(total=1.0, desc=desc, unit=unit, file=sys.stderr, mininterval=0.5,
                         bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} "
                                    "{unit} [{elapsed}]")
 
     def __call__(self, done: float, total: float) -> None:
-        self.bar.total = total
-        self.bar.n = done
-        self.bar.refresh()
+        if self.bar.total != total:
+            self.bar.total = total
+        self.bar.update(done - self.bar.n)  # tqdm throttles redraws itself
 
     def close(self) -> None:
+        self.bar.total = self.bar.n  # work that ends early (a settled pile) is complete
+        self.bar.refresh()
         self.bar.close()
 
 

@@ -108,6 +108,8 @@ class ObjectSpec:
     p_OCm: m, centre of mass in O.
     visual: a drake_models mesh, or None to draw the collision shapes.
     color: RGBA in [0, 1], used when drawing collision shapes.
+    hydroelastic_modulus: Pa, this object's own stiffness (foam is far softer than
+        cardboard or tin); None uses the scenario's physics.hydroelastic_modulus.
     """
 
     name: str
@@ -118,6 +120,7 @@ class ObjectSpec:
     visual: VisualMesh | None = None
     color: tuple[float, float, float, float] = (0.8, 0.5, 0.2, 1.0)
     description: str = ""
+    hydroelastic_modulus: float | None = None
 
     @property
     def bounding_radius(self) -> float:
@@ -181,6 +184,7 @@ def _primitive(name: str, shape: Shape, density: float, color, description: str)
 
 # --------------------------------------------------------------- the library
 
+FOAM_MODULUS = 5e6  # Pa; a stiff foam. At cardboard stiffness the 28 g brick gets ejected.
 _YCB_MESH = "package://drake_models/ycb/meshes/{}_textured.gltf"
 _HALF_PI = 1.57  # the SDFs' own rounding of pi/2 in their visual poses
 
@@ -225,9 +229,10 @@ def _fixed_objects() -> dict[str, ObjectSpec]:
             "010_potted_meat_can", 0.370, (0.000317, 0.000421, 0.000533),
             [box(0.0956, 0.0775, 0.0516)], (0.034, 0.039, 0.025), (_HALF_PI, 0.052, 0.0),
             "YCB potted meat can, 0.096 x 0.078 x 0.052 m, 0.370 kg"),
-        "foam_brick": _primitive(
+        "foam_brick": _replace(_primitive(
             "foam_brick", Shape("box", (0.075, 0.05, 0.05)), 0.028 / (0.075 * 0.05 * 0.05),
             (0.9, 0.3, 0.2, 1.0), "Foam brick, 0.075 x 0.05 x 0.05 m, 0.028 kg"),
+            hydroelastic_modulus=FOAM_MODULUS),
     }
 
 

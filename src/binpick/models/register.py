@@ -66,9 +66,12 @@ def _hydro_resolution(shape: Shape) -> float:
     return 2.0 * float(np.sqrt(2.0 * HYDRO_CHORD_TOLERANCE * r))
 
 
-def proximity_properties(physics: PhysicsSpec, compliant: bool,
-                         resolution_hint: float = 0.02) -> ProximityProperties:
-    """Contact properties from ``physics``: compliant (objects) or rigid (bins, fixtures)."""
+def proximity_properties(physics: PhysicsSpec, compliant: bool, resolution_hint: float = 0.02,
+                         modulus: float | None = None) -> ProximityProperties:
+    """Contact properties from ``physics``: compliant (objects) or rigid (bins, fixtures).
+
+    modulus: Pa, overrides physics.hydroelastic_modulus for a compliant geometry.
+    """
     props = ProximityProperties()
     friction = CoulombFriction(physics.static_friction, physics.dynamic_friction)
     AddContactMaterial(dissipation=physics.hunt_crossley_dissipation,
@@ -77,8 +80,8 @@ def proximity_properties(physics: PhysicsSpec, compliant: bool,
     props.AddProperty("material", "relaxation_time", physics.relaxation_time)
     if physics.contact_model != "point":
         if compliant:
-            AddCompliantHydroelasticProperties(resolution_hint, physics.hydroelastic_modulus,
-                                               props)
+            AddCompliantHydroelasticProperties(
+                resolution_hint, modulus or physics.hydroelastic_modulus, props)
         else:
             AddRigidHydroelasticProperties(resolution_hint, props)
     return props
@@ -100,7 +103,8 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
     for i, shape in enumerate(spec.collision):
         X_OS = RigidTransform(RollPitchYaw(*shape.rpy_OS), np.array(shape.p_OS))
         props = proximity_properties(physics, compliant=True,
-                                     resolution_hint=_hydro_resolution(shape))
+                                     resolution_hint=_hydro_resolution(shape),
+                                     modulus=spec.hydroelastic_modulus)
         plant.RegisterCollisionGeometry(body, X_OS, drake_shape(shape), f"collision{i}", props)
         if shape.kind in ("box", "cylinder") and physics.contact_model == "point":
             _add_corner_points(plant, body, X_OS, shape, physics, f"collision{i}")
