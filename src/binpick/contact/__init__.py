@@ -1,0 +1,1 @@
+"""Contact mechanics: spatial forces, friction and wrench cones, force closure, equilibrium."""
