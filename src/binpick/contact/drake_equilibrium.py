@@ -211,11 +211,11 @@ def random_initial_q(pile: SpherePile, rng: np.random.Generator,
                      layer_height: float | None = None) -> np.ndarray:
     """q0: identity orientations, centres uniform in the region above its floor (may overlap).
 
-    layer_height: m, the band of centre heights above r (default two mean diameters).
+    layer_height: m, the band of centre heights above r (default one mean diameter).
     """
     lo, hi = pile.region
     r = pile.radii[:, None]
-    band = 4.0 * float(pile.radii.mean()) if layer_height is None else layer_height
+    band = 2.0 * float(pile.radii.mean()) if layer_height is None else layer_height
     p = rng.uniform(lo + r, np.maximum(hi - r, lo + r))
     p[:, 2] = lo[2] + pile.radii + rng.uniform(0.0, band, len(pile.radii))
     return poses_to_q(pile, p)
@@ -279,3 +279,45 @@ def simulate_drift(pile: SpherePile, q: np.ndarray, duration: float = 1.0) -> Dr
     d = np.linalg.norm(end - start, axis=1)
     blew = not np.all(np.isfinite(d))
     return Drift(float(np.max(d)) if not blew else math.inf, d, blew, time.perf_counter() - t0)
+
+
+def verify_equilibrium(pile: SpherePile, q: np.ndarray, gap_tol: float = 1e-3):
+    """Independent check of a configuration: take every geometry pair within ``gap_tol`` (m)
+    as a point contact (SceneGraph witness points and normal), friction from the scenario,
+    and ask ``equilibrium.solve_equilibrium`` (exact cones) for forces that hold every sphere.
+
+    Returns (EquilibriumResult, Contacts or None when no pair is that close).
+    """
+    from binpick.contact.equilibrium import WORLD, Bodies, Contacts, solve_equilibrium
+
+    context = pile.diagram.CreateDefaultContext()
+    pile.plant.SetPositions(pile.plant.GetMyMutableContextFromRoot(context), q)
+    query = pile.scene_graph.get_query_output_port().Eval(
+        pile.scene_graph.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    ours = {int(b.index()): i for i, b in enumerate(pile.bodies)}
+
+    def index_of(geometry_id) -> int:
+        body = pile.plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
+        return ours.get(int(body.index()), WORLD)
+
+    a, b, p, n = [], [], [], []
+    for pair in query.ComputeSignedDistancePairwiseClosestPoints(gap_tol):
+        ia, ib = index_of(pair.id_A), index_of(pair.id_B)
+        if ia == ib:
+            continue
+        X_WA = query.GetPoseInWorld(pair.id_A)
+        X_WB = query.GetPoseInWorld(pair.id_B)
+        p_WCa, p_WCb = X_WA.multiply(pair.p_ACa), X_WB.multiply(pair.p_BCb)
+        a.append(ia)
+        b.append(ib)
+        p.append(0.5 * (p_WCa + p_WCb))
+        n.append(-np.asarray(pair.nhat_BA_W))  # from A into B
+    bodies = Bodies(pile.masses, centres(pile, q))
+    if not a:
+        from binpick.contact.equilibrium import EquilibriumResult
+
+        return EquilibriumResult(SolveStatus.INFEASIBLE, np.zeros((0, 3)), np.zeros(0), "none",
+                                 0.0, float("nan"), "no contacts within gap_tol"), None
+    contacts = Contacts(a, b, np.array(p), np.array(n), pile.scenario.physics.static_friction)
+    return solve_equilibrium(bodies, contacts), contacts
