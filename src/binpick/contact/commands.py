@@ -19,6 +19,11 @@ DEMO_SIZES = {"box": (0.1, 0.1, 0.1), "sphere": (0.05,), "cylinder": (0.05, 0.1)
 DEMO_DENSITY = 500.0  # kg/m^3
 
 
+def _say(text: str) -> None:
+    """CLI output (library modules log instead)."""
+    sys.stdout.write(text + "\n")
+
+
 def _nonneg_float(text: str) -> float:
     try:
         v = float(text)
@@ -71,7 +76,7 @@ def _finish_viewer(args, meshcat) -> None:
         from binpick.config import write_text
 
         write_text(args.record, meshcat.StaticHtml())
-        print(f"replay: {args.record}")
+        _say(f"replay: {args.record}")
     if args.meshcat and sys.stdin.isatty():
         input("Meshcat is serving; press Enter to exit. ")
 
@@ -89,7 +94,7 @@ def _wrench(args: argparse.Namespace) -> int:
     pair = ContactSet([[half, 0.0, 0.0], [-half, 0.0, 0.0]], [[-1.0, 0, 0], [1.0, 0, 0]],
                       args.mu)
     soft = ContactSet(pair.p_FC, pair.n_F, args.mu, args.torsion)
-    print(f"friction cone: mu {args.mu}, half-angle {np.degrees(np.arctan(args.mu)):.1f} deg, "
+    _say(f"friction cone: mu {args.mu}, half-angle {np.degrees(np.arctan(args.mu)):.1f} deg, "
           f"{args.edges} edges (inscribed)")
     rows = []
     for label, cs in (("one contact", one), ("two contacts", pair),
@@ -101,12 +106,12 @@ def _wrench(args: argparse.Namespace) -> int:
             rank = np.linalg.matrix_rank(W, tol=1e-9)
             rows.append((label, frame, len(W), rank_f, rank_t, rank, W))
         fc = force_closure(cs, edges=args.edges, p_FP=np.zeros(3), torque_scale=half)
-        print(f"{label}: force closure {fc.force_closure}, epsilon {fc.epsilon:.4f} "
+        _say(f"{label}: force closure {fc.force_closure}, epsilon {fc.epsilon:.4f} "
               f"(torque / {half} m), rank {fc.rank}, {fc.solver}")
-    print(f"{'contacts':40s} {'about':8s} {'gens':>4s} {'rank f':>6s} {'rank tau':>8s} "
+    _say(f"{'contacts':40s} {'about':8s} {'gens':>4s} {'rank f':>6s} {'rank tau':>8s} "
           f"{'rank':>4s}")
     for label, frame, k, rf, rt, r, _ in rows:
-        print(f"{label:40s} {frame:8s} {k:4d} {rf:6d} {rt:8d} {r:4d}")
+        _say(f"{label:40s} {frame:8s} {k:4d} {rf:6d} {rt:8d} {r:4d}")
     meshcat = make_meshcat_from_args(args)
     if meshcat is not None:
         _draw_wrench(meshcat, one, pair, args.edges, half)
@@ -162,26 +167,26 @@ def _equilibrium(args: argparse.Namespace) -> int:
     q0 = random_initial_q(pile, scenario.rng(7))
     result = solve_pile(pile, q0, solver=args.solver,
                         tol=EquilibriumTolerances(complementarity=args.tol))
-    print(f"{args.spheres} spheres, mu {args.mu}, {args.container}, seed {scenario.seed}: "
+    _say(f"{args.spheres} spheres, mu {args.mu}, {args.container}, seed {scenario.seed}: "
           f"{result.status.value} ({result.message}) by {result.solver} in "
           f"{result.solve_time:.3f} s (setup {result.setup_time:.3f} s)")
     p = centres(pile, result.q)
     for i, (c, r, c0) in enumerate(zip(p, pile.radii, centres(pile, q0))):
-        print(f"  sphere {i}: r {r * 1e3:.1f} mm, centre {np.round(c, 4).tolist()} "
+        _say(f"  sphere {i}: r {r * 1e3:.1f} mm, centre {np.round(c, 4).tolist()} "
               f"(moved {np.linalg.norm(c - c0) * 1e3:.1f} mm from the sample)")
     names = {int(b.index()): f"sphere {i}" for i, b in enumerate(pile.bodies)}
     weight = float(pile.masses.sum() * 9.81)
     # The relaxed complementarity lets small forces act across gaps; show the ones that matter.
     shown = [w for w in result.wrenches if np.linalg.norm(w.F_Cb_W[3:]) > 0.01 * weight]
-    print(f"  {len(result.wrenches)} nonzero contact wrenches, {len(shown)} above 1% of the "
+    _say(f"  {len(result.wrenches)} nonzero contact wrenches, {len(shown)} above 1% of the "
           "weight:")
     for w in shown:
         a, b = names.get(w.body_a, "world/bin"), names.get(w.body_b, "world/bin")
-        print(f"  contact {a} -> {b} at {np.round(w.p_WC, 4).tolist()}: "
+        _say(f"  contact {a} -> {b} at {np.round(w.p_WC, 4).tolist()}: "
               f"f {np.round(w.F_Cb_W[3:], 4).tolist()} N")
-    print(f"  weight {weight:.4f} N; penetration {max_penetration(pile, result.q) * 1e3:.3f} mm")
+    _say(f"  weight {weight:.4f} N; penetration {max_penetration(pile, result.q) * 1e3:.3f} mm")
     check, contacts = verify_equilibrium(pile, result.q)
-    print(f"  independent check (contacts within 1 mm, exact friction cones): "
+    _say(f"  independent check (contacts within 1 mm, exact friction cones): "
           f"{'holds' if check.in_equilibrium else 'does not hold'} "
           f"({0 if contacts is None else len(contacts)} contacts, {check.solver})")
     meshcat = make_meshcat_from_args(args)
@@ -198,7 +203,7 @@ def _equilibrium(args: argparse.Namespace) -> int:
                         [w.F_Cb_W[3:] for w in shown], 0.05)
     if args.drift_time > 0:
         drift = simulate_drift(view, result.q, args.drift_time)
-        print(f"  simulated {args.drift_time} s from the solution: max drift "
+        _say(f"  simulated {args.drift_time} s from the solution: max drift "
               f"{drift.max_displacement * 1e3:.2f} mm"
               + (" (blew up)" if drift.blew_up else ""))
     _finish_viewer(args, meshcat)
@@ -272,23 +277,23 @@ def _contact(args: argparse.Namespace) -> int:
 
     meshcat = make_meshcat_from_args(args)
     results, _ = contact_demo(args.shapes, args.model, args.depth, meshcat)
-    print(f"{args.shapes[1]} pressed {args.depth * 1e3:.1f} mm into a fixed {args.shapes[0]} "
+    _say(f"{args.shapes[1]} pressed {args.depth * 1e3:.1f} mm into a fixed {args.shapes[0]} "
           f"({args.model} contact):")
     n_point, n_hydro = results.num_point_pair_contacts(), results.num_hydroelastic_contacts()
     for i in range(n_point):
         info = results.point_pair_contact_info(i)
         pp = info.point_pair()
-        print(f"  point contact at {np.round(info.contact_point(), 4).tolist()}: depth "
+        _say(f"  point contact at {np.round(info.contact_point(), 4).tolist()}: depth "
               f"{pp.depth * 1e3:.2f} mm, force on B {np.round(info.contact_force(), 3).tolist()} N")
     for i in range(n_hydro):
         info = results.hydroelastic_contact_info(i)
         surface = info.contact_surface()
         F = info.F_Ac_W()
-        print(f"  hydroelastic patch: area {surface.total_area() * 1e4:.2f} cm^2, centroid "
+        _say(f"  hydroelastic patch: area {surface.total_area() * 1e4:.2f} cm^2, centroid "
               f"{np.round(surface.centroid(), 4).tolist()}, force "
               f"{np.round(F.translational(), 3).tolist()} N, moment "
               f"{np.round(F.rotational(), 4).tolist()} N m")
     if n_point + n_hydro == 0:
-        print("  no contact (depth 0 or the pair is filtered)")
+        _say("  no contact (depth 0 or the pair is filtered)")
     _finish_viewer(args, meshcat)
     return 0
