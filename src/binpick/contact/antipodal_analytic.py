@@ -161,8 +161,9 @@ def find_antipodal_pairs(shape: AnalyticShape, *, starts: int = 24, min_width: f
     s1 = prog.NewContinuousVariables(shape.dim, "s1")
     s2 = prog.NewContinuousVariables(shape.dim, "s2")
     x = np.concatenate([s1, s2])
-    d = shape.point(s1) - shape.point(s2)
-    E = 0.5 * d.dot(d)
+    with np.errstate(invalid="ignore"):  # numpy probes symbolic object arrays for nan
+        d = shape.point(s1) - shape.point(s2)
+        E = 0.5 * d.dot(d)
     grad = sym.Jacobian([E], x)[0]
     hess = sym.Jacobian(grad, x)
     for g in grad:

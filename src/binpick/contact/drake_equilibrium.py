@@ -100,7 +100,8 @@ def solve_static_equilibrium(diagram, plant, q0: np.ndarray, *, ignored_pairs=()
     for index in plant.GetFloatingBaseBodies():
         start = plant.get_body(index).floating_positions_start()
         quat = q[start:start + 4]
-        prog.AddConstraint(quat.dot(quat) == 1.0)
+        with np.errstate(invalid="ignore"):  # numpy probes symbolic object arrays for nan
+            prog.AddConstraint(quat.dot(quat) == 1.0)
         weights[start:start + 4] = tol.quaternion_weight
     prog.AddQuadraticErrorCost(np.diag(weights), q0, q)
     prog.SetInitialGuess(q, q0)

@@ -23,7 +23,7 @@ def _sphere(o, d, r):
     disc = b * b - c
     hit = disc >= 0
     t = np.where(hit, -b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
-    n = (o + t[:, None] * d) / r
+    n = (o + np.where(hit, t, 0.0)[:, None] * d) / r
     return _outside_only(t, hit, n, c <= 0)
 
 
@@ -133,7 +133,9 @@ def first_hit(spec: ObjectSpec, X_WO, p_W, d_W):
         R, p = X_WS[:3, :3], X_WS[:3, 3]
         t, n_S = shape_hit(shape, (p_W - p) @ R, d_W @ R)
         better = t < best_t
+        n_S = np.where(better[:, None], n_S, 0.0)
         best_t = np.where(better, t, best_t)
         best_n = np.where(better[:, None], n_S @ R.T, best_n)
-    hit_W = np.where(np.isfinite(best_t)[:, None], p_W + best_t[:, None] * d_W, np.nan)
+    found = np.isfinite(best_t)
+    hit_W = np.where(found[:, None], p_W + np.where(found, best_t, 0.0)[:, None] * d_W, np.nan)
     return best_t, hit_W, best_n
