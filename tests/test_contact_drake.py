@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import binpick.cli as cli
-from binpick.contact.commands import add_parsers, contact_demo
+from binpick.contact.commands import contact_demo
 from binpick.contact.drake_equilibrium import (
     centres,
     max_penetration,
@@ -66,12 +66,7 @@ def test_contact_demo_reports_point_and_hydroelastic_contact():
 
 
 def _run(argv, capsys):
-    parsers = list(cli.PARSERS)
-    cli.PARSERS.append(add_parsers)
-    try:
-        code = cli.main(argv)
-    finally:
-        cli.PARSERS[:] = parsers
+    code = cli.main(argv)
     return code, capsys.readouterr()
 
 

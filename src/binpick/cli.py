@@ -194,14 +194,19 @@ def _objects(args: argparse.Namespace) -> int:
 # Each entry adds subparsers to ``sub`` and binds them with set_defaults(func=...).
 # Areas keep their own commands in ``binpick.<area>.commands.add_parsers``.
 PARSERS = [_scene_parser, _objects_parser]
+AREA_COMMANDS = ["binpick.contact.commands"]
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="binpick", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    import importlib
+
     for add in PARSERS:
         add(sub)
+    for module in AREA_COMMANDS:
+        importlib.import_module(module).add_parsers(sub)
     return parser
 
 

@@ -251,7 +251,7 @@ def contact_demo(shapes, model: str = "hydroelastic", depth: float = 0.005, mesh
     # Unsampled ports: contact results come from the current state, with no step taken.
     config.use_sampled_output_ports = False
     plant, scene_graph = AddMultibodyPlant(config, builder)
-    a = add_object(plant, _demo_object(shapes[0]), physics, "fixed")
+    a = add_object(plant, _demo_object(shapes[0]), physics, "fixed", free=False)
     b = add_object(plant, _demo_object(shapes[1]), physics, "free")
     plant.WeldFrames(plant.world_frame(), a.body_frame(), RigidTransform())
     plant.Finalize()

@@ -25,6 +25,7 @@ import numpy as np
 from pydrake.geometry import HalfSpace
 from pydrake.math import RigidTransform
 from pydrake.multibody.optimization import StaticEquilibriumProblem
+from pydrake.multibody.tree import QuaternionFloatingJoint
 from pydrake.solvers import IpoptSolver, SnoptSolver
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -32,6 +33,7 @@ from pydrake.systems.framework import DiagramBuilder
 from binpick.config import load_scenario
 from binpick.contact.results import SolveStatus, status_of
 from binpick.errors import ScenarioError
+from binpick.models.register import free_joint
 
 log = logging.getLogger(__name__)
 
@@ -97,8 +99,10 @@ def solve_static_equilibrium(diagram, plant, q0: np.ndarray, *, ignored_pairs=()
     prog = problem.get_mutable_prog()
     q = problem.q_vars()
     weights = np.ones(len(q))
-    for index in plant.GetFloatingBaseBodies():
-        start = plant.get_body(index).floating_positions_start()
+    free_joints = [plant.get_joint(j) for j in plant.GetJointIndices()
+                   if plant.get_joint(j).type_name() == QuaternionFloatingJoint.kTypeName]
+    for joint in free_joints:
+        start = joint.position_start()
         quat = q[start:start + 4]
         with np.errstate(invalid="ignore"):  # numpy probes symbolic object arrays for nan
             prog.AddConstraint(quat.dot(quat) == 1.0)
@@ -227,14 +231,14 @@ def poses_to_q(pile: SpherePile, p_WO: np.ndarray, quat_WO: np.ndarray | None = 
     q = np.zeros(pile.plant.num_positions())
     quat = np.tile([1.0, 0.0, 0.0, 0.0], (len(pile.bodies), 1)) if quat_WO is None else quat_WO
     for body, p, w in zip(pile.bodies, p_WO, quat):
-        start = body.floating_positions_start()
+        start = free_joint(pile.plant, body).position_start()
         q[start:start + 4], q[start + 4:start + 7] = w, p
     return q
 
 
 def centres(pile: SpherePile, q: np.ndarray) -> np.ndarray:
     """(N, 3) m, sphere centres in W for plant positions q."""
-    idx = np.array([b.floating_positions_start() for b in pile.bodies])
+    idx = np.array([free_joint(pile.plant, b).position_start() for b in pile.bodies])
     return np.asarray(q)[idx[:, None] + np.arange(4, 7)]
 
 

@@ -165,3 +165,17 @@ def add_bin(plant: MultibodyPlant, bin_: BinGeometry, physics: PhysicsSpec) -> R
         plant.RegisterVisualGeometry(body, X_BP, Box(*piece.size), piece.name, BIN_COLOR)
     plant.WeldFrames(plant.world_frame(), body.body_frame(), bin_.X_WB)
     return body
+
+
+def free_joint(plant: MultibodyPlant, body: RigidBody):
+    """The joint that moves ``body`` (its 6-DoF free joint for objects).
+
+    Objects get an explicit QuaternionFloatingJoint (for its damping), so
+    Drake's floating-base accessors (floating_positions_start) do not apply;
+    position_start() of this joint has the same layout (qw, qx, qy, qz, x, y, z).
+    """
+    for index in plant.GetJointIndices(body.model_instance()):
+        joint = plant.get_joint(index)
+        if joint.child_body().index() == body.index():
+            return joint
+    raise LookupError(f"body {body.name()} has no inboard joint")

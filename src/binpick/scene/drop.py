@@ -88,9 +88,11 @@ def build_scene_plant(scenario: Scenario, objects: list[ObjectSpec], *, meshcat=
         return ScenePlant(None, plant, scene_graph, bins, bodies, joints)
     plant.Finalize()
     if meshcat is not None:
+        from binpick.contact.visualize import add_contact_visualizer
         from binpick.viz.meshcat import add_visualizer
 
         add_visualizer(builder, scene_graph, meshcat)
+        add_contact_visualizer(builder, plant, meshcat)
     return ScenePlant(builder.Build(), plant, scene_graph, bins, bodies, joints)
 
 
