@@ -1,0 +1,177 @@
+"""The perception pipeline: per camera crop -> normals toward the camera, then merge -> voxels.
+
+The order matters: normals are estimated on each camera's full-resolution
+cloud (before merging, so neighbourhoods never mix views, and before
+down-sampling, so they use every return), and each is flipped toward the
+camera that saw it.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from binpick.config import Scenario
+from binpick.models.bins import station_bins
+from binpick.perception.cloud import ProcessedCloud
+from binpick.perception.crop import crop_box_W, crop_mask
+from binpick.perception.depth import DepthPoints, back_project, rotate_vectors
+from binpick.perception.downsample import merge, voxel_downsample
+from binpick.perception.noise import add_depth_noise
+from binpick.perception.normals import NormalEstimate, depth_image_normals, pca_normals
+from binpick.perception.rig import CameraImage, RenderedScene, build_rendered_scene
+from binpick.perception.spec import NormalSpec, PerceptionSpec
+
+log = logging.getLogger(__name__)
+
+# The scenario seed's stream for sensor noise (scene generation uses 0 and 1).
+STREAM_NOISE = 10
+STAGES = ("noise", "back_project", "crop", "normals", "merge", "downsample")
+
+STATUS_OK = "ok"
+STATUS_NO_POINTS = "no_points"  # no camera returned any valid depth
+STATUS_EMPTY_CROP = "empty_crop"  # points exist, none inside the crop box
+STATUS_NO_NORMALS = "no_normals"  # cropped points exist, none with enough neighbours
+
+
+@dataclass
+class CameraStage:
+    """One camera's intermediate results, in W.
+
+    raw: (N, 3) every valid return; cropped: (M, 3) those inside the crop box;
+    cloud: the cropped points with normals (points without a normal removed).
+    nonfinite, out_of_range: depths dropped; no_normal: cropped points dropped.
+    """
+
+    name: str
+    camera: int
+    X_WC: np.ndarray
+    raw: np.ndarray
+    cropped: np.ndarray
+    cloud: ProcessedCloud
+    nonfinite: int = 0
+    out_of_range: int = 0
+    no_normal: int = 0
+
+
+@dataclass
+class PipelineResult:
+    """The processed cloud plus every intermediate stage and per-stage wall times (ms)."""
+
+    cloud: ProcessedCloud
+    merged: ProcessedCloud
+    cameras: list[CameraStage]
+    crop_box: tuple[np.ndarray, np.ndarray]
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    render_ms: float = 0.0
+
+    @property
+    def status(self) -> str:
+        return self.cloud.status
+
+    @property
+    def processing_ms(self) -> float:
+        return float(sum(self.timings_ms.values()))
+
+
+def estimate_normals(points: DepthPoints, keep: np.ndarray, image: CameraImage,
+                     spec: NormalSpec) -> NormalEstimate:
+    """Normals in W of the valid points selected by ``keep`` (a mask over ``points.p_W``)."""
+    if spec.method == "pca":
+        return pca_normals(points.p_W[keep], image.p_WC, k=spec.k, radius=spec.radius)
+    est = depth_image_normals(points.depth, points.valid, points.pixels[keep],
+                              image.intrinsics, spec.window, spec.depth_jump)
+    return NormalEstimate(rotate_vectors(image.X_WC[:3, :3], est.normals), est.curvature,
+                          est.ok, est.eigenvalues)
+
+
+def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
+                   crop_box: tuple[np.ndarray, np.ndarray],
+                   rng: np.random.Generator | None = None) -> PipelineResult:
+    """Run the pipeline on one bin's camera images.
+
+    crop_box: (lower, upper) m in W. rng: needed only when ``spec.noise.enabled``.
+    An empty result is a status on the cloud plus a logged warning, never an exception.
+    """
+    if spec.noise.enabled and rng is None:
+        rng = np.random.default_rng(0)
+        log.warning("noise enabled without an rng; using default_rng(0)")
+    lower, upper = (np.asarray(v, float) for v in crop_box)
+    t = dict.fromkeys(STAGES, 0.0)
+    stages: list[CameraStage] = []
+    for image in images:
+        t0 = time.perf_counter()
+        depth = add_depth_noise(image.depth, spec.noise, rng) if spec.noise.enabled \
+            else image.depth
+        t1 = time.perf_counter()
+        points = back_project(image, depth, spec.pixel_stride)
+        t2 = time.perf_counter()
+        keep = crop_mask(points.p_W, lower, upper)
+        cropped = points.p_W[keep]
+        t3 = time.perf_counter()
+        est = estimate_normals(points, keep, image, spec.normals)
+        cloud = ProcessedCloud(cropped[est.ok], est.normals[est.ok], est.curvature[est.ok],
+                               np.full(int(est.ok.sum()), image.camera))
+        t4 = time.perf_counter()
+        t["noise"] += t1 - t0
+        t["back_project"] += t2 - t1
+        t["crop"] += t3 - t2
+        t["normals"] += t4 - t3
+        if points.nonfinite:
+            log.info("%s: dropped %d NaN/inf depths", image.name, points.nonfinite)
+        if len(points.p_W) == 0:
+            log.warning("%s sees nothing (no valid depth)", image.name)
+        elif len(cropped) == 0:
+            log.warning("%s: no points inside the crop box", image.name)
+        stages.append(CameraStage(image.name, image.camera, image.X_WC, points.p_W, cropped,
+                                  cloud, points.nonfinite, points.out_of_range,
+                                  int(len(cropped) - est.ok.sum())))
+    t5 = time.perf_counter()
+    status = _status(stages)
+    merged = merge([s.cloud for s in stages], status)
+    t6 = time.perf_counter()
+    final = voxel_downsample(merged, spec.voxel_size) if not merged.empty else merged
+    t7 = time.perf_counter()
+    t["merge"], t["downsample"] = t6 - t5, t7 - t6
+    if final.empty:
+        log.warning("perception produced an empty cloud: %s", status)
+    return PipelineResult(final, merged, stages, (lower, upper),
+                          {k: 1e3 * v for k, v in t.items()})
+
+
+def _status(stages: list[CameraStage]) -> str:
+    if not stages or all(len(s.raw) == 0 for s in stages):
+        return STATUS_NO_POINTS
+    if all(len(s.cropped) == 0 for s in stages):
+        return STATUS_EMPTY_CROP
+    if all(s.cloud.empty for s in stages):
+        return STATUS_NO_NORMALS
+    return STATUS_OK
+
+
+def bin_crop_box(scenario: Scenario, bin_index: int) -> tuple[np.ndarray, np.ndarray]:
+    """The crop box in W of station bin ``bin_index``."""
+    return crop_box_W(station_bins(scenario.scene.bin)[bin_index], scenario.perception.crop)
+
+
+def perceive(state, bin_index: int | None = None, *, scenario: Scenario | None = None,
+             rendered: RenderedScene | None = None) -> PipelineResult:
+    """Render ``state`` with the scenario's cameras and run the pipeline for one bin.
+
+    bin_index: default the scene's receiving bin. ``rendered`` reuses a built
+    diagram (see ``build_rendered_scene``); its render time is reported separately.
+    """
+    rendered = rendered or build_rendered_scene(state, scenario=scenario)
+    scenario = rendered.rig.scenario
+    b = scenario.scene.bin_index if bin_index is None else bin_index
+    t0 = time.perf_counter()
+    images = rendered.capture(b)
+    render_ms = 1e3 * (time.perf_counter() - t0)
+    result = process_images(images, scenario.perception, bin_crop_box(scenario, b),
+                            scenario.rng(STREAM_NOISE))
+    result.render_ms = render_ms
+    return result
