@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -54,3 +55,27 @@ class ProcessedCloud:
     @classmethod
     def empty_cloud(cls, status: str) -> ProcessedCloud:
         return cls(np.zeros((0, 3)), np.zeros((0, 3)), status=status)
+
+    def save(self, path) -> Path:
+        """Write an ``.npz`` (xyz, normals, curvature, camera, status); OutputError on failure."""
+        from binpick.errors import OutputError
+
+        path = Path(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with path.open("wb") as f:
+                np.savez(f, xyz=self.xyz, normals=self.normals, curvature=self.curvature,
+                         camera=self.camera, status=np.array(self.status))
+        except OSError as e:
+            raise OutputError(f"cannot write cloud {str(path)!r}: {e.strerror}") from None
+        return path
+
+    @classmethod
+    def load(cls, path) -> ProcessedCloud:
+        """Read a cloud written by ``save``; ScenarioError if it is not one."""
+        try:
+            with np.load(path) as data:
+                return cls(data["xyz"], data["normals"], data["curvature"], data["camera"],
+                           str(data["status"]))
+        except (OSError, KeyError, ValueError) as e:
+            raise ScenarioError(f"cloud file {str(path)!r} cannot be read: {e}") from None
