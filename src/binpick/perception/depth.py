@@ -8,12 +8,14 @@ import numpy as np
 
 from binpick.perception.rig import CameraImage, Intrinsics
 
+_CHUNK = 8192
+
 
 @dataclass(frozen=True)
 class DepthPoints:
     """A camera's back-projected depth image.
 
-    depth: (H, W) float64, m, the depth used (0 where invalid).
+    depth: (H, W) float32, m, the depth used (0 where invalid).
     valid: (H, W) bool, a finite depth inside the camera's depth range.
     p_W: (N, 3) float, m, the valid points in W, in row-major pixel order.
     pixels: (N,) int, flat pixel index (v * W + u) of each row of p_W.
@@ -78,14 +80,18 @@ def back_project(image: CameraImage, depth: np.ndarray | None = None,
     lo, hi = image.depth_range
     with np.errstate(invalid="ignore"):
         valid = finite & (depth >= lo) & (depth <= hi)
-    z = np.where(valid, depth, 0.0).astype(np.float64)
+    z = np.where(valid, depth, np.float32(0.0))
     if stride > 1:
         sampled = np.zeros_like(valid)
         sampled[::stride, ::stride] = valid[::stride, ::stride]
         pixels = np.flatnonzero(sampled)
     else:
         pixels = np.flatnonzero(valid)
-    p_W = transform_points(image.X_WC, pixels_to_points_C(z, pixels, image.intrinsics))
+    p_W = np.empty((len(pixels), 3))
+    for i in range(0, len(pixels), _CHUNK):  # blocks: see normals.CHUNK
+        sl = slice(i, i + _CHUNK)
+        p_W[sl] = transform_points(image.X_WC, pixels_to_points_C(z, pixels[sl],
+                                                                  image.intrinsics))
     n_finite = int(np.count_nonzero(finite))
     return DepthPoints(z, valid, p_W, pixels, int(depth.size - n_finite),
                        n_finite - int(np.count_nonzero(valid)))

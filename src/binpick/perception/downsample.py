@@ -8,6 +8,7 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.perception.cloud import ProcessedCloud
+from binpick.perception.normals import _chunks
 
 
 def merge(clouds: Sequence[ProcessedCloud], status: str = "ok") -> ProcessedCloud:
@@ -43,9 +44,11 @@ def voxel_index(xyz: np.ndarray, voxel_size: float) -> tuple[np.ndarray, int]:
         raise ScenarioError(f"voxel_size={voxel_size} gives {extent} cells; expected a coarser "
                             "voxel or a smaller cloud")
     ex = extent.astype(np.int64)
-    cell = np.floor(xyz / voxel_size - lo).astype(np.int64)
-    np.clip(cell, 0, ex - 1, out=cell)  # guards the floor() of values on a cell boundary
-    key = (cell[:, 0] * ex[1] + cell[:, 1]) * ex[2] + cell[:, 2]
+    key = np.empty(len(xyz), dtype=np.int64)
+    for sl in _chunks(len(xyz)):
+        cell = np.floor(xyz[sl] / voxel_size - lo).astype(np.int64)
+        np.clip(cell, 0, ex - 1, out=cell)  # guards the floor() of values on a cell boundary
+        key[sl] = (cell[:, 0] * ex[1] + cell[:, 1]) * ex[2] + cell[:, 2]
     n_cells = int(np.prod(ex))
     if n_cells <= _DENSE_CELLS_PER_POINT * len(xyz) + 1024:
         occupied = np.bincount(key, minlength=n_cells) > 0
@@ -65,12 +68,16 @@ def voxel_downsample(cloud: ProcessedCloud, voxel_size: float) -> ProcessedCloud
         return ProcessedCloud.empty_cloud(cloud.status if cloud.status != "ok" else "no_points")
     inverse, n_vox = voxel_index(cloud.xyz, voxel_size)
     counts = np.bincount(inverse, minlength=n_vox)
-
-    def mean(values: np.ndarray) -> np.ndarray:
-        return np.bincount(inverse, weights=values, minlength=n_vox) / counts
-
-    xyz = np.stack([mean(cloud.xyz[:, i]) for i in range(3)], axis=1)
-    normals = np.stack([mean(cloud.normals[:, i]) for i in range(3)], axis=1)
+    # Per-voxel sums of xyz, normals, curvature, accumulated in blocks (see normals.CHUNK).
+    values = (cloud.xyz, cloud.normals, cloud.curvature[:, None])
+    sums = np.zeros((7, n_vox))
+    for sl in _chunks(len(inverse)):
+        inv = inverse[sl]
+        block = np.concatenate([v[sl] for v in values], axis=1)
+        for j in range(7):
+            sums[j] += np.bincount(inv, weights=block[:, j], minlength=n_vox)
+    sums /= counts
+    xyz, normals = sums[0:3].T.copy(), sums[3:6].T.copy()
     norm = np.linalg.norm(normals, axis=1)
     # Opposite normals in one voxel (a thin wall seen from both sides) cancel: keep the first.
     first = np.zeros(n_vox, dtype=np.int64)
@@ -79,7 +86,7 @@ def voxel_downsample(cloud: ProcessedCloud, voxel_size: float) -> ProcessedCloud
     normals[cancelled] = cloud.normals[first[cancelled]]
     norm[cancelled] = 1.0
     normals /= norm[:, None]
-    curvature = mean(cloud.curvature)
+    curvature = sums[6]
     n_cam = int(cloud.camera.max()) + 2  # camera -1 (unknown) maps to column 0
     votes = np.bincount(inverse * n_cam + (cloud.camera + 1), minlength=n_vox * n_cam)
     camera = votes.reshape(n_vox, n_cam).argmax(axis=1) - 1

@@ -27,6 +27,14 @@ from binpick.errors import ScenarioError
 MIN_NEIGHBOURS = 3
 # Relative size below which a cross product counts as zero (a degenerate covariance).
 _DEGENERATE = 1e-12
+# Points per block in per-point arithmetic. Blocks this small keep numpy's temporaries
+# in reused heap memory; whole-cloud temporaries (0.1-4 MB) are fresh pages every time,
+# and on a VM the page faults cost more than the arithmetic (3-10x measured).
+CHUNK = 8192
+
+
+def _chunks(n: int, size: int = CHUNK):
+    return (slice(i, min(i + size, n)) for i in range(0, n, size))
 
 
 @dataclass(frozen=True)
@@ -42,6 +50,18 @@ class NormalEstimate:
 
 
 def sym3_eigen_smallest(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-form eigen-decomposition of many symmetric 3x3 matrices (see ``_sym3``)."""
+    c = np.asarray(c, dtype=np.float64)
+    if c.ndim == 3:
+        c = np.stack([c[:, 0, 0], c[:, 0, 1], c[:, 0, 2], c[:, 1, 1], c[:, 1, 2], c[:, 2, 2]],
+                     axis=1)
+    eig, vec = np.empty((len(c), 3)), np.empty((len(c), 3))
+    for sl in _chunks(len(c)):
+        eig[sl], vec[sl] = _sym3(c[sl])
+    return eig, vec
+
+
+def _sym3(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closed-form eigen-decomposition of many symmetric 3x3 matrices.
 
     c: (N, 6) as (xx, xy, xz, yy, yz, zz), or (N, 3, 3).
@@ -51,10 +71,6 @@ def sym3_eigen_smallest(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     component-wise on (N,) arrays, which is several times faster than
     ``np.linalg.eigh`` on (N, 3, 3).
     """
-    c = np.asarray(c, dtype=np.float64)
-    if c.ndim == 3:
-        c = np.stack([c[:, 0, 0], c[:, 0, 1], c[:, 0, 2], c[:, 1, 1], c[:, 1, 2], c[:, 2, 2]],
-                     axis=1)
     a00, a01, a02, a11, a12, a22 = (np.ascontiguousarray(c[:, i]) for i in range(6))
     q = (a00 + a11 + a22) / 3.0
     b00, b11, b22 = a00 - q, a11 - q, a22 - q
@@ -130,23 +146,26 @@ def pca_normals(p: np.ndarray, p_camera: np.ndarray, k: int = 30,
     tree = cKDTree(q, balanced_tree=False, compact_nodes=False)
     dist, idx = tree.query(q, k=k_eff, distance_upper_bound=radius, workers=workers)
     dist, idx = dist.reshape(n_pts, k_eff), idx.reshape(n_pts, k_eff)
-    w = np.isfinite(dist)
-    padded = np.vstack([q, np.zeros((1, 3))])  # index n_pts marks "no neighbour"
-    nb = padded[idx]  # (N, k, 3)
-    count = w.sum(axis=1)
-    mean = nb.sum(axis=1) / np.maximum(count, 1)[:, None]
-    d = (nb - mean[:, None, :]) * w[..., None]
-    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
-    cov = np.stack([(dx * dx).sum(1), (dx * dy).sum(1), (dx * dz).sum(1),
-                    (dy * dy).sum(1), (dy * dz).sum(1), (dz * dz).sum(1)], axis=1)
-    cov /= np.maximum(count, 1)[:, None]
+    cov = np.empty((n_pts, 6))
+    count = np.empty(n_pts)
+    qx, qy, qz = (np.append(q[:, i], 0.0) for i in range(3))  # index n_pts: "no neighbour"
+    for sl in _chunks(n_pts, max(CHUNK // k_eff, 64)):
+        w = np.isfinite(dist[sl])
+        nb = idx[sl]
+        c = w.sum(axis=1)
+        x, y, z = qx[nb], qy[nb], qz[nb]
+        mx, my, mz = (v.sum(axis=1) / np.maximum(c, 1) for v in (x, y, z))
+        x, y, z = (x - mx[:, None]) * w, (y - my[:, None]) * w, (z - mz[:, None]) * w
+        cov[sl] = np.stack([(x * x).sum(1), (x * y).sum(1), (x * z).sum(1), (y * y).sum(1),
+                            (y * z).sum(1), (z * z).sum(1)], axis=1) / np.maximum(c, 1)[:, None]
+        count[sl] = c
     eig, n = sym3_eigen_smallest(cov)
     toward = np.asarray(p_camera, float) - p
     return _finish(eig, n, count >= MIN_NEIGHBOURS, toward)
 
 
 def depth_image_normals(depth: np.ndarray, valid: np.ndarray, pixels: np.ndarray,
-                        intrinsics, window: int = 2, depth_jump: float = 5.0) -> NormalEstimate:
+                        intrinsics, window: int = 3, depth_jump: float = 5.0) -> NormalEstimate:
     """Normals in camera frame C at ``pixels`` from a (2 window + 1)^2 pixel neighbourhood.
 
     depth: (H, W) m along C's +z; valid: (H, W) bool; pixels: (N,) flat indices of the
@@ -186,31 +205,39 @@ def depth_image_normals(depth: np.ndarray, valid: np.ndarray, pixels: np.ndarray
     size = 2 * window + 1
     sums = ndimage.uniform_filter(channels, size=(1, size, size), mode="constant")
     s = sums.reshape(10, -1)[:, sub_pixels]  # means over the window; ratios are what matter
-    s0 = s[0]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        m = s[1:4] / s0
-        cov = np.stack([s[4] - m[0] * m[0] * s0, s[5] - m[0] * m[1] * s0,
-                        s[6] - m[0] * m[2] * s0, s[7] - m[1] * m[1] * s0,
-                        s[8] - m[1] * m[2] * s0, s[9] - m[2] * m[2] * s0], axis=1) / s0[:, None]
-    count = np.rint(s0 * size * size)
-
-    # Windows with a depth jump are redone with the far side left out.
-    zc = sub_p[..., 2].reshape(-1)[sub_pixels]
-    z_hi = ndimage.maximum_filter(np.where(sub_valid, sub_p[..., 2], -np.inf), size=size,
-                                  mode="nearest").reshape(-1)[sub_pixels]
-    z_lo = ndimage.minimum_filter(np.where(sub_valid, sub_p[..., 2], np.inf), size=size,
-                                  mode="nearest").reshape(-1)[sub_pixels]
-    allowed = depth_jump * zc / focal  # m of depth change per pixel of lateral offset
-    jumpy = np.maximum(z_hi - zc, zc - z_lo) > allowed * window
-    if np.any(jumpy):
-        idx = np.flatnonzero(jumpy)
-        cov[idx], count[idx] = _gated_covariance(sub_p, sub_valid, sub_pixels[idx], window,
-                                                 allowed[idx])
-    ok = count >= MIN_NEIGHBOURS
-    cov[~ok] = 0.0
-    eig, n = sym3_eigen_smallest(cov)
-    toward = -sub_p.reshape(-1, 3)[sub_pixels]  # the camera is C's origin
-    return _finish(eig, n, ok, toward)
+    # Depth range in each window, both signs in one filter call: [max z, max -z].
+    z = sub_p[..., 2]
+    zz = np.stack([np.where(sub_valid, z, -np.inf), np.where(sub_valid, -z, -np.inf)])
+    z_ext = ndimage.maximum_filter(zz, size=(1, size, size), mode="nearest")
+    z_ext = z_ext.reshape(2, -1)[:, sub_pixels]
+    p_pix = sub_p.reshape(-1, 3)[sub_pixels]
+    n = len(sub_pixels)
+    out_n, out_c, out_ok, out_e = np.empty((n, 3)), np.empty(n), np.empty(n, bool), \
+        np.empty((n, 3))
+    for sl in _chunks(n):
+        sc = s[:, sl]
+        s0 = sc[0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            m = sc[1:4] / s0
+            cov = np.stack([sc[4] - m[0] * m[0] * s0, sc[5] - m[0] * m[1] * s0,
+                            sc[6] - m[0] * m[2] * s0, sc[7] - m[1] * m[1] * s0,
+                            sc[8] - m[1] * m[2] * s0, sc[9] - m[2] * m[2] * s0],
+                           axis=1) / s0[:, None]
+        count = np.rint(s0 * size * size)
+        # Windows with a depth jump are redone with the far side left out.
+        zc = p_pix[sl, 2]
+        allowed = depth_jump * zc / focal  # m of depth change per pixel of lateral offset
+        jumpy = np.maximum(z_ext[0, sl] - zc, z_ext[1, sl] + zc) > allowed * window
+        if np.any(jumpy):
+            idx = np.flatnonzero(jumpy)
+            cov[idx], count[idx] = _gated_covariance(sub_p, sub_valid, sub_pixels[sl][idx],
+                                                     window, allowed[idx])
+        ok = count >= MIN_NEIGHBOURS
+        cov[~ok] = 0.0
+        eig, vec = _sym3(cov)
+        est = _finish(eig, vec, ok, -p_pix[sl])  # the camera is C's origin
+        out_n[sl], out_c[sl], out_ok[sl], out_e[sl] = est.normals, est.curvature, ok, eig
+    return NormalEstimate(out_n, out_c, out_ok, out_e)
 
 
 def _gated_covariance(p: np.ndarray, valid: np.ndarray, pixels: np.ndarray, window: int,

@@ -167,7 +167,7 @@ class NormalSpec:
     method: NormalMethod = "depth_image"
     k: int = 30
     radius: float = 0.02
-    window: int = 2
+    window: int = 3
     depth_jump: float = 5.0
 
     def validate(self, path: str) -> None:

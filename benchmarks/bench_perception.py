@@ -1,0 +1,311 @@
+"""Perception benchmark: pipeline speed by stage, normals vs Drake and Open3D, accuracy.
+
+Run: PYTHONPATH=src python benchmarks/bench_perception.py [--quick]
+Writes benchmarks/results/perception.json and perception.md.
+
+Speed: the full pipeline for 3 cameras at 640x480 over a settled 10-object bin
+(scenario clutter_3d), median wall time per stage; the normal estimators timed
+on the same per-camera cropped clouds, as ratios to Open3D (and Drake) measured
+in the same run; the reference configuration (Drake's DepthImageToPointCloud,
+Crop, EstimateNormals(radius 0.1, 30 neighbours) per camera, then 5 mm voxels).
+Accuracy: median and 95th-percentile angle error against analytic normals on
+ray-cast shapes, noise-free and with range-dependent depth noise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.perception import BaseField, DepthImageToPointCloud, Fields, PointCloud
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import ImageDepth32F
+
+from binpick.config import load_scenario
+from binpick.perception.crop import crop_mask
+from binpick.perception.depth import back_project, rotate_vectors
+from binpick.perception.noise import add_depth_noise
+from binpick.perception.normals import depth_image_normals, pca_normals
+from binpick.perception.pipeline import bin_crop_box, process_images
+from binpick.perception.rig import build_rendered_scene
+from binpick.perception.spec import NoiseSpec, NormalSpec
+from binpick.perception.synthetic import (
+    Box,
+    Cylinder,
+    Plane,
+    Sphere,
+    angle_error_deg,
+    intrinsics_for,
+    look_at,
+    render,
+)
+from binpick.scene.drop import generate
+
+RESULTS = Path(__file__).resolve().parent / "results"
+RADIUS, K = 0.02, 30  # equal neighbourhoods for every estimator in the comparison
+HAVE_O3D = importlib.util.find_spec("open3d") is not None
+
+
+def timed(fn, reps: int) -> tuple[float, object]:
+    """Median wall ms over ``reps`` calls, and the last result."""
+    times, out = [], None
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(1e3 * (time.perf_counter() - t0))
+    return statistics.median(times), out
+
+
+# ------------------------------------------------------------ normal estimators
+
+
+def drake_normals(p_W, p_WC, radius=RADIUS, k=K):
+    pc = PointCloud(len(p_W), Fields(BaseField.kXYZs | BaseField.kNormals))
+    pc.mutable_xyzs()[:] = p_W.T
+    pc.EstimateNormals(radius, k, True)
+    pc.FlipNormalsTowardPoint(p_WC)
+    return pc.normals().T.copy()
+
+
+def open3d_normals(p_W, p_WC, radius=RADIUS, k=K):
+    import open3d as o3d
+
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p_W))
+    pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=k))
+    pc.orient_normals_towards_camera_location(p_WC)
+    return np.asarray(pc.normals)
+
+
+def ours_pca(points, keep, image):
+    return pca_normals(points.p_W[keep], image.p_WC, k=K, radius=RADIUS).normals
+
+
+def ours_depth_image(points, keep, image):
+    spec = NormalSpec()  # the scenario default: a 7x7 pixel window
+    est = depth_image_normals(points.depth, points.valid, points.pixels[keep], image.intrinsics,
+                              spec.window, spec.depth_jump)
+    return rotate_vectors(image.X_WC[:3, :3], est.normals)
+
+
+def estimators():
+    """name -> fn(points, keep, image) -> (N, 3) normals in W."""
+    out = {
+        "binpick depth_image (7x7 px)": ours_depth_image,
+        "binpick pca (k=30, r=2 cm)": ours_pca,
+        "Drake EstimateNormals (r=2 cm, 30)": lambda pts, keep, im: drake_normals(
+            pts.p_W[keep], im.p_WC),
+    }
+    if HAVE_O3D:
+        out["Open3D estimate_normals (r=2 cm, 30)"] = lambda pts, keep, im: open3d_normals(
+            pts.p_W[keep], im.p_WC)
+    return out
+
+
+# ------------------------------------------------------------ reference pipeline
+
+
+def reference_pipeline(images, crop_box, voxel=0.005):
+    """The reference material's settings with Drake built-ins; returns the down-sampled cloud."""
+    lo, hi = crop_box
+    clouds = []
+    for image in images:
+        builder = DiagramBuilder()
+        sys_ = builder.AddSystem(DepthImageToPointCloud(image.intrinsics.camera_info(),
+                                                        fields=BaseField.kXYZs))
+        diagram = builder.Build()
+        ctx = sys_.GetMyContextFromRoot(diagram.CreateDefaultContext())
+        h, w = image.depth.shape
+        depth = ImageDepth32F(w, h)
+        depth.mutable_data[:, :, 0] = image.depth
+        sys_.depth_image_input_port().FixValue(ctx, depth)
+        sys_.camera_pose_input_port().FixValue(ctx, RigidTransform(image.X_WC))
+        pc = sys_.point_cloud_output_port().Eval(ctx).Crop(lo, hi)
+        pc.EstimateNormals(0.1, 30, True)
+        pc.FlipNormalsTowardPoint(image.p_WC)
+        clouds.append(pc)
+    from pydrake.perception import Concatenate
+
+    return Concatenate(clouds).VoxelizedDownSample(voxel, True)
+
+
+# ------------------------------------------------------------ benchmark parts
+
+
+def speed(quick: bool) -> dict:
+    scenario = load_scenario("clutter_3d")
+    t0 = time.perf_counter()
+    state = generate(scenario)
+    scene_s = time.perf_counter() - t0
+    rendered = build_rendered_scene(state)
+    plant_context = rendered.plant.GetMyMutableContextFromRoot(rendered.context)
+    q = rendered.plant.GetPositions(plant_context)
+    rendered.capture(0)  # VTK's one-time set-up
+
+    def render_once():
+        rendered.plant.SetPositions(plant_context, q)  # invalidates the cached images
+        return rendered.capture(0)
+
+    reps = 3 if quick else 7
+    render_ms, images = timed(render_once, reps)
+    box = bin_crop_box(scenario, 0)
+    configs = {
+        "binpick depth_image (7x7 px)": scenario.perception,
+        "binpick depth_image (7x7 px), pixel_stride 2": dataclasses.replace(scenario.perception,
+                                                                     pixel_stride=2),
+        "binpick pca (k=30, r=2 cm)": dataclasses.replace(
+            scenario.perception, normals=dataclasses.replace(scenario.perception.normals,
+                                                             method="pca")),
+    }
+    pipelines = {}
+    for name, spec in configs.items():
+        runs = [process_images(images, spec, box) for _ in range(1 if "pca" in name and quick
+                                                                    else reps)]
+        stages = {k: statistics.median(r.timings_ms[k] for r in runs) for k in runs[0].timings_ms}
+        pipelines[name] = {
+            "stages_ms": stages, "total_ms": statistics.median(r.processing_ms for r in runs),
+            "cropped_points": len(runs[0].merged), "output_points": len(runs[0].cloud),
+        }
+    ref_ms, ref_cloud = timed(lambda: reference_pipeline(images, box), 1 if quick else 2)
+    pipelines["reference: Drake Crop + EstimateNormals(r=0.1, 30) per camera + 5 mm voxels"] = {
+        "stages_ms": {}, "total_ms": ref_ms, "cropped_points": None,
+        "output_points": ref_cloud.size(),
+    }
+
+    # Normal estimators alone, on the same per-camera cropped clouds.
+    per_cam = []
+    for image in images:
+        pts = back_project(image)
+        per_cam.append((pts, crop_mask(pts.p_W, *box), image))
+    normals = {}
+    for name, fn in estimators().items():
+        slow = "depth_image" not in name
+        ms, _ = timed(lambda fn=fn: [fn(*c) for c in per_cam], 1 if (quick and slow) else
+                      (3 if slow else reps))
+        normals[name] = {"ms": ms}
+    peer = "Open3D estimate_normals (r=2 cm, 30)" if HAVE_O3D else \
+        "Drake EstimateNormals (r=2 cm, 30)"
+    for v in normals.values():
+        v["speedup_vs_peer"] = normals[peer]["ms"] / v["ms"]
+    return {"scene_seconds": scene_s, "scene_status": state.quality.status,
+            "render_ms_3_cameras": render_ms, "pipelines": pipelines, "normals": normals,
+            "normals_peer": peer, "cropped_points": int(sum(c[1].sum() for c in per_cam)),
+            "open3d": HAVE_O3D}
+
+
+ACCURACY_SHAPES = {
+    "plane": [Plane((0.1, -0.05, 1.0), 0.0)],
+    "sphere (r=6 cm)": [Sphere((0.0, 0.0, 0.06), 0.06), Plane((0, 0, 1), 0.0)],
+    "cylinder (r=4 cm)": [Cylinder((0.0, 0.0), 0.04, 0.0, 0.12), Plane((0, 0, 1), 0.0)],
+    "box, within 5 mm of an edge": [Box((-0.05, -0.04, 0.0), (0.05, 0.04, 0.08)),
+                                    Plane((0, 0, 1), 0.0)],
+}
+
+
+def _near_box_edge(p, box: Box, dist=0.005):
+    lo, hi = np.asarray(box.lo), np.asarray(box.hi)
+    near_face = (np.abs(p - lo) < dist) | (np.abs(p - hi) < dist)
+    return near_face.sum(axis=1) >= 2
+
+
+def accuracy(quick: bool) -> dict:
+    K_img = intrinsics_for(640, 480)
+    X_WC = look_at((0.3, -0.4, 0.6), (0.0, 0.0, 0.05))
+    noise = NoiseSpec(enabled=True, dropout=0.0)  # sigma = 0.5 mm + 1.5 mm * z^2 (~1.2 mm)
+    out = {}
+    for shape_name, shapes in ACCURACY_SHAPES.items():
+        view = render(shapes, X_WC, K_img)
+        for noisy in (False, True):
+            image = view.image
+            if noisy:
+                depth = add_depth_noise(image.depth, noise, np.random.default_rng(7))
+                image = dataclasses.replace(image, depth=depth)
+            pts = back_project(image)
+            keep = view.shape.reshape(-1)[pts.pixels] == 0
+            if shape_name.startswith("box"):
+                exact = back_project(view.image)
+                keep &= _near_box_edge(exact.p_W, shapes[0])
+            gt = view.normals_W.reshape(-1, 3)[pts.pixels[keep]]
+            for name, fn in estimators().items():
+                n = fn(pts, keep, image)
+                err = angle_error_deg(n, gt)
+                err = err[np.isfinite(err)]
+                out.setdefault(shape_name, {}).setdefault(name, {})[
+                    "noisy" if noisy else "noise-free"] = {
+                    "median_deg": float(np.median(err)), "p95_deg": float(np.percentile(err, 95)),
+                    "points": int(keep.sum())}
+    return out
+
+
+# ------------------------------------------------------------ report
+
+
+def markdown(res: dict) -> str:
+    s = res["speed"]
+    lines = [
+        f"Perception benchmark ({'quick' if res['quick'] else 'full'} run, "
+        f"{res['machine']}). Scene: clutter_3d, 10 objects, seed 0, 3 cameras 640x480; "
+        f"{s['cropped_points']} cropped points.",
+        "",
+        f"Rendering (RenderEngineVtk, 3 depth images): **{s['render_ms_3_cameras']:.0f} ms**, "
+        "reported separately from processing.",
+        "",
+        "| pipeline (processing only) | total ms | back_project | crop | normals | merge | "
+        "downsample | cropped pts | output pts |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, p in s["pipelines"].items():
+        st = p["stages_ms"]
+        cells = [f"{st[k]:.1f}" if k in st else "-" for k in
+                 ("back_project", "crop", "normals", "merge", "downsample")]
+        lines.append(f"| {name} | {p['total_ms']:.1f} | " + " | ".join(cells)
+                     + f" | {p['cropped_points'] or '-'} | {p['output_points']} |")
+    ref = next(v for k, v in s["pipelines"].items() if k.startswith("reference"))
+    ours = s["pipelines"]["binpick depth_image (7x7 px)"]
+    lines += ["", f"Default pipeline vs the reference configuration: "
+              f"**{ref['total_ms'] / ours['total_ms']:.1f}x** faster.", "",
+              f"| normal estimation, same cropped clouds (3 cameras) | ms | speed vs "
+              f"{s['normals_peer']} |", "|---|---|---|"]
+    for name, v in s["normals"].items():
+        lines.append(f"| {name} | {v['ms']:.1f} | {v['speedup_vs_peer']:.2f}x |")
+    if not s["open3d"]:
+        lines += ["", "Open3D is not installed (`pip install open3d==0.20.0`): its row is "
+                  "skipped and Drake is the peer."]
+    lines += ["", "Angle error of normals vs analytic ground truth, degrees, median / p95 "
+              "(camera 0.73 m away, 640x480; noise sigma = 0.5 mm + 1.5 mm z^2):", ""]
+    methods = list(next(iter(res["accuracy"].values())))
+    lines.append("| shape | noise | " + " | ".join(methods) + " |")
+    lines.append("|---|---|" + "---|" * len(methods))
+    for shape, per in res["accuracy"].items():
+        for cond in ("noise-free", "noisy"):
+            cells = [f"{per[m][cond]['median_deg']:.2f} / {per[m][cond]['p95_deg']:.2f}"
+                     for m in methods]
+            lines.append(f"| {shape} | {cond} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions")
+    args = ap.parse_args()
+    os.environ.setdefault("BINPICK_DRAKE_MODELS",
+                          str(Path(__file__).resolve().parents[2] / "shared" / "drake_models"))
+    res = {"quick": args.quick, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+           "speed": speed(args.quick), "accuracy": accuracy(args.quick)}
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "perception.json").write_text(json.dumps(res, indent=1))
+    md = markdown(res)
+    (RESULTS / "perception.md").write_text(md)
+    print(md)
+
+
+if __name__ == "__main__":
+    main()
