@@ -158,3 +158,18 @@ def test_noise_grows_with_range_and_is_seeded():
     assert np.isinf(a[-1])
     off = add_depth_noise(depth, NoiseSpec(), np.random.default_rng(1))
     np.testing.assert_array_equal(off, depth)
+
+
+def test_planar_scene_poses_come_from_q_planar():
+    scenario = _scenario()
+    scenario = dataclasses.replace(
+        scenario, scene=dataclasses.replace(scenario.scene, planar=True)).validate()
+    bin0 = station_bins(scenario.scene.bin)[0]
+    objects = [_object("sphere", Shape("sphere", (RADIUS,)))]
+    # PlanarJoint (x, z, theta) in the bin's xz plane: the sphere rests at x = 0.06 in B.
+    state = SceneState(scenario, objects, np.eye(4)[None], QualityReport(True, True, 0.0),
+                       q_planar=np.array([[0.06, RADIUS, 0.0]]))
+    cloud = perceive(state).cloud
+    c = bin0.X_WB.multiply(np.array([0.06, 0.0, RADIUS]))
+    on_sphere = np.abs(np.linalg.norm(cloud.xyz - c, axis=1) - RADIUS) < 0.002
+    assert on_sphere.sum() > 50
