@@ -54,3 +54,8 @@ def test_rpy_tag_converts_degrees():
 
     assert yaml.load("!Rpy {deg: [0, 90, 180]}", Loader=_Loader) == pytest.approx(
         [0, math.pi / 2, math.pi])
+
+
+def test_long_inline_yaml_text_loads():
+    text = "seed: 5\n" + "".join(f"# comment line {i}\n" for i in range(400))
+    assert load_scenario(text).seed == 5

@@ -5,12 +5,10 @@ import pytest
 
 import binpick.cli as cli
 from binpick.perception.cloud import ProcessedCloud
-from binpick.perception.commands import add_parsers
 
 
 @pytest.fixture
-def main(monkeypatch):
-    monkeypatch.setattr(cli, "PARSERS", [*cli.PARSERS, add_parsers])
+def main():
     return cli.main
 
 

@@ -194,7 +194,7 @@ def _objects(args: argparse.Namespace) -> int:
 # Each entry adds subparsers to ``sub`` and binds them with set_defaults(func=...).
 # Areas keep their own commands in ``binpick.<area>.commands.add_parsers``.
 PARSERS = [_scene_parser, _objects_parser]
-AREA_COMMANDS = ["binpick.contact.commands"]
+AREA_COMMANDS = ["binpick.contact.commands", "binpick.perception.commands"]
 
 
 def build_parser() -> argparse.ArgumentParser:

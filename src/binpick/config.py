@@ -364,6 +364,8 @@ def scenario_dirs() -> list[Path]:
 
 
 def _read_scenario_text(source: str | Path) -> str:
+    if isinstance(source, str) and "\n" in source:
+        return source  # inline YAML text, never a path
     path = Path(source)
     if path.suffix not in (".yaml", ".yml") and not path.exists():
         for d in scenario_dirs():
@@ -372,8 +374,8 @@ def _read_scenario_text(source: str | Path) -> str:
                 path = candidate
                 break
         else:
-            if "\n" in str(source) or ":" in str(source):
-                return str(source)  # inline YAML text
+            if ":" in str(source):
+                return str(source)  # inline one-line YAML text
             names = sorted(p.stem for d in scenario_dirs() for p in d.glob("*.yaml"))
             raise ScenarioError(
                 f"scenario {source!r} not found; expected a YAML path or one of: {', '.join(names)}"
