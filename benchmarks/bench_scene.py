@@ -27,6 +27,13 @@ from binpick.scene.drop import generate
 
 RESULTS = Path(__file__).resolve().parent / "results"
 CONTACTS = ("hydroelastic_with_fallback", "point")
+# 40 objects of the `all` set (about 19 L) overflow the bin's capacity check
+# (14 L), so the largest pile uses the smaller procedural primitives.
+LARGE_PILE, LARGE_SET = 40, "primitives"
+
+
+def object_set(count: int) -> str:
+    return LARGE_SET if count >= LARGE_PILE else "all"
 
 
 def run(counts, seeds, contacts) -> dict:
@@ -37,6 +44,7 @@ def run(counts, seeds, contacts) -> dict:
             runs = []
             for seed in range(seeds):
                 scenario = replace_path(base, "scene.objects.count", count)
+                scenario = replace_path(scenario, "scene.objects.set", object_set(count))
                 scenario = replace_path(scenario, "physics.contact_model", contact)
                 scenario = dataclasses.replace(scenario, seed=seed).validate()
                 state = generate(scenario)
@@ -55,7 +63,8 @@ def run(counts, seeds, contacts) -> dict:
             finite_pen = [r["max_penetration_mm"] for r in runs if np.isfinite(
                 r["max_penetration_mm"])]
             rows.append({
-                "contact": contact, "objects": count, "trials": len(runs),
+                "contact": contact, "objects": count, "set": object_set(count),
+                "trials": len(runs),
                 "median_total_wall_s": statistics.median(r["build_wall_s"] + r["settle_wall_s"]
                                                          for r in runs),
                 "max_total_wall_s": max(r["build_wall_s"] + r["settle_wall_s"] for r in runs),
@@ -90,15 +99,15 @@ def markdown(result: dict) -> str:
         f"{1e3 * result['time_step_s']:.0f} ms, {result['machine']}, {result['date']}. "
         "Rates are counts with Wilson 95% intervals.",
         "",
-        "| contact | objects | median wall (s) | max wall (s) | median sim (s) | ms/step "
+        "| contact | objects | set | median wall (s) | max wall (s) | median sim (s) | ms/step "
         "| at rest | passed quality | median / max pen. (mm) | lost | blow-ups |",
-        "|---|---:|---:|---:|---:|---:|---|---|---|---:|---:|",
+        "|---|---:|---|---:|---:|---:|---:|---|---|---|---:|---:|",
     ]
     for r in result["rows"]:
         pen = ("n/a" if r["median_penetration_mm"] is None
                else f"{r['median_penetration_mm']:.2f} / {r['max_penetration_mm']:.2f}")
         lines.append(
-            f"| {r['contact']} | {r['objects']} | {r['median_total_wall_s']:.2f} | "
+            f"| {r['contact']} | {r['objects']} | {r['set']} | {r['median_total_wall_s']:.2f} | "
             f"{r['max_total_wall_s']:.2f} | {r['median_sim_time_s']:.2f} | "
             f"{r['median_ms_per_step']:.2f} | {_rate(r['at_rest'])} | {_rate(r['passed'])} | "
             f"{pen} | {r['objects_lost']} | {r['blow_ups']} |")
