@@ -1,0 +1,176 @@
+"""The clutter-removal protocol: one round = one pile, cleared grasp by grasp.
+
+A round drops a pile of ``scene.objects.count`` objects, then loops:
+perceive, select a grasp, execute it in physics, remove whatever was lifted.
+It stops when the bin is empty, when no grasp is found, after
+``benchmark.max_consecutive_failures`` failed attempts in a row, or at
+``benchmark.max_attempts_per_object`` attempts per object. Every attempt is
+written to the results folder as it ends (see ``dataset``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from binpick.config import Scenario, from_dict
+from binpick.errors import ScenarioError
+from binpick.experiments import dataset
+
+log = logging.getLogger(__name__)
+
+STREAM_GRASP = 7  # the round's grasp-sampling stream of its seed
+CLOUD_G_HALF_EXTENT = 0.1  # m: cloud_G keeps points within this cube around G's origin
+PLANNER_ERROR = "planner_error"
+REMOVED_OUTCOMES = ("success", "double_pick")
+
+
+@dataclass(frozen=True)
+class BenchmarkSpec:
+    """Stopping rules of the clutter-removal protocol.
+
+    max_consecutive_failures: K, failed attempts in a row that end a round.
+    max_attempts_per_object: a hard cap of attempts per object of the pile.
+    """
+
+    max_consecutive_failures: int = 2
+    max_attempts_per_object: float = 2.0
+
+    def validate(self, path: str = "benchmark") -> None:
+        if self.max_consecutive_failures <= 0:
+            raise ScenarioError(f"{path}.max_consecutive_failures="
+                                f"{self.max_consecutive_failures}; expected >= 1")
+        if not self.max_attempts_per_object >= 1:
+            raise ScenarioError(f"{path}.max_attempts_per_object={self.max_attempts_per_object}"
+                                f"; expected >= 1")
+
+
+def round_seed(seed: int, round_index: int) -> int:
+    """The scene seed of a round, derived from the scenario seed."""
+    return int(np.random.SeedSequence([seed, round_index]).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+def cloud_in_gripper(xyz_W: np.ndarray, normals_W: np.ndarray, X_WG: np.ndarray) -> np.ndarray:
+    """(K, 6) points and normals in G within CLOUD_G_HALF_EXTENT of G's origin."""
+    R_WG, p_WG = X_WG[:3, :3], X_WG[:3, 3]
+    p_G = (xyz_W - p_WG) @ R_WG
+    keep = np.all(np.abs(p_G) <= CLOUD_G_HALF_EXTENT, axis=1)
+    return np.hstack([p_G[keep], normals_W[keep] @ R_WG]).astype(np.float32)
+
+
+def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
+    """Run one round and write its attempts and marker into ``out``; returns its summary."""
+    from binpick.experiments.grasp_trial import remove_lifted, run_grasp_trial
+    from binpick.grasping.scoring import plan_grasp
+    from binpick.perception.pipeline import perceive
+    from binpick.perception.rig import camera_obstacles
+    from binpick.scene.drop import generate
+
+    scenario = from_dict(Scenario, scenario_data).validate()
+    seed = round_seed(scenario.seed, round_index)
+    scenario = dataclasses.replace(scenario, seed=seed)
+    bench = scenario.benchmark
+    t0 = time.perf_counter()
+    state = generate(scenario)
+    summary = {"round": round_index, "scene_seed": seed, "scene_status": state.quality.status,
+               "objects": len(state), "objects_lost_at_drop": len(state.quality.lost),
+               "scene_wall_s": time.perf_counter() - t0, "attempts": 0, "removed": 0,
+               "stop": "", "object_names": [o.name for o in state.objects]}
+    if state.quality.blew_up:
+        summary["stop"] = "scene_blew_up"
+        dataset.write_round_marker(out, round_index, summary)
+        return summary
+    if state.quality.lost:  # objects that fell out while settling are not in the pile
+        state = _without(state, state.quality.lost)
+    summary["objects"] = len(state)
+    summary["object_names"] = [o.name for o in state.objects]
+
+    rng = np.random.default_rng([seed, STREAM_GRASP])
+    bins = _bins(scenario)
+    obstacles = camera_obstacles(scenario)
+    max_attempts = math.ceil(bench.max_attempts_per_object * max(len(state), 1))
+    failures = 0
+    while True:
+        if len(state) == 0:
+            summary["stop"] = "empty"
+            break
+        if failures >= bench.max_consecutive_failures:
+            summary["stop"] = "consecutive_failures"
+            break
+        if summary["attempts"] >= max_attempts:
+            summary["stop"] = "attempt_limit"
+            break
+        attempt = summary["attempts"]
+        t_perceive = time.perf_counter()
+        try:
+            cloud = perceive(state, scenario=scenario).cloud
+            t_select = time.perf_counter()
+            plan = plan_grasp(cloud, scenario.grasp, rng, bins=bins, obstacles=obstacles)
+        except Exception as e:  # a planner bug must not end the whole run
+            log.error("round %d attempt %d: planner failed: %s", round_index, attempt, e)
+            row = _row(scenario, round_index, attempt, state, np.full((4, 4), np.nan), math.nan,
+                       {}, PLANNER_ERROR, f"{type(e).__name__}: {e}"[:500], (), math.nan,
+                       time.perf_counter() - t_perceive, 0.0, 0.0, 0.0, np.zeros((0, 6)))
+            dataset.write_attempt(out, row)
+            summary["attempts"] += 1
+            summary["stop"] = PLANNER_ERROR
+            summary["traceback"] = traceback.format_exc(limit=5)
+            break
+        t_execute = time.perf_counter()
+        if not plan.ok:
+            summary["stop"] = f"no_grasp ({plan.status})"
+            break
+        X_WG = plan.best_X_WG
+        terms = plan.top.terms_of(0)
+        outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms)
+        t_done = time.perf_counter()
+        row = _row(scenario, round_index, attempt, state, X_WG, float(plan.top.total[0]), terms,
+                   str(outcome.status), outcome.reason, outcome.lifted, outcome.width_at_close,
+                   t_select - t_perceive, t_execute - t_select, t_done - t_execute,
+                   outcome.timings.sim_time,
+                   cloud_in_gripper(cloud.xyz, cloud.normals, X_WG))
+        row["sampler"] = str(plan.top_sampler[0])
+        dataset.write_attempt(out, row)
+        summary["attempts"] += 1
+        if row["outcome"] in REMOVED_OUTCOMES:
+            summary["removed"] += len(outcome.lifted)
+        failures = 0 if row["outcome"] == "success" else failures + 1
+        state = remove_lifted(state, outcome, drop_outside=True)
+        if outcome.status == "blew_up":
+            summary["stop"] = "blew_up"
+            break
+    summary["wall_s"] = time.perf_counter() - t0
+    summary["objects_left"] = len(state)
+    dataset.write_round_marker(out, round_index, summary)
+    return summary
+
+
+def _bins(scenario: Scenario):
+    from binpick.models.bins import station_bins
+
+    return station_bins(scenario.scene.bin)
+
+
+def _without(state, indices):
+    keep = [i for i in range(len(state)) if i not in set(indices)]
+    return dataclasses.replace(state, objects=[state.objects[i] for i in keep],
+                               X_WO=state.X_WO[keep].copy())
+
+
+def _row(scenario, round_index, attempt, state, X_WG, cost, terms, outcome, reason, lifted,
+         width, perceive_s, select_s, execute_s, sim_s, cloud_G) -> dict:
+    return dataset.attempt_row(
+        scene_seed=scenario.seed, round=round_index, attempt=attempt,
+        sampler=",".join(scenario.grasp.samplers), objects_before=len(state), X_WG=X_WG,
+        cost=cost, cost_terms=terms, outcome=outcome, reason=reason, lifted=lifted,
+        lifted_names=[state.objects[i].name for i in lifted], finger_width=width,
+        perceive_wall_s=perceive_s, select_wall_s=select_s, execute_wall_s=execute_s,
+        sim_time_s=sim_s, cloud_G=cloud_G,
+    )

@@ -1,0 +1,78 @@
+"""CLI subcommand of the experiments area: ``binpick bench``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+SAMPLERS = ("antipodal", "raycast", "curvature")
+
+
+def _say(text: str) -> None:
+    sys.stdout.write(text + "\n")
+
+
+def add_parsers(sub) -> None:
+    from binpick.cli import _positive_int, add_scenario_options
+
+    p = sub.add_parser("bench", help="clutter-removal benchmark: rounds of piles cleared by "
+                                     "grasps in physics, with success rates")
+    add_scenario_options(p)
+    p.add_argument("--rounds", type=_positive_int, default=40, help="piles to clear")
+    p.add_argument("--objects", type=_positive_int, default=None, help="objects per pile")
+    p.add_argument("--set", dest="object_set", default=None,
+                   help="object set (ycb, primitives, all) or one object name")
+    p.add_argument("--sampler", choices=SAMPLERS + ("all",), default=None,
+                   help="grasp sampler (default: the scenario's grasp.samplers)")
+    p.add_argument("--workers", type=_positive_int, default=2, help="local worker processes")
+    p.add_argument("--out", default="results/bench", help="results folder")
+    p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from binpick.cli import _Progress, scenario_from_args
+    from binpick.config import to_dict
+    from binpick.experiments import dataset, metrics
+    from binpick.experiments.clutter import run_round
+    from binpick.experiments.runner import RunSettings, run_rounds
+
+    overrides: dict[str, object] = {"scene.objects.count": args.objects}
+    if args.object_set is not None:
+        overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
+                          "scene.objects.mix": {}})
+    if args.sampler is not None:
+        overrides["grasp.samplers"] = SAMPLERS if args.sampler == "all" else (args.sampler,)
+    scenario = scenario_from_args(args, overrides, default="clutter_bench")
+    out = Path(args.out)
+    settings = RunSettings(to_dict(scenario), args.rounds, ",".join(scenario.grasp.samplers))
+
+    bar = _Progress("rounds", unit="rounds")
+    tally = {"attempts": 0, "successes": 0}
+
+    def progress(done: int, total: int, summary: dict) -> None:
+        tally["attempts"] += summary["attempts"]
+        tally["successes"] += summary.get("successes", 0)
+        bar(done, total)
+        if tally["attempts"]:
+            bar.bar.set_postfix_str(f"GSR {100 * tally['successes'] / tally['attempts']:.0f}%")
+
+    try:
+        rounds = run_rounds(settings, out, run_round, workers=args.workers,
+                            resume=args.resume, progress=progress)
+    finally:
+        bar.close()
+    table = dataset.consolidate(out)
+    summary = metrics.summarize(table, rounds)
+    summary["settings"] = {"rounds": args.rounds, "objects": scenario.scene.objects.count,
+                           "set": scenario.scene.objects.set, "sampler": settings.sampler,
+                           "seed": scenario.seed}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    label = (f"{settings.sampler}, {scenario.scene.objects.count} objects "
+             f"({scenario.scene.objects.set})")
+    (out / "summary.md").write_text(metrics.markdown(label, summary))
+    _say(metrics.markdown(label, summary))
+    _say(f"{len(table)} attempts -> {out / dataset.TABLE_NAME}")
+    return 0

@@ -1,0 +1,168 @@
+"""The grasp-attempt table: its Parquet schema, crash-safe writing and reading.
+
+Every attempt is written as its own small Parquet file the moment it ends
+(written to a temporary name, then renamed, so a killed run never leaves a
+half-written part). A round's marker file is written when the round ends.
+``consolidate`` joins the parts into one ``attempts.parquet``.
+
+Columns (one row per grasp attempt):
+- scene_seed (int64), round (int32), attempt (int32), sampler (string),
+  objects_before (int32): objects in the bin before the attempt.
+- X_WG: 16 float64, the row-major 4x4 grasp pose in W (metres).
+- cost (float64) and cost_terms (map string -> float64): the planner's score.
+- outcome (string: success, double_pick, miss, slip, collision_abort, blew_up,
+  planner_error), reason (string).
+- lifted (list int32): indices of lifted objects in the scene before the attempt;
+  lifted_names (list string).
+- finger_width (float64, m, at close; NaN when unknown).
+- perceive_wall_s, select_wall_s, execute_wall_s, sim_time_s (float64).
+- cloud_G: list of [x, y, z, nx, ny, nz] float32, the processed cloud near the
+  gripper, in the gripper frame G (metres), for learning a grasp metric.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from binpick.errors import OutputError
+
+SCHEMA = pa.schema([
+    ("scene_seed", pa.int64()),
+    ("round", pa.int32()),
+    ("attempt", pa.int32()),
+    ("sampler", pa.string()),
+    ("objects_before", pa.int32()),
+    ("X_WG", pa.list_(pa.float64(), 16)),
+    ("cost", pa.float64()),
+    ("cost_terms", pa.map_(pa.string(), pa.float64())),
+    ("outcome", pa.string()),
+    ("reason", pa.string()),
+    ("lifted", pa.list_(pa.int32())),
+    ("lifted_names", pa.list_(pa.string())),
+    ("finger_width", pa.float64()),
+    ("perceive_wall_s", pa.float64()),
+    ("select_wall_s", pa.float64()),
+    ("execute_wall_s", pa.float64()),
+    ("sim_time_s", pa.float64()),
+    ("cloud_G", pa.list_(pa.list_(pa.float32(), 6))),
+])
+
+ATTEMPTS_DIR, ROUNDS_DIR = "attempts", "rounds"
+TABLE_NAME = "attempts.parquet"
+
+
+class CorruptResultsError(OutputError):
+    """A results file is unreadable; it is reported, never silently replaced."""
+
+
+def attempt_row(**values) -> dict:
+    """A row with every schema column; ``cloud_G`` may be an (N, 6) array."""
+    missing = set(SCHEMA.names) - set(values)
+    extra = set(values) - set(SCHEMA.names)
+    if missing or extra:
+        raise ValueError(f"attempt row: missing {sorted(missing)}, unknown {sorted(extra)}")
+    row = dict(values)
+    row["X_WG"] = [float(v) for v in np.asarray(values["X_WG"], float).reshape(16)]
+    row["cloud_G"] = np.asarray(values["cloud_G"], np.float32).reshape(-1, 6).tolist()
+    row["cost_terms"] = [(str(k), float(v)) for k, v in dict(values["cost_terms"]).items()]
+    row["lifted"] = [int(i) for i in values["lifted"]]
+    row["lifted_names"] = [str(n) for n in values["lifted_names"]]
+    return row
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as e:
+        raise OutputError(f"cannot write {str(path)!r}: {e.strerror}") from None
+
+
+def write_attempt(out: Path, row: dict) -> Path:
+    """Write one attempt row as its own Parquet part, atomically."""
+    path = Path(out) / ATTEMPTS_DIR / f"r{row['round']:05d}_a{row['attempt']:03d}.parquet"
+    table = pa.Table.from_pylist([row], schema=SCHEMA)
+    _atomic_write(path, lambda p: pq.write_table(table, p))
+    return path
+
+
+def write_round_marker(out: Path, round_index: int, summary: dict) -> Path:
+    """Mark a round finished, with its summary (JSON), atomically."""
+    path = Path(out) / ROUNDS_DIR / f"r{round_index:05d}.json"
+    _atomic_write(path, lambda p: p.write_text(json.dumps(summary, indent=1)))
+    return path
+
+
+def finished_rounds(out: Path) -> dict[int, dict]:
+    """Round index -> summary of every round whose marker exists."""
+    rounds = {}
+    for path in sorted((Path(out) / ROUNDS_DIR).glob("r*.json")):
+        try:
+            rounds[int(path.stem[1:])] = json.loads(path.read_text())
+        except (ValueError, OSError) as e:
+            raise CorruptResultsError(
+                f"round marker {str(path)!r} is unreadable ({e}); delete it to redo that round"
+            ) from None
+    return rounds
+
+
+def read_part(path: Path) -> pa.Table:
+    """One Parquet file, checked against the schema; CorruptResultsError if it is not."""
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowInvalid, OSError) as e:
+        raise CorruptResultsError(
+            f"corrupt or partial Parquet file {str(path)!r}: {e}. It was left untouched; "
+            f"move it away (or delete it) to redo its round"
+        ) from None
+    if table.schema.names != SCHEMA.names:
+        raise CorruptResultsError(
+            f"Parquet file {str(path)!r} has columns {table.schema.names}; "
+            f"expected the binpick attempt schema"
+        )
+    return table
+
+
+def attempt_parts(out: Path) -> list[Path]:
+    return sorted((Path(out) / ATTEMPTS_DIR).glob("r*_a*.parquet"))
+
+
+def check_results(out: Path) -> None:
+    """Read every existing part and the consolidated table; raise on any corrupt file."""
+    for path in attempt_parts(out):
+        read_part(path)
+    table = Path(out) / TABLE_NAME
+    if table.exists():
+        read_part(table)
+
+
+def drop_unfinished(out: Path, finished: Iterable[int]) -> list[Path]:
+    """Remove attempt parts of rounds that never finished (they are redone, identically)."""
+    done = set(finished)
+    removed = []
+    for path in attempt_parts(out):
+        if int(path.name[1:6]) not in done:
+            path.unlink()
+            removed.append(path)
+    for tmp in (Path(out) / ATTEMPTS_DIR).glob("*.tmp"):
+        tmp.unlink()
+    return removed
+
+
+def consolidate(out: Path) -> pa.Table:
+    """All attempt parts as one table sorted by (round, attempt), written to attempts.parquet."""
+    parts = [read_part(p) for p in attempt_parts(out)]
+    table = (pa.concat_tables(parts) if parts else SCHEMA.empty_table())
+    if len(table):
+        table = table.sort_by([("round", "ascending"), ("attempt", "ascending")])
+    _atomic_write(Path(out) / TABLE_NAME, lambda p: pq.write_table(table, p))
+    return table

@@ -1,0 +1,74 @@
+"""Clutter-removal metrics from the attempt table and the round summaries.
+
+GSR (grasp success rate) = successful attempts / attempts. DR (declutter
+rate) = objects removed by grasps / objects in the piles. Both come with
+their counts and Wilson 95% intervals.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import asdict
+
+import pyarrow as pa
+
+from binpick.experiments.stats import percentile, wilson
+
+OUTCOMES = ("success", "double_pick", "miss", "slip", "collision_abort", "blew_up",
+            "planner_error")
+
+
+def summarize(table: pa.Table, rounds: list[dict]) -> dict:
+    rows = table.to_pylist()
+    outcomes = Counter(r["outcome"] for r in rows)
+    attempts = len(rows)
+    objects = sum(r["objects"] for r in rounds)
+    removed = sum(r["removed"] for r in rounds)
+    planning = [r["perceive_wall_s"] + r["select_wall_s"] for r in rows]
+    by_object: dict[str, Counter] = {}
+    for r in rows:
+        for name in r["lifted_names"] or ["(nothing)"]:
+            by_object.setdefault(name, Counter())[r["outcome"]] += 1
+    return {
+        "rounds": len(rounds),
+        "attempts": attempts,
+        "objects": objects,
+        "gsr": asdict(wilson(outcomes["success"], attempts)),
+        "dr": asdict(wilson(min(removed, objects), objects)),
+        "double_picks": outcomes["double_pick"],
+        "outcomes": {k: outcomes.get(k, 0) for k in OUTCOMES},
+        "round_stops": dict(Counter(r["stop"] for r in rounds)),
+        "scene_failures": sum(r["scene_status"] == "blew_up" for r in rounds),
+        "objects_lost_at_drop": sum(r["objects_lost_at_drop"] for r in rounds),
+        "planning_wall_s": {"median": percentile(planning, 50), "p95": percentile(planning, 95)},
+        "execute_wall_s": {"median": percentile((r["execute_wall_s"] for r in rows), 50)},
+        "sim_time_per_grasp_s": {"median": percentile((r["sim_time_s"] for r in rows), 50)},
+        "outcomes_by_lifted_object": {k: dict(v) for k, v in sorted(by_object.items())},
+    }
+
+
+def _rate(d: dict) -> str:
+    if not d["trials"]:
+        return "n/a"
+    return (f"{100 * d['successes'] / d['trials']:.1f}% [{100 * d['low']:.1f}, "
+            f"{100 * d['high']:.1f}] ({d['successes']}/{d['trials']})")
+
+
+def markdown_row(label: str, s: dict) -> str:
+    o = s["outcomes"]
+    return (f"| {label} | {s['rounds']} | {_rate(s['gsr'])} | {_rate(s['dr'])} | "
+            f"{s['double_picks']} | {o['miss']} | {o['slip']} | {o['collision_abort']} | "
+            f"{o['blew_up'] + o['planner_error']} | "
+            f"{1e3 * s['planning_wall_s']['median']:.0f} / {1e3 * s['planning_wall_s']['p95']:.0f}"
+            f" | {s['sim_time_per_grasp_s']['median']:.2f} |")
+
+
+MARKDOWN_HEADER = (
+    "| run | rounds | GSR (95% CI) | DR (95% CI) | double | miss | slip | collision | "
+    "error | plan ms (median / p95) | sim s per grasp |\n"
+    "|---|---:|---|---|---:|---:|---:|---:|---:|---|---:|"
+)
+
+
+def markdown(label: str, s: dict) -> str:
+    return MARKDOWN_HEADER + "\n" + markdown_row(label, s) + "\n"

@@ -1,0 +1,116 @@
+"""Running benchmark rounds in a local process pool, resumably.
+
+The results folder holds ``run.json`` (the settings), one Parquet part per
+grasp attempt, one marker per finished round, and at the end the consolidated
+``attempts.parquet``, ``summary.json`` and ``summary.md``. ``resume=True``
+skips finished rounds and redoes unfinished ones (deterministically, so the
+final table is the same as an uninterrupted run's).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from binpick.errors import OutputError, ScenarioError
+from binpick.experiments import dataset
+
+log = logging.getLogger(__name__)
+
+RUN_FILE = "run.json"
+
+RoundFn = Callable[[dict, int, Path], dict]
+ProgressFn = Callable[[int, int, dict], None]
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """What a results folder was made with; a resume must match it exactly.
+
+    scenario: the scenario as plain data (see config.to_dict).
+    rounds: how many rounds; sampler: the grasp sampler's name.
+    """
+
+    scenario: dict
+    rounds: int
+    sampler: str
+
+    def validate(self) -> None:
+        if self.rounds <= 0:
+            raise ScenarioError(f"rounds={self.rounds}; expected a positive number of rounds")
+
+
+def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, dict]:
+    """Create or check the results folder; returns the rounds already finished."""
+    out = Path(out)
+    run_file = out / RUN_FILE
+    if run_file.exists() and not resume:
+        raise OutputError(f"{str(out)!r} already holds a run; pass --resume to continue it, "
+                          f"or choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise OutputError(f"results folder {str(out)!r} is not writable: {e.strerror}") from None
+    if resume and run_file.exists():
+        try:
+            saved = json.loads(run_file.read_text())
+        except ValueError as e:
+            raise dataset.CorruptResultsError(f"{str(run_file)!r} is unreadable: {e}") from None
+        if saved != json.loads(json.dumps(asdict(settings))):
+            raise OutputError(f"{str(out)!r} was made with different settings than this run; "
+                              f"resume with the same arguments or choose another --out")
+        dataset.check_results(out)
+        finished = dataset.finished_rounds(out)
+        removed = dataset.drop_unfinished(out, finished)
+        log.info("resuming: %d rounds finished, %d parts of unfinished rounds redone",
+                 len(finished), len(removed))
+        return finished
+    run_file.write_text(json.dumps(asdict(settings), indent=1))
+    return {}
+
+
+def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: int = 1,
+               resume: bool = False, progress: ProgressFn | None = None) -> list[dict]:
+    """Run every round not yet finished; returns all round summaries in order.
+
+    round_fn(scenario_dict, round_index, out) runs one round, writing its attempt
+    parts and marker itself, and returns the round summary. It must be a
+    module-level function (it is sent to worker processes).
+    progress(done, total, summary) is called as each round finishes.
+    """
+    settings.validate()
+    if workers <= 0:
+        raise ScenarioError(f"workers={workers}; expected a positive number of workers")
+    out = Path(out)
+    summaries = prepare_folder(out, settings, resume)
+    todo = [r for r in range(settings.rounds) if r not in summaries]
+    total = settings.rounds
+    if progress is not None:
+        for s in sorted(summaries):
+            progress(len(summaries), total, summaries[s])
+    if workers == 1 or len(todo) <= 1:
+        for r in todo:
+            summaries[r] = round_fn(settings.scenario, r, out)
+            if progress is not None:
+                progress(len(summaries), total, summaries[r])
+    else:
+        # spawn, not fork: Drake and its render threads must start fresh in each worker.
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            pending = {pool.submit(round_fn, settings.scenario, r, out): r for r in todo}
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    r = pending.pop(future)
+                    summaries[r] = future.result()
+                    if progress is not None:
+                        progress(len(summaries), total, summaries[r])
+    return [summaries[r] for r in range(settings.rounds)]
