@@ -1,0 +1,1 @@
+"""Experiments: grasp trials in physics, benchmarks and their result tables."""

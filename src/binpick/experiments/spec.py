@@ -1,0 +1,85 @@
+"""ExecutionSpec: how the floating gripper executes one grasp (SI units).
+
+Kept free of Drake and of ``binpick.config`` imports so that config.py can
+import it for the ``Scenario.execution`` field without a cycle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from binpick.errors import ScenarioError
+
+
+@dataclass(frozen=True)
+class ExecutionSpec:
+    """Parameters of one grasp trial: motion, closing, lifting and judging.
+
+    Motion (m, m/s, s):
+    pregrasp_distance: how far the pre-grasp pose is backed off along -y_G.
+    start_clearance: the gripper starts above the pre-grasp pose, at least this
+        high above the bin rim, and moves down to it.
+    move_speed: speed of the free-space move to the pre-grasp pose.
+    approach_speed: speed along y_G from the pre-grasp to the grasp pose.
+    Closing:
+    closing_force: N, the force limit of each finger's actuator.
+    closing_speed: m/s, how fast each finger's commanded position closes.
+    close_settle_time: s, extra time for the grip force to build after the
+        command reaches fully closed.
+    Lifting and holding:
+    lift_height: m, straight up in W from the grasp pose.
+    lift_speed: m/s. hold_time: s, held still after the lift (and again after a shake).
+    shake: shake after the hold: ``shake_cycles`` cycles at ``shake_frequency`` Hz of
+        a translation of ``shake_amplitude`` m along x_W and y_W and a rotation of
+        ``shake_angle`` rad about each of the base's rotation axes.
+    Judging:
+    check_period: s, how often the trial inspects the simulation.
+    blocked_tolerance: m, base position error that counts as blocked on the way
+        to the grasp pose (a collision abort).
+    lifted_fraction: an object counts as lifted when it has risen at least this
+        fraction of ``lift_height`` and its origin is above the bin rim.
+    """
+
+    pregrasp_distance: float = 0.08
+    start_clearance: float = 0.04
+    move_speed: float = 0.5
+    approach_speed: float = 0.25
+    closing_force: float = 40.0
+    closing_speed: float = 0.2
+    close_settle_time: float = 0.15
+    lift_height: float = 0.2
+    lift_speed: float = 0.4
+    hold_time: float = 0.3
+    shake: bool = False
+    shake_amplitude: float = 0.02
+    shake_angle: float = 0.15
+    shake_frequency: float = 2.0
+    shake_cycles: int = 2
+    check_period: float = 0.01
+    blocked_tolerance: float = 0.015
+    lifted_fraction: float = 0.5
+
+    def validate(self, path: str = "execution") -> None:
+        for name in ("pregrasp_distance", "start_clearance", "shake_amplitude", "shake_angle",
+                     "close_settle_time", "hold_time"):
+            _nonneg(getattr(self, name), f"{path}.{name}")
+        for name in ("move_speed", "approach_speed", "closing_force", "closing_speed",
+                     "lift_height", "lift_speed", "shake_frequency", "check_period",
+                     "blocked_tolerance"):
+            _positive(getattr(self, name), f"{path}.{name}")
+        if self.shake_cycles < 0:
+            raise ScenarioError(f"{path}.shake_cycles={self.shake_cycles}; expected >= 0")
+        if not (0.0 < self.lifted_fraction <= 1.0):
+            raise ScenarioError(
+                f"{path}.lifted_fraction={self.lifted_fraction}; expected a value in (0, 1]")
+
+
+def _positive(value: float, path: str) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ScenarioError(f"{path}={value}; expected a finite value > 0")
+
+
+def _nonneg(value: float, path: str) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+        raise ScenarioError(f"{path}={value}; expected a finite value >= 0")

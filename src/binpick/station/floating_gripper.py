@@ -1,0 +1,385 @@
+"""The floating-gripper rig: a Schunk WSG 50 on an actuated 6-DoF base.
+
+The gripper is drake_models' ``schunk_wsg_50_with_tip.sdf`` with its own
+collision geometry (palm box, finger boxes and the four 1 mm fingertip
+contact spheres per finger). Its proximity properties are replaced by the
+scene's (friction, compliant hydroelastic, point stiffness from the
+scenario's PhysicsSpec) so the fingers touch objects like the bins do.
+
+Gripper frame G (shared with the grasp planner: the planner's X_WG goes to
+this rig unchanged) is exactly the SDF's ``body`` link frame:
+
+- origin: the centre of the palm block (collision box 0.146 x 0.0725 x 0.05 m);
+- x_G: the closing direction (the fingers slide along -x_G and +x_G);
+- y_G: the approach direction, from the palm toward the fingertips;
+- z_G = x_G x y_G, across the width of the finger pads.
+
+The fingertip contact pads span y_G in [0.0981, 0.1181] m and z_G in
+[-0.01, 0.01] m, so the pad centre is p_GF = (0, 0.1081, 0) m
+(``WSG.pad_center_y``); the fingers end at y_G = 0.1181 m (``WSG.tip_y``).
+The pads' inner faces sit at x_G = -(0.0025 + q) and +(0.0025 + q), where
+q in [0, 0.055] m is the opening of each finger joint; the pad-to-pad width
+therefore ranges from 0.005 m (closed) to 0.115 m (open).
+
+The base is not free: three prismatic joints (along x_W, y_W, z_W) and three
+revolute joints (yaw, pitch, roll about the axes of a nominal frame N, whose
+orientation R_WN is a context parameter) carry the WSG body. Every joint,
+base and fingers alike, has a PD-controlled actuator that SAP integrates
+implicitly, with an effort limit; the two finger joints are tied by a
+coupler constraint so they close symmetrically, like the real belt drive.
+Base positions are q_base = (x, y, z, yaw, pitch, roll) with
+X_WG = (R_WN * RollPitchYaw(roll, pitch, yaw), (x, y, z)); setting R_WN to
+the grasp orientation keeps the rotation joints far from gimbal lock.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import RoleAssign, SceneGraph, Sphere
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import LeafSystem
+from pydrake.trajectories import Trajectory
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    JointActuator,
+    JointActuatorIndex,
+    ModelInstanceIndex,
+    PdControllerGains,
+    PrismaticJoint,
+    RevoluteJoint,
+    RigidBody,
+    SpatialInertia,
+)
+
+from binpick.config import PhysicsSpec
+from binpick.errors import ScenarioError
+from binpick.models.register import proximity_properties
+from binpick.models.resolve import make_parser
+
+WSG_URL = "package://drake_models/wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf"
+SAP_APPROXIMATIONS = ("sap", "lagged", "similar")
+
+
+@dataclass(frozen=True)
+class WsgGeometry:
+    """WSG 50 (with tips) dimensions in G, metres, read off the SDF.
+
+    pad_center_y: y_G of the fingertip pad centre (the grasp point).
+    tip_y: y_G of the end of the fingers.
+    pad_inset: |x_G| of a pad's inner face when its joint is at q = 0.
+    max_opening: q at the joint's open limit.
+    pad_half_length, pad_half_depth: half extents of a pad along y_G and z_G.
+    palm_half_extents: half extents of the palm's collision box in G.
+    """
+
+    pad_center_y: float = 0.108133
+    tip_y: float = 0.118133
+    pad_inset: float = 0.0025
+    max_opening: float = 0.055
+    pad_half_length: float = 0.01
+    pad_half_depth: float = 0.01
+    palm_half_extents: tuple[float, float, float] = (0.073, 0.03625, 0.025)
+
+    @property
+    def min_width(self) -> float:
+        """m, pad-to-pad width with the fingers closed."""
+        return 2.0 * self.pad_inset
+
+    @property
+    def max_width(self) -> float:
+        """m, pad-to-pad width with the fingers open."""
+        return 2.0 * (self.pad_inset + self.max_opening)
+
+    @property
+    def reach(self) -> float:
+        """m, radius about G's origin of a sphere holding the whole (open) gripper."""
+        x, y, z = self.palm_half_extents
+        return float(np.linalg.norm([x, max(y, self.tip_y), z]))
+
+    def corners_G(self) -> np.ndarray:
+        """(8, 3) corners of a box in G holding the whole open gripper, m."""
+        x, y, z = self.palm_half_extents
+        return np.array(np.meshgrid([-x, x], [-y, self.tip_y], [-z, z],
+                                    indexing="ij")).reshape(3, -1).T
+
+    def lowest_point_offset(self, R_WG: RotationMatrix) -> float:
+        """m, z in W of the open gripper's lowest point relative to G's origin, for
+        orientation ``R_WG`` (negative: below the origin)."""
+        return float((R_WG.matrix() @ self.corners_G().T)[2].min())
+
+    def width(self, q_open: float | np.ndarray) -> float | np.ndarray:
+        """Pad-to-pad width (m) for finger-joint opening ``q_open`` (m)."""
+        return 2.0 * (self.pad_inset + np.asarray(q_open))
+
+
+WSG = WsgGeometry()
+
+
+@dataclass(frozen=True)
+class RigGains:
+    """PD gains and effort limits of the rig's actuators (SI units).
+
+    Translation: N/m, N s/m, N. Rotation: N m/rad, N m s/rad, N m.
+    Fingers: N/m, N s/m (the force limit comes from ExecutionSpec.closing_force).
+    finger_overclose: m, how far past fully closed the finger command goes, so
+        the grip force saturates at the limit however thin the object.
+    link_mass: kg, each of the five small links between the base joints.
+    """
+
+    kp_translation: float = 4000.0
+    kd_translation: float = 150.0
+    effort_translation: float = 80.0
+    kp_rotation: float = 300.0
+    kd_rotation: float = 25.0
+    effort_rotation: float = 30.0
+    kp_finger: float = 4000.0
+    kd_finger: float = 40.0
+    finger_overclose: float = 0.02
+    link_mass: float = 0.01
+
+
+@dataclass
+class GripperRig:
+    """Handles into a plant holding the floating WSG 50 (see the module docstring).
+
+    wsg: the WSG model instance (actuators: left, right finger).
+    base: the instance of the six base joints and their links.
+    body: the WSG body, whose frame is G.
+    """
+
+    plant: MultibodyPlant
+    wsg: ModelInstanceIndex
+    base: ModelInstanceIndex
+    body: RigidBody
+    left: PrismaticJoint
+    right: PrismaticJoint
+    base_joints: tuple
+    nominal: FixedOffsetFrame
+    gains: RigGains
+
+    @property
+    def bodies(self) -> list[RigidBody]:
+        """Every rigid body of the WSG (palm and fingers)."""
+        p = self.plant
+        return [p.get_body(i) for i in p.GetBodyIndices(self.wsg)]
+
+    @property
+    def finger_bodies(self) -> tuple[RigidBody, RigidBody]:
+        return self.left.child_body(), self.right.child_body()
+
+    @property
+    def joints(self) -> tuple:
+        """The eight actuated joints in rig order: six base joints, then left, right finger."""
+        return tuple(self.base_joints) + (self.left, self.right)
+
+    def actuator_order(self, instance: ModelInstanceIndex) -> np.ndarray:
+        """For ``instance``'s actuators (in JointActuatorIndex order), their joints'
+        positions in ``joints`` (rig order)."""
+        p = self.plant
+        where = {j.index(): k for k, j in enumerate(self.joints)}
+        return np.array([where[p.get_joint_actuator(i).joint().index()]
+                         for i in p.GetJointActuatorIndices(instance)], dtype=int)
+
+    def set_nominal_orientation(self, plant_context, R_WN: RotationMatrix) -> None:
+        """Set the nominal frame N that the yaw-pitch-roll joints rotate from."""
+        self.nominal.SetPoseInParentFrame(plant_context, RigidTransform(R_WN, np.zeros(3)))
+
+    def nominal_orientation(self, plant_context) -> RotationMatrix:
+        return self.nominal.GetPoseInParentFrame(plant_context).rotation()
+
+    def base_positions(self, X_WG: RigidTransform, R_WN: RotationMatrix) -> np.ndarray:
+        """q_base (6,) = (x, y, z, yaw, pitch, roll) that puts G at ``X_WG``."""
+        rpy = RollPitchYaw(R_WN.inverse().multiply(X_WG.rotation()))
+        r, p, y = rpy.vector()
+        return np.concatenate([X_WG.translation(), [y, p, r]])
+
+    @staticmethod
+    def pose_from_base(q_base: np.ndarray, R_WN: RotationMatrix) -> RigidTransform:
+        """X_WG for base positions ``q_base`` (6,)."""
+        q_base = np.asarray(q_base, float)
+        R = R_WN.multiply(RollPitchYaw(q_base[5], q_base[4], q_base[3]).ToRotationMatrix())
+        return RigidTransform(R, q_base[:3])
+
+    def set_base_positions(self, plant_context, q_base: np.ndarray) -> None:
+        for joint, q in zip(self.base_joints, q_base):
+            joint.set_translation(plant_context, q) if isinstance(joint, PrismaticJoint) \
+                else joint.set_angle(plant_context, q)
+
+    def set_opening(self, plant_context, q_open: float) -> None:
+        """Set both fingers to opening ``q_open`` (m, per finger; see WSG.width)."""
+        self.left.set_translation(plant_context, -q_open)
+        self.right.set_translation(plant_context, q_open)
+
+    def opening(self, plant_context) -> float:
+        """m, the mean finger-joint opening."""
+        return 0.5 * (self.right.get_translation(plant_context)
+                      - self.left.get_translation(plant_context))
+
+    def finger_width(self, plant_context) -> float:
+        """m, the pad-to-pad width between the fingertips."""
+        return float(WSG.width(self.opening(plant_context)))
+
+    def X_WG(self, plant_context) -> RigidTransform:
+        return self.plant.EvalBodyPoseInWorld(plant_context, self.body)
+
+    def carried_mass(self) -> float:
+        """kg carried by the vertical base joint (the WSG plus the links after it)."""
+        p = self.plant
+        links = [p.get_body(i) for i in p.GetBodyIndices(self.base)]
+        after_z = [b for b in links if b.name() not in ("base_x", "base_y")]
+        return sum(b.default_mass() for b in self.bodies + after_z)
+
+
+def add_floating_wsg(plant: MultibodyPlant, scene_graph: SceneGraph, physics: PhysicsSpec,
+                     closing_force: float, gains: RigGains | None = None,
+                     name: str = "wsg") -> GripperRig:
+    """Add the WSG 50 on its actuated floating base to ``plant`` (before Finalize).
+
+    closing_force: N, the effort limit of each finger actuator.
+    Raises ScenarioError when the plant's solver cannot run PD-controlled
+    actuators and coupler constraints (only the SAP family can).
+    """
+    gains = gains or RigGains()
+    if physics.discrete_contact_approximation not in SAP_APPROXIMATIONS:
+        raise ScenarioError(
+            f"physics.discrete_contact_approximation={physics.discrete_contact_approximation!r}:"
+            f" the floating gripper needs one of {', '.join(SAP_APPROXIMATIONS)} (SAP runs its "
+            f"PD-controlled actuators and finger coupler)")
+    if not (np.isfinite(closing_force) and closing_force > 0):
+        raise ScenarioError(f"closing_force={closing_force}; expected a force > 0 (N)")
+    parser = make_parser(plant)
+    parser.SetAutoRenaming(True)
+    wsg = parser.AddModels(url=WSG_URL)[0]
+    plant.RenameModelInstance(wsg, name)
+    body = plant.GetBodyByName("body", wsg)
+    left = plant.GetJointByName("left_finger_sliding_joint", wsg)
+    right = plant.GetJointByName("right_finger_sliding_joint", wsg)
+    _assign_contact_properties(plant, scene_graph, physics, wsg)
+
+    base = plant.AddModelInstance(f"{name}_base")
+    link_inertia = SpatialInertia.SolidBoxWithMass(gains.link_mass, 0.01, 0.01, 0.01)
+    links = [plant.AddRigidBody(f"base_{n}", base, link_inertia)
+             for n in ("x", "y", "z", "yaw", "pitch")]
+    nominal = plant.AddFrame(FixedOffsetFrame("nominal", links[2].body_frame(),
+                                              RigidTransform()))
+    frames = [plant.world_frame()] + [b.body_frame() for b in links[:2]]
+    joints = [plant.AddJoint(PrismaticJoint(f"base_{a}", parent, child.body_frame(), axis))
+              for a, parent, child, axis in zip("xyz", frames, links[:3], np.eye(3))]
+    rot_parents = [nominal, links[3].body_frame(), links[4].body_frame()]
+    rot_children = [links[3].body_frame(), links[4].body_frame(), body.body_frame()]
+    for n, parent, child, axis in zip(("yaw", "pitch", "roll"), rot_parents, rot_children,
+                                      np.eye(3)[::-1]):
+        joints.append(plant.AddJoint(RevoluteJoint(f"base_{n}", parent, child, axis)))
+
+    for i, joint in enumerate(joints):
+        trans = i < 3
+        actuator = plant.AddJointActuator(
+            f"{joint.name()}_motor", joint,
+            gains.effort_translation if trans else gains.effort_rotation)
+        actuator.set_controller_gains(PdControllerGains(
+            p=gains.kp_translation if trans else gains.kp_rotation,
+            d=gains.kd_translation if trans else gains.kd_rotation))
+    for joint in (left, right):
+        actuator = _actuator_of(plant, joint)
+        actuator.set_effort_limit(closing_force)
+        actuator.set_controller_gains(PdControllerGains(p=gains.kp_finger, d=gains.kd_finger))
+    plant.AddCouplerConstraint(joint0=left, joint1=right, gear_ratio=-1.0)
+    return GripperRig(plant, wsg, base, body, left, right, tuple(joints), nominal, gains)
+
+
+def _actuator_of(plant: MultibodyPlant, joint) -> JointActuator:
+    for i in range(plant.num_actuators()):
+        actuator = plant.get_joint_actuator(JointActuatorIndex(i))
+        if actuator.joint().index() == joint.index():
+            return actuator
+    raise ScenarioError(f"the WSG SDF has no actuator on {joint.name()}")  # a model change
+
+
+def _assign_contact_properties(plant: MultibodyPlant, scene_graph: SceneGraph,
+                               physics: PhysicsSpec, instance: ModelInstanceIndex) -> None:
+    """Give every WSG collision geometry the scene's contact material.
+
+    The aluminium fingers are rigid hydroelastic, touching the compliant objects
+    through hydroelastic patches (and the rigid bins through the point-contact
+    fallback). Under the strict "hydroelastic" model rigid-rigid contact is an
+    error, so there the gripper is compliant with the objects' modulus.
+    Compliant-compliant patches cost about 1.5x the steps of rigid-compliant ones.
+    """
+    compliant = physics.contact_model == "hydroelastic"
+    inspector = scene_graph.model_inspector()
+    for index in plant.GetBodyIndices(instance):
+        for geometry_id in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
+            shape = inspector.GetShape(geometry_id)
+            hint = shape.radius() if isinstance(shape, Sphere) else 0.01
+            props = proximity_properties(physics, compliant=compliant, resolution_hint=hint)
+            scene_graph.AssignRole(plant.get_source_id(), geometry_id, props,
+                                   RoleAssign.kReplace)
+
+
+class RigCommander(LeafSystem):
+    """Desired states and feed-forward efforts for the rig's PD-controlled actuators.
+
+    base_trajectory: q_base(t), (6,) per time (see the module docstring).
+    opening_trajectory: the commanded per-finger opening q(t), (1,), m.
+    feedforward: (8,) efforts in rig order (N, N m), e.g. gravity compensation.
+    Outputs, per model instance of the rig, ``<instance>_desired_state`` [qd, vd]
+    and ``<instance>_actuation`` in that instance's actuator order.
+    """
+
+    def __init__(self, rig: GripperRig, base_trajectory: Trajectory,
+                 opening_trajectory: Trajectory, feedforward: np.ndarray):
+        super().__init__()
+        self._base = base_trajectory
+        self._base_v = base_trajectory.MakeDerivative()
+        self._open = opening_trajectory
+        self._open_v = opening_trajectory.MakeDerivative()
+        self._feedforward = np.asarray(feedforward, float)
+        plant = rig.plant
+        for instance in (rig.base, rig.wsg):
+            order = rig.actuator_order(instance)
+            name = plant.GetModelInstanceName(instance)
+            self.DeclareVectorOutputPort(
+                f"{name}_desired_state", 2 * len(order),
+                lambda context, out, order=order: out.SetFromVector(
+                    self._desired(context.get_time(), order)))
+            self.DeclareVectorOutputPort(
+                f"{name}_actuation", len(order),
+                lambda context, out, order=order: out.SetFromVector(self._feedforward[order]))
+
+    def commanded(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v), each (8,) in rig order, at time ``t`` (s)."""
+        q_open = self._open.value(t)[0, 0]
+        v_open = self._open_v.value(t)[0, 0]
+        q = np.concatenate([self._base.value(t)[:, 0], [-q_open, q_open]])
+        v = np.concatenate([self._base_v.value(t)[:, 0], [-v_open, v_open]])
+        return q, v
+
+    def _desired(self, t: float, order: np.ndarray) -> np.ndarray:
+        q, v = self.commanded(t)
+        return np.concatenate([q[order], v[order]])
+
+
+def connect_rig(builder, rig: GripperRig, base_trajectory: Trajectory,
+                opening_trajectory: Trajectory) -> RigCommander:
+    """Add a RigCommander driving ``rig`` (after Finalize) and wire it to the plant.
+
+    The weight the vertical base joint carries is fed forward on that joint
+    (gravity compensation of the gripper, not of what it holds).
+    """
+    plant = rig.plant
+    feedforward = np.zeros(8)
+    gravity = np.linalg.norm(plant.gravity_field().gravity_vector())
+    feedforward[2] = rig.carried_mass() * gravity
+    commander = builder.AddSystem(RigCommander(rig, base_trajectory, opening_trajectory,
+                                               feedforward))
+    commander.set_name("wsg_commander")
+    for instance in (rig.base, rig.wsg):
+        name = plant.GetModelInstanceName(instance)
+        builder.Connect(commander.GetOutputPort(f"{name}_desired_state"),
+                        plant.get_desired_state_input_port(instance))
+        builder.Connect(commander.GetOutputPort(f"{name}_actuation"),
+                        plant.get_actuation_input_port(instance))
+    return commander
