@@ -52,7 +52,7 @@ FALLEN_DEPTH = 0.1
 ROTATION_TOLERANCE = 1e-6
 
 
-class GraspStatus(str, enum.Enum):
+class GraspStatus(enum.StrEnum):
     """How a grasp trial ended."""
 
     SUCCESS = "success"
@@ -139,7 +139,7 @@ class GraspMotion:
         return self.phases[-1][2]
 
     def phase_at(self, t: float) -> str:
-        for name, t0, t1 in self.phases:
+        for name, _t0, t1 in self.phases:
             if t <= t1 + 1e-9:
                 return name
         return self.phases[-1][0]

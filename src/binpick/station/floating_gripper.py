@@ -40,8 +40,6 @@ import numpy as np
 from pydrake.geometry import RoleAssign, SceneGraph, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import LeafSystem
-from pydrake.trajectories import Trajectory
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
     JointActuator,
@@ -53,6 +51,8 @@ from pydrake.multibody.tree import (
     RigidBody,
     SpatialInertia,
 )
+from pydrake.systems.framework import LeafSystem
+from pydrake.trajectories import Trajectory
 
 from binpick.config import PhysicsSpec
 from binpick.errors import ScenarioError
@@ -205,8 +205,10 @@ class GripperRig:
 
     def set_base_positions(self, plant_context, q_base: np.ndarray) -> None:
         for joint, q in zip(self.base_joints, q_base):
-            joint.set_translation(plant_context, q) if isinstance(joint, PrismaticJoint) \
-                else joint.set_angle(plant_context, q)
+            if isinstance(joint, PrismaticJoint):
+                joint.set_translation(plant_context, q)
+            else:
+                joint.set_angle(plant_context, q)
 
     def set_opening(self, plant_context, q_open: float) -> None:
         """Set both fingers to opening ``q_open`` (m, per finger; see WSG.width)."""

@@ -1,0 +1,128 @@
+"""The floating WSG 50 rig: frame G, finger geometry, base kinematics, force limit."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.trajectories import PiecewisePolynomial
+
+from binpick.config import load_scenario
+from binpick.errors import ScenarioError
+from binpick.models.objects import ObjectSpec, Shape, solid_inertia
+from binpick.scene.drop import build_scene_plant
+from binpick.station.floating_gripper import WSG, add_floating_wsg, connect_rig
+
+TOP_DOWN = RotationMatrix(np.column_stack([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]))
+
+
+def _box(size, mass=0.1):
+    shape = Shape("box", size)
+    return ObjectSpec("box", mass, solid_inertia(shape, mass), (shape,))
+
+
+def _rig(objects=(), closing_force=40.0, scenario=None):
+    scenario = scenario or load_scenario({})
+    builder = DiagramBuilder()
+    scene = build_scene_plant(scenario, list(objects), finalize=False, builder=builder)
+    rig = add_floating_wsg(scene.plant, scene.scene_graph, scenario.physics, closing_force)
+    scene.plant.Finalize()
+    return builder, scene, rig
+
+
+def test_gripper_frame_is_the_sdf_body_and_pads_match_the_documented_geometry():
+    builder, scene, rig = _rig()
+    plant = scene.plant
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    pc = plant.GetMyMutableContextFromRoot(context)
+    inspector = scene.scene_graph.model_inspector()
+    assert rig.body.name() == "body"
+    for q in (0.0, 0.02, WSG.max_opening):
+        rig.set_opening(pc, q)
+        X_WG = rig.X_WG(pc)
+        for finger, sign in ((rig.right.child_body(), 1.0), (rig.left.child_body(), -1.0)):
+            X_GF = X_WG.inverse().multiply(plant.EvalBodyPoseInWorld(pc, finger))
+            spheres = [g for g in plant.GetCollisionGeometriesForBody(finger)
+                       if inspector.GetShape(g).__class__.__name__ == "Sphere"]
+            assert len(spheres) == 4
+            p_GS = np.array([X_GF.multiply(inspector.GetPoseInFrame(g)).translation()
+                             for g in spheres])
+            radius = inspector.GetShape(spheres[0]).radius()
+            # Pads' inner faces: x_G = +-(pad_inset + q); fingers slide along x_G.
+            np.testing.assert_allclose(sign * p_GS[:, 0] - radius, WSG.pad_inset + q, atol=1e-6)
+            # Pads span y_G around pad_center_y (toward the tips) and z_G around 0.
+            assert np.mean(p_GS[:, 1]) == pytest.approx(WSG.pad_center_y, abs=1e-6)
+            assert np.ptp(p_GS[:, 1]) == pytest.approx(2 * WSG.pad_half_length, abs=1e-6)
+            assert np.ptp(p_GS[:, 2]) == pytest.approx(2 * WSG.pad_half_depth, abs=1e-6)
+        assert rig.finger_width(pc) == pytest.approx(2 * (WSG.pad_inset + q))
+    assert WSG.max_width == pytest.approx(0.115)
+
+
+def test_base_positions_reach_any_pose_including_gimbal_lock():
+    builder, scene, rig = _rig()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    pc = scene.plant.GetMyMutableContextFromRoot(context)
+    rng = np.random.default_rng(0)
+    poses = [RigidTransform(RollPitchYaw(*rng.uniform(-np.pi, np.pi, 3)), rng.uniform(-1, 1, 3))
+             for _ in range(5)]
+    poses.append(RigidTransform(RollPitchYaw(0.3, np.pi / 2, -0.2), [0.1, 0.2, 0.3]))
+    for X_WG in poses:
+        for R_WN in (RotationMatrix(), X_WG.rotation()):
+            rig.set_nominal_orientation(pc, R_WN)
+            q = rig.base_positions(X_WG, R_WN)
+            rig.set_base_positions(pc, q)
+            assert rig.X_WG(pc).IsNearlyEqualTo(X_WG, 1e-9)
+            assert rig.pose_from_base(q, R_WN).IsNearlyEqualTo(X_WG, 1e-9)
+        # With N at the grasp orientation the rotation joints sit at zero.
+        np.testing.assert_allclose(rig.base_positions(X_WG, X_WG.rotation())[3:], 0, atol=1e-9)
+
+
+@pytest.mark.parametrize("force", [15.0, 40.0])
+def test_grip_force_equals_the_closing_force_limit(force):
+    """Closing on a box, each finger presses with the actuator's effort limit."""
+    size = (0.04, 0.05, 0.05)
+    builder, scene, rig = _rig([_box(size)], closing_force=force)
+    plant = scene.plant
+    p_WO = np.array(scene.bins[0].p_WB) + [0.0, 0.0, 0.025]
+    X_WG = RigidTransform(TOP_DOWN, p_WO + [0.0, 0.0, WSG.pad_center_y])
+    q = rig.base_positions(X_WG, TOP_DOWN)
+    base = PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.column_stack([q, q]))
+    opening = PiecewisePolynomial.FirstOrderHold([0.0, 0.4, 1.0], [[0.03, -0.02, -0.02]])
+    connect_rig(builder, rig, base, opening)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    pc = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    plant.SetFreeBodyPose(pc, scene.bodies[0], RigidTransform(p_WO))
+    rig.set_nominal_orientation(pc, TOP_DOWN)
+    rig.set_base_positions(pc, q)
+    rig.set_opening(pc, 0.03)
+    simulator.AdvanceTo(0.8)
+    results = plant.get_contact_results_output_port().Eval(pc)
+    inspector = plant.get_geometry_query_input_port().Eval(pc).inspector()
+    right, box = rig.right.child_body().index(), scene.bodies[0].index()
+    f_W = np.zeros(3)
+    for i in range(results.num_hydroelastic_contacts()):
+        info = results.hydroelastic_contact_info(i)
+        s = info.contact_surface()
+        a = plant.GetBodyFromFrameId(inspector.GetFrameId(s.id_M())).index()
+        b = plant.GetBodyFromFrameId(inspector.GetFrameId(s.id_N())).index()
+        if {a, b} == {right, box}:
+            f_W += info.F_Ac_W().translational() * (1.0 if a == right else -1.0)
+    for i in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(i)
+        a, b = info.bodyA_index(), info.bodyB_index()
+        if {a, b} == {right, box}:  # contact_force() acts on body B
+            f_W += info.contact_force() * (1.0 if b == right else -1.0)
+    x_G = TOP_DOWN.col(0)
+    assert f_W @ x_G == pytest.approx(force, rel=0.05)  # the box pushes the finger outward
+    assert rig.finger_width(pc) < size[0]
+
+
+def test_rig_rejects_a_solver_without_pd_actuators_and_bad_forces():
+    tamsi = load_scenario({"physics": {"discrete_contact_approximation": "tamsi"}})
+    with pytest.raises(ScenarioError, match="discrete_contact_approximation='tamsi'"):
+        _rig(scenario=tamsi)
+    with pytest.raises(ScenarioError, match="closing_force"):
+        _rig(closing_force=0.0)
