@@ -128,6 +128,13 @@ def test_remove_lifted_keeps_the_rest_where_they_ended():
         remove_lifted(rest, outcome)
 
 
+def test_a_body_out_of_the_world_is_a_blow_up_status():
+    state = _state([_box(), _box()], [CENTRE, [10.0, 0.0, 0.0]])
+    outcome = run_grasp_trial(state, _top_down(CENTRE, BOX[2]))
+    assert outcome.status is GraspStatus.BLEW_UP and "left the world" in outcome.reason
+    assert outcome.lifted == () and outcome.outside == (0, 1)
+
+
 @pytest.mark.slow
 def test_single_box_survives_a_shake():
     execution = dataclasses.replace(SCENARIO.execution, shake=True)

@@ -257,7 +257,8 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
     plant.Finalize()
     target = scene.bins[scenario.scene.bin_index]
     rim_z = target.p_WB[2] + target.rim_height
-    clear_height = max(rim_z, _pile_top(state, X_WG)) + execution.start_clearance
+    clear_height = max(rim_z, _pile_top(state, X_WG, execution.pregrasp_distance)) \
+        + execution.start_clearance
     motion = plan_motion(X_WG, execution, clear_height, rig)
     commander = connect_rig(builder, rig, motion.base, motion.opening)
     if meshcat is not None:
@@ -474,19 +475,19 @@ def _pair(a, b) -> tuple[int, int]:
     return (a, b) if int(a) <= int(b) else (b, a)
 
 
-def _pile_top(state: SceneState, X_WG: RigidTransform) -> float:
+def _pile_top(state: SceneState, X_WG: RigidTransform, pregrasp_distance: float) -> float:
     """m, a bound on the highest point of the objects near the gripper's path.
 
     Near means within the object's bounding radius plus the gripper's reach
-    (``WSG.reach``) horizontally of the grasp point; the bound is the object's
-    origin height plus its bounding radius.
+    (``WSG.reach``) plus the pre-grasp distance, horizontally, of the grasp
+    point; the bound is the object's origin height plus its bounding radius.
     """
     if not len(state.objects):
         return -math.inf
     radii = np.array([o.bounding_radius for o in state.objects])
     p_WO = np.asarray(state.X_WO)[:, :3, 3]
     d = np.linalg.norm(p_WO[:, :2] - X_WG.translation()[:2], axis=1)
-    near = d <= radii + WSG.reach
+    near = d <= radii + WSG.reach + pregrasp_distance
     return float(np.max(p_WO[near, 2] + radii[near])) if near.any() else -math.inf
 
 

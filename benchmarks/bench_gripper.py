@@ -1,0 +1,269 @@
+"""Benchmark: single-object picks with the floating WSG 50, per library object.
+
+For every library object, each trial drops that one object into bin 0 (a new
+seed per trial, so a new resting pose and, for primitives, new dimensions),
+computes a model-based top-down grasp from the object's true geometry and
+settled pose (an oracle: this measures execution, not grasp selection), and
+runs it in physics with ``run_grasp_trial``. Success rates come with their
+trial counts and Wilson 95% intervals; the outcome of every trial is counted
+by type.
+
+Speed: the trial's simulation wall time is compared with a peer measured in
+the same run on the same input, the same scene simulated for the same
+simulated time without the gripper ("gripper cost" = trial / scene-only).
+
+    PYTHONPATH=src /work/venv/bin/python benchmarks/bench_gripper.py [--quick]
+
+writes benchmarks/results/gripper.json and benchmarks/results/gripper.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.systems.analysis import Simulator
+
+from binpick.config import ObjectSelection, load_scenario
+from binpick.experiments.grasp_trial import GraspStatus, run_grasp_trial
+from binpick.models.bins import station_bins
+from binpick.models.objects import NAMES, ObjectSpec, Shape
+from binpick.scene.drop import build_scene_plant, generate
+from binpick.scene.state import SceneState
+from binpick.station.floating_gripper import WSG
+
+RESULTS = Path(__file__).resolve().parent / "results"
+# Oracle grasp margins (m): width left free between open pads and the object,
+# fingertip clearance above the floor, pad kept below the object's top.
+WIDTH_MARGIN = 0.015
+FLOOR_CLEARANCE = 0.015
+TOP_MARGIN = 0.012
+GRID = 0.004  # m, spacing of the points sampling each object's volume
+YAWS = 72  # closing directions tried, over 180 degrees
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval for k successes out of n trials."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+# ------------------------------------------------------------------ oracle
+
+
+def _shape_points_S(shape: Shape) -> np.ndarray:
+    """(P, 3) grid points inside ``shape``, in its frame S."""
+    s = shape.size
+    if shape.kind == "box":
+        ext = 0.5 * np.array(s)
+    elif shape.kind in ("sphere",):
+        ext = np.full(3, s[0])
+    elif shape.kind == "ellipsoid":
+        ext = np.array(s)
+    elif shape.kind == "cylinder":
+        ext = np.array([s[0], s[0], 0.5 * s[1]])
+    else:  # capsule
+        ext = np.array([s[0], s[0], 0.5 * s[1] + s[0]])
+    axes = [np.linspace(-e, e, max(2, int(math.ceil(2 * e / GRID)) + 1)) for e in ext]
+    p = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
+    if shape.kind == "sphere":
+        keep = np.linalg.norm(p, axis=1) <= s[0]
+    elif shape.kind == "ellipsoid":
+        keep = np.sum((p / ext) ** 2, axis=1) <= 1.0
+    elif shape.kind == "cylinder":
+        keep = np.hypot(p[:, 0], p[:, 1]) <= s[0]
+    elif shape.kind == "capsule":
+        z = np.clip(p[:, 2], -0.5 * s[1], 0.5 * s[1])
+        keep = np.linalg.norm(p - np.c_[np.zeros((len(p), 2)), z], axis=1) <= s[0]
+    else:
+        keep = np.ones(len(p), bool)
+    return p[keep]
+
+
+def object_points_W(spec: ObjectSpec, X_WO: np.ndarray) -> np.ndarray:
+    """(P, 3) points filling ``spec``'s collision shapes, in W."""
+    parts = []
+    for shape in spec.collision:
+        X_OS = RigidTransform(RollPitchYaw(*shape.rpy_OS), np.array(shape.p_OS)).GetAsMatrix4()
+        X_WS = X_WO @ X_OS
+        p = _shape_points_S(shape)
+        parts.append(p @ X_WS[:3, :3].T + X_WS[:3, 3])
+    return np.vstack(parts)
+
+
+def oracle_grasp(state: SceneState, index: int = 0) -> RigidTransform | None:
+    """A top-down grasp of object ``index`` from its true geometry, or None if none fits.
+
+    Pads at the object's mid-height (kept FLOOR_CLEARANCE above the floor and
+    TOP_MARGIN under its top); the closing direction is the horizontal one in
+    which the object, over the fingers' height span, is narrowest.
+    """
+    spec = state.scenario.scene
+    floor_z = station_bins(spec.bin)[spec.bin_index].p_WB[2]  # B's origin: the floor's top
+    p_W = object_points_W(state.objects[index], state.X_WO[index])
+    z_lo, z_hi = p_W[:, 2].min(), p_W[:, 2].max()
+    z_pad = max(min(0.5 * (z_lo + z_hi), z_hi - TOP_MARGIN), floor_z + FLOOR_CLEARANCE)
+    # The fingers span y_G from the tip (pad centre + tip offset) to their base.
+    finger_base = WSG.tip_y - 2 * 0.041  # the SDF's 0.082 m finger box
+    band = p_W[(p_W[:, 2] >= z_pad - (WSG.tip_y - WSG.pad_center_y))
+               & (p_W[:, 2] <= z_pad + (WSG.pad_center_y - finger_base))]
+    if len(band) == 0:
+        return None
+    theta = np.linspace(0.0, math.pi, YAWS, endpoint=False)
+    u = np.c_[np.cos(theta), np.sin(theta)]  # (T, 2) closing directions
+    proj = band[:, :2] @ u.T  # (P, T)
+    width = proj.max(axis=0) - proj.min(axis=0)
+    best = int(np.argmin(width))
+    if width[best] > WSG.max_width - WIDTH_MARGIN:
+        return None
+    x = np.r_[u[best], 0.0]
+    v = np.array([-x[1], x[0], 0.0])
+    mid_u = 0.5 * (proj[:, best].max() + proj[:, best].min())
+    pv = band[:, :2] @ v[:2]
+    mid_v = 0.5 * (pv.max() + pv.min())
+    p_xy = mid_u * x[:2] + mid_v * v[:2]
+    y = np.array([0.0, 0.0, -1.0])
+    R = RotationMatrix(np.column_stack([x, y, np.cross(x, y)]))
+    return RigidTransform(R, np.r_[p_xy, z_pad + WSG.pad_center_y])
+
+
+# ------------------------------------------------------------------- peer
+
+
+def scene_only_wall(state: SceneState, sim_time: float) -> float:
+    """Wall seconds to simulate ``state`` without the gripper for ``sim_time`` s."""
+    scene = build_scene_plant(state.scenario, state.objects)
+    simulator = Simulator(scene.diagram)
+    pc = scene.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    for body, X in zip(scene.bodies, state.X_WO):
+        scene.plant.SetFreeBodyPose(pc, body, RigidTransform(X))
+    simulator.Initialize()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(sim_time)
+    return time.perf_counter() - t0
+
+
+# -------------------------------------------------------------------- main
+
+
+def run(trials: int, seed: int, shake: bool, names: tuple[str, ...]) -> dict:
+    base = load_scenario({"seed": seed})
+    base = dataclasses.replace(base, execution=dataclasses.replace(base.execution, shake=shake))
+    rows = []
+    for name in names:
+        for k in range(trials):
+            scene = dataclasses.replace(base.scene, objects=ObjectSelection(count=1,
+                                                                           names=(name,)))
+            scenario = dataclasses.replace(base, seed=seed + k, scene=scene)
+            state = generate(scenario)
+            X_WG = oracle_grasp(state)
+            row = {"object": name, "seed": seed + k, "scene_status": state.quality.status}
+            if X_WG is None:
+                rows.append({**row, "status": "no_grasp"})
+                continue
+            outcome = run_grasp_trial(state, X_WG)
+            peer = scene_only_wall(state, outcome.timings.sim_time)
+            rows.append({**row, "status": outcome.status.value, "reason": outcome.reason,
+                         "width_at_close": outcome.width_at_close,
+                         "build_wall": outcome.timings.build_wall,
+                         "simulate_wall": outcome.timings.simulate_wall,
+                         "sim_time": outcome.timings.sim_time, "peer_wall": peer,
+                         "X_WG": X_WG.GetAsMatrix4().tolist()})
+            print(f"{name:22s} seed {seed + k:3d}: {outcome.status.value:15s} "
+                  f"{outcome.timings.total_wall:5.2f} s wall, {outcome.reason}", flush=True)
+    return summarize(rows, trials, seed, shake)
+
+
+def summarize(rows: list[dict], trials: int, seed: int, shake: bool) -> dict:
+    statuses = [s.value for s in GraspStatus] + ["no_grasp"]
+
+    def stats(group: list[dict]) -> dict:
+        n = len(group)
+        k = sum(r["status"] == "success" for r in group)
+        ran = [r for r in group if "simulate_wall" in r]
+        out = {"n": n, "success": k, "rate": k / n if n else 0.0, "wilson95": wilson(k, n),
+               "outcomes": {s: sum(r["status"] == s for r in group) for s in statuses}}
+        if ran:
+            walls = [r["build_wall"] + r["simulate_wall"] for r in ran]
+            out["wall_median"] = statistics.median(walls)
+            out["sim_time_median"] = statistics.median(r["sim_time"] for r in ran)
+            out["gripper_cost_median"] = statistics.median(
+                r["simulate_wall"] / r["peer_wall"] for r in ran)
+        return out
+
+    names = list(dict.fromkeys(r["object"] for r in rows))
+    return {
+        "benchmark": "gripper: single-object picks, oracle top-down grasp, empty bin",
+        "trials_per_object": trials, "seed": seed, "shake": shake,
+        "per_object": {n: stats([r for r in rows if r["object"] == n]) for n in names},
+        "overall": stats(rows), "rows": rows,
+    }
+
+
+def markdown(summary: dict) -> str:
+    lines = [
+        f"Single-object picks, floating WSG 50, oracle top-down grasp "
+        f"({summary['trials_per_object']} drops per object, seeds from {summary['seed']}, "
+        f"shake {'on' if summary['shake'] else 'off'}).",
+        "",
+        "| object | n | success | rate | Wilson 95% | outcomes (other than success) "
+        "| wall/trial (s) | sim/trial (s) | gripper cost |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def row(name: str, s: dict) -> str:
+        other = ", ".join(f"{k} {v}" for k, v in s["outcomes"].items() if v and k != "success")
+        lo, hi = s["wilson95"]
+        wall = f"{s['wall_median']:.2f}" if "wall_median" in s else "-"
+        sim = f"{s['sim_time_median']:.2f}" if "sim_time_median" in s else "-"
+        cost = f"{s['gripper_cost_median']:.1f}x" if "gripper_cost_median" in s else "-"
+        return (f"| {name} | {s['n']} | {s['success']} | {s['rate']:.0%} | "
+                f"[{lo:.2f}, {hi:.2f}] | {other or '-'} | {wall} | {sim} | {cost} |")
+
+    for name, s in summary["per_object"].items():
+        lines.append(row(name, s))
+    lines.append(row("**all**", summary["overall"]))
+    lines += ["", "wall/trial: median build + simulate wall seconds; gripper cost: median of "
+              "trial simulate wall over the same scene simulated without the gripper for the "
+              "same simulated time (same run, same input)."]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="2 trials per object")
+    parser.add_argument("--trials", type=int, default=8, help="trials per object (default 8)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--shake", action="store_true", help="shake after the hold")
+    parser.add_argument("--objects", nargs="*", default=list(NAMES), help="library names")
+    parser.add_argument("--out", default=str(RESULTS))
+    args = parser.parse_args()
+    trials = 2 if args.quick else args.trials
+    if trials <= 0:
+        parser.error(f"--trials {trials}; expected a positive count")
+    t0 = time.perf_counter()
+    summary = run(trials, args.seed, args.shake, tuple(args.objects))
+    summary["total_wall"] = time.perf_counter() - t0
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "gripper.json").write_text(json.dumps(summary, indent=1))
+    text = markdown(summary)
+    (out / "gripper.md").write_text(text)
+    print(text)
+    print(f"total {summary['total_wall']:.0f} s; wrote {out / 'gripper.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
