@@ -75,6 +75,8 @@ def test_grasp_in_empty_space_is_a_miss():
     assert outcome.status is GraspStatus.MISS, outcome.reason
     assert outcome.lifted == () and outcome.held_at_close == ()
     assert outcome.width_at_close == pytest.approx(WSG.min_width, abs=5e-4)
+    assert outcome.phase == "close"  # stopped once the empty close was certain
+    np.testing.assert_allclose(outcome.X_WO_final, state.X_WO, atol=2e-3)  # box untouched
 
 
 def test_two_boxes_pressed_together_are_a_double_pick():

@@ -16,6 +16,7 @@ The outcome comes from the physics alone (object poses and contact results):
   origin above the bin rim) and touching both fingers at the end;
 - double_pick: two or more objects lifted;
 - miss: the fingers closed on nothing (or what was lifted is not between them);
+  a gripper that closes fully while touching no object stops there;
 - slip: an object was held at the close or lifted, and nothing is lifted at the end;
 - collision_abort: on the way to the grasp pose the gripper touched a bin or
   was blocked (base error > blocked_tolerance); the trial stops there;
@@ -48,6 +49,8 @@ log = logging.getLogger(__name__)
 
 # An object this far below the bin floor (m) has fallen out of the station.
 FALLEN_DEPTH = 0.1
+# m: a closed width within this of fully closed means the fingers hold nothing.
+EMPTY_WIDTH_TOLERANCE = 1e-3
 # Rotation matrices within this of orthonormal (Frobenius norm) are accepted as poses.
 ROTATION_TOLERANCE = 1e-6
 
@@ -345,8 +348,10 @@ def _simulate(simulator: Simulator, plant_context, motion: GraspMotion, commande
                 return _Verdict(GraspStatus.COLLISION_ABORT, f"{problem} during {phase}",
                                 phase, t)
         if not close_checked and t >= t_close_end - 1e-9:
-            monitor.record_close(plant_context)
             close_checked = True
+            if monitor.record_close(plant_context):
+                # Closed on nothing and touching nothing: nothing can be lifted.
+                return _Verdict(GraspStatus.MISS, "the fingers closed on nothing", phase, t)
         if phase in _LIFT_PHASES:
             monitor.track_lift(plant_context)
     return _Verdict(None, "", motion.phases[-1][0], t)
@@ -425,9 +430,15 @@ class _Monitor:
             return f"the gripper was blocked ({error * 1e3:.1f} mm from its command)"
         return ""
 
-    def record_close(self, plant_context) -> None:
+    def record_close(self, plant_context) -> bool:
+        """Record the width and what is held; True if the gripper closed empty and
+        touches no object."""
         self.width_at_close = self.rig.finger_width(plant_context)
-        self.held_at_close = tuple(sorted(self._between_fingers(self._body_pairs(plant_context))))
+        pairs = self._body_pairs(plant_context)
+        self.held_at_close = tuple(sorted(self._between_fingers(pairs)))
+        touching = any((a in self.gripper and b in self.object_of)
+                       or (b in self.gripper and a in self.object_of) for a, b in pairs)
+        return self.width_at_close < WSG.min_width + EMPTY_WIDTH_TOLERANCE and not touching
 
     def track_lift(self, plant_context) -> None:
         self.ever_lifted |= set(self.lifted(self.object_poses(plant_context)))

@@ -46,7 +46,7 @@ class ExecutionSpec:
     move_speed: float = 0.5
     approach_speed: float = 0.25
     closing_force: float = 40.0
-    closing_speed: float = 0.2
+    closing_speed: float = 0.3
     close_settle_time: float = 0.15
     lift_height: float = 0.2
     lift_speed: float = 0.4
