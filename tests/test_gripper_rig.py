@@ -126,3 +126,11 @@ def test_rig_rejects_a_solver_without_pd_actuators_and_bad_forces():
         _rig(scenario=tamsi)
     with pytest.raises(ScenarioError, match="closing_force"):
         _rig(closing_force=0.0)
+
+
+def test_missing_models_folder_is_a_model_error_naming_the_variable(monkeypatch, tmp_path):
+    from binpick.errors import ModelError
+
+    monkeypatch.setenv("BINPICK_DRAKE_MODELS", str(tmp_path))
+    with pytest.raises(ModelError, match="BINPICK_DRAKE_MODELS"):
+        _rig()

@@ -57,7 +57,7 @@ from pydrake.trajectories import Trajectory
 from binpick.config import PhysicsSpec
 from binpick.errors import ScenarioError
 from binpick.models.register import proximity_properties
-from binpick.models.resolve import make_parser
+from binpick.models.resolve import make_parser, resolve_url
 
 WSG_URL = "package://drake_models/wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf"
 SAP_APPROXIMATIONS = ("sap", "lagged", "similar")
@@ -252,6 +252,7 @@ def add_floating_wsg(plant: MultibodyPlant, scene_graph: SceneGraph, physics: Ph
             f"PD-controlled actuators and finger coupler)")
     if not (np.isfinite(closing_force) and closing_force > 0):
         raise ScenarioError(f"closing_force={closing_force}; expected a force > 0 (N)")
+    resolve_url(WSG_URL)  # a missing drake_models is a ModelError naming the variable
     parser = make_parser(plant)
     parser.SetAutoRenaming(True)
     wsg = parser.AddModels(url=WSG_URL)[0]
