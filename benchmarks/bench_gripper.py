@@ -105,15 +105,18 @@ def object_points_W(spec: ObjectSpec, X_WO: np.ndarray) -> np.ndarray:
 def oracle_grasp(state: SceneState, index: int = 0) -> RigidTransform | None:
     """A top-down grasp of object ``index`` from its true geometry, or None if none fits.
 
-    Pads at the object's mid-height (kept FLOOR_CLEARANCE above the floor and
-    TOP_MARGIN under its top); the closing direction is the horizontal one in
-    which the object, over the fingers' height span, is narrowest.
+    Pads at the object's mid-height, kept TOP_MARGIN under its top, low enough
+    that the palm stays TOP_MARGIN above the top, and FLOOR_CLEARANCE above the
+    floor; the closing direction is the horizontal one in which the object,
+    over the fingers' height span, is narrowest.
     """
     spec = state.scenario.scene
     floor_z = station_bins(spec.bin)[spec.bin_index].p_WB[2]  # B's origin: the floor's top
     p_W = object_points_W(state.objects[index], state.X_WO[index])
     z_lo, z_hi = p_W[:, 2].min(), p_W[:, 2].max()
-    z_pad = max(min(0.5 * (z_lo + z_hi), z_hi - TOP_MARGIN), floor_z + FLOOR_CLEARANCE)
+    palm_to_pad = WSG.pad_center_y - WSG.palm_half_extents[1]
+    z_pad = max(min(0.5 * (z_lo + z_hi), z_hi - TOP_MARGIN),
+                z_hi - palm_to_pad + TOP_MARGIN, floor_z + FLOOR_CLEARANCE)
     # The fingers span y_G from the tip (pad centre + tip offset) to their base.
     finger_base = WSG.tip_y - 2 * 0.041  # the SDF's 0.082 m finger box
     band = p_W[(p_W[:, 2] >= z_pad - (WSG.tip_y - WSG.pad_center_y))

@@ -134,3 +134,50 @@ def test_missing_models_folder_is_a_model_error_naming_the_variable(monkeypatch,
     monkeypatch.setenv("BINPICK_DRAKE_MODELS", str(tmp_path))
     with pytest.raises(ModelError, match="BINPICK_DRAKE_MODELS"):
         _rig()
+
+
+def test_finger_contact_material_is_the_scenes():
+    scenario = load_scenario({"physics": {"static_friction": 0.8, "dynamic_friction": 0.6}})
+    builder, scene, rig = _rig(scenario=scenario)
+    inspector = scene.scene_graph.model_inspector()
+    geometries = [g for b in rig.bodies for g in scene.plant.GetCollisionGeometriesForBody(b)]
+    assert len(geometries) == 1 + 2 * 5  # palm box; per finger a box and four tip spheres
+    for g in geometries:
+        props = inspector.GetProximityProperties(g)
+        friction = props.GetProperty("material", "coulomb_friction")
+        assert (friction.static_friction(), friction.dynamic_friction()) == (0.8, 0.6)
+        assert props.HasProperty("hydroelastic", "compliance_type")
+
+
+def test_motion_plan_follows_the_documented_sequence():
+    from binpick.experiments.grasp_trial import plan_motion
+
+    _, _, rig = _rig()
+    execution = load_scenario({}).execution
+    X_WG = RigidTransform(TOP_DOWN, [0.0, -0.6, 0.15])
+    motion = plan_motion(X_WG, execution, clear_height=0.3, rig=rig)
+    assert [p[0] for p in motion.phases] == ["descend", "approach", "close", "lift", "hold"]
+    y_G = TOP_DOWN.col(1)
+    np.testing.assert_allclose(motion.X_WG_pre.translation(),
+                               X_WG.translation() - execution.pregrasp_distance * y_G)
+    # The start is straight above the pre-grasp, with the fingertips at the clear height.
+    start = motion.X_WG_start.translation()
+    np.testing.assert_allclose(start[:2], motion.X_WG_pre.translation()[:2])
+    assert start[2] - WSG.tip_y == pytest.approx(0.3)
+    np.testing.assert_allclose(motion.X_WG_lift.translation() - X_WG.translation(),
+                               [0, 0, execution.lift_height])
+    # Commanded base positions pass through each pose at the phase boundaries, at rest.
+    for name, X in (("descend", motion.X_WG_pre), ("approach", X_WG),
+                    ("close", X_WG), ("lift", motion.X_WG_lift)):
+        t = motion.end_of(name)
+        q = motion.base.value(t)[:, 0]
+        assert rig.pose_from_base(q, motion.R_WN).IsNearlyEqualTo(X, 1e-9)
+        np.testing.assert_allclose(motion.base.EvalDerivative(t, 1)[:, 0], 0, atol=1e-9)
+    # Peak approach speed is the spec's.
+    t0, t1 = motion.phases[1][1:]
+    ts = np.linspace(t0, t1, 101)
+    speed = max(np.linalg.norm(motion.base.EvalDerivative(t, 1)[:3, 0]) for t in ts)
+    assert speed == pytest.approx(execution.approach_speed, rel=1e-3)
+    # Fingers stay open until the close, then the command goes past fully closed.
+    assert motion.opening.value(motion.phases[2][1])[0, 0] == pytest.approx(WSG.max_opening)
+    assert motion.opening.value(motion.end_of("close"))[0, 0] < 0

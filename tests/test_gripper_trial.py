@@ -184,3 +184,16 @@ def test_planar_scenes_are_rejected():
 def test_bad_execution_specs_name_the_field(data, match):
     with pytest.raises(ScenarioError, match=match):
         load_scenario(data)
+
+
+@pytest.mark.parametrize("contact_model", ["point", "hydroelastic"])
+def test_other_contact_models_pick_and_abort(contact_model):
+    scenario = load_scenario({"seed": 1, "physics": {"contact_model": contact_model}})
+    state = _state([_box()], [CENTRE], scenario)
+    # Strict hydroelastic has no point fallback: the gripper touching the rigid bin
+    # must still be a collision abort, not a solver error.
+    wall = run_grasp_trial(state, _top_down(CENTRE + [0.0, 0.2, 0.0], BOX[2]))
+    assert wall.status is GraspStatus.COLLISION_ABORT, wall.reason
+    if contact_model == "point":
+        pick = run_grasp_trial(state, _top_down(CENTRE, BOX[2]))
+        assert pick.status is GraspStatus.SUCCESS, pick.reason
