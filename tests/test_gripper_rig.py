@@ -146,7 +146,10 @@ def test_finger_contact_material_is_the_scenes():
         props = inspector.GetProximityProperties(g)
         friction = props.GetProperty("material", "coulomb_friction")
         assert (friction.static_friction(), friction.dynamic_friction()) == (0.8, 0.6)
-        assert props.HasProperty("hydroelastic", "compliance_type")
+        assert props.HasProperty("material", "point_contact_stiffness")
+        is_sphere = inspector.GetShape(g).__class__.__name__ == "Sphere"
+        # Tip spheres are point contacts; boxes are hydroelastic.
+        assert props.HasProperty("hydroelastic", "compliance_type") != is_sphere
 
 
 def test_motion_plan_follows_the_documented_sequence():

@@ -116,10 +116,10 @@ def test_too_weak_a_grip_slips():
 
 
 def test_a_marginal_grip_lifts_then_drops_when_shaken():
-    # 1 kg against 2 x 0.9 x 7 N = 12.6 N of static friction: it lifts, the shake
-    # (0.03 m, 0.3 rad at 2 Hz) overcomes it.
-    execution = dataclasses.replace(SCENARIO.execution, closing_force=7.0, shake=True,
-                                    shake_amplitude=0.03, shake_angle=0.3)
+    # 1 kg against 2 x 0.9 x 10 N = 18 N of static friction: it lifts, a hard shake
+    # (0.04 m, 0.5 rad at 2 Hz) overcomes it.
+    execution = dataclasses.replace(SCENARIO.execution, closing_force=10.0, shake=True,
+                                    shake_amplitude=0.04, shake_angle=0.5)
     state = _state([_box(mass=1.0)], [CENTRE])
     outcome = run_grasp_trial(state, _top_down(CENTRE, BOX[2]), execution=execution)
     assert outcome.status is GraspStatus.SLIP and "lifted, then dropped" in outcome.reason

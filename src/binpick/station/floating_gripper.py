@@ -3,8 +3,9 @@
 The gripper is drake_models' ``schunk_wsg_50_with_tip.sdf`` with its own
 collision geometry (palm box, finger boxes and the four 1 mm fingertip
 contact spheres per finger). Its proximity properties are replaced by the
-scene's (friction, compliant hydroelastic, point stiffness from the
-scenario's PhysicsSpec) so the fingers touch objects like the bins do.
+scene's (friction, dissipation and stiffness from the scenario's
+PhysicsSpec): rigid hydroelastic boxes and point-contact tip spheres (see
+``_assign_contact_properties``).
 
 Gripper frame G (shared with the grasp planner: the planner's X_WG goes to
 this rig unchanged) is exactly the SDF's ``body`` link frame:
@@ -34,7 +35,7 @@ the grasp orientation keeps the rotation joints far from gimbal lock.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.geometry import RoleAssign, SceneGraph, Sphere
@@ -303,21 +304,28 @@ def _actuator_of(plant: MultibodyPlant, joint) -> JointActuator:
 
 def _assign_contact_properties(plant: MultibodyPlant, scene_graph: SceneGraph,
                                physics: PhysicsSpec, instance: ModelInstanceIndex) -> None:
-    """Give every WSG collision geometry the scene's contact material.
+    """Give every WSG collision geometry the scene's contact material (friction,
+    dissipation, point stiffness from ``physics``).
 
-    The aluminium fingers are rigid hydroelastic, touching the compliant objects
-    through hydroelastic patches (and the rigid bins through the point-contact
-    fallback). Under the strict "hydroelastic" model rigid-rigid contact is an
-    error, so there the gripper is compliant with the objects' modulus.
-    Compliant-compliant patches cost about 1.5x the steps of rigid-compliant ones.
+    The palm and finger boxes are rigid hydroelastic (aluminium), touching the
+    compliant objects through hydroelastic patches and the rigid bins through
+    the point-contact fallback. The 1 mm fingertip spheres are what the SDF
+    grips with: they stay point contacts, four per pad, which also makes a
+    grasp about 3x cheaper to simulate than hydroelastic tip spheres. Under the
+    strict "hydroelastic" model, which allows neither point contact nor
+    rigid-rigid pairs, every gripper geometry is compliant instead.
     """
-    compliant = physics.contact_model == "hydroelastic"
+    strict = physics.contact_model == "hydroelastic"
+    point_only = replace(physics, contact_model="point")
     inspector = scene_graph.model_inspector()
     for index in plant.GetBodyIndices(instance):
         for geometry_id in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
             shape = inspector.GetShape(geometry_id)
-            hint = shape.radius() if isinstance(shape, Sphere) else 0.01
-            props = proximity_properties(physics, compliant=compliant, resolution_hint=hint)
+            if isinstance(shape, Sphere):
+                props = proximity_properties(physics if strict else point_only, compliant=True,
+                                             resolution_hint=shape.radius())
+            else:
+                props = proximity_properties(physics, compliant=strict)
             scene_graph.AssignRole(plant.get_source_id(), geometry_id, props,
                                    RoleAssign.kReplace)
 
