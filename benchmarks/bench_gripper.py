@@ -45,6 +45,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 WIDTH_MARGIN = 0.015
 FLOOR_CLEARANCE = 0.015
 TOP_MARGIN = 0.012
+WALL_MARGIN = 0.01
 GRID = 0.004  # m, spacing of the points sampling each object's volume
 YAWS = 72  # closing directions tried, over 180 degrees
 
@@ -108,10 +109,12 @@ def oracle_grasp(state: SceneState, index: int = 0) -> RigidTransform | None:
     Pads at the object's mid-height, kept TOP_MARGIN under its top, low enough
     that the palm stays TOP_MARGIN above the top, and FLOOR_CLEARANCE above the
     floor; the closing direction is the horizontal one in which the object,
-    over the fingers' height span, is narrowest.
+    over the fingers' height span, is narrowest while the palm's footprint
+    stays clear of the bin walls.
     """
     spec = state.scenario.scene
-    floor_z = station_bins(spec.bin)[spec.bin_index].p_WB[2]  # B's origin: the floor's top
+    bin_ = station_bins(spec.bin)[spec.bin_index]
+    floor_z = bin_.p_WB[2]  # B's origin is the floor's top face
     p_W = object_points_W(state.objects[index], state.X_WO[index])
     z_lo, z_hi = p_W[:, 2].min(), p_W[:, 2].max()
     palm_to_pad = WSG.pad_center_y - WSG.palm_half_extents[1]
@@ -124,21 +127,27 @@ def oracle_grasp(state: SceneState, index: int = 0) -> RigidTransform | None:
     if len(band) == 0:
         return None
     theta = np.linspace(0.0, math.pi, YAWS, endpoint=False)
-    u = np.c_[np.cos(theta), np.sin(theta)]  # (T, 2) closing directions
-    proj = band[:, :2] @ u.T  # (P, T)
-    width = proj.max(axis=0) - proj.min(axis=0)
-    best = int(np.argmin(width))
-    if width[best] > WSG.max_width - WIDTH_MARGIN:
+    u = np.c_[np.cos(theta), np.sin(theta)]  # (T, 2) closing directions x_G
+    v = np.c_[-u[:, 1], u[:, 0]]  # (T, 2) the other horizontal axis, z_G up to sign
+    pu, pv = band[:, :2] @ u.T, band[:, :2] @ v.T  # (P, T)
+    width = pu.max(axis=0) - pu.min(axis=0)
+    centre = (0.5 * (pu.max(axis=0) + pu.min(axis=0)))[:, None] * u \
+        + (0.5 * (pv.max(axis=0) + pv.min(axis=0)))[:, None] * v  # (T, 2)
+    # The palm's footprint must stay WALL_MARGIN inside the bin's walls.
+    hx, _, hz = WSG.palm_half_extents
+    signs = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], float)
+    corners = (centre[:, None, :] + signs[None, :, 0, None] * hx * u[:, None, :]
+               + signs[None, :, 1, None] * hz * v[:, None, :])  # (T, 4, 2)
+    flat = np.c_[corners.reshape(-1, 2), np.zeros(4 * YAWS)]
+    clear = bin_.contains_xy(flat, margin=WALL_MARGIN).reshape(YAWS, 4).all(axis=1)
+    ok = clear & (width <= WSG.max_width - WIDTH_MARGIN)
+    if not ok.any():
         return None
+    best = int(np.flatnonzero(ok)[np.argmin(width[ok])])
     x = np.r_[u[best], 0.0]
-    v = np.array([-x[1], x[0], 0.0])
-    mid_u = 0.5 * (proj[:, best].max() + proj[:, best].min())
-    pv = band[:, :2] @ v[:2]
-    mid_v = 0.5 * (pv.max() + pv.min())
-    p_xy = mid_u * x[:2] + mid_v * v[:2]
     y = np.array([0.0, 0.0, -1.0])
     R = RotationMatrix(np.column_stack([x, y, np.cross(x, y)]))
-    return RigidTransform(R, np.r_[p_xy, z_pad + WSG.pad_center_y])
+    return RigidTransform(R, np.r_[centre[best], z_pad + WSG.pad_center_y])
 
 
 # ------------------------------------------------------------------- peer
@@ -160,9 +169,12 @@ def scene_only_wall(state: SceneState, sim_time: float) -> float:
 # -------------------------------------------------------------------- main
 
 
-def run(trials: int, seed: int, shake: bool, names: tuple[str, ...]) -> dict:
+CONDITIONS = {"hold": False, "shake": True}  # name -> ExecutionSpec.shake
+
+
+def run(trials: int, seed: int, conditions: tuple[str, ...], names: tuple[str, ...]) -> dict:
+    """Every condition runs on the same dropped scene and the same oracle grasp."""
     base = load_scenario({"seed": seed})
-    base = dataclasses.replace(base, execution=dataclasses.replace(base.execution, shake=shake))
     rows = []
     for name in names:
         for k in range(trials):
@@ -171,24 +183,34 @@ def run(trials: int, seed: int, shake: bool, names: tuple[str, ...]) -> dict:
             scenario = dataclasses.replace(base, seed=seed + k, scene=scene)
             state = generate(scenario)
             X_WG = oracle_grasp(state)
-            row = {"object": name, "seed": seed + k, "scene_status": state.quality.status}
-            if X_WG is None:
-                rows.append({**row, "status": "no_grasp"})
-                continue
-            outcome = run_grasp_trial(state, X_WG)
-            peer = scene_only_wall(state, outcome.timings.sim_time)
-            rows.append({**row, "status": outcome.status.value, "reason": outcome.reason,
-                         "width_at_close": outcome.width_at_close,
-                         "build_wall": outcome.timings.build_wall,
-                         "simulate_wall": outcome.timings.simulate_wall,
-                         "sim_time": outcome.timings.sim_time, "peer_wall": peer,
-                         "X_WG": X_WG.GetAsMatrix4().tolist()})
-            print(f"{name:22s} seed {seed + k:3d}: {outcome.status.value:15s} "
-                  f"{outcome.timings.total_wall:5.2f} s wall, {outcome.reason}", flush=True)
-    return summarize(rows, trials, seed, shake)
+            for condition in conditions:
+                row = {"condition": condition, "object": name, "seed": seed + k,
+                       "scene_status": state.quality.status}
+                if X_WG is None:
+                    rows.append({**row, "status": "no_grasp"})
+                    continue
+                execution = dataclasses.replace(base.execution, shake=CONDITIONS[condition])
+                outcome = run_grasp_trial(state, X_WG, execution=execution)
+                peer = scene_only_wall(state, outcome.timings.sim_time)
+                rows.append({**row, "status": outcome.status.value, "reason": outcome.reason,
+                             "width_at_close": outcome.width_at_close,
+                             "build_wall": outcome.timings.build_wall,
+                             "simulate_wall": outcome.timings.simulate_wall,
+                             "sim_time": outcome.timings.sim_time, "peer_wall": peer,
+                             "X_WG": X_WG.GetAsMatrix4().tolist()})
+                print(f"{name:22s} seed {seed + k:3d} {condition:5s}: {outcome.status.value:15s} "
+                      f"{outcome.timings.total_wall:5.2f} s wall, {outcome.reason}", flush=True)
+    return {
+        "benchmark": "gripper: single-object picks, oracle top-down grasp, empty bin",
+        "trials_per_object": trials, "seed": seed,
+        "execution": dataclasses.asdict(base.execution),
+        "conditions": {c: summarize([r for r in rows if r["condition"] == c])
+                       for c in conditions},
+        "rows": rows,
+    }
 
 
-def summarize(rows: list[dict], trials: int, seed: int, shake: bool) -> dict:
+def summarize(rows: list[dict]) -> dict:
     statuses = [s.value for s in GraspStatus] + ["no_grasp"]
 
     def stats(group: list[dict]) -> dict:
@@ -206,19 +228,30 @@ def summarize(rows: list[dict], trials: int, seed: int, shake: bool) -> dict:
         return out
 
     names = list(dict.fromkeys(r["object"] for r in rows))
-    return {
-        "benchmark": "gripper: single-object picks, oracle top-down grasp, empty bin",
-        "trials_per_object": trials, "seed": seed, "shake": shake,
-        "per_object": {n: stats([r for r in rows if r["object"] == n]) for n in names},
-        "overall": stats(rows), "rows": rows,
-    }
+    return {"per_object": {n: stats([r for r in rows if r["object"] == n]) for n in names},
+            "overall": stats(rows)}
 
 
 def markdown(summary: dict) -> str:
+    text = ""
+    for condition, stats in summary["conditions"].items():
+        text += _table(summary, condition, stats) + "\n"
+    return text + ("wall/trial: median build + simulate wall seconds; gripper cost: median of "
+                   "trial simulate wall over the same scene simulated without the gripper for "
+                   "the same simulated time (same run, same input).\n")
+
+
+def _table(summary: dict, condition: str, stats: dict) -> str:
+    ex = summary["execution"]
+    what = (f"close at {ex['closing_force']:g} N, lift {ex['lift_height']:g} m, "
+            f"hold {ex['hold_time']:g} s")
+    if CONDITIONS[condition]:
+        what += (f", shake {ex['shake_cycles']} cycles at {ex['shake_frequency']:g} Hz "
+                 f"({ex['shake_amplitude']:g} m, {ex['shake_angle']:g} rad), hold")
     lines = [
-        f"Single-object picks, floating WSG 50, oracle top-down grasp "
-        f"({summary['trials_per_object']} drops per object, seeds from {summary['seed']}, "
-        f"shake {'on' if summary['shake'] else 'off'}).",
+        f"Single-object picks, floating WSG 50, oracle top-down grasp, condition "
+        f"**{condition}** ({what}); {summary['trials_per_object']} drops per object, seeds "
+        f"from {summary['seed']}.",
         "",
         "| object | n | success | rate | Wilson 95% | outcomes (other than success) "
         "| wall/trial (s) | sim/trial (s) | gripper cost |",
@@ -234,12 +267,9 @@ def markdown(summary: dict) -> str:
         return (f"| {name} | {s['n']} | {s['success']} | {s['rate']:.0%} | "
                 f"[{lo:.2f}, {hi:.2f}] | {other or '-'} | {wall} | {sim} | {cost} |")
 
-    for name, s in summary["per_object"].items():
+    for name, s in stats["per_object"].items():
         lines.append(row(name, s))
-    lines.append(row("**all**", summary["overall"]))
-    lines += ["", "wall/trial: median build + simulate wall seconds; gripper cost: median of "
-              "trial simulate wall over the same scene simulated without the gripper for the "
-              "same simulated time (same run, same input)."]
+    lines.append(row("**all**", stats["overall"]))
     return "\n".join(lines) + "\n"
 
 
@@ -248,7 +278,8 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="2 trials per object")
     parser.add_argument("--trials", type=int, default=8, help="trials per object (default 8)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--shake", action="store_true", help="shake after the hold")
+    parser.add_argument("--conditions", nargs="+", choices=list(CONDITIONS),
+                        default=list(CONDITIONS), help="execution variants (default both)")
     parser.add_argument("--objects", nargs="*", default=list(NAMES), help="library names")
     parser.add_argument("--out", default=str(RESULTS))
     args = parser.parse_args()
@@ -256,7 +287,10 @@ def main() -> int:
     if trials <= 0:
         parser.error(f"--trials {trials}; expected a positive count")
     t0 = time.perf_counter()
-    summary = run(trials, args.seed, args.shake, tuple(args.objects))
+    unknown = sorted(set(args.objects) - set(NAMES))
+    if unknown:
+        parser.error(f"unknown object(s) {', '.join(unknown)}; expected from {', '.join(NAMES)}")
+    summary = run(trials, args.seed, tuple(args.conditions), tuple(args.objects))
     summary["total_wall"] = time.perf_counter() - t0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
