@@ -229,7 +229,8 @@ def summarize(rows: list[dict]) -> dict:
 
     names = list(dict.fromkeys(r["object"] for r in rows))
     return {"per_object": {n: stats([r for r in rows if r["object"] == n]) for n in names},
-            "overall": stats(rows)}
+            "overall": stats(rows),
+            "attempted": stats([r for r in rows if r["status"] != "no_grasp"])}
 
 
 def markdown(summary: dict) -> str:
@@ -270,6 +271,7 @@ def _table(summary: dict, condition: str, stats: dict) -> str:
     for name, s in stats["per_object"].items():
         lines.append(row(name, s))
     lines.append(row("**all**", stats["overall"]))
+    lines.append(row("**all, grasp found**", stats["attempted"]))
     return "\n".join(lines) + "\n"
 
 
@@ -282,7 +284,19 @@ def main() -> int:
                         default=list(CONDITIONS), help="execution variants (default both)")
     parser.add_argument("--objects", nargs="*", default=list(NAMES), help="library names")
     parser.add_argument("--out", default=str(RESULTS))
+    parser.add_argument("--report-only", action="store_true",
+                        help="re-render the tables from an existing <out>/gripper.json")
     args = parser.parse_args()
+    out = Path(args.out)
+    if args.report_only:
+        summary = json.loads((out / "gripper.json").read_text())
+        for condition in summary["conditions"]:
+            summary["conditions"][condition] = summarize(
+                [r for r in summary["rows"] if r["condition"] == condition])
+        (out / "gripper.json").write_text(json.dumps(summary, indent=1))
+        (out / "gripper.md").write_text(markdown(summary))
+        print(markdown(summary))
+        return 0
     trials = 2 if args.quick else args.trials
     if trials <= 0:
         parser.error(f"--trials {trials}; expected a positive count")
@@ -292,7 +306,6 @@ def main() -> int:
         parser.error(f"unknown object(s) {', '.join(unknown)}; expected from {', '.join(NAMES)}")
     summary = run(trials, args.seed, tuple(args.conditions), tuple(args.objects))
     summary["total_wall"] = time.perf_counter() - t0
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "gripper.json").write_text(json.dumps(summary, indent=1))
     text = markdown(summary)
