@@ -31,7 +31,7 @@ def _state(objects, positions, scenario=SCENARIO):
     """Objects resting upright on the bin floor at ``positions`` (bottom-centre, in W)."""
     X_WO = np.array([RigidTransform(np.asarray(p, float)
                                     + [0, 0, 0.5 * o.collision[0].size[2]]).GetAsMatrix4()
-                     for o, p in zip(objects, positions)])
+                     for o, p in zip(objects, positions)]).reshape(-1, 4, 4)
     return SceneState(scenario, list(objects), X_WO, QualityReport(True, True, 0.0))
 
 
@@ -136,9 +136,17 @@ def test_remove_lifted_keeps_the_rest_where_they_ended():
     assert [o.name for o in rest.objects] == ["b"] and len(state.objects) == 2
     np.testing.assert_array_equal(rest.X_WO[0], outcome.X_WO_final[1])
     np.testing.assert_allclose(rest.X_WO[0, :3, 3], state.X_WO[1, :3, 3], atol=2e-3)
-    assert rest.quality.inside_bin and rest.quality.at_rest
+    assert rest.quality.inside_bin and rest.quality.at_rest and rest.quality.passed
+    assert 0.0 <= rest.quality.max_penetration < 2e-3  # resting on the compliant floor contact
     with pytest.raises(ScenarioError, match="object poses"):
         remove_lifted(rest, outcome)
+
+
+def test_an_empty_bin_is_a_miss():
+    state = _state([], [])
+    outcome = run_grasp_trial(state, _top_down(CENTRE, BOX[2]))
+    assert outcome.status is GraspStatus.MISS and outcome.X_WO_final.shape == (0, 4, 4)
+    assert len(remove_lifted(state, outcome).objects) == 0
 
 
 def test_a_body_out_of_the_world_is_a_blow_up_status():

@@ -92,6 +92,8 @@ class GraspOutcome:
     X_WO_final: (N, 4, 4) every object's pose at the end of the simulation.
     outside: indices of objects no longer inside the bin at the end (lifted ones included).
     final_max_speed: m/s, the fastest object (not lifted) at the end.
+    final_penetration: m, the deepest penetration among the objects left behind
+        and the bins at the end (SceneGraph point-pair query; gripper excluded).
     cost_terms: the planner's cost breakdown for this grasp, passed through.
     """
 
@@ -106,6 +108,7 @@ class GraspOutcome:
     X_WO_final: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
     outside: tuple[int, ...] = ()
     final_max_speed: float = 0.0
+    final_penetration: float = 0.0
     cost_terms: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -295,11 +298,12 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
 
     X_WO = monitor.object_poses(plant_context)
     if verdict.status is GraspStatus.BLEW_UP:
-        lifted, outside, speed = (), tuple(range(len(X_WO))), math.inf
+        lifted, outside, speed, depth = (), tuple(range(len(X_WO))), math.inf, math.inf
     else:
         lifted = monitor.lifted(X_WO)
         outside = monitor.outside(X_WO)
         speed = monitor.max_speed(plant_context, exclude=lifted)
+        depth = monitor.penetration(plant_context, exclude=lifted)
     status, reason = verdict.status, verdict.reason
     if status is None:
         status, reason = monitor.classify(plant_context, lifted)
@@ -308,6 +312,7 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
         held_at_close=monitor.held_at_close, width_at_close=monitor.width_at_close,
         timings=TrialTimings(build_wall, simulate_wall, verdict.t), phase=verdict.phase,
         reason=reason, X_WO_final=X_WO, outside=outside, final_max_speed=speed,
+        final_penetration=depth,
         cost_terms=dict(cost_terms or {}),
     )
     log.info("grasp trial: %s (%s) lifted=%s width=%.4f in %.2f s wall (%.2f s simulated)",
@@ -467,6 +472,19 @@ class _Monitor:
                       for b in keep])
         return float(np.linalg.norm(V[:, 3:], axis=1).max())
 
+    def penetration(self, plant_context, exclude=()) -> float:
+        """m, the deepest point-pair penetration not involving the gripper or ``exclude``."""
+        query = self.plant.get_geometry_query_input_port().Eval(plant_context)
+        inspector = query.inspector()
+        skip = self.gripper | {self.bodies[i].index() for i in exclude}
+        depth = 0.0
+        for pair in query.ComputePointPairPenetration():
+            bodies = {self.plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index()
+                      for g in (pair.id_A, pair.id_B)}
+            if not bodies & skip:
+                depth = max(depth, pair.depth)
+        return depth
+
     def classify(self, plant_context, lifted: tuple[int, ...]) -> tuple[GraspStatus, str]:
         if len(lifted) >= 2:
             return GraspStatus.DOUBLE_PICK, f"{len(lifted)} objects lifted"
@@ -539,7 +557,7 @@ def remove_lifted(state: SceneState, outcome: GraspOutcome,
     quality = QualityReport(
         at_rest=(not blew_up) and outcome.final_max_speed
         < state.scenario.scene.settle.speed_threshold,
-        inside_bin=not lost, max_penetration=state.quality.max_penetration, lost=lost,
+        inside_bin=not lost, max_penetration=outcome.final_penetration, lost=lost,
         blew_up=blew_up, max_speed=outcome.final_max_speed,
         reason=outcome.reason if blew_up else "",
         max_penetration_allowed=state.quality.max_penetration_allowed,
