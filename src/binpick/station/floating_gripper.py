@@ -15,12 +15,17 @@ this rig unchanged) is exactly the SDF's ``body`` link frame:
 - y_G: the approach direction, from the palm toward the fingertips;
 - z_G = x_G x y_G, across the width of the finger pads.
 
-The fingertip contact pads span y_G in [0.0981, 0.1181] m and z_G in
-[-0.01, 0.01] m, so the pad centre is p_GF = (0, 0.1081, 0) m
-(``WSG.pad_center_y``); the fingers end at y_G = 0.1181 m (``WSG.tip_y``).
-The pads' inner faces sit at x_G = -(0.0025 + q) and +(0.0025 + q), where
-q in [0, 0.055] m is the opening of each finger joint; the pad-to-pad width
-therefore ranges from 0.005 m (closed) to 0.115 m (open).
+Each fingertip pad is four 1 mm spheres whose centres span y_G in
+[0.0981, 0.1181] m and z_G in [-0.01, 0.01] m, so the pad centre is
+p_GF = (0, 0.1081, 0) m (``WSG.pad_center_y``): put this point at the middle
+of what is to be grasped. The finger boxes (0.012 x 0.082 x 0.02 m, centred
+at y_G = 0.0771 m) end at y_G = 0.1181 m (``WSG.tip_y``); the spheres reach
+0.1191 m. The pads' inner faces sit at x_G = -(0.0025 + q) and
++(0.0025 + q), where q in [0, 0.055] m is the opening of each finger joint
+(3 mm inward of the finger boxes' faces); the pad-to-pad width therefore
+ranges from 0.005 m (closed) to 0.115 m (open). Against the default
+compliant objects the point-contact tips sink about 1 mm at 40 N, so the
+width at close reads about 2 mm under the object's width.
 
 The base is not free: three prismatic joints (along x_W, y_W, z_W) and three
 revolute joints (yaw, pitch, roll about the axes of a nominal frame N, whose
