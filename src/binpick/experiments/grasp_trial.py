@@ -310,7 +310,7 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
     outcome = GraspOutcome(
         status=status, X_WG=X_WG.GetAsMatrix4(), lifted=lifted,
         held_at_close=monitor.held_at_close, width_at_close=monitor.width_at_close,
-        timings=TrialTimings(build_wall, simulate_wall, verdict.t), phase=verdict.phase,
+        timings=TrialTimings(build_wall, simulate_wall, float(verdict.t)), phase=verdict.phase,
         reason=reason, X_WO_final=X_WO, outside=outside, final_max_speed=speed,
         final_penetration=depth,
         cost_terms=dict(cost_terms or {}),
@@ -545,7 +545,8 @@ def remove_lifted(state: SceneState, outcome: GraspOutcome,
 
     The remaining objects take their poses as simulated at the end of the
     trial. ``drop_outside`` also removes objects that ended outside the bin.
-    The quality report describes the remaining objects at the end of the trial.
+    The quality report describes the remaining objects at the end of the trial;
+    after a blow-up it says so (``quality.blew_up``) and the poses are not usable.
     """
     if outcome.X_WO_final.shape != (len(state.objects), 4, 4):
         raise ScenarioError(f"outcome has {outcome.X_WO_final.shape[0]} object poses but the "
