@@ -20,6 +20,7 @@ import yaml
 
 from binpick.errors import OutputError, ScenarioError
 from binpick.perception.spec import PerceptionSpec
+from binpick.experiments.spec import ExecutionSpec
 
 ContactModel = Literal["hydroelastic", "point", "hydroelastic_with_fallback"]
 ContactApproximation = Literal["sap", "lagged", "similar", "tamsi"]
@@ -203,6 +204,7 @@ class Scenario:
     scene: SceneSpec = field(default_factory=SceneSpec)
     physics: PhysicsSpec = field(default_factory=PhysicsSpec)
     perception: PerceptionSpec = field(default_factory=PerceptionSpec)
+    execution: ExecutionSpec = field(default_factory=ExecutionSpec)
 
     def validate(self) -> Scenario:
         if self.seed < 0:
@@ -210,6 +212,7 @@ class Scenario:
         self.scene.validate()
         self.physics.validate()
         self.perception.validate("perception", self.scene)
+        self.execution.validate()
         return self
 
     def rng(self, stream: int = 0):

@@ -1,1 +1,1 @@
-"""Experiments: episodes, benchmarks, statistics and result tables."""
+"""Experiments: grasp trials in physics, clutter-removal rounds, statistics and result tables."""
