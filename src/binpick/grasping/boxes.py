@@ -1,0 +1,138 @@
+"""Oriented boxes and exact, vectorised box-box overlap by separating axes.
+
+An oriented box is a centre c_W (m), a rotation R_WBox whose columns are the
+box axes in W, and half sizes (m). Two convex boxes are disjoint if and only
+if one of 15 axes (3 face normals of each, 9 edge cross products) separates
+them (the separating-axis theorem), so the test is exact, not sampled.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from binpick.errors import ScenarioError
+
+# Added to |R| so that near-parallel edges (degenerate cross-product axes)
+# never separate boxes by round-off alone; see Ericson, Real-Time Collision Detection 4.4.
+_PARALLEL_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class OrientedBox:
+    """A box obstacle in W: centre (3,) m, rotation (3, 3) (columns = box axes in W), half (3,) m."""
+
+    name: str
+    center: np.ndarray
+    rotation: np.ndarray
+    half: np.ndarray
+
+    @classmethod
+    def from_pose(cls, name: str, X_WBox, size) -> OrientedBox:
+        """A box of full ``size`` (3,) m centred at the origin of frame Box, posed by X_WBox.
+
+        X_WBox: a pydrake RigidTransform or a (4, 4) homogeneous matrix, metres.
+        """
+        X = np.asarray(X_WBox.GetAsMatrix4() if hasattr(X_WBox, "GetAsMatrix4") else X_WBox,
+                       dtype=float)
+        size = np.asarray(size, dtype=float).reshape(-1)
+        if X.shape != (4, 4) or not np.all(np.isfinite(X)):
+            raise ScenarioError(f"obstacle {name!r}: pose must be a finite 4x4 transform")
+        R = X[:3, :3]
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ScenarioError(f"obstacle {name!r}: pose rotation is not a rotation matrix")
+        if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size <= 0):
+            raise ScenarioError(f"obstacle {name!r}: size={size.tolist()}; expected 3 sizes > 0 m")
+        return cls(name, X[:3, 3].copy(), R.copy(), 0.5 * size)
+
+    @property
+    def bounding_radius(self) -> float:
+        return float(np.linalg.norm(self.half))
+
+
+def bin_boxes(bins: Sequence) -> list[OrientedBox]:
+    """The floor and wall boxes of each BinGeometry in ``bins``, in W."""
+    out = []
+    for b in bins:
+        X_WB = b.X_WB.GetAsMatrix4()
+        for piece in b.pieces():
+            X_WP = X_WB.copy()
+            X_WP[:3, 3] = X_WB[:3, :3] @ np.array(piece.p_BP) + X_WB[:3, 3]
+            out.append(OrientedBox.from_pose(f"{b.name}/{piece.name}", X_WP, piece.size))
+    return out
+
+
+@dataclass(frozen=True)
+class BoxSet:
+    """Many boxes stacked as arrays: centers (E, 3), rotations (E, 3, 3), half (E, 3)."""
+
+    names: tuple[str, ...]
+    centers: np.ndarray
+    rotations: np.ndarray
+    half: np.ndarray
+
+    @classmethod
+    def of(cls, boxes: Sequence[OrientedBox]) -> BoxSet:
+        boxes = list(boxes)
+        if not boxes:
+            return cls((), np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)))
+        return cls(tuple(b.name for b in boxes), np.array([b.center for b in boxes]),
+                   np.array([b.rotation for b in boxes]), np.array([b.half for b in boxes]))
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @property
+    def radii(self) -> np.ndarray:
+        return np.linalg.norm(self.half, axis=1)
+
+
+def obb_overlap(cA, RA, hA, cB, RB, hB) -> np.ndarray:
+    """(K,) bool: do paired boxes A[k] and B[k] overlap (touching counts as overlap)?
+
+    cA, cB: (K, 3) centres in W; RA, RB: (K, 3, 3) rotations (columns = axes in W);
+    hA, hB: (K, 3) half sizes. Exact separating-axis test over all 15 axes.
+    """
+    R = np.einsum("kji,kjl->kil", RA, RB)  # R_AB = R_WA^T R_WB
+    t = np.einsum("kji,kj->ki", RA, cB - cA)  # centre offset in A's axes
+    absR = np.abs(R) + _PARALLEL_EPS
+    # A's face axes, then B's face axes.
+    sep = np.any(np.abs(t) > hA + np.einsum("kij,kj->ki", absR, hB), axis=1)
+    tB = np.abs(np.einsum("ki,kij->kj", t, R))
+    sep |= np.any(tB > np.einsum("ki,kij->kj", hA, absR) + hB, axis=1)
+    live = np.flatnonzero(~sep)
+    if live.size:
+        R, t, absR, a, b = R[live], t[live], absR[live], hA[live], hB[live]
+        cross_sep = np.zeros(live.size, dtype=bool)
+        for i in range(3):  # 9 edge-edge axes A_i x B_j (a fixed 3x3 loop, not over data)
+            i1, i2 = (i + 1) % 3, (i + 2) % 3
+            for j in range(3):
+                j1, j2 = (j + 1) % 3, (j + 2) % 3
+                ra = a[:, i1] * absR[:, i2, j] + a[:, i2] * absR[:, i1, j]
+                rb = b[:, j1] * absR[:, i, j2] + b[:, j2] * absR[:, i, j1]
+                d = np.abs(t[:, i2] * R[:, i1, j] - t[:, i1] * R[:, i2, j])
+                cross_sep |= d > ra + rb
+        sep[live] = cross_sep
+    return ~sep
+
+
+def any_overlap(cA, RA, hA, env: BoxSet) -> np.ndarray:
+    """(K,) bool: does box A[k] overlap any box of ``env``?
+
+    A bounding-sphere pre-test picks the (box, obstacle) pairs worth the exact test.
+    """
+    K = len(cA)
+    hit = np.zeros(K, dtype=bool)
+    if K == 0 or len(env) == 0:
+        return hit
+    rA = np.linalg.norm(hA, axis=1)
+    d2 = np.sum((cA[:, None, :] - env.centers[None, :, :]) ** 2, axis=2)
+    near = d2 <= (rA[:, None] + env.radii[None, :]) ** 2
+    ka, ke = np.nonzero(near)
+    if ka.size:
+        over = obb_overlap(cA[ka], RA[ka], hA[ka], env.centers[ke], env.rotations[ke],
+                           env.half[ke])
+        hit[ka[over]] = True
+    return hit

@@ -1,0 +1,344 @@
+"""The antipodal grasp cost of candidate poses X_WG on a cloud, vectorised.
+
+For each candidate (see ``evaluate``):
+
+1. Transform the cloud into G. Keep the points inside the region between the
+   finger pads (``WsgGeometry.region_G``).
+2. Centre: shift the hand along its x axis so that those points' x extent is
+   centred between the fingers. As in the course's reference cost, the points
+   between the fingers are the ones found before the shift; collisions are
+   tested at the shifted pose.
+3. Cost = antipodal + vertical, where antipodal = -sum over those points of
+   (n_Gx)^2 and vertical = alpha * R_WG[2, 1] (negative when G's y points down).
+4. The cost is infinite (with a reason code) when fewer than ``min_points``
+   points are between the fingers, the object is wider than the gap between the
+   finger tips, a cloud point lies inside the body or a finger box, a gripper box
+   overlaps an environment box (bin floor and walls, camera bodies, ...), or the
+   pre-grasp pose (backed off along -y of G) has any of those collisions.
+
+Cloud points only matter inside the thin slab |z_G| <= the boxes' largest half
+height (and the boxes' x and y span), so one small matrix product per chunk
+tests voxel cells of the cloud against that slab; only the points of the
+surviving cells are paired with the candidate, and every exact test (float64)
+happens on those pairs.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from binpick.errors import ScenarioError
+from binpick.grasping.boxes import BoxSet, OrientedBox, any_overlap, bin_boxes
+from binpick.grasping.gripper import WSG_50, WsgGeometry
+from binpick.grasping.spec import GraspConfig
+
+log = logging.getLogger(__name__)
+
+# Reason codes for an infinite cost, in the order they are checked.
+OK, NO_POINTS, TOO_WIDE, CLOUD_COLLISION, ENV_COLLISION, PREGRASP_COLLISION = range(6)
+REASONS = ("ok", "no_points", "too_wide", "cloud_collision", "env_collision",
+           "pregrasp_collision")
+
+
+@dataclass(frozen=True)
+class CloudTolerances:
+    """Numerical tolerances of the cost (dimensionless unless stated).
+
+    unit_normal: largest allowed | |n| - 1 | of an input normal.
+    rotation: largest allowed |R^T R - I| entry of a candidate's rotation.
+    prefilter_pad: m, slack of the float32 cell pre-filter (exact tests follow in float64).
+    cell_size: m, edge of the voxel cells the pre-filter tests before touching points.
+    """
+
+    unit_normal: float = 1e-3
+    rotation: float = 1e-6
+    prefilter_pad: float = 1e-4
+    cell_size: float = 0.01
+
+
+TOL = CloudTolerances()
+
+
+@dataclass(frozen=True)
+class GraspScene:
+    """What candidates are scored against: a validated cloud and environment boxes, in W.
+
+    xyz: (N, 3) float, m. normals: (N, 3) unit. env: the obstacle boxes (bins, cameras, ...).
+    status: "ok", or why there is nothing to grasp ("empty_cloud" or the cloud's own status).
+    """
+
+    xyz: np.ndarray
+    normals: np.ndarray
+    env: BoxSet
+    status: str = "ok"
+
+    @classmethod
+    def build(cls, cloud: Any, bins=(), obstacles=()) -> GraspScene:
+        """Validate ``cloud`` (a ProcessedCloud or anything with xyz and normals) and the boxes.
+
+        bins: BinGeometry objects whose floor and walls are obstacles.
+        obstacles: extra OrientedBox obstacles in W (e.g. camera bodies).
+        Raises ScenarioError for missing, NaN or non-unit normals and NaN points.
+        """
+        xyz, normals, status = validate_cloud(cloud)
+        for i, ob in enumerate(obstacles):
+            if not isinstance(ob, OrientedBox):
+                raise ScenarioError(f"obstacles[{i}] is a {type(ob).__name__}; expected an "
+                                    "OrientedBox (OrientedBox.from_pose(name, X_W, size))")
+        env = BoxSet.of(bin_boxes(bins) + list(obstacles))
+        return cls(xyz, normals, env, status)
+
+    @property
+    def cells(self) -> CellIndex:
+        cached = self.__dict__.get("_cells")
+        if cached is None:
+            cached = CellIndex.build(self.xyz, self.normals, TOL.cell_size)
+            object.__setattr__(self, "_cells", cached)
+        return cached
+
+
+@dataclass(frozen=True)
+class CellIndex:
+    """The cloud's points grouped by voxel cell, for the candidate pre-filter.
+
+    order: (N,) point indices sorted by cell; start, count: (C,) each cell's slice of
+    ``order``; centers_T: (3, C) float32 centroids; radius: m, the largest distance of
+    a point from its cell's centroid; xyz, normals: (N, 3) the points in ``order``.
+    """
+
+    order: np.ndarray
+    start: np.ndarray
+    count: np.ndarray
+    centers_T: np.ndarray
+    radius: float
+    xyz: np.ndarray
+    normals: np.ndarray
+
+    @classmethod
+    def build(cls, xyz: np.ndarray, normals: np.ndarray, size: float) -> CellIndex:
+        if len(xyz) == 0:
+            z = np.zeros(0, dtype=np.int64)
+            return cls(z, z, z, np.zeros((3, 0), np.float32), 0.0, xyz, normals)
+        ijk = np.floor((xyz - xyz.min(axis=0)) / size).astype(np.int64)
+        dims = ijk.max(axis=0) + 1
+        key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+        order = np.argsort(key, kind="stable")
+        _, start, count = np.unique(key[order], return_index=True, return_counts=True)
+        centers = np.add.reduceat(xyz[order], start, axis=0) / count[:, None]
+        cell_of = np.repeat(np.arange(len(start)), count)
+        radius = float(np.linalg.norm(xyz[order] - centers[cell_of], axis=1).max())
+        return cls(order, start, count, np.ascontiguousarray(centers.T, dtype=np.float32),
+                   radius, xyz[order], normals[order])
+
+
+def validate_cloud(cloud: Any) -> tuple[np.ndarray, np.ndarray, str]:
+    """(xyz, normals, status) of ``cloud``; ScenarioError on malformed input.
+
+    An empty cloud (or one whose status is not "ok") is not an error: its status says why.
+    """
+    if cloud is None:
+        raise ScenarioError("cloud is None; expected a ProcessedCloud")
+    normals = getattr(cloud, "normals", None)
+    if normals is None:
+        raise ScenarioError("cloud has no normals; expected (N, 3) unit normals in W")
+    xyz = np.asarray(getattr(cloud, "xyz", None), dtype=float)
+    normals = np.asarray(normals, dtype=float)
+    if xyz.ndim != 2 or xyz.shape[1] != 3 or normals.shape != xyz.shape:
+        raise ScenarioError(f"cloud xyz shape {xyz.shape} and normals shape {normals.shape}; "
+                            "expected equal (N, 3)")
+    status = str(getattr(cloud, "status", "ok"))
+    if len(xyz) == 0:
+        return xyz, normals, status if status != "ok" else "empty_cloud"
+    bad = np.flatnonzero(~np.all(np.isfinite(xyz), axis=1))
+    if bad.size:
+        raise ScenarioError(f"cloud has {bad.size} non-finite points (first at index {bad[0]}); "
+                            "expected finite xyz in metres")
+    norm = np.linalg.norm(normals, axis=1)
+    bad = np.flatnonzero(~np.isfinite(norm) | (np.abs(norm - 1.0) > TOL.unit_normal))
+    if bad.size:
+        raise ScenarioError(
+            f"cloud has {bad.size} missing, NaN or non-unit normals (first at index {bad[0]}, "
+            f"norm {norm[bad[0]]:.3g}); expected unit normals within {TOL.unit_normal}")
+    return xyz, normals, status
+
+
+def check_poses(X_WG: Any) -> np.ndarray:
+    """X_WG as a (M, 4, 4) float array; ScenarioError unless each is a finite rigid transform."""
+    X = np.asarray(X_WG, dtype=float)
+    if X.ndim == 2:
+        X = X[None]
+    if X.ndim != 3 or X.shape[1:] != (4, 4):
+        raise ScenarioError(f"candidate poses have shape {X.shape}; expected (M, 4, 4)")
+    if not np.all(np.isfinite(X)):
+        raise ScenarioError("candidate poses contain NaN or inf")
+    R = X[:, :3, :3]
+    err = np.abs(np.einsum("mji,mjk->mik", R, R) - np.eye(3)).max(axis=(1, 2)) if len(X) else []
+    bad = np.flatnonzero(np.asarray(err) > TOL.rotation)
+    if bad.size:
+        raise ScenarioError(f"candidate {bad[0]} has a non-orthonormal rotation "
+                            f"(error {err[bad[0]]:.2g}); expected rotation matrices")
+    return X
+
+
+@dataclass(frozen=True)
+class CandidateCosts:
+    """Per-candidate cost and its terms; arrays of length M (X_WG is (M, 4, 4)).
+
+    X_WG: the centred poses (input poses shifted along their x axis), m, in W.
+    total: antipodal + vertical, or inf when infeasible (see ``reason``).
+    antipodal: -sum (n_Gx)^2 over the points between the fingers (after centering).
+    vertical: alpha * R_WG[2, 1].
+    n_between: points between the fingers. width: m, their x extent (0 if none).
+    shift: m, the centering shift along G's x. reason: code into REASONS (0 = ok).
+    """
+
+    X_WG: np.ndarray
+    total: np.ndarray
+    antipodal: np.ndarray
+    vertical: np.ndarray
+    n_between: np.ndarray
+    width: np.ndarray
+    shift: np.ndarray
+    reason: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.total)
+
+    @property
+    def finite(self) -> np.ndarray:
+        return np.isfinite(self.total)
+
+    def take(self, index) -> CandidateCosts:
+        return CandidateCosts(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    @classmethod
+    def concat(cls, parts: list[CandidateCosts]) -> CandidateCosts:
+        if not parts:
+            return cls.empty()
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
+                      for f in fields(cls)})
+
+    @classmethod
+    def empty(cls) -> CandidateCosts:
+        z = np.zeros(0)
+        return cls(np.zeros((0, 4, 4)), z, z, z, np.zeros(0, int), z, z, np.zeros(0, np.int8))
+
+    def reason_names(self) -> list[str]:
+        return [REASONS[r] for r in self.reason]
+
+
+def _segment_minmax(values: np.ndarray, seg: np.ndarray, M: int):
+    """Per-segment min and max of ``values`` grouped by sorted segment ids ``seg`` (M rows)."""
+    lo = np.full(M, np.inf)
+    hi = np.full(M, -np.inf)
+    if seg.size:
+        starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
+        ids = seg[starts]
+        lo[ids] = np.minimum.reduceat(values, starts)
+        hi[ids] = np.maximum.reduceat(values, starts)
+    return lo, hi
+
+
+def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
+             gripper: WsgGeometry = WSG_50) -> CandidateCosts:
+    """The cost of each candidate in ``X_WG`` (M, 4, 4), all at once (no chunking).
+
+    ``scoring.score_candidates`` chunks large batches and validates inputs; call that.
+    """
+    X = np.asarray(X_WG, dtype=float)
+    M = len(X)
+    R, t = np.ascontiguousarray(X[:, :3, :3]), np.ascontiguousarray(X[:, :3, 3])
+    Rt_t = np.einsum("mji,mj->mi", R, t)  # R^T t: G-frame offset of each candidate
+    centres_G, half_G = gripper.boxes_G(config.opening, config.collision_margin)
+    lo, hi = gripper.region_G(config.opening)
+    tip_gap = gripper.tip_gap(config.opening)
+    d_pre = config.pregrasp_distance
+
+    # Pre-filter on cells: keep (candidate, cell) pairs whose cell may reach a gripper box
+    # (at the grasp or the pre-grasp pose, for any centering shift) or the region.
+    cells = scene.cells
+    pad = cells.radius + TOL.prefilter_pad
+    z_max = max(float(half_G[:, 2].max()), float(hi[2])) + pad
+    y_min = float((centres_G[:, 1] - half_G[:, 1]).min()) - d_pre - pad
+    y_max = float(max((centres_G[:, 1] + half_G[:, 1]).max(), hi[1])) + pad
+    x_max = float((np.abs(centres_G[:, 0]) + half_G[:, 0]).max()) + float(hi[0]) + pad
+    Rt = R.transpose(0, 2, 1).reshape(3 * M, 3).astype(np.float32)
+    # (3M, C): x, y, z in G of every cell centre, interleaved. Written as broadcasts, not a
+    # BLAS product: a 3-wide product gains nothing from BLAS threads on a shared machine.
+    cx, cy, cz = cells.centers_T
+    g = Rt[:, 0:1] * cx
+    g += Rt[:, 1:2] * cy
+    g += Rt[:, 2:3] * cz
+    g -= Rt_t.reshape(3 * M, 1).astype(np.float32)
+    g = g.reshape(M, 3, -1)
+    mask = np.abs(g[:, 2]) <= z_max
+    mask &= g[:, 1] >= y_min
+    mask &= g[:, 1] <= y_max
+    mask &= np.abs(g[:, 0]) <= x_max
+    cand, cell = np.nonzero(mask)  # sorted by candidate
+    del g, mask
+
+    # Expand (candidate, cell) to (candidate, point) pairs, still sorted by candidate;
+    # ``pi`` indexes the cell-sorted points, so the gathers below read contiguous runs.
+    n_per = cells.count[cell]
+    ci = np.repeat(cand, n_per)
+    pi = np.repeat(cells.start[cell] - np.cumsum(n_per) + n_per, n_per) + np.arange(len(ci))
+
+    # Exact float64 coordinates of those points in G: p_G = R^T p_W - R^T t.
+    A = np.concatenate([R.transpose(0, 2, 1).reshape(M, 9), Rt_t], axis=1)
+    Ak = np.repeat(A, np.bincount(ci, minlength=M), axis=0)  # (K, 12), per pair
+    p = cells.xyz[pi]
+    x = p[:, 0] * Ak[:, 0] + p[:, 1] * Ak[:, 1] + p[:, 2] * Ak[:, 2] - Ak[:, 9]
+    y = p[:, 0] * Ak[:, 3] + p[:, 1] * Ak[:, 4] + p[:, 2] * Ak[:, 5] - Ak[:, 10]
+    z = p[:, 0] * Ak[:, 6] + p[:, 1] * Ak[:, 7] + p[:, 2] * Ak[:, 8] - Ak[:, 11]
+
+    # Points between the fingers at the sampled pose; the shift centres their x extent.
+    inr = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
+    c_in = ci[inr]
+    n_between = np.bincount(c_in, minlength=M)
+    xmin, xmax = _segment_minmax(x[inr], c_in, M)
+    seen = n_between > 0
+    shift, width = np.zeros(M), np.zeros(M)
+    shift[seen] = 0.5 * (xmin[seen] + xmax[seen])
+    width[seen] = xmax[seen] - xmin[seen]
+    n_in, A_in = cells.normals[pi[inr]], Ak[inr]
+    nx = n_in[:, 0] * A_in[:, 0] + n_in[:, 1] * A_in[:, 1] + n_in[:, 2] * A_in[:, 2]
+    antipodal = -np.bincount(c_in, weights=nx * nx, minlength=M)
+    vertical = config.alpha * R[:, 2, 1]
+
+    # Cloud points strictly inside the body or a finger box at the centred grasp and
+    # pre-grasp poses (the fingers are mirror images in x).
+    ax = np.abs(x - shift[ci])
+    az = np.abs(z)
+    hb, hf = half_G[0], half_G[2]
+    xf, yf = centres_G[2, 0], centres_G[2, 1]
+    body_xz = (ax < hb[0]) & (az < hb[2])
+    finger_xz = (np.abs(ax - xf) < hf[0]) & (az < hf[2])
+    y_pre = y + d_pre  # y of the points in the backed-off frame
+    grasp = (body_xz & (np.abs(y) < hb[1])) | (finger_xz & (np.abs(y - yf) < hf[1]))
+    pre = (body_xz & (np.abs(y_pre) < hb[1])) | (finger_xz & (np.abs(y_pre - yf) < hf[1]))
+    cloud_hit = np.bincount(ci[grasp], minlength=M) > 0
+    cloud_hit_pre = np.bincount(ci[pre], minlength=M) > 0
+
+    # Environment boxes at the centred grasp and pre-grasp poses (6 boxes per candidate).
+    t_c = t + shift[:, None] * R[:, :, 0]
+    t_pre = t_c - d_pre * R[:, :, 1]
+    box_c = np.einsum("mij,bj->mbi", R, centres_G)  # (M, 3, 3) box centres relative to G
+    cA = np.concatenate([t_c[:, None] + box_c, t_pre[:, None] + box_c], axis=1).reshape(-1, 3)
+    RA = np.repeat(R, 6, axis=0)
+    hA = np.tile(half_G, (2 * M, 1))
+    env_hit = any_overlap(cA, RA, hA, scene.env).reshape(M, 2, 3).any(axis=2)
+
+    reason = np.zeros(M, dtype=np.int8)
+    for code, bad in ((PREGRASP_COLLISION, cloud_hit_pre | env_hit[:, 1]),
+                      (ENV_COLLISION, env_hit[:, 0]), (CLOUD_COLLISION, cloud_hit),
+                      (TOO_WIDE, width > tip_gap), (NO_POINTS, n_between < config.min_points)):
+        reason[bad] = code  # later assignments win: the first check in REASONS order
+    total = np.where(reason == OK, antipodal + vertical, np.inf)
+    X_c = X.copy()
+    X_c[:, :3, 3] = t_c
+    return CandidateCosts(X_c, total, antipodal, vertical, n_between, width, shift, reason)

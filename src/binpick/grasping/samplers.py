@@ -1,0 +1,214 @@
+"""Grasp candidate samplers. Each returns candidate poses X_WG (M, 4, 4) for batch scoring.
+
+- ``antipodal``: the heuristic of the manipulation course: put a random cloud
+  point on the right finger pad with G's x along its normal, and sweep hand
+  rotations about that axis, starting from the most vertical hand.
+- ``raycast``: from a random point, march against its normal through a voxel
+  occupancy grid of the cloud; a hit whose normal is antipodal within the
+  friction cone, at a distance that fits the opening, makes a pair, and the
+  hand is centred on it.
+- ``curvature``: a local Darboux frame from the neighbourhood's normals (as in
+  grasp pose detection): approach against the mean normal, close across the
+  direction of largest curvature, and search rotations about the curvature
+  axis and approach depths.
+
+All randomness comes from the Generator passed in. Clouds are validated by
+``cost.validate_cloud`` (the samplers take the validated arrays via GraspScene).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from binpick.grasping.cost import GraspScene
+from binpick.grasping.gripper import WSG_50, WsgGeometry
+from binpick.grasping.spec import GraspConfig
+
+# A seed whose closing axis is this close to vertical has no "most vertical" hand (|sin|).
+MIN_HORIZONTAL = 1e-3
+DOWN_W = np.array([0.0, 0.0, -1.0])
+
+
+def roll_sweep(n: int, max_roll: float) -> np.ndarray:
+    """(n,) rad: 0, +d, -d, +2d, -2d, ... spanning [-max_roll, max_roll], most vertical first."""
+    if n <= 1:
+        return np.zeros(max(n, 0))
+    k = np.arange(1, n)
+    steps = (k + 1) // 2
+    signs = np.where(k % 2 == 1, 1.0, -1.0)
+    return np.r_[0.0, signs * steps * (max_roll / steps.max())]
+
+
+def vertical_frames(x_W: np.ndarray):
+    """Rotations R_WG (S, 3, 3) with x = x_W (S, 3) and y the most downward, and a valid mask.
+
+    y is world down projected onto the plane normal to x; invalid where x is vertical.
+    """
+    y = DOWN_W - np.outer(x_W @ DOWN_W, np.ones(3)) * x_W
+    norm = np.linalg.norm(y, axis=1)
+    valid = norm > MIN_HORIZONTAL
+    y = y / np.where(valid, norm, 1.0)[:, None]
+    z = np.cross(x_W, y)
+    return np.stack([x_W, y, z], axis=2), valid
+
+
+def _axis_rotations(angles: np.ndarray, axis: int) -> np.ndarray:
+    """(A, 3, 3) rotations by ``angles`` about coordinate ``axis``."""
+    c, s = np.cos(angles), np.sin(angles)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    R = np.tile(np.eye(3), (len(angles), 1, 1))
+    R[:, i, i], R[:, i, j], R[:, j, i], R[:, j, j] = c, -s, s, c
+    return R
+
+
+def poses(R_WG: np.ndarray, p_WG: np.ndarray) -> np.ndarray:
+    """(M, 4, 4) homogeneous transforms from rotations (M, 3, 3) and positions (M, 3)."""
+    X = np.tile(np.eye(4), (len(R_WG), 1, 1))
+    X[:, :3, :3] = R_WG
+    X[:, :3, 3] = p_WG
+    return X
+
+
+def _place(R_base: np.ndarray, p_W: np.ndarray, p_G: np.ndarray, spin: np.ndarray) -> np.ndarray:
+    """Candidates R = R_base @ spin[k] with the point p_W (S, 3) at p_G (3,) or (S, K, 3) in G."""
+    R = np.einsum("sij,kjl->skil", R_base, spin)  # (S, K, 3, 3)
+    p_G = np.broadcast_to(p_G, R.shape[:2] + (3,))
+    p = p_W[:, None, :] - np.einsum("skij,skj->ski", R, p_G)
+    return poses(R.reshape(-1, 3, 3), p.reshape(-1, 3))
+
+
+def _seeds(scene: GraspScene, count: int, rng: np.random.Generator) -> np.ndarray:
+    n = len(scene.xyz)
+    if n == 0 or count == 0:
+        return np.zeros(0, dtype=int)
+    return rng.choice(n, size=count, replace=count > n)
+
+
+def antipodal(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
+              gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """Seed point on the +x finger pad, G's x along its normal, rolls about x; (M, 4, 4)."""
+    idx = _seeds(scene, config.antipodal_samples, rng)
+    R0, valid = vertical_frames(scene.normals[idx])
+    idx, R0 = idx[valid], R0[valid]
+    lo, hi = gripper.region_G(config.opening)
+    p_GS = np.array([0.5 * gripper.tip_gap(config.opening) - config.contact_inset,
+                     0.5 * (lo[1] + hi[1]), 0.0])
+    spin = _axis_rotations(roll_sweep(config.antipodal_rotations, config.max_roll), 0)
+    return _place(R0, scene.xyz[idx], p_GS, spin)
+
+
+class VoxelGrid:
+    """Occupied voxels of a cloud as sorted integer keys, each with one representative point."""
+
+    def __init__(self, xyz: np.ndarray, voxel: float):
+        self.voxel = voxel
+        self.origin = xyz.min(axis=0) - voxel
+        ijk = np.floor((xyz - self.origin) / voxel).astype(np.int64)
+        self.dims = ijk.max(axis=0) + 3
+        keys = self._key(ijk)
+        self.keys, self.rep = np.unique(keys, return_index=True)
+
+    def _key(self, ijk: np.ndarray) -> np.ndarray:
+        return (ijk[..., 0] * self.dims[1] + ijk[..., 1]) * self.dims[2] + ijk[..., 2]
+
+    def lookup(self, p: np.ndarray) -> np.ndarray:
+        """Representative point index of the voxel holding each point of p (..., 3), or -1."""
+        ijk = np.floor((p - self.origin) / self.voxel).astype(np.int64)
+        inside = np.all((ijk >= 0) & (ijk < self.dims), axis=-1)
+        keys = self._key(np.where(inside[..., None], ijk, 0))
+        pos = np.clip(np.searchsorted(self.keys, keys), 0, len(self.keys) - 1)
+        hit = inside & (self.keys[pos] == keys)
+        return np.where(hit, self.rep[pos], -1)
+
+
+def raycast_pairs(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
+                  gripper: WsgGeometry = WSG_50):
+    """Antipodal point pairs (i, j) found by marching from i against its normal.
+
+    Returns (i, j) index arrays into the cloud; each pair is within the friction
+    cone at both ends and no wider than the tip gap.
+    """
+    idx = _seeds(scene, config.raycast_samples, rng)
+    if idx.size == 0:
+        return idx, idx
+    grid = VoxelGrid(scene.xyz, config.voxel_size)
+    step = 0.5 * config.voxel_size
+    start = 2.0 * config.voxel_size  # leave the seed's own surface voxels behind
+    max_width = gripper.tip_gap(config.opening)
+    s = start + step * np.arange(int(np.ceil((max_width - start) / step)) + 1)
+    p, n = scene.xyz[idx], scene.normals[idx]
+    rays = p[:, None, :] - s[None, :, None] * n[:, None, :]  # (S, K, 3)
+    hit = grid.lookup(rays)
+    first = np.argmax(hit >= 0, axis=1)
+    j = hit[np.arange(len(idx)), first]
+    ok = j >= 0
+    i, j = idx[ok], j[ok]
+    d = scene.xyz[j] - scene.xyz[i]
+    width = np.linalg.norm(d, axis=1)
+    d = d / np.maximum(width, 1e-12)[:, None]
+    cos_cone = np.cos(config.friction_cone_angle)
+    good = ((width <= max_width) & (width > 0)
+            & (np.einsum("ki,ki->k", -scene.normals[i], d) >= cos_cone)
+            & (np.einsum("ki,ki->k", scene.normals[j], d) >= cos_cone))
+    return i[good], j[good]
+
+
+def raycast(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
+            gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """Hands centred on ray-cast antipodal pairs, x from the hit toward the seed; (M, 4, 4)."""
+    i, j = raycast_pairs(scene, config, rng, gripper)
+    x = scene.xyz[i] - scene.xyz[j]
+    x /= np.maximum(np.linalg.norm(x, axis=1), 1e-12)[:, None]
+    R0, valid = vertical_frames(x)
+    mid = 0.5 * (scene.xyz[i] + scene.xyz[j])[valid]
+    lo, hi = gripper.region_G(config.opening)
+    p_GC = np.array([0.0, 0.5 * (lo[1] + hi[1]), 0.0])
+    spin = _axis_rotations(roll_sweep(config.raycast_rotations, config.max_roll), 0)
+    return _place(R0[valid], mid, p_GC, spin)
+
+
+def darboux_frames(scene: GraspScene, idx: np.ndarray, k: int):
+    """Local frames at cloud points ``idx`` from their k neighbours' normals.
+
+    Returns (normal, major, axis), each (S, 3): the dominant normal (signed like
+    the point's own), the direction of largest normal variation (principal
+    curvature) and the curvature axis (least variation), from the eigenvectors
+    of sum n n^T.
+    """
+    k = min(k, len(scene.xyz))
+    _, nb = cKDTree(scene.xyz).query(scene.xyz[idx], k=k)
+    nb = nb.reshape(len(idx), k)
+    N = scene.normals[nb]  # (S, k, 3)
+    _, vec = np.linalg.eigh(np.einsum("ski,skj->sij", N, N))  # ascending eigenvalues
+    normal, major, axis = vec[:, :, 2], vec[:, :, 1], vec[:, :, 0]
+    flip = np.einsum("si,si->s", normal, scene.normals[idx]) < 0
+    normal[flip] *= -1.0
+    return normal, major, axis
+
+
+def curvature(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
+              gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """Hands approaching against the Darboux normal, closing across the major curvature.
+
+    Per seed: ``curvature_rotations`` rolls about the curvature axis (G's z) times
+    ``curvature_depths`` approach depths; (M, 4, 4).
+    """
+    idx = _seeds(scene, config.curvature_samples, rng)
+    if idx.size == 0:
+        return np.zeros((0, 4, 4))
+    normal, major, _ = darboux_frames(scene, idx, config.curvature_neighbours)
+    y = -normal
+    x = major - np.einsum("si,si->s", major, y)[:, None] * y
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    R0 = np.stack([x, y, np.cross(x, y)], axis=2)
+    rolls = roll_sweep(config.curvature_rotations, config.max_roll)
+    depths = np.linspace(config.curvature_depth_min, config.curvature_depth_max,
+                         config.curvature_depths)
+    spin = np.repeat(_axis_rotations(rolls, 2), len(depths), axis=0)
+    p_G = np.zeros((len(idx), len(spin), 3))
+    p_G[:, :, 1] = np.tile(gripper.fingertip_y - depths, len(rolls))
+    return _place(R0, scene.xyz[idx], p_G, spin)
+
+
+SAMPLER_FUNCTIONS = {"antipodal": antipodal, "raycast": raycast, "curvature": curvature}

@@ -1,0 +1,156 @@
+"""Batch scoring, ranking and top-K selection of grasp candidates.
+
+``score_candidates`` scores M candidates against N points in chunks (memory
+about chunk_size x N floats). ``plan_grasp`` runs the configured samplers,
+scores everything, and returns a GraspResult whose status is "ok" when a
+finite-cost grasp exists, "no_grasp" when none does, or the cloud's own
+status (e.g. "empty_cloud") when there was nothing to sample from. Bad input
+raises ScenarioError instead.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from binpick.errors import ScenarioError
+from binpick.grasping.cost import CandidateCosts, GraspScene, check_poses, evaluate
+from binpick.grasping.gripper import WSG_50, WsgGeometry
+from binpick.grasping.samplers import SAMPLER_FUNCTIONS
+from binpick.grasping.spec import GraspConfig
+
+log = logging.getLogger(__name__)
+
+STATUS_OK = "ok"
+STATUS_NO_GRASP = "no_grasp"
+STATUS_EMPTY = "empty_cloud"
+
+
+def score_candidates(X_WG, scene: GraspScene, config: GraspConfig,
+                     gripper: WsgGeometry = WSG_50) -> CandidateCosts:
+    """The cost and terms of every candidate pose X_WG (M, 4, 4), in input order."""
+    config.validate(max_opening=gripper.max_command)
+    X = check_poses(X_WG)
+    if len(X) == 0 or len(scene.xyz) == 0:
+        out = CandidateCosts.empty()
+        if len(X):  # nothing to grasp: every candidate is empty-handed
+            M = len(X)
+            inf, zero = np.full(M, np.inf), np.zeros(M)
+            out = CandidateCosts(X.copy(), inf, zero, config.alpha * X[:, 2, 1],
+                                 np.zeros(M, int), zero, zero, np.ones(M, np.int8))
+        return out
+    parts = [evaluate(X[s:s + config.chunk_size], scene, config, gripper)
+             for s in range(0, len(X), config.chunk_size)]
+    return CandidateCosts.concat(parts)
+
+
+def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
+    """(K,) rad, angle of Ra^T Rb for stacked rotations (K, 3, 3) (Rb may be (3, 3))."""
+    tr = np.einsum("kij,...ij->k", Ra, Rb) if Rb.ndim == 2 else np.einsum("kij,kij->k", Ra, Rb)
+    return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
+
+
+# The WSG 50 looks the same after a half turn about G's y (the fingers swap).
+_FLIP_Y = np.diag([-1.0, 1.0, -1.0])
+
+
+def pose_distance(X_a: np.ndarray, X_b: np.ndarray, rot_scale: float) -> np.ndarray:
+    """(K,) |p_a - p_b| + rot_scale * angle, the smaller over the gripper's two symmetric poses.
+
+    X_a: (K, 4, 4); X_b: (4, 4).
+    """
+    dp = np.linalg.norm(X_a[:, :3, 3] - X_b[:3, 3], axis=1)
+    Ra, Rb = X_a[:, :3, :3], X_b[:3, :3]
+    angle = np.minimum(rotation_angle(Ra, Rb), rotation_angle(Ra, Rb @ _FLIP_Y))
+    return dp + rot_scale * angle
+
+
+def top_k_unique(costs: CandidateCosts, k: int, distance: float, rot_scale: float) -> np.ndarray:
+    """Indices of up to ``k`` finite candidates, best first, no two within ``distance``.
+
+    Greedy non-maximum suppression on the ranked list (k rounds, each vectorised).
+    """
+    order = np.argsort(costs.total, kind="stable")
+    order = order[np.isfinite(costs.total[order])]
+    keep = []
+    alive = np.ones(len(order), dtype=bool)
+    while len(keep) < k and alive.any():
+        first = int(np.flatnonzero(alive)[0])
+        keep.append(order[first])
+        d = pose_distance(costs.X_WG[order], costs.X_WG[order[first]], rot_scale)
+        alive &= d >= distance
+    return np.array(keep, dtype=int)
+
+
+@dataclass(frozen=True)
+class GraspResult:
+    """The outcome of ``plan_grasp``.
+
+    status: "ok" (best is a finite-cost grasp), "no_grasp" (candidates were sampled
+        and scored but none is feasible) or the cloud's status (e.g. "empty_cloud").
+    candidates: every scored candidate, ranked by cost (infinite last).
+    sampler: (M,) name of the sampler that produced each ranked candidate.
+    top: the top-K after near-duplicate removal (finite only), best first.
+    top_sampler: sampler names of ``top``.
+    counts: per sampler, (sampled, finite).
+    timings: seconds for "sample" and "score".
+    """
+
+    status: str
+    candidates: CandidateCosts
+    sampler: np.ndarray
+    top: CandidateCosts
+    top_sampler: np.ndarray
+    counts: dict[str, tuple[int, int]] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == STATUS_OK
+
+    @property
+    def best_X_WG(self) -> np.ndarray | None:
+        """(4, 4) pose of the best grasp, or None unless status is "ok"."""
+        return self.top.X_WG[0] if self.ok else None
+
+    def reason_counts(self) -> dict[str, int]:
+        names, counts = np.unique(self.candidates.reason_names(), return_counts=True)
+        return dict(zip(names.tolist(), counts.tolist()))
+
+
+def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
+               obstacles=(), gripper: WsgGeometry = WSG_50) -> GraspResult:
+    """Sample with each configured sampler, score all candidates, rank and pick the top-K.
+
+    cloud: a ProcessedCloud in W. bins: BinGeometry obstacles. obstacles: extra
+    OrientedBox obstacles (camera bodies). rng: the only source of randomness.
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise ScenarioError(f"rng is a {type(rng).__name__}; expected numpy.random.Generator")
+    config.validate(max_opening=gripper.max_command)
+    scene = GraspScene.build(cloud, bins, obstacles)
+    empty = CandidateCosts.empty()
+    if scene.status != "ok":
+        return GraspResult(scene.status, empty, np.zeros(0, str), empty, np.zeros(0, str))
+    t0 = time.perf_counter()
+    batches = [(name, SAMPLER_FUNCTIONS[name](scene, config, rng, gripper))
+               for name in config.samplers]
+    t1 = time.perf_counter()
+    X = np.concatenate([b for _, b in batches]) if batches else np.zeros((0, 4, 4))
+    names = np.concatenate([np.full(len(b), name) for name, b in batches])
+    costs = score_candidates(X, scene, config, gripper)
+    t2 = time.perf_counter()
+    counts = {name: (int(np.sum(names == name)), int(np.sum(costs.finite[names == name])))
+              for name, _ in batches}
+    order = np.argsort(costs.total, kind="stable")
+    ranked, ranked_names = costs.take(order), names[order]
+    top_idx = top_k_unique(ranked, config.top_k, config.dedup_distance, config.dedup_rot_scale)
+    status = STATUS_OK if len(top_idx) else STATUS_NO_GRASP
+    log.info("grasp: %d candidates (%s), %d finite, status %s, sample %.1f ms, score %.1f ms",
+             len(X), counts, int(costs.finite.sum()), status, 1e3 * (t1 - t0), 1e3 * (t2 - t1))
+    return GraspResult(status, ranked, ranked_names, ranked.take(top_idx),
+                       ranked_names[top_idx], counts,
+                       {"sample": t1 - t0, "score": t2 - t1})

@@ -1,0 +1,135 @@
+"""GraspConfig: the scenario's ``grasp`` section (weights, sampler counts, tolerances).
+
+Angles are radians in code (YAML may write ``!Rpy``-style degrees only where
+the loader supports it; plain numbers here are radians). Lengths are metres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from binpick.errors import ScenarioError
+
+SAMPLERS = ("antipodal", "raycast", "curvature")
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """How grasp candidates are sampled and scored.
+
+    alpha: weight of the hand-vertical term alpha * R_WG[2, 1] (rewards G's y pointing down).
+    opening: m, finger separation command used while approaching (<= the gripper's maximum).
+    pregrasp_distance: m, back-off along -y of G for the pre-grasp pose, which must be free.
+    min_points: fewest cloud points between the fingers for a finite cost.
+    collision_margin: m, inflates every gripper box in the collision tests.
+    samplers: which samplers ``plan_grasp`` runs, by name (antipodal, raycast, curvature).
+    antipodal_samples: seed points of the antipodal heuristic.
+    antipodal_rotations: hand orientations swept about each seed's normal.
+    max_roll: rad, the sweep spans [-max_roll, max_roll] about the most vertical hand.
+    contact_inset: m, how far inside the finger pad the seed point is placed (along x).
+    raycast_samples: rays cast (one per random seed point).
+    raycast_rotations: hand orientations per accepted pair, swept like the antipodal sampler.
+    friction_cone_angle: rad, half-angle a pair's normals may deviate from the grasp line.
+    voxel_size: m, the ray-cast occupancy grid's cell size.
+    curvature_samples: seed points of the curvature (Darboux-frame) sampler.
+    curvature_neighbours: neighbours per seed for the local frame.
+    curvature_rotations: hand rotations about the curvature axis per seed.
+    curvature_depths: approach depths per seed.
+    curvature_depth_min, curvature_depth_max: m, how far the fingertips reach past the
+        seed point along the approach; depths are spread evenly over this range.
+    top_k: candidates kept after removing near-duplicates.
+    dedup_distance: m, two poses closer than this (position + dedup_rot_scale * angle) are
+        duplicates; the WSG's symmetry (a half turn about y) is taken into account.
+    dedup_rot_scale: m per rad, converts the rotation angle into the pose distance.
+    chunk_size: candidates scored together (bounds memory at about chunk_size x N floats).
+    """
+
+    alpha: float = 20.0
+    opening: float = 0.107
+    pregrasp_distance: float = 0.08
+    min_points: int = 1
+    collision_margin: float = 0.0
+    samplers: tuple[str, ...] = SAMPLERS
+    antipodal_samples: int = 100
+    antipodal_rotations: int = 7
+    max_roll: float = math.pi / 3
+    contact_inset: float = 0.01
+    raycast_samples: int = 400
+    raycast_rotations: int = 5
+    friction_cone_angle: float = math.radians(20.0)
+    voxel_size: float = 0.004
+    curvature_samples: int = 60
+    curvature_neighbours: int = 24
+    curvature_rotations: int = 3
+    curvature_depths: int = 2
+    curvature_depth_min: float = 0.02
+    curvature_depth_max: float = 0.04
+    top_k: int = 10
+    dedup_distance: float = 0.02
+    dedup_rot_scale: float = 0.05
+    chunk_size: int = 512
+
+    def validate(self, path: str = "grasp", max_opening: float | None = None) -> GraspConfig:
+        _finite(self.alpha, f"{path}.alpha")
+        if self.alpha < 0:
+            raise ScenarioError(f"{path}.alpha={self.alpha}; expected a weight >= 0")
+        _positive(self.opening, f"{path}.opening")
+        if max_opening is None:
+            from binpick.grasping.gripper import WSG_50
+
+            max_opening = WSG_50.max_command
+        if self.opening > max_opening:
+            raise ScenarioError(f"{path}.opening={self.opening}; expected <= the gripper's "
+                                f"maximum separation {max_opening} m")
+        _nonneg(self.pregrasp_distance, f"{path}.pregrasp_distance")
+        _nonneg(self.collision_margin, f"{path}.collision_margin")
+        for name in ("min_points", "antipodal_rotations", "raycast_rotations",
+                     "curvature_rotations", "curvature_depths",
+                     "top_k", "chunk_size"):
+            _int_at_least(getattr(self, name), 1, f"{path}.{name}")
+        for name in ("antipodal_samples", "raycast_samples", "curvature_samples"):
+            _int_at_least(getattr(self, name), 0, f"{path}.{name}")
+        _int_at_least(self.curvature_neighbours, 3, f"{path}.curvature_neighbours")
+        unknown = [s for s in self.samplers if s not in SAMPLERS]
+        if unknown or not self.samplers:
+            raise ScenarioError(f"{path}.samplers={list(self.samplers)}; expected a non-empty "
+                                f"list from {', '.join(SAMPLERS)}")
+        if not (math.isfinite(self.max_roll) and 0 <= self.max_roll <= math.pi):
+            raise ScenarioError(f"{path}.max_roll={self.max_roll}; expected 0..pi rad")
+        if not (math.isfinite(self.friction_cone_angle)
+                and 0 < self.friction_cone_angle < math.pi / 2):
+            raise ScenarioError(f"{path}.friction_cone_angle={self.friction_cone_angle}; "
+                                "expected 0 < angle < pi/2 rad")
+        _nonneg(self.contact_inset, f"{path}.contact_inset")
+        _positive(self.voxel_size, f"{path}.voxel_size")
+        _nonneg(self.curvature_depth_min, f"{path}.curvature_depth_min")
+        _nonneg(self.curvature_depth_max, f"{path}.curvature_depth_max")
+        if self.curvature_depth_min > self.curvature_depth_max:
+            raise ScenarioError(f"{path}.curvature_depth_min={self.curvature_depth_min} > "
+                                f"curvature_depth_max={self.curvature_depth_max}")
+        _positive(self.dedup_distance, f"{path}.dedup_distance")
+        _nonneg(self.dedup_rot_scale, f"{path}.dedup_rot_scale")
+        return self
+
+
+def _finite(value, path: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ScenarioError(f"{path}={value!r}; expected a finite number")
+
+
+def _positive(value, path: str) -> None:
+    _finite(value, path)
+    if value <= 0:
+        raise ScenarioError(f"{path}={value}; expected a value > 0")
+
+
+def _nonneg(value, path: str) -> None:
+    _finite(value, path)
+    if value < 0:
+        raise ScenarioError(f"{path}={value}; expected a value >= 0")
+
+
+def _int_at_least(value, low: int, path: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ScenarioError(f"{path}={value!r}; expected an integer >= {low}")
