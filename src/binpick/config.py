@@ -19,6 +19,7 @@ from typing import Any, Literal
 import yaml
 
 from binpick.errors import OutputError, ScenarioError
+from binpick.grasping.spec import GraspConfig
 
 ContactModel = Literal["hydroelastic", "point", "hydroelastic_with_fallback"]
 ContactApproximation = Literal["sap", "lagged", "similar", "tamsi"]
@@ -197,12 +198,14 @@ class Scenario:
     seed: int = 0
     scene: SceneSpec = field(default_factory=SceneSpec)
     physics: PhysicsSpec = field(default_factory=PhysicsSpec)
+    grasp: GraspConfig = field(default_factory=GraspConfig)
 
     def validate(self) -> Scenario:
         if self.seed < 0:
             raise ScenarioError(f"seed={self.seed}; expected a non-negative integer")
         self.scene.validate()
         self.physics.validate()
+        self.grasp.validate()
         return self
 
     def rng(self, stream: int = 0):

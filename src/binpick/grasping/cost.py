@@ -38,10 +38,12 @@ from binpick.grasping.spec import GraspConfig
 
 log = logging.getLogger(__name__)
 
-# Reason codes for an infinite cost, in the order they are checked.
-OK, NO_POINTS, TOO_WIDE, CLOUD_COLLISION, ENV_COLLISION, PREGRASP_COLLISION = range(6)
-REASONS = ("ok", "no_points", "too_wide", "cloud_collision", "env_collision",
-           "pregrasp_collision")
+# Reason codes for an infinite cost, in the order they are checked (the first failing
+# check is reported).
+(OK, NO_POINTS, TOO_WIDE, ENV_COLLISION, PREGRASP_ENV_COLLISION, CLOUD_COLLISION,
+ PREGRASP_CLOUD_COLLISION) = range(7)
+REASONS = ("ok", "no_points", "too_wide", "env_collision", "pregrasp_env_collision",
+           "cloud_collision", "pregrasp_cloud_collision")
 
 
 @dataclass(frozen=True)
@@ -107,7 +109,8 @@ class CellIndex:
 
     order: (N,) point indices sorted by cell; start, count: (C,) each cell's slice of
     ``order``; centers_T: (3, C) float32 centroids; radius: m, the largest distance of
-    a point from its cell's centroid; xyz, normals: (N, 3) the points in ``order``.
+    a point from its cell's centroid; radii: (C,) float32, that distance per cell;
+    xyz, normals: (N, 3) the points in ``order``.
     """
 
     order: np.ndarray
@@ -115,6 +118,7 @@ class CellIndex:
     count: np.ndarray
     centers_T: np.ndarray
     radius: float
+    radii: np.ndarray
     xyz: np.ndarray
     normals: np.ndarray
 
@@ -122,7 +126,8 @@ class CellIndex:
     def build(cls, xyz: np.ndarray, normals: np.ndarray, size: float) -> CellIndex:
         if len(xyz) == 0:
             z = np.zeros(0, dtype=np.int64)
-            return cls(z, z, z, np.zeros((3, 0), np.float32), 0.0, xyz, normals)
+            return cls(z, z, z, np.zeros((3, 0), np.float32), 0.0, np.zeros(0, np.float32),
+                       xyz, normals)
         ijk = np.floor((xyz - xyz.min(axis=0)) / size).astype(np.int64)
         dims = ijk.max(axis=0) + 1
         key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
@@ -130,9 +135,10 @@ class CellIndex:
         _, start, count = np.unique(key[order], return_index=True, return_counts=True)
         centers = np.add.reduceat(xyz[order], start, axis=0) / count[:, None]
         cell_of = np.repeat(np.arange(len(start)), count)
-        radius = float(np.linalg.norm(xyz[order] - centers[cell_of], axis=1).max())
+        dist = np.linalg.norm(xyz[order] - centers[cell_of], axis=1)
+        radii = np.maximum.reduceat(dist, start)
         return cls(order, start, count, np.ascontiguousarray(centers.T, dtype=np.float32),
-                   radius, xyz[order], normals[order])
+                   float(radii.max()), radii.astype(np.float32), xyz[order], normals[order])
 
 
 def validate_cloud(cloud: Any) -> tuple[np.ndarray, np.ndarray, str]:
@@ -243,101 +249,120 @@ def _segment_minmax(values: np.ndarray, seg: np.ndarray, M: int):
     return lo, hi
 
 
+def _pairs(cells: CellIndex, mask: np.ndarray, rows: np.ndarray):
+    """(candidate, sorted-point) index pairs for the cells selected in ``mask`` (R, C).
+
+    rows: (R,) the candidate index of each mask row. Pairs come sorted by candidate;
+    point indices index the cell-sorted ``cells.xyz``, so gathers read contiguous runs.
+    """
+    r, cell = np.nonzero(mask)
+    n_per = cells.count[cell]
+    ci = np.repeat(rows[r], n_per)
+    pi = np.repeat(cells.start[cell] - np.cumsum(n_per) + n_per, n_per) + np.arange(len(ci))
+    return ci, pi
+
+
+def _coords(A: np.ndarray, ci: np.ndarray, p: np.ndarray):
+    """x, y, z in G of points p (K, 3) for pairs with candidates ci; A (M, 12) = [R^T, R^T t]."""
+    Ak = np.repeat(A, np.bincount(ci, minlength=len(A)), axis=0)  # ci is sorted
+    x = p[:, 0] * Ak[:, 0] + p[:, 1] * Ak[:, 1] + p[:, 2] * Ak[:, 2] - Ak[:, 9]
+    y = p[:, 0] * Ak[:, 3] + p[:, 1] * Ak[:, 4] + p[:, 2] * Ak[:, 5] - Ak[:, 10]
+    z = p[:, 0] * Ak[:, 6] + p[:, 1] * Ak[:, 7] + p[:, 2] * Ak[:, 8] - Ak[:, 11]
+    return x, y, z, Ak
+
+
 def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
              gripper: WsgGeometry = WSG_50) -> CandidateCosts:
     """The cost of each candidate in ``X_WG`` (M, 4, 4), all at once (no chunking).
 
     ``scoring.score_candidates`` chunks large batches and validates inputs; call that.
+    Checks run in REASONS order and later ones only for candidates still feasible.
     """
     X = np.asarray(X_WG, dtype=float)
     M = len(X)
     R, t = np.ascontiguousarray(X[:, :3, :3]), np.ascontiguousarray(X[:, :3, 3])
     Rt_t = np.einsum("mji,mj->mi", R, t)  # R^T t: G-frame offset of each candidate
+    A = np.concatenate([R.transpose(0, 2, 1).reshape(M, 9), Rt_t], axis=1)
     centres_G, half_G = gripper.boxes_G(config.opening, config.collision_margin)
     lo, hi = gripper.region_G(config.opening)
-    tip_gap = gripper.tip_gap(config.opening)
     d_pre = config.pregrasp_distance
-
-    # Pre-filter on cells: keep (candidate, cell) pairs whose cell may reach a gripper box
-    # (at the grasp or the pre-grasp pose, for any centering shift) or the region.
     cells = scene.cells
-    pad = cells.radius + TOL.prefilter_pad
-    z_max = max(float(half_G[:, 2].max()), float(hi[2])) + pad
-    y_min = float((centres_G[:, 1] - half_G[:, 1]).min()) - d_pre - pad
-    y_max = float(max((centres_G[:, 1] + half_G[:, 1]).max(), hi[1])) + pad
-    x_max = float((np.abs(centres_G[:, 0]) + half_G[:, 0]).max()) + float(hi[0]) + pad
-    Rt = R.transpose(0, 2, 1).reshape(3 * M, 3).astype(np.float32)
-    # (3M, C): x, y, z in G of every cell centre, interleaved. Written as broadcasts, not a
-    # BLAS product: a 3-wide product gains nothing from BLAS threads on a shared machine.
+    pad = cells.radii + np.float32(TOL.prefilter_pad)  # (C,) per-cell slack
+
+    # x, y, z in G of every cell centre (M, 3, C), float32, for the cell pre-filters.
+    # Broadcasts, not a BLAS product: a 3-wide product gains nothing from BLAS threads.
+    Rt = R.transpose(0, 2, 1).astype(np.float32)
     cx, cy, cz = cells.centers_T
-    g = Rt[:, 0:1] * cx
-    g += Rt[:, 1:2] * cy
-    g += Rt[:, 2:3] * cz
-    g -= Rt_t.reshape(3 * M, 1).astype(np.float32)
-    g = g.reshape(M, 3, -1)
-    mask = np.abs(g[:, 2]) <= z_max
-    mask &= g[:, 1] >= y_min
-    mask &= g[:, 1] <= y_max
-    mask &= np.abs(g[:, 0]) <= x_max
-    cand, cell = np.nonzero(mask)  # sorted by candidate
-    del g, mask
+    g = Rt[:, :, 0:1] * cx
+    g += Rt[:, :, 1:2] * cy
+    g += Rt[:, :, 2:3] * cz
+    g -= Rt_t.astype(np.float32)[:, :, None]
 
-    # Expand (candidate, cell) to (candidate, point) pairs, still sorted by candidate;
-    # ``pi`` indexes the cell-sorted points, so the gathers below read contiguous runs.
-    n_per = cells.count[cell]
-    ci = np.repeat(cand, n_per)
-    pi = np.repeat(cells.start[cell] - np.cumsum(n_per) + n_per, n_per) + np.arange(len(ci))
-
-    # Exact float64 coordinates of those points in G: p_G = R^T p_W - R^T t.
-    A = np.concatenate([R.transpose(0, 2, 1).reshape(M, 9), Rt_t], axis=1)
-    Ak = np.repeat(A, np.bincount(ci, minlength=M), axis=0)  # (K, 12), per pair
-    p = cells.xyz[pi]
-    x = p[:, 0] * Ak[:, 0] + p[:, 1] * Ak[:, 1] + p[:, 2] * Ak[:, 2] - Ak[:, 9]
-    y = p[:, 0] * Ak[:, 3] + p[:, 1] * Ak[:, 4] + p[:, 2] * Ak[:, 5] - Ak[:, 10]
-    z = p[:, 0] * Ak[:, 6] + p[:, 1] * Ak[:, 7] + p[:, 2] * Ak[:, 8] - Ak[:, 11]
-
-    # Points between the fingers at the sampled pose; the shift centres their x extent.
+    # 1. Points between the fingers at the sampled pose; the shift centres their x extent.
+    mid, half = (0.5 * (lo + hi)).astype(np.float32), (0.5 * (hi - lo)).astype(np.float32)
+    mask = np.abs(g[:, 0] - mid[0]) <= half[0] + pad
+    mask &= np.abs(g[:, 1] - mid[1]) <= half[1] + pad
+    mask &= np.abs(g[:, 2] - mid[2]) <= half[2] + pad
+    ci, pi = _pairs(cells, mask, np.arange(M))
+    x, y, z, Ak = _coords(A, ci, cells.xyz[pi])
     inr = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
-    c_in = ci[inr]
-    n_between = np.bincount(c_in, minlength=M)
-    xmin, xmax = _segment_minmax(x[inr], c_in, M)
+    ci, pi, x, Ak = ci[inr], pi[inr], x[inr], Ak[inr]
+    n_between = np.bincount(ci, minlength=M)
+    xmin, xmax = _segment_minmax(x, ci, M)
     seen = n_between > 0
     shift, width = np.zeros(M), np.zeros(M)
     shift[seen] = 0.5 * (xmin[seen] + xmax[seen])
     width[seen] = xmax[seen] - xmin[seen]
-    n_in, A_in = cells.normals[pi[inr]], Ak[inr]
-    nx = n_in[:, 0] * A_in[:, 0] + n_in[:, 1] * A_in[:, 1] + n_in[:, 2] * A_in[:, 2]
-    antipodal = -np.bincount(c_in, weights=nx * nx, minlength=M)
+    n = cells.normals[pi]
+    nx = n[:, 0] * Ak[:, 0] + n[:, 1] * Ak[:, 1] + n[:, 2] * Ak[:, 2]
+    antipodal = -np.bincount(ci, weights=nx * nx, minlength=M)
     vertical = config.alpha * R[:, 2, 1]
+    reason = np.zeros(M, dtype=np.int8)
+    reason[width > gripper.tip_gap(config.opening)] = TOO_WIDE
+    reason[n_between < config.min_points] = NO_POINTS
 
-    # Cloud points strictly inside the body or a finger box at the centred grasp and
-    # pre-grasp poses (the fingers are mirror images in x).
-    ax = np.abs(x - shift[ci])
-    az = np.abs(z)
-    hb, hf = half_G[0], half_G[2]
-    xf, yf = centres_G[2, 0], centres_G[2, 1]
-    body_xz = (ax < hb[0]) & (az < hb[2])
-    finger_xz = (np.abs(ax - xf) < hf[0]) & (az < hf[2])
-    y_pre = y + d_pre  # y of the points in the backed-off frame
-    grasp = (body_xz & (np.abs(y) < hb[1])) | (finger_xz & (np.abs(y - yf) < hf[1]))
-    pre = (body_xz & (np.abs(y_pre) < hb[1])) | (finger_xz & (np.abs(y_pre - yf) < hf[1]))
-    cloud_hit = np.bincount(ci[grasp], minlength=M) > 0
-    cloud_hit_pre = np.bincount(ci[pre], minlength=M) > 0
-
-    # Environment boxes at the centred grasp and pre-grasp poses (6 boxes per candidate).
+    # 2. Environment boxes (bins, cameras) at the centred grasp and pre-grasp poses.
     t_c = t + shift[:, None] * R[:, :, 0]
     t_pre = t_c - d_pre * R[:, :, 1]
-    box_c = np.einsum("mij,bj->mbi", R, centres_G)  # (M, 3, 3) box centres relative to G
-    cA = np.concatenate([t_c[:, None] + box_c, t_pre[:, None] + box_c], axis=1).reshape(-1, 3)
-    RA = np.repeat(R, 6, axis=0)
-    hA = np.tile(half_G, (2 * M, 1))
-    env_hit = any_overlap(cA, RA, hA, scene.env).reshape(M, 2, 3).any(axis=2)
+    live = np.flatnonzero(reason == OK)
+    if live.size and len(scene.env):
+        box_c = np.einsum("mij,bj->mbi", R[live], centres_G)  # (L, 3, 3) relative to G
+        cA = np.concatenate([t_c[live, None] + box_c, t_pre[live, None] + box_c], axis=1)
+        hit = any_overlap(cA.reshape(-1, 3), np.repeat(R[live], 6, axis=0),
+                          np.tile(half_G, (2 * live.size, 1)), scene.env)
+        hit = hit.reshape(-1, 2, 3).any(axis=2)
+        reason[live[hit[:, 1]]] = PREGRASP_ENV_COLLISION
+        reason[live[hit[:, 0]]] = ENV_COLLISION
 
-    reason = np.zeros(M, dtype=np.int8)
-    for code, bad in ((PREGRASP_COLLISION, cloud_hit_pre | env_hit[:, 1]),
-                      (ENV_COLLISION, env_hit[:, 0]), (CLOUD_COLLISION, cloud_hit),
-                      (TOO_WIDE, width > tip_gap), (NO_POINTS, n_between < config.min_points)):
-        reason[bad] = code  # later assignments win: the first check in REASONS order
+    # 3. Cloud points strictly inside the body or a finger box at the centred grasp and
+    # pre-grasp poses (the fingers are mirror images in x, so |x| is tested).
+    live = np.flatnonzero(reason == OK)
+    if live.size:
+        gl = g[live]
+        gl[:, 0] -= shift[live, None].astype(np.float32)
+        ax, az = np.abs(gl[:, 0]), np.abs(gl[:, 2])
+        hb, hf = half_G[0].astype(np.float32), half_G[2].astype(np.float32)
+        xf, yf = np.float32(centres_G[2, 0]), np.float32(centres_G[2, 1])
+        body = (ax <= hb[0] + pad) & (az <= hb[2] + pad)
+        finger = (np.abs(ax - xf) <= hf[0] + pad) & (az <= hf[2] + pad)
+        yy = gl[:, 1]
+        y_pre = yy + np.float32(d_pre)
+        near = body & ((np.abs(yy) <= hb[1] + pad) | (np.abs(y_pre) <= hb[1] + pad))
+        near |= finger & ((np.abs(yy - yf) <= hf[1] + pad)
+                          | (np.abs(y_pre - yf) <= hf[1] + pad))
+        ci, pi = _pairs(cells, near, live)
+        x, y, z, _ = _coords(A, ci, cells.xyz[pi])
+        ax, az = np.abs(x - shift[ci]), np.abs(z)
+        hb, hf = half_G[0], half_G[2]
+        xf, yf = centres_G[2, 0], centres_G[2, 1]
+        body = (ax < hb[0]) & (az < hb[2])
+        finger = (np.abs(ax - xf) < hf[0]) & (az < hf[2])
+        y_pre = y + d_pre  # y of the points in the backed-off frame
+        pre = (body & (np.abs(y_pre) < hb[1])) | (finger & (np.abs(y_pre - yf) < hf[1]))
+        grasp = (body & (np.abs(y) < hb[1])) | (finger & (np.abs(y - yf) < hf[1]))
+        reason[np.unique(ci[pre])] = PREGRASP_CLOUD_COLLISION
+        reason[np.unique(ci[grasp])] = CLOUD_COLLISION
+
     total = np.where(reason == OK, antipodal + vertical, np.inf)
     X_c = X.copy()
     X_c[:, :3, 3] = t_c

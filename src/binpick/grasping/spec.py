@@ -68,7 +68,7 @@ class GraspConfig:
     top_k: int = 10
     dedup_distance: float = 0.02
     dedup_rot_scale: float = 0.05
-    chunk_size: int = 512
+    chunk_size: int = 64
 
     def validate(self, path: str = "grasp", max_opening: float | None = None) -> GraspConfig:
         _finite(self.alpha, f"{path}.alpha")

@@ -1,0 +1,93 @@
+"""``binpick grasp``: sample and score grasps on a saved scene, print and show the top-K.
+
+Until the perception pipeline is wired in, the cloud comes from
+``grasping.synthetic.sample_scene_cloud`` (points on the objects' collision
+shapes with analytic normals); the lead will switch this to the camera cloud.
+Exit status: 0 when a grasp is found, 1 for "no_grasp" or an empty cloud, 2 on error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+# Seed streams (of the scenario seed) used by this command.
+STREAM_CLOUD, STREAM_SAMPLERS = 20, 21
+
+
+def add_parsers(sub) -> None:
+    from binpick.cli import _positive_int, add_scenario_options, add_viewer_options
+    from binpick.grasping.spec import SAMPLERS
+
+    p = sub.add_parser("grasp", help="sample and score antipodal grasps on a scene's cloud")
+    p.add_argument("--scene", required=True, help="SceneState file written by `binpick scene`")
+    add_scenario_options(p)
+    p.add_argument("--points", type=_positive_int, default=5000,
+                   help="points in the synthetic cloud (default 5000)")
+    p.add_argument("--sampler", dest="samplers", action="append", choices=SAMPLERS,
+                   default=None, help="sampler to run (repeatable; default: the scenario's)")
+    p.add_argument("--top-k", type=_positive_int, default=None, help="grasps to keep")
+    p.add_argument("--alpha", type=float, default=None, help="hand-vertical weight")
+    add_viewer_options(p)
+    p.add_argument("--out", default=None, help="write the top-K grasps as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from binpick.cli import check_writable, make_meshcat_from_args
+    from binpick.config import load_scenario, write_text
+    from binpick.grasping.scoring import plan_grasp
+    from binpick.grasping.synthetic import sample_scene_cloud
+    from binpick.models.bins import station_bins
+    from binpick.scene.state import SceneState
+
+    check_writable(args.out)
+    check_writable(args.record, "--record")
+    state = SceneState.load(args.scene)
+    scenario = load_scenario(args.scenario) if args.scenario else state.scenario
+    seed = scenario.seed if args.seed is None else args.seed
+    overrides = {k: v for k, v in (("samplers", tuple(args.samplers or ()) or None),
+                                   ("top_k", args.top_k), ("alpha", args.alpha))
+                 if v is not None}
+    config = dataclasses.replace(scenario.grasp, **overrides).validate()
+    bins = station_bins(state.scenario.scene.bin)
+    cloud = sample_scene_cloud(state, np.random.default_rng([seed, STREAM_CLOUD]), args.points)
+    result = plan_grasp(cloud, config, np.random.default_rng([seed, STREAM_SAMPLERS]), bins=bins)
+
+    print(f"cloud: {len(cloud)} points (synthetic, from the scene's object shapes)")
+    for name, (n, finite) in result.counts.items():
+        print(f"  {name:10s} {n:6d} candidates, {finite:6d} finite")
+    print(f"status: {result.status}; scored in {1e3 * result.timings.get('score', 0):.1f} ms; "
+          f"reasons: {result.reason_counts()}")
+    top = result.top
+    if len(top):
+        print(f"{'rank':>4} {'sampler':10s} {'total':>8} {'antipodal':>9} {'vertical':>8} "
+              f"{'points':>6} {'width_mm':>8}  p_WG (m)")
+        for k in range(len(top)):
+            p = top.X_WG[k, :3, 3]
+            print(f"{k:4d} {result.top_sampler[k]:10s} {top.total[k]:8.2f} "
+                  f"{top.antipodal[k]:9.2f} {top.vertical[k]:8.2f} {top.n_between[k]:6d} "
+                  f"{1e3 * top.width[k]:8.1f}  [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}]")
+    if args.out:
+        rows = [{"rank": k, "sampler": str(result.top_sampler[k]), "X_WG": top.X_WG[k].tolist(),
+                 "total": float(top.total[k]), "antipodal": float(top.antipodal[k]),
+                 "vertical": float(top.vertical[k]), "n_between": int(top.n_between[k]),
+                 "width": float(top.width[k])} for k in range(len(top))]
+        write_text(args.out, json.dumps({"status": result.status, "top": rows,
+                                         "counts": result.counts}, indent=1))
+        print(f"wrote {args.out}")
+    meshcat = make_meshcat_from_args(args)
+    if meshcat is not None:
+        from binpick.grasping.viewer import show_result
+
+        show_result(meshcat, cloud, result, config, bins)
+        if args.record:
+            write_text(args.record, meshcat.StaticHtml())
+            print(f"replay: {args.record}")
+        if args.meshcat and sys.stdin.isatty():
+            input("Meshcat is serving; press Enter to exit. ")
+    return 0 if result.ok else 1
