@@ -22,7 +22,7 @@ _PARALLEL_EPS = 1e-12
 
 @dataclass(frozen=True)
 class OrientedBox:
-    """A box obstacle in W: centre (3,) m, rotation (3, 3) (columns = box axes in W), half (3,) m."""
+    """A box obstacle in W: centre (3,) m, rotation (3, 3) (columns = axes in W), half (3,) m."""
 
     name: str
     center: np.ndarray

@@ -17,6 +17,11 @@ import sys
 STREAM_CLOUD, STREAM_SAMPLERS = 20, 21
 
 
+def _say(text: str) -> None:
+    """CLI output (this module is the command front end, not library code)."""
+    sys.stdout.write(text + "\n")
+
+
 def add_parsers(sub) -> None:
     from binpick.cli import _positive_int, add_scenario_options, add_viewer_options
     from binpick.grasping.spec import SAMPLERS
@@ -58,18 +63,18 @@ def run(args: argparse.Namespace) -> int:
     cloud = sample_scene_cloud(state, np.random.default_rng([seed, STREAM_CLOUD]), args.points)
     result = plan_grasp(cloud, config, np.random.default_rng([seed, STREAM_SAMPLERS]), bins=bins)
 
-    print(f"cloud: {len(cloud)} points (synthetic, from the scene's object shapes)")
+    _say(f"cloud: {len(cloud)} points (synthetic, from the scene's object shapes)")
     for name, (n, finite) in result.counts.items():
-        print(f"  {name:10s} {n:6d} candidates, {finite:6d} finite")
-    print(f"status: {result.status}; scored in {1e3 * result.timings.get('score', 0):.1f} ms; "
+        _say(f"  {name:10s} {n:6d} candidates, {finite:6d} finite")
+    _say(f"status: {result.status}; scored in {1e3 * result.timings.get('score', 0):.1f} ms; "
           f"reasons: {result.reason_counts()}")
     top = result.top
     if len(top):
-        print(f"{'rank':>4} {'sampler':10s} {'total':>8} {'antipodal':>9} {'vertical':>8} "
+        _say(f"{'rank':>4} {'sampler':10s} {'total':>8} {'antipodal':>9} {'vertical':>8} "
               f"{'points':>6} {'width_mm':>8}  p_WG (m)")
         for k in range(len(top)):
             p = top.X_WG[k, :3, 3]
-            print(f"{k:4d} {result.top_sampler[k]:10s} {top.total[k]:8.2f} "
+            _say(f"{k:4d} {result.top_sampler[k]:10s} {top.total[k]:8.2f} "
                   f"{top.antipodal[k]:9.2f} {top.vertical[k]:8.2f} {top.n_between[k]:6d} "
                   f"{1e3 * top.width[k]:8.1f}  [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}]")
     if args.out:
@@ -79,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
                  "width": float(top.width[k])} for k in range(len(top))]
         write_text(args.out, json.dumps({"status": result.status, "top": rows,
                                          "counts": result.counts}, indent=1))
-        print(f"wrote {args.out}")
+        _say(f"wrote {args.out}")
     meshcat = make_meshcat_from_args(args)
     if meshcat is not None:
         from binpick.grasping.viewer import show_result
@@ -87,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         show_result(meshcat, cloud, result, config, bins)
         if args.record:
             write_text(args.record, meshcat.StaticHtml())
-            print(f"replay: {args.record}")
+            _say(f"replay: {args.record}")
         if args.meshcat and sys.stdin.isatty():
             input("Meshcat is serving; press Enter to exit. ")
     return 0 if result.ok else 1
