@@ -1,0 +1,122 @@
+"""Candidate samplers: determinism by seed and the geometry each one promises."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from _grasp_helpers import CFG, Y_MID, box_grid_cloud, pose, shapes_cloud
+from binpick.grasping import samplers as S
+from binpick.grasping.cost import GraspScene
+from binpick.grasping.gripper import WSG_50
+from binpick.models.objects import Shape
+
+CUBE = box_grid_cloud((0.06, 0.06, 0.06), spacing=0.003)
+SCENE = GraspScene.build(CUBE)
+
+
+@pytest.mark.parametrize("name", list(S.SAMPLER_FUNCTIONS))
+def test_samplers_are_deterministic_by_seed(name):
+    f = S.SAMPLER_FUNCTIONS[name]
+    a = f(SCENE, CFG, np.random.default_rng(5))
+    b = f(SCENE, CFG, np.random.default_rng(5))
+    c = f(SCENE, CFG, np.random.default_rng(6))
+    assert a.shape[1:] == (4, 4) and len(a) > 0
+    np.testing.assert_array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+    R = a[:, :3, :3]
+    np.testing.assert_allclose(np.einsum("mji,mjk->mik", R, R), np.tile(np.eye(3), (len(a), 1, 1)),
+                               atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-9)
+
+
+def test_roll_sweep_starts_most_vertical_and_alternates():
+    np.testing.assert_allclose(S.roll_sweep(5, 1.0), [0.0, 0.5, -0.5, 1.0, -1.0])
+    np.testing.assert_allclose(S.roll_sweep(1, 1.0), [0.0])
+
+
+def test_antipodal_sampler_puts_the_seed_on_the_finger_pad_along_its_normal():
+    cfg = dataclasses.replace(CFG, antipodal_samples=30, antipodal_rotations=3)
+    X = S.antipodal(SCENE, cfg, np.random.default_rng(1))
+    n_rot = cfg.antipodal_rotations
+    p_GS = np.array([0.5 * WSG_50.tip_gap(cfg.opening) - cfg.contact_inset, Y_MID, 0.0])
+    # Each candidate's x axis is some cloud normal and the seed sits at p_GS in G.
+    seeds_W = X[:, :3, 3] + np.einsum("mij,j->mi", X[:, :3, :3], p_GS)
+    d = np.linalg.norm(seeds_W[:, None] - CUBE.xyz[None], axis=2)
+    nearest = d.argmin(axis=1)
+    assert d.min(axis=1).max() < 1e-12
+    np.testing.assert_allclose(X[:, :3, 0], CUBE.normals[nearest], atol=1e-12)
+    # The first hand of each sweep is the most vertical one about that axis.
+    first = X[::n_rot]
+    others = X.reshape(-1, n_rot, 4, 4)[:, 1:]
+    assert np.all(first[:, 2, 1, None] <= others[:, :, 2, 1] + 1e-12)
+    # Seeds with vertical normals (the top face) have no "most vertical" hand and are skipped.
+    assert np.all(np.abs(X[:, 2, 0]) < 1 - 1e-6)
+
+
+def test_raycast_pairs_on_a_box_are_antipodal():
+    cfg = dataclasses.replace(CFG, raycast_samples=400)
+    i, j = S.raycast_pairs(SCENE, cfg, np.random.default_rng(2))
+    assert len(i) > 50
+    n_i, n_j = CUBE.normals[i], CUBE.normals[j]
+    np.testing.assert_allclose(np.einsum("ki,ki->k", n_i, n_j), -1.0)  # opposite faces
+    # The pair spans the cube along the normal: 6 cm between the faces.
+    np.testing.assert_allclose(np.einsum("ki,ki->k", CUBE.xyz[i] - CUBE.xyz[j], n_i), 0.06,
+                               atol=1e-12)
+    # And the grasp line lies within the friction cone at both ends.
+    d = CUBE.xyz[j] - CUBE.xyz[i]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    cos = np.cos(cfg.friction_cone_angle)
+    assert np.all(np.einsum("ki,ki->k", -n_i, d) >= cos - 1e-12)
+    assert np.all(np.einsum("ki,ki->k", n_j, d) >= cos - 1e-12)
+
+
+def test_raycast_hands_are_centred_on_their_pair():
+    cfg = dataclasses.replace(CFG, raycast_samples=200, raycast_rotations=1)
+    rng = np.random.default_rng(3)
+    i, j = S.raycast_pairs(SCENE, cfg, np.random.default_rng(3))
+    X = S.raycast(SCENE, cfg, rng)
+    mid = 0.5 * (CUBE.xyz[i] + CUBE.xyz[j])
+    x = CUBE.xyz[i] - CUBE.xyz[j]
+    _, keep = S.vertical_frames(x / np.linalg.norm(x, axis=1, keepdims=True))
+    assert keep.sum() == len(X) > 20
+    p_G = np.einsum("mji,mj->mi", X[:, :3, :3], mid[keep] - X[:, :3, 3])
+    np.testing.assert_allclose(p_G, np.tile([0.0, Y_MID, 0.0], (len(X), 1)), atol=1e-12)
+
+
+def test_raycast_rejects_pairs_wider_than_the_opening():
+    wide = GraspScene.build(box_grid_cloud((0.13, 0.04, 0.04), spacing=0.003))
+    cfg = dataclasses.replace(CFG, raycast_samples=400)
+    i, j = S.raycast_pairs(wide, cfg, np.random.default_rng(0))
+    span = np.abs(np.einsum("ki,ki->k", wide.xyz[i] - wide.xyz[j], wide.normals[i]))
+    assert len(i) > 0 and np.all(span <= WSG_50.tip_gap(cfg.opening))
+    # No pair across the 13 cm length (x faces).
+    assert not np.any(np.abs(wide.normals[i, 0]) == 1.0)
+
+
+def test_curvature_frames_on_a_cylinder_close_across_the_axis():
+    # A cylinder lying along y_W: its curvature axis is y_W everywhere on the side.
+    R = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # S's z axis -> W's y axis
+    cloud = shapes_cloud([(Shape("cylinder", (0.03, 0.2)), pose((0, 0, 0), R))], n=3000,
+                         hide_downward=False)
+    scene = GraspScene.build(cloud)
+    on_side = np.flatnonzero(np.abs(cloud.xyz[:, 1]) < 0.06)
+    normal, major, axis = S.darboux_frames(scene, on_side[:50], 24)
+    np.testing.assert_allclose(np.abs(axis[:, 1]), 1.0, atol=1e-6)
+    assert np.all(np.abs(major[:, 1]) < 1e-6)
+    assert np.all(np.einsum("si,si->s", normal, cloud.normals[on_side[:50]]) > 0.9)
+    cfg = dataclasses.replace(CFG, curvature_samples=40)
+    X = S.curvature(scene, cfg, np.random.default_rng(4))
+    per_seed = cfg.curvature_rotations * cfg.curvature_depths
+    assert len(X) == 40 * per_seed
+    side = np.abs(X[:, 1, 2]) > 0.999  # hands whose z axis is the cylinder axis
+    assert side.mean() > 0.5
+    assert np.all(np.abs(X[side, 1, 0]) < 1e-6)  # closing across the cylinder
+
+
+def test_samplers_on_an_empty_scene_return_nothing():
+    from binpick.perception.cloud import ProcessedCloud
+
+    empty = GraspScene.build(ProcessedCloud.empty_cloud("no_points"))
+    for f in S.SAMPLER_FUNCTIONS.values():
+        assert f(empty, CFG, np.random.default_rng(0)).shape == (0, 4, 4)

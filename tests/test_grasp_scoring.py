@@ -1,0 +1,210 @@
+"""Batch scoring: agreement with the SceneGraph baseline, ranking, top-K, statuses, bad input."""
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _grasp_helpers import CFG, box_grid_cloud, top_down
+from binpick.config import BinSpec, load_scenario
+from binpick.errors import ScenarioError
+from binpick.grasping import cost as C
+from binpick.grasping import samplers as S
+from binpick.grasping.cost import GraspScene
+from binpick.grasping.scoring import (
+    plan_grasp,
+    pose_distance,
+    score_candidates,
+    top_k_unique,
+)
+from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud
+from binpick.models.bins import station_bins
+from binpick.perception.cloud import ProcessedCloud
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+BINS = station_bins(BinSpec())
+
+
+@pytest.fixture(scope="module")
+def pile_cloud():
+    rng = np.random.default_rng(11)
+    return sample_shapes_cloud(demo_pile(BINS[0], rng), rng, 1500, floor_z=0.0)
+
+
+def test_batch_and_sceneGraph_baseline_agree(pile_cloud):
+    from baseline_grasp import SceneGraphScorer
+
+    # A small cloud keeps the per-point baseline quick.
+    small = ProcessedCloud(pile_cloud.xyz[::3], pile_cloud.normals[::3])
+    scene = GraspScene.build(small, BINS)
+    cfg = dataclasses.replace(CFG, antipodal_samples=12, raycast_samples=200,
+                              curvature_samples=6, chunk_size=16)
+    rng = np.random.default_rng(0)
+    X = np.concatenate([f(scene, cfg, rng)[:30] for f in S.SAMPLER_FUNCTIONS.values()])
+    batch = score_candidates(X, scene, cfg)
+    base = SceneGraphScorer(small, cfg, BINS)
+    total, antipodal, vertical, reason, X_c = base.score_all(X)
+    # Both outcomes occur, and the verdicts and reasons match one for one.
+    assert 5 < np.isfinite(total).sum() < len(X) - 5
+    np.testing.assert_array_equal(np.isfinite(total), batch.finite)
+    np.testing.assert_array_equal(reason, batch.reason)
+    f = batch.finite
+    np.testing.assert_allclose(batch.total[f], total[f], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(batch.antipodal, antipodal, atol=1e-9)
+    np.testing.assert_allclose(batch.vertical, vertical, atol=1e-12)
+    np.testing.assert_allclose(batch.X_WG, X_c, atol=1e-12)
+
+
+def test_chunking_does_not_change_results(pile_cloud):
+    scene = GraspScene.build(pile_cloud, BINS)
+    X = S.antipodal(scene, CFG, np.random.default_rng(1))
+    a = score_candidates(X, scene, dataclasses.replace(CFG, chunk_size=7))
+    b = score_candidates(X, scene, dataclasses.replace(CFG, chunk_size=1000))
+    np.testing.assert_array_equal(a.total, b.total)
+    np.testing.assert_array_equal(a.reason, b.reason)
+
+
+def test_plan_grasp_ranks_and_deduplicates(pile_cloud):
+    result = plan_grasp(pile_cloud, CFG, np.random.default_rng(2), bins=BINS)
+    assert result.status == "ok" and result.ok
+    assert set(result.counts) == {"antipodal", "raycast", "curvature"}
+    assert all(n > 0 for n, _ in result.counts.values())
+    total = result.candidates.total
+    finite = total[np.isfinite(total)]
+    assert 0 < len(finite) < len(total)
+    assert np.all(np.isfinite(total[:len(finite)]))  # finite first, infinite last
+    assert np.all(np.diff(finite) >= 0)
+    top = result.top
+    assert 1 <= len(top) <= CFG.top_k and np.all(np.isfinite(top.total))
+    assert top.total[0] == finite[0]
+    np.testing.assert_array_equal(result.best_X_WG, top.X_WG[0])
+    for k in range(len(top)):
+        d = pose_distance(np.delete(top.X_WG, k, axis=0), top.X_WG[k], CFG.dedup_rot_scale)
+        assert np.all(d >= CFG.dedup_distance)
+    # The same seed gives the same plan.
+    again = plan_grasp(pile_cloud, CFG, np.random.default_rng(2), bins=BINS)
+    np.testing.assert_array_equal(again.top.X_WG, top.X_WG)
+
+
+def test_pose_distance_knows_the_gripper_symmetry():
+    X = top_down((0.1, 0.2, 0.3), yaw=0.4)
+    flipped = X.copy()
+    flipped[:3, :3] = X[:3, :3] @ np.diag([-1.0, 1.0, -1.0])  # half turn about y_G
+    assert pose_distance(flipped[None], X, 0.05)[0] == pytest.approx(0.0, abs=1e-7)
+    turned = top_down((0.1, 0.2, 0.3), yaw=0.4 + 0.2)
+    assert pose_distance(turned[None], X, 0.05)[0] == pytest.approx(0.05 * 0.2)
+
+
+def test_top_k_unique_drops_near_duplicates():
+    cloud = box_grid_cloud((0.06, 0.06, 0.06))
+    scene = GraspScene.build(cloud)
+    X = np.array([top_down((0, 0, 0)), top_down((0.001, 0, 0)), top_down((0, 0, 0), yaw=1.0)])
+    costs = score_candidates(X, scene, CFG)
+    keep = top_k_unique(costs, 10, CFG.dedup_distance, CFG.dedup_rot_scale)
+    # The 1 mm shift is centred away: candidates 0 and 1 become the same grasp.
+    assert len(keep) == 2 and 2 in keep
+
+
+def test_no_feasible_candidate_is_a_status_not_an_error():
+    # A flat patch lying on the floor: every hand's fingertips would go through the floor.
+    floor = BINS[0].p_WB
+    g = np.arange(-0.05, 0.05, 0.004)
+    U, V = np.meshgrid(g, g)
+    xyz = np.column_stack([U.ravel() + floor[0], V.ravel() + floor[1], np.full(U.size, 0.002)])
+    normals = np.tile([0.0, 0.0, 1.0], (len(xyz), 1))
+    result = plan_grasp(ProcessedCloud(xyz, normals), CFG, np.random.default_rng(0), bins=BINS)
+    assert result.status == "no_grasp" and not result.ok
+    assert result.best_X_WG is None and len(result.top) == 0
+    assert len(result.candidates) > 0 and not np.any(result.candidates.finite)
+
+
+def test_empty_cloud_gives_a_status():
+    result = plan_grasp(ProcessedCloud.empty_cloud("ok"), CFG, np.random.default_rng(0))
+    assert result.status == "empty_cloud"
+    result = plan_grasp(ProcessedCloud.empty_cloud("empty_crop"), CFG, np.random.default_rng(0))
+    assert result.status == "empty_crop" and result.best_X_WG is None
+
+
+def _cloud_with(normals):
+    xyz = np.random.default_rng(0).uniform(-0.05, 0.05, (len(normals), 3))
+    return ProcessedCloud(xyz, normals)
+
+
+@pytest.mark.parametrize("normals,match", [
+    (np.tile([0.0, 0.0, 0.0], (10, 1)), "non-unit"),  # missing normals (zeros)
+    (np.tile([0.0, 0.0, 2.0], (10, 1)), "non-unit"),
+    (np.vstack([np.tile([0.0, 0.0, 1.0], (9, 1)), [[np.nan, 0, 1]]]), "index 9"),
+])
+def test_bad_normals_raise(normals, match):
+    with pytest.raises(ScenarioError, match=match):
+        plan_grasp(_cloud_with(normals), CFG, np.random.default_rng(0))
+
+
+def test_malformed_clouds_raise():
+    class NoNormals:
+        xyz = np.zeros((3, 3))
+        normals = None
+
+    with pytest.raises(ScenarioError, match="no normals"):
+        GraspScene.build(NoNormals())
+    with pytest.raises(ScenarioError, match="normals"):
+        ProcessedCloud(np.zeros((4, 3)), np.zeros((0, 3)))
+    bad = ProcessedCloud(np.array([[0.0, np.nan, 0.0]]), np.array([[0.0, 0.0, 1.0]]))
+    with pytest.raises(ScenarioError, match="non-finite points"):
+        GraspScene.build(bad)
+    with pytest.raises(ScenarioError, match="None"):
+        GraspScene.build(None)
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("alpha", -1.0, "grasp.alpha"),
+    ("alpha", float("nan"), "grasp.alpha"),
+    ("opening", 0.2, "grasp.opening"),
+    ("opening", 0.0, "grasp.opening"),
+    ("samplers", ("antipodal", "magic"), "grasp.samplers"),
+    ("samplers", (), "grasp.samplers"),
+    ("chunk_size", 0, "grasp.chunk_size"),
+    ("friction_cone_angle", 2.0, "grasp.friction_cone_angle"),
+    ("curvature_depth_min", 0.5, "curvature_depth_min"),
+    ("dedup_distance", -0.1, "grasp.dedup_distance"),
+])
+def test_invalid_config_raises(field, value, match):
+    bad = dataclasses.replace(CFG, **{field: value})
+    with pytest.raises(ScenarioError, match=match):
+        bad.validate()
+    with pytest.raises(ScenarioError, match=match):
+        plan_grasp(box_grid_cloud((0.06, 0.06, 0.06)), bad, np.random.default_rng(0))
+
+
+def test_scenario_grasp_section_loads_strictly():
+    s = load_scenario({"grasp": {"alpha": 5.0, "samplers": ["raycast"], "top_k": 3}})
+    assert s.grasp.alpha == 5.0 and s.grasp.samplers == ("raycast",) and s.grasp.top_k == 3
+    with pytest.raises(ScenarioError, match="grasp.bogus"):
+        load_scenario({"grasp": {"bogus": 1}})
+    with pytest.raises(ScenarioError, match="grasp.alpha"):
+        load_scenario({"grasp": {"alpha": -2.0}})
+
+
+def test_bad_candidates_and_arguments_raise():
+    scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06)))
+    with pytest.raises(ScenarioError, match="shape"):
+        score_candidates(np.zeros((3, 3, 3)), scene, CFG)
+    X = top_down((0, 0, 0))
+    X[0, 0] = 3.0
+    with pytest.raises(ScenarioError, match="rotation"):
+        score_candidates(X[None], scene, CFG)
+    with pytest.raises(ScenarioError, match="NaN"):
+        score_candidates(np.full((1, 4, 4), np.nan), scene, CFG)
+    with pytest.raises(ScenarioError, match="Generator"):
+        plan_grasp(box_grid_cloud((0.06, 0.06, 0.06)), CFG, 42)
+    with pytest.raises(ScenarioError, match="OrientedBox"):
+        GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06)), obstacles=[(np.eye(4), (1, 1, 1))])
+
+
+def test_empty_candidate_batch():
+    scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06)))
+    out = score_candidates(np.zeros((0, 4, 4)), scene, CFG)
+    assert len(out) == 0
+    assert C.REASONS[0] == "ok"
