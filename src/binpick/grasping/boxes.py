@@ -88,6 +88,18 @@ class BoxSet:
     def radii(self) -> np.ndarray:
         return np.linalg.norm(self.half, axis=1)
 
+    def rotation_groups(self) -> list[np.ndarray]:
+        """Indices of boxes sharing one rotation (a bin's floor and walls), group by group."""
+        groups: list[list[int]] = []
+        for i, R in enumerate(self.rotations):
+            for g in groups:
+                if np.array_equal(self.rotations[g[0]], R):
+                    g.append(i)
+                    break
+            else:
+                groups.append([i])
+        return [np.array(g) for g in groups]
+
 
 def obb_overlap(cA, RA, hA, cB, RB, hB) -> np.ndarray:
     """(K,) bool: do paired boxes A[k] and B[k] overlap (touching counts as overlap)?
@@ -136,3 +148,55 @@ def any_overlap(cA, RA, hA, env: BoxSet) -> np.ndarray:
                            env.half[ke])
         hit[ka[over]] = True
     return hit
+
+
+def rigid_set_overlap(c: np.ndarray, R: np.ndarray, half: np.ndarray, env: BoxSet) -> np.ndarray:
+    """(M, B) bool: does box b of rigid set m overlap any box of ``env``?
+
+    c: (M, B, 3) box centres in W; R: (M, 3, 3) one rotation shared by the B boxes of set m
+    (a gripper's body and fingers); half: (B, 3) half sizes. The same exact 15-axis test
+    as ``obb_overlap``; the rotation products are computed once per (set, group of env
+    boxes sharing a rotation), and the env boxes' own face axes, which separate most
+    pairs, run first so the other 12 axes only see the pairs they leave.
+    """
+    M, B = c.shape[:2]
+    hit = np.zeros((M, B), dtype=bool)
+    if M == 0 or len(env) == 0:
+        return hit
+    b = np.asarray(half, float)
+    r_set = np.linalg.norm(b, axis=1).max()
+    for idx in env.rotation_groups():
+        Rg, a, ce = env.rotations[idx[0]], env.half[idx], env.centers[idx]  # A = env boxes
+        # Cull sets whose bounding spheres miss the group's bounding sphere.
+        g_c = ce.mean(axis=0)
+        g_r = np.max(np.linalg.norm(ce - g_c, axis=1) + np.linalg.norm(a, axis=1))
+        near = np.linalg.norm(c - g_c, axis=2).min(axis=1) <= g_r + r_set
+        m = np.flatnonzero(near)
+        if m.size == 0:
+            continue
+        Rr = Rg.T @ R[m]  # R_AB = R_WA^T R_WB, (L, 3, 3)
+        absR = np.abs(Rr) + _PARALLEL_EPS
+        E = len(idx)
+        t = ((c[m, :, None, :] - ce[None, None]).reshape(-1, 3) @ Rg).reshape(len(m), B, E, 3)
+        rb = np.einsum("lij,bj->lbi", absR, b)  # B's extent along A's axes, (L, B, 3)
+        live = ~np.any(np.abs(t) > a[None, None] + rb[:, :, None], axis=3)  # A's face axes
+        lm, lb, le = np.nonzero(live)
+        if lm.size == 0:
+            continue
+        over = _remaining_axes(t[lm, lb, le], Rr[lm], absR[lm], a[le], b[lb])
+        hit[m[lm[over]], lb[over]] = True
+    return hit
+
+
+def _remaining_axes(t, R, absR, a, b) -> np.ndarray:
+    """(K,) bool: no separation along B's face axes or the 9 edge-edge axes (A's faces done)."""
+    sep = np.any(np.abs(np.einsum("ki,kij->kj", t, R))
+                 > np.einsum("ki,kij->kj", a, absR) + b, axis=1)
+    for i in range(3):  # the 9 edge-edge axes A_i x B_j (a fixed 3x3 loop, not over data)
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            ra = a[:, i1] * absR[:, i2, j] + a[:, i2] * absR[:, i1, j]
+            rb = b[:, j1] * absR[:, i, j2] + b[:, j2] * absR[:, i, j1]
+            sep |= np.abs(t[:, i2] * R[:, i1, j] - t[:, i1] * R[:, i2, j]) > ra + rb
+    return ~sep

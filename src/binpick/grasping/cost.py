@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from binpick.errors import ScenarioError
-from binpick.grasping.boxes import BoxSet, OrientedBox, any_overlap, bin_boxes
+from binpick.grasping.boxes import BoxSet, OrientedBox, bin_boxes, rigid_set_overlap
 from binpick.grasping.gripper import WSG_50, WsgGeometry
 from binpick.grasping.spec import GraspConfig
 
@@ -249,17 +249,40 @@ def _segment_minmax(values: np.ndarray, seg: np.ndarray, M: int):
     return lo, hi
 
 
-def _pairs(cells: CellIndex, mask: np.ndarray, rows: np.ndarray):
-    """(candidate, sorted-point) index pairs for the cells selected in ``mask`` (R, C).
+def _pairs(cells: CellIndex, mask: np.ndarray, rows: np.ndarray, cols: np.ndarray):
+    """(candidate, sorted-point) index pairs for the cells selected in ``mask`` (R, S).
 
-    rows: (R,) the candidate index of each mask row. Pairs come sorted by candidate;
-    point indices index the cell-sorted ``cells.xyz``, so gathers read contiguous runs.
+    rows: (R,) the candidate index of each mask row; cols: (S,) the cell of each column.
+    Pairs come sorted by candidate; point indices index the cell-sorted ``cells.xyz``, so
+    gathers read contiguous runs.
     """
-    r, cell = np.nonzero(mask)
+    r, col = np.nonzero(mask)
+    cell = cols[col]
     n_per = cells.count[cell]
     ci = np.repeat(rows[r], n_per)
     pi = np.repeat(cells.start[cell] - np.cumsum(n_per) + n_per, n_per) + np.arange(len(ci))
     return ci, pi
+
+
+def _cells_near(cells: CellIndex, p_W: np.ndarray, reach: float) -> np.ndarray:
+    """Indices of cells whose centre lies in the box around points p_W (K, 3) grown by reach."""
+    lo = (p_W.min(axis=0) - reach).astype(np.float32)[:, None]
+    hi = (p_W.max(axis=0) + reach).astype(np.float32)[:, None]
+    return np.flatnonzero(np.all((cells.centers_T >= lo) & (cells.centers_T <= hi), axis=0))
+
+
+def _cell_coords(R: np.ndarray, Rt_t: np.ndarray, centers_T: np.ndarray) -> np.ndarray:
+    """(M, 3, S) float32: x, y, z in G of each cell centre (3, S), for candidates R, R^T t.
+
+    Broadcasts, not a BLAS product: a 3-wide product gains nothing from BLAS threads.
+    """
+    Rt = R.transpose(0, 2, 1).astype(np.float32)
+    cx, cy, cz = centers_T
+    g = Rt[:, :, 0:1] * cx
+    g += Rt[:, :, 1:2] * cy
+    g += Rt[:, :, 2:3] * cz
+    g -= Rt_t.astype(np.float32)[:, :, None]
+    return g
 
 
 def _coords(A: np.ndarray, ci: np.ndarray, p: np.ndarray):
@@ -289,21 +312,18 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     cells = scene.cells
     pad = cells.radii + np.float32(TOL.prefilter_pad)  # (C,) per-cell slack
 
-    # x, y, z in G of every cell centre (M, 3, C), float32, for the cell pre-filters.
-    # Broadcasts, not a BLAS product: a 3-wide product gains nothing from BLAS threads.
-    Rt = R.transpose(0, 2, 1).astype(np.float32)
-    cx, cy, cz = cells.centers_T
-    g = Rt[:, :, 0:1] * cx
-    g += Rt[:, :, 1:2] * cy
-    g += Rt[:, :, 2:3] * cz
-    g -= Rt_t.astype(np.float32)[:, :, None]
-
     # 1. Points between the fingers at the sampled pose; the shift centres their x extent.
-    mid, half = (0.5 * (lo + hi)).astype(np.float32), (0.5 * (hi - lo)).astype(np.float32)
-    mask = np.abs(g[:, 0] - mid[0]) <= half[0] + pad
-    mask &= np.abs(g[:, 1] - mid[1]) <= half[1] + pad
-    mask &= np.abs(g[:, 2] - mid[2]) <= half[2] + pad
-    ci, pi = _pairs(cells, mask, np.arange(M))
+    # Cell pre-filter: only cells near this chunk's regions, then cells that may touch a region.
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    reach = float(np.linalg.norm(half)) + cells.radius + TOL.prefilter_pad
+    sub = _cells_near(cells, t + R @ mid, reach)
+    g = _cell_coords(R, Rt_t, cells.centers_T[:, sub])
+    p = pad[sub]
+    mid32, half32 = mid.astype(np.float32), half.astype(np.float32)
+    mask = np.abs(g[:, 0] - mid32[0]) <= half32[0] + p
+    mask &= np.abs(g[:, 1] - mid32[1]) <= half32[1] + p
+    mask &= np.abs(g[:, 2] - mid32[2]) <= half32[2] + p
+    ci, pi = _pairs(cells, mask, np.arange(M), sub)
     x, y, z, Ak = _coords(A, ci, cells.xyz[pi])
     inr = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
     ci, pi, x, Ak = ci[inr], pi[inr], x[inr], Ak[inr]
@@ -328,29 +348,31 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     if live.size and len(scene.env):
         box_c = np.einsum("mij,bj->mbi", R[live], centres_G)  # (L, 3, 3) relative to G
         cA = np.concatenate([t_c[live, None] + box_c, t_pre[live, None] + box_c], axis=1)
-        hit = any_overlap(cA.reshape(-1, 3), np.repeat(R[live], 6, axis=0),
-                          np.tile(half_G, (2 * live.size, 1)), scene.env)
-        hit = hit.reshape(-1, 2, 3).any(axis=2)
-        reason[live[hit[:, 1]]] = PREGRASP_ENV_COLLISION
-        reason[live[hit[:, 0]]] = ENV_COLLISION
+        hit = rigid_set_overlap(cA, R[live], np.concatenate([half_G, half_G]), scene.env)
+        reason[live[hit[:, 3:].any(axis=1)]] = PREGRASP_ENV_COLLISION
+        reason[live[hit[:, :3].any(axis=1)]] = ENV_COLLISION
 
     # 3. Cloud points strictly inside the body or a finger box at the centred grasp and
     # pre-grasp poses (the fingers are mirror images in x, so |x| is tested).
     live = np.flatnonzero(reason == OK)
     if live.size:
-        gl = g[live]
+        corners = np.concatenate([centres_G, centres_G - [0.0, d_pre, 0.0]])
+        reach = (float(np.linalg.norm(corners, axis=1).max() + np.linalg.norm(half_G, axis=1).max())
+                 + float(hi[0]) + cells.radius + TOL.prefilter_pad)
+        sub = _cells_near(cells, t[live], reach)
+        gl = _cell_coords(R[live], Rt_t[live], cells.centers_T[:, sub])
+        p = pad[sub]
         gl[:, 0] -= shift[live, None].astype(np.float32)
         ax, az = np.abs(gl[:, 0]), np.abs(gl[:, 2])
         hb, hf = half_G[0].astype(np.float32), half_G[2].astype(np.float32)
         xf, yf = np.float32(centres_G[2, 0]), np.float32(centres_G[2, 1])
-        body = (ax <= hb[0] + pad) & (az <= hb[2] + pad)
-        finger = (np.abs(ax - xf) <= hf[0] + pad) & (az <= hf[2] + pad)
+        body = (ax <= hb[0] + p) & (az <= hb[2] + p)
+        finger = (np.abs(ax - xf) <= hf[0] + p) & (az <= hf[2] + p)
         yy = gl[:, 1]
         y_pre = yy + np.float32(d_pre)
-        near = body & ((np.abs(yy) <= hb[1] + pad) | (np.abs(y_pre) <= hb[1] + pad))
-        near |= finger & ((np.abs(yy - yf) <= hf[1] + pad)
-                          | (np.abs(y_pre - yf) <= hf[1] + pad))
-        ci, pi = _pairs(cells, near, live)
+        near = body & ((np.abs(yy) <= hb[1] + p) | (np.abs(y_pre) <= hb[1] + p))
+        near |= finger & ((np.abs(yy - yf) <= hf[1] + p) | (np.abs(y_pre - yf) <= hf[1] + p))
+        ci, pi = _pairs(cells, near, live, sub)
         x, y, z, _ = _coords(A, ci, cells.xyz[pi])
         ax, az = np.abs(x - shift[ci]), np.abs(z)
         hb, hf = half_G[0], half_G[2]

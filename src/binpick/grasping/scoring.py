@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 STATUS_OK = "ok"
 STATUS_NO_GRASP = "no_grasp"
 STATUS_EMPTY = "empty_cloud"
+# m, grid used to sort candidates into spatially coherent chunks (a speed knob only).
+SORT_CELL = 0.05
 
 
 def score_candidates(X_WG, scene: GraspScene, config: GraspConfig,
@@ -42,9 +44,16 @@ def score_candidates(X_WG, scene: GraspScene, config: GraspConfig,
             out = CandidateCosts(X.copy(), inf, zero, config.alpha * X[:, 2, 1],
                                  np.zeros(M, int), zero, zero, np.ones(M, np.int8))
         return out
-    parts = [evaluate(X[s:s + config.chunk_size], scene, config, gripper)
+    # Chunks of nearby candidates touch few cells of the cloud: sort by where the hands
+    # grasp (on a coarse grid), score in chunks, and restore the input order.
+    lo, hi = gripper.region_G(config.opening)
+    p_grasp = X[:, :3, 3] + X[:, :3, :3] @ (0.5 * (lo + hi))
+    cell = np.floor(p_grasp / SORT_CELL).astype(np.int64)
+    order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
+    Xs = X[order]
+    parts = [evaluate(Xs[s:s + config.chunk_size], scene, config, gripper)
              for s in range(0, len(X), config.chunk_size)]
-    return CandidateCosts.concat(parts)
+    return CandidateCosts.concat(parts).take(np.argsort(order))
 
 
 def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
