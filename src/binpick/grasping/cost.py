@@ -296,23 +296,82 @@ def _coords(A: np.ndarray, ci: np.ndarray, p: np.ndarray):
 
 def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
              gripper: WsgGeometry = WSG_50) -> CandidateCosts:
-    """The cost of each candidate in ``X_WG`` (M, 4, 4), all at once (no chunking).
+    """The cost of each candidate in ``X_WG`` (M, 4, 4), vectorised.
 
-    ``scoring.score_candidates`` chunks large batches and validates inputs; call that.
-    Checks run in REASONS order and later ones only for candidates still feasible.
+    ``scoring.score_candidates`` validates inputs and orders candidates; call that.
+    Checks run in REASONS order and later ones only for candidates still feasible. The
+    cloud phases run in chunks of ``config.chunk_size`` candidates (memory about
+    chunk_size x cells); the environment test runs on the whole batch at once.
     """
     X = np.asarray(X_WG, dtype=float)
     M = len(X)
     R, t = np.ascontiguousarray(X[:, :3, :3]), np.ascontiguousarray(X[:, :3, 3])
     Rt_t = np.einsum("mji,mj->mi", R, t)  # R^T t: G-frame offset of each candidate
     A = np.concatenate([R.transpose(0, 2, 1).reshape(M, 9), Rt_t], axis=1)
-    centres_G, half_G = gripper.boxes_G(config.opening, config.collision_margin)
-    lo, hi = gripper.region_G(config.opening)
-    d_pre = config.pregrasp_distance
-    cells = scene.cells
-    pad = cells.radii + np.float32(TOL.prefilter_pad)  # (C,) per-cell slack
+    geo = _Geometry(gripper, config)
+    chunks = [slice(s, min(s + config.chunk_size, M)) for s in range(0, M, config.chunk_size)]
 
     # 1. Points between the fingers at the sampled pose; the shift centres their x extent.
+    n_between = np.zeros(M, dtype=np.int64)
+    shift, width, antipodal = np.zeros(M), np.zeros(M), np.zeros(M)
+    for c in chunks:
+        n_between[c], shift[c], width[c], antipodal[c] = _between(
+            R[c], t[c], Rt_t[c], A[c], scene.cells, geo)
+    vertical = config.alpha * R[:, 2, 1]
+    reason = np.zeros(M, dtype=np.int8)
+    reason[width > gripper.tip_gap(config.opening)] = TOO_WIDE
+    reason[n_between < config.min_points] = NO_POINTS
+
+    # 2. Environment boxes (bins, cameras) at the centred grasp and pre-grasp poses.
+    t_c = t + shift[:, None] * R[:, :, 0]
+    t_pre = t_c - geo.d_pre * R[:, :, 1]
+    live = np.flatnonzero(reason == OK)
+    if live.size and len(scene.env):
+        box_c = np.einsum("mij,bj->mbi", R[live], geo.centres)  # (L, 3, 3) relative to G
+        cA = np.concatenate([t_c[live, None] + box_c, t_pre[live, None] + box_c], axis=1)
+        hit = rigid_set_overlap(cA, R[live], np.concatenate([geo.half, geo.half]), scene.env)
+        reason[live[hit[:, 3:].any(axis=1)]] = PREGRASP_ENV_COLLISION
+        reason[live[hit[:, :3].any(axis=1)]] = ENV_COLLISION
+
+    # 3. Cloud points strictly inside the body or a finger box at the centred grasp and
+    # pre-grasp poses.
+    live = np.flatnonzero(reason == OK)
+    for s in range(0, live.size, config.chunk_size):
+        rows = live[s:s + config.chunk_size]
+        grasp, pre = _cloud_hits(R[rows], t[rows], Rt_t[rows], A[rows], shift[rows],
+                                 scene.cells, geo)
+        reason[rows[pre]] = PREGRASP_CLOUD_COLLISION
+        reason[rows[grasp]] = CLOUD_COLLISION
+
+    total = np.where(reason == OK, antipodal + vertical, np.inf)
+    X_c = X.copy()
+    X_c[:, :3, 3] = t_c
+    return CandidateCosts(X_c, total, antipodal, vertical, n_between, width, shift, reason)
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """The gripper numbers the cost phases need, for one opening and margin."""
+
+    centres: np.ndarray
+    half: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    d_pre: float
+
+    def __init__(self, gripper: WsgGeometry, config: GraspConfig):
+        centres, half = gripper.boxes_G(config.opening, config.collision_margin)
+        lo, hi = gripper.region_G(config.opening)
+        for k, v in (("centres", centres), ("half", half), ("lo", lo), ("hi", hi),
+                     ("d_pre", config.pregrasp_distance)):
+            object.__setattr__(self, k, v)
+
+
+def _between(R, t, Rt_t, A, cells: CellIndex, geo: _Geometry):
+    """(n_between, shift, width, antipodal) for one chunk of candidates."""
+    M = len(R)
+    lo, hi = geo.lo, geo.hi
+    pad = cells.radii + np.float32(TOL.prefilter_pad)  # (C,) per-cell slack
     # Cell pre-filter: only cells near this chunk's regions, then cells that may touch a region.
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     reach = float(np.linalg.norm(half)) + cells.radius + TOL.prefilter_pad
@@ -336,56 +395,43 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     n = cells.normals[pi]
     nx = n[:, 0] * Ak[:, 0] + n[:, 1] * Ak[:, 1] + n[:, 2] * Ak[:, 2]
     antipodal = -np.bincount(ci, weights=nx * nx, minlength=M)
-    vertical = config.alpha * R[:, 2, 1]
-    reason = np.zeros(M, dtype=np.int8)
-    reason[width > gripper.tip_gap(config.opening)] = TOO_WIDE
-    reason[n_between < config.min_points] = NO_POINTS
+    return n_between, shift, width, antipodal
 
-    # 2. Environment boxes (bins, cameras) at the centred grasp and pre-grasp poses.
-    t_c = t + shift[:, None] * R[:, :, 0]
-    t_pre = t_c - d_pre * R[:, :, 1]
-    live = np.flatnonzero(reason == OK)
-    if live.size and len(scene.env):
-        box_c = np.einsum("mij,bj->mbi", R[live], centres_G)  # (L, 3, 3) relative to G
-        cA = np.concatenate([t_c[live, None] + box_c, t_pre[live, None] + box_c], axis=1)
-        hit = rigid_set_overlap(cA, R[live], np.concatenate([half_G, half_G]), scene.env)
-        reason[live[hit[:, 3:].any(axis=1)]] = PREGRASP_ENV_COLLISION
-        reason[live[hit[:, :3].any(axis=1)]] = ENV_COLLISION
 
-    # 3. Cloud points strictly inside the body or a finger box at the centred grasp and
-    # pre-grasp poses (the fingers are mirror images in x, so |x| is tested).
-    live = np.flatnonzero(reason == OK)
-    if live.size:
-        corners = np.concatenate([centres_G, centres_G - [0.0, d_pre, 0.0]])
-        reach = (float(np.linalg.norm(corners, axis=1).max() + np.linalg.norm(half_G, axis=1).max())
-                 + float(hi[0]) + cells.radius + TOL.prefilter_pad)
-        sub = _cells_near(cells, t[live], reach)
-        gl = _cell_coords(R[live], Rt_t[live], cells.centers_T[:, sub])
-        p = pad[sub]
-        gl[:, 0] -= shift[live, None].astype(np.float32)
-        ax, az = np.abs(gl[:, 0]), np.abs(gl[:, 2])
-        hb, hf = half_G[0].astype(np.float32), half_G[2].astype(np.float32)
-        xf, yf = np.float32(centres_G[2, 0]), np.float32(centres_G[2, 1])
-        body = (ax <= hb[0] + p) & (az <= hb[2] + p)
-        finger = (np.abs(ax - xf) <= hf[0] + p) & (az <= hf[2] + p)
-        yy = gl[:, 1]
-        y_pre = yy + np.float32(d_pre)
-        near = body & ((np.abs(yy) <= hb[1] + p) | (np.abs(y_pre) <= hb[1] + p))
-        near |= finger & ((np.abs(yy - yf) <= hf[1] + p) | (np.abs(y_pre - yf) <= hf[1] + p))
-        ci, pi = _pairs(cells, near, live, sub)
-        x, y, z, _ = _coords(A, ci, cells.xyz[pi])
-        ax, az = np.abs(x - shift[ci]), np.abs(z)
-        hb, hf = half_G[0], half_G[2]
-        xf, yf = centres_G[2, 0], centres_G[2, 1]
-        body = (ax < hb[0]) & (az < hb[2])
-        finger = (np.abs(ax - xf) < hf[0]) & (az < hf[2])
-        y_pre = y + d_pre  # y of the points in the backed-off frame
-        pre = (body & (np.abs(y_pre) < hb[1])) | (finger & (np.abs(y_pre - yf) < hf[1]))
-        grasp = (body & (np.abs(y) < hb[1])) | (finger & (np.abs(y - yf) < hf[1]))
-        reason[np.unique(ci[pre])] = PREGRASP_CLOUD_COLLISION
-        reason[np.unique(ci[grasp])] = CLOUD_COLLISION
+def _cloud_hits(R, t, Rt_t, A, shift, cells: CellIndex, geo: _Geometry):
+    """(grasp, pre) bool arrays: a cloud point is strictly inside the body or a finger box
+    at the centred grasp pose / the pre-grasp pose, for one chunk of candidates.
 
-    total = np.where(reason == OK, antipodal + vertical, np.inf)
-    X_c = X.copy()
-    X_c[:, :3, 3] = t_c
-    return CandidateCosts(X_c, total, antipodal, vertical, n_between, width, shift, reason)
+    The fingers are mirror images in x, so |x| is tested against the right finger.
+    """
+    M = len(R)
+    centres_G, half_G, d_pre = geo.centres, geo.half, geo.d_pre
+    pad = cells.radii + np.float32(TOL.prefilter_pad)
+    corners = np.concatenate([centres_G, centres_G - [0.0, d_pre, 0.0]])
+    reach = (float(np.linalg.norm(corners, axis=1).max())
+             + float(np.linalg.norm(half_G, axis=1).max())
+             + float(geo.hi[0]) + cells.radius + TOL.prefilter_pad)
+    sub = _cells_near(cells, t, reach)
+    gl = _cell_coords(R, Rt_t, cells.centers_T[:, sub])
+    p = pad[sub]
+    gl[:, 0] -= shift[:, None].astype(np.float32)
+    ax, az = np.abs(gl[:, 0]), np.abs(gl[:, 2])
+    hb, hf = half_G[0].astype(np.float32), half_G[2].astype(np.float32)
+    xf, yf = np.float32(centres_G[2, 0]), np.float32(centres_G[2, 1])
+    body = (ax <= hb[0] + p) & (az <= hb[2] + p)
+    finger = (np.abs(ax - xf) <= hf[0] + p) & (az <= hf[2] + p)
+    yy = gl[:, 1]
+    y_pre = yy + np.float32(d_pre)
+    near = body & ((np.abs(yy) <= hb[1] + p) | (np.abs(y_pre) <= hb[1] + p))
+    near |= finger & ((np.abs(yy - yf) <= hf[1] + p) | (np.abs(y_pre - yf) <= hf[1] + p))
+    ci, pi = _pairs(cells, near, np.arange(M), sub)
+    x, y, z, _ = _coords(A, ci, cells.xyz[pi])
+    ax, az = np.abs(x - shift[ci]), np.abs(z)
+    hb, hf = half_G[0], half_G[2]
+    xf, yf = centres_G[2, 0], centres_G[2, 1]
+    body = (ax < hb[0]) & (az < hb[2])
+    finger = (np.abs(ax - xf) < hf[0]) & (az < hf[2])
+    y_pre = y + d_pre  # y of the points in the backed-off frame
+    pre = (body & (np.abs(y_pre) < hb[1])) | (finger & (np.abs(y_pre - yf) < hf[1]))
+    grasp = (body & (np.abs(y) < hb[1])) | (finger & (np.abs(y - yf) < hf[1]))
+    return (np.bincount(ci[grasp], minlength=M) > 0), (np.bincount(ci[pre], minlength=M) > 0)

@@ -50,10 +50,7 @@ def score_candidates(X_WG, scene: GraspScene, config: GraspConfig,
     p_grasp = X[:, :3, 3] + X[:, :3, :3] @ (0.5 * (lo + hi))
     cell = np.floor(p_grasp / SORT_CELL).astype(np.int64)
     order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
-    Xs = X[order]
-    parts = [evaluate(Xs[s:s + config.chunk_size], scene, config, gripper)
-             for s in range(0, len(X), config.chunk_size)]
-    return CandidateCosts.concat(parts).take(np.argsort(order))
+    return evaluate(X[order], scene, config, gripper).take(np.argsort(order))
 
 
 def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
