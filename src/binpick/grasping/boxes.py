@@ -174,10 +174,10 @@ def rigid_set_overlap(c: np.ndarray, R: np.ndarray, half: np.ndarray, env: BoxSe
         m = np.flatnonzero(near)
         if m.size == 0:
             continue
-        Rr = Rg.T @ R[m]  # R_AB = R_WA^T R_WB, (L, 3, 3)
+        # einsum, not matmul: stacked 3x3 products and thin BLAS calls are slow here.
+        Rr = np.einsum("ji,ljk->lik", Rg, R[m])  # R_AB = R_WA^T R_WB, (L, 3, 3)
         absR = np.abs(Rr) + _PARALLEL_EPS
-        E = len(idx)
-        t = ((c[m, :, None, :] - ce[None, None]).reshape(-1, 3) @ Rg).reshape(len(m), B, E, 3)
+        t = np.einsum("lbej,ji->lbei", c[m, :, None, :] - ce[None, None], Rg)  # (L, B, E, 3)
         rb = np.einsum("lij,bj->lbi", absR, b)  # B's extent along A's axes, (L, B, 3)
         live = ~np.any(np.abs(t) > a[None, None] + rb[:, :, None], axis=3)  # A's face axes
         lm, lb, le = np.nonzero(live)

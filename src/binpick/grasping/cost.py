@@ -375,7 +375,7 @@ def _between(R, t, Rt_t, A, cells: CellIndex, geo: _Geometry):
     # Cell pre-filter: only cells near this chunk's regions, then cells that may touch a region.
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     reach = float(np.linalg.norm(half)) + cells.radius + TOL.prefilter_pad
-    sub = _cells_near(cells, t + R @ mid, reach)
+    sub = _cells_near(cells, t + np.einsum("mij,j->mi", R, mid), reach)
     g = _cell_coords(R, Rt_t, cells.centers_T[:, sub])
     p = pad[sub]
     mid32, half32 = mid.astype(np.float32), half.astype(np.float32)

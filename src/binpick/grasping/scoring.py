@@ -47,7 +47,7 @@ def score_candidates(X_WG, scene: GraspScene, config: GraspConfig,
     # Chunks of nearby candidates touch few cells of the cloud: sort by where the hands
     # grasp (on a coarse grid), score in chunks, and restore the input order.
     lo, hi = gripper.region_G(config.opening)
-    p_grasp = X[:, :3, 3] + X[:, :3, :3] @ (0.5 * (lo + hi))
+    p_grasp = X[:, :3, 3] + np.einsum("mij,j->mi", X[:, :3, :3], 0.5 * (lo + hi))
     cell = np.floor(p_grasp / SORT_CELL).astype(np.int64)
     order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
     return evaluate(X[order], scene, config, gripper).take(np.argsort(order))
