@@ -10,7 +10,13 @@ from pydrake.systems.framework import DiagramBuilder
 
 from binpick.config import BinSpec
 from binpick.errors import ScenarioError
-from binpick.grasping.boxes import BoxSet, OrientedBox, any_overlap, bin_boxes, obb_overlap
+from binpick.grasping.boxes import (
+    BoxSet,
+    OrientedBox,
+    bin_boxes,
+    obb_overlap,
+    rigid_set_overlap,
+)
 from binpick.models.bins import station_bins
 
 
@@ -101,18 +107,40 @@ def test_random_pairs_match_drake():
     np.testing.assert_array_equal(ours, theirs)
 
 
-def test_any_overlap_and_bin_boxes():
+def test_rigid_set_overlap_against_bins():
     bins = station_bins(BinSpec())
     env = BoxSet.of(bin_boxes(bins))
-    assert len(env) == 10
+    assert len(env) == 10 and len(env.rotation_groups()) == 2
     floor_top = bins[0].p_WB[2]
     c = np.array([bins[0].p_WB, bins[0].p_WB, bins[1].p_WB], float)
     c[0, 2] = floor_top + 0.011  # 1 mm above the floor: free
     c[1, 2] = floor_top + 0.009  # 1 mm into the floor
     c[2, 2] = floor_top + 0.5  # high above bin 1
-    h = np.tile([0.01, 0.01, 0.01], (3, 1))
-    hit = any_overlap(c, np.tile(np.eye(3), (3, 1, 1)), h, env)
-    np.testing.assert_array_equal(hit, [False, True, False])
+    h = np.array([[0.01, 0.01, 0.01]])
+    hit = rigid_set_overlap(c[:, None], np.tile(np.eye(3), (3, 1, 1)), h, env)
+    np.testing.assert_array_equal(hit[:, 0], [False, True, False])
+
+
+def test_rigid_set_overlap_matches_pairwise_test():
+    # Random rigid sets of 3 boxes against random obstacles (two sharing a rotation).
+    rng = np.random.default_rng(3)
+    Rs = [_random_rotation(rng) for _ in range(3)]
+    env = BoxSet.of([OrientedBox("a", rng.uniform(-0.1, 0.1, 3), Rs[0], rng.uniform(0.02, 0.1, 3)),
+                     OrientedBox("b", rng.uniform(-0.1, 0.1, 3), Rs[0], rng.uniform(0.02, 0.1, 3)),
+                     OrientedBox("c", rng.uniform(-0.1, 0.1, 3), Rs[1], rng.uniform(0.02, 0.1, 3))])
+    M, B = 200, 3
+    R = np.array([_random_rotation(rng) for _ in range(M)])
+    half = rng.uniform(0.005, 0.05, (B, 3))
+    c = rng.uniform(-0.25, 0.25, (M, B, 3))
+    ours = rigid_set_overlap(c, R, half, env)
+    ref = np.zeros((M, B), dtype=bool)
+    for e in range(len(env)):  # the pairwise test, one obstacle at a time
+        ref |= obb_overlap(c.reshape(-1, 3), np.repeat(R, B, axis=0), np.tile(half, (M, 1)),
+                           np.tile(env.centers[e], (M * B, 1)),
+                           np.tile(env.rotations[e], (M * B, 1, 1)),
+                           np.tile(env.half[e], (M * B, 1))).reshape(M, B)
+    assert 0.1 < ref.mean() < 0.9
+    np.testing.assert_array_equal(ours, ref)
 
 
 def test_oriented_box_validation():

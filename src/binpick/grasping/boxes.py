@@ -130,26 +130,6 @@ def obb_overlap(cA, RA, hA, cB, RB, hB) -> np.ndarray:
     return ~sep
 
 
-def any_overlap(cA, RA, hA, env: BoxSet) -> np.ndarray:
-    """(K,) bool: does box A[k] overlap any box of ``env``?
-
-    A bounding-sphere pre-test picks the (box, obstacle) pairs worth the exact test.
-    """
-    K = len(cA)
-    hit = np.zeros(K, dtype=bool)
-    if K == 0 or len(env) == 0:
-        return hit
-    rA = np.linalg.norm(hA, axis=1)
-    d2 = np.sum((cA[:, None, :] - env.centers[None, :, :]) ** 2, axis=2)
-    near = d2 <= (rA[:, None] + env.radii[None, :]) ** 2
-    ka, ke = np.nonzero(near)
-    if ka.size:
-        over = obb_overlap(cA[ka], RA[ka], hA[ka], env.centers[ke], env.rotations[ke],
-                           env.half[ke])
-        hit[ka[over]] = True
-    return hit
-
-
 def rigid_set_overlap(c: np.ndarray, R: np.ndarray, half: np.ndarray, env: BoxSet) -> np.ndarray:
     """(M, B) bool: does box b of rigid set m overlap any box of ``env``?
 

@@ -16,11 +16,17 @@ For each candidate (see ``evaluate``):
    overlaps an environment box (bin floor and walls, camera bodies, ...), or the
    pre-grasp pose (backed off along -y of G) has any of those collisions.
 
-Cloud points only matter inside the thin slab |z_G| <= the boxes' largest half
-height (and the boxes' x and y span), so one small matrix product per chunk
-tests voxel cells of the cloud against that slab; only the points of the
-surviving cells are paired with the candidate, and every exact test (float64)
-happens on those pairs.
+Speed comes from never pairing every candidate with every point. The cloud
+is grouped into voxel cells (centroid + radius). Per chunk of spatially
+sorted candidates, only cells near the chunk are considered, their centres are
+expressed in each G (float32), and a cell is kept for a candidate only if it
+may reach the thin region between the pads (phase 1) or a gripper box (phase
+3). The points of the kept cells are paired with the candidate and every exact
+test runs on those pairs in float64, so the verdicts equal a brute-force
+evaluation. The checks run in order and each only for the candidates still
+feasible; the environment test (phase 2) is a grouped, exact separating-axis
+test on the whole batch. (A KD-tree pre-filter was not needed: the cells play
+its role with fixed-size arrays.)
 """
 
 from __future__ import annotations

@@ -131,7 +131,7 @@ def surface_variation(xyz: np.ndarray, k: int = CURVATURE_NEIGHBOURS) -> np.ndar
     k = min(k, len(xyz))
     _, idx = cKDTree(xyz).query(xyz, k=k)
     nb = xyz[idx] - xyz[idx].mean(axis=1, keepdims=True)
-    lam = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", nb, nb))
+    lam = np.maximum(np.linalg.eigvalsh(np.einsum("nki,nkj->nij", nb, nb)), 0.0)  # round-off
     return lam[:, 0] / np.maximum(lam.sum(axis=1), 1e-30)
 
 
