@@ -83,69 +83,83 @@ def time_best(fn, repeats: int) -> float:
 
 
 def run(quick: bool, seed: int) -> dict:
-    target, n_base, repeats = (3000, 15, 3) if quick else (10000, 40, 5)
-    cloud, bins = make_cloud(seed)
-    config = sampler_config(target)
-    scene = GraspScene.build(cloud, bins)
-    t = time.perf_counter()
-    baseline = SceneGraphScorer(cloud, config, bins)
-    baseline_build = time.perf_counter() - t
+    target, n_base, repeats, piles = (3000, 15, 3, 1) if quick else (10000, 100, 5, 3)
+    acc = {name: {"candidates": 0, "finite": 0, "batch_s": 0.0, "sample_s": 0.0,
+                  "baseline_candidates": 0, "baseline_s": 0.0, "agree_finite": True,
+                  "agree_reason": True, "max_abs_cost_difference": 0.0,
+                  "reasons": np.zeros(len(REASONS), int)} for name in S.SAMPLER_FUNCTIONS}
+    baseline_build = []
+    plan_s, plan_runs = [], []
+    for pile in range(piles):
+        pile_seed = seed + pile
+        cloud, bins = make_cloud(pile_seed)
+        config = sampler_config(target)
+        scene = GraspScene.build(cloud, bins)
+        t = time.perf_counter()
+        baseline = SceneGraphScorer(cloud, config, bins)
+        baseline_build.append(time.perf_counter() - t)
+        for name, sampler in S.SAMPLER_FUNCTIONS.items():
+            a = acc[name]
+            rng = np.random.default_rng([pile_seed, 1])
+            t = time.perf_counter()
+            X = sampler(scene, config, rng)
+            a["sample_s"] += time.perf_counter() - t
+            costs = score_candidates(X, scene, config)  # warm-up, and the verdicts
+            a["batch_s"] += time_best(
+                lambda X=X, sc=scene, c=config: score_candidates(X, sc, c), repeats)
+            sub = np.sort(rng.choice(len(X), size=min(n_base, len(X)), replace=False))
+            t = time.perf_counter()
+            total, _, _, reason, _ = baseline.score_all(X[sub])
+            a["baseline_s"] += time.perf_counter() - t
+            f = costs.finite[sub]
+            a["agree_finite"] &= bool(np.array_equal(np.isfinite(total), f))
+            a["agree_reason"] &= bool(np.array_equal(reason, costs.reason[sub]))
+            a["max_abs_cost_difference"] = max(a["max_abs_cost_difference"], float(
+                np.max(np.abs(total[f] - costs.total[sub][f]), initial=0.0)))
+            a["candidates"] += len(X)
+            a["finite"] += int(costs.finite.sum())
+            a["baseline_candidates"] += len(sub)
+            a["reasons"] += np.bincount(costs.reason, minlength=len(REASONS))
+        # One whole default plan (sample + score + rank), the planner's per-pick cost.
+        default = GraspConfig()
+        for _ in range(repeats):
+            t = time.perf_counter()
+            result = plan_grasp(cloud, default, np.random.default_rng(pile_seed), bins=bins)
+            plan_s.append(time.perf_counter() - t)
+        plan_runs.append({"candidates": len(result.candidates), "status": result.status})
     rows = []
-    for name, sampler in S.SAMPLER_FUNCTIONS.items():
-        rng = np.random.default_rng([seed, 1])
-        t = time.perf_counter()
-        X = sampler(scene, config, rng)
-        t_sample = time.perf_counter() - t
-        costs = score_candidates(X, scene, config)  # warm-up, and the verdicts
-        t_batch = time_best(lambda X=X: score_candidates(X, scene, config), repeats)
-        sub = np.sort(rng.choice(len(X), size=min(n_base, len(X)), replace=False))
-        t = time.perf_counter()
-        total, antipodal, _, reason, _ = baseline.score_all(X[sub])
-        t_base = time.perf_counter() - t
-        f = costs.finite[sub]
-        agree_finite = bool(np.array_equal(np.isfinite(total), f))
-        agree_reason = bool(np.array_equal(reason, costs.reason[sub]))
-        max_dcost = float(np.max(np.abs(total[f] - costs.total[sub][f]), initial=0.0))
-        k, n = int(costs.finite.sum()), len(X)
-        lo, hi = wilson(k, n)
-        batch_rate, base_rate = n / t_batch, len(sub) / t_base
-        reasons = np.bincount(costs.reason, minlength=len(REASONS))
+    for name, a in acc.items():
+        k, n = a["finite"], a["candidates"]
+        batch_rate = n / a["batch_s"]
+        base_rate = a["baseline_candidates"] / a["baseline_s"]
         rows.append({
-            "sampler": name, "candidates": n, "sample_s": t_sample,
-            "batch_s": t_batch, "batch_per_s": batch_rate,
-            "baseline_candidates": len(sub), "baseline_s": t_base, "baseline_per_s": base_rate,
-            "speedup": batch_rate / base_rate,
-            "finite": k, "finite_fraction": k / n, "finite_wilson95": [lo, hi],
-            "reasons": {REASONS[i]: int(r) for i, r in enumerate(reasons)},
-            "baseline_finite_in_subset": int(np.isfinite(total).sum()),
-            "agree_finite": agree_finite, "agree_reason": agree_reason,
-            "max_abs_cost_difference": max_dcost,
+            "sampler": name, **{key: v for key, v in a.items() if key != "reasons"},
+            "reasons": {REASONS[i]: int(r) for i, r in enumerate(a["reasons"])},
+            "batch_per_s": batch_rate, "baseline_per_s": base_rate,
+            "speedup": batch_rate / base_rate, "finite_fraction": k / n,
+            "finite_wilson95": list(wilson(k, n)),
         })
         print(f"{name:10s} {n:6d} cand  batch {batch_rate:9.0f}/s  baseline {base_rate:7.1f}/s "
-              f"({len(sub)})  x{batch_rate / base_rate:6.0f}  finite {k / n:.3f}  "
-              f"agree {agree_finite and agree_reason}", flush=True)
-    # One whole default plan (sample + score + rank), the planner's per-pick cost.
-    default = GraspConfig()
-    plan_s = [time_best(lambda: plan_grasp(cloud, default, np.random.default_rng(seed),
-                                           bins=bins), 1) for _ in range(repeats)]
-    result = plan_grasp(cloud, default, np.random.default_rng(seed), bins=bins)
+              f"({a['baseline_candidates']})  x{batch_rate / base_rate:6.0f}  finite {k / n:.3f}  "
+              f"agree {a['agree_finite'] and a['agree_reason']}", flush=True)
     return {
-        "benchmark": "grasp", "quick": quick, "seed": seed, "points": len(cloud),
+        "benchmark": "grasp", "quick": quick, "seed": seed, "piles": piles, "points": N_POINTS,
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                     "load_avg_1min": os.getloadavg()[0]},
         "baseline_build_s": baseline_build, "samplers": rows,
-        "plan_grasp_default": {"median_s": float(np.median(plan_s)), "repeats": len(plan_s),
-                               "candidates": len(result.candidates), "status": result.status,
-                               "counts": result.counts},
+        "plan_grasp_default": {"median_s": float(np.median(plan_s)), "runs": len(plan_s),
+                               "per_pile": plan_runs},
     }
 
 
 def markdown(res: dict) -> str:
     lines = [
-        f"Grasp scoring on a {res['points']}-point cloud (six objects on bin 0's floor, "
-        f"synthetic analytic normals), seed {res['seed']}"
-        f"{', quick run' if res['quick'] else ''}; 2-core shared machine "
-        f"(1-min load {res['machine']['load_avg_1min']:.1f}).",
+        f"Grasp scoring on {res['piles']} pile(s) of six objects on bin 0's floor, each a "
+        f"{res['points']}-point synthetic cloud with analytic normals (seeds {res['seed']}.."
+        f"{res['seed'] + res['piles'] - 1}){', quick run' if res['quick'] else ''}; "
+        f"2-core machine shared with other jobs (1-min load "
+        f"{res['machine']['load_avg_1min']:.1f}). Batch: best of repeats over all candidates; "
+        "baseline: a uniform random subset of the same candidates, same process.",
         "",
         "| sampler | candidates | batch (cand/s) | SceneGraph baseline (cand/s, n) | speed-up "
         "| finite cost (95% CI) | batch = baseline |",
@@ -159,9 +173,11 @@ def markdown(res: dict) -> str:
             f"{r['baseline_per_s']:,.1f} (n={r['baseline_candidates']}) | "
             f"{r['speedup']:,.0f}x | {r['finite_fraction']:.3f} ({lo:.3f}-{hi:.3f}) | {agree} |")
     p = res["plan_grasp_default"]
-    lines += ["", f"`plan_grasp` with the default GraspConfig ({p['candidates']} candidates from "
-              f"all three samplers, scored and ranked): median {1e3 * p['median_s']:.0f} ms over "
-              f"{p['repeats']} runs, status {p['status']}."]
+    cands = ", ".join(str(r["candidates"]) for r in p["per_pile"])
+    status = ", ".join(r["status"] for r in p["per_pile"])
+    lines += ["", f"`plan_grasp` with the default GraspConfig (sample with all three samplers, "
+              f"score, rank, top-K; {cands} candidates per pile): median "
+              f"{1e3 * p['median_s']:.0f} ms over {p['runs']} runs; status {status}."]
     return "\n".join(lines) + "\n"
 
 

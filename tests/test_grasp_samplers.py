@@ -105,7 +105,7 @@ def test_curvature_frames_on_a_cylinder_close_across_the_axis():
     np.testing.assert_allclose(np.abs(axis[:, 1]), 1.0, atol=1e-6)
     assert np.all(np.abs(major[:, 1]) < 1e-6)
     assert np.all(np.einsum("si,si->s", normal, cloud.normals[on_side[:50]]) > 0.9)
-    cfg = dataclasses.replace(CFG, curvature_samples=40)
+    cfg = dataclasses.replace(CFG, curvature_samples=40, max_approach_angle=np.pi)
     X = S.curvature(scene, cfg, np.random.default_rng(4))
     per_seed = cfg.curvature_rotations * cfg.curvature_depths
     assert len(X) == 40 * per_seed
@@ -120,3 +120,18 @@ def test_samplers_on_an_empty_scene_return_nothing():
     empty = GraspScene.build(ProcessedCloud.empty_cloud("no_points"))
     for f in S.SAMPLER_FUNCTIONS.values():
         assert f(empty, CFG, np.random.default_rng(0)).shape == (0, 4, 4)
+
+
+@pytest.mark.parametrize("name", list(S.SAMPLER_FUNCTIONS))
+def test_samplers_respect_the_approach_cone(name):
+    sphere = GraspScene.build(shapes_cloud([(Shape("sphere", (0.04,)), pose())], n=2000,
+                                           hide_downward=False))
+    f = S.SAMPLER_FUNCTIONS[name]
+    wide = dataclasses.replace(CFG, max_approach_angle=np.pi)
+    narrow = dataclasses.replace(CFG, max_approach_angle=np.radians(40.0))
+    all_hands = f(sphere, wide, np.random.default_rng(0))
+    kept = f(sphere, narrow, np.random.default_rng(0))
+    assert 0 < len(kept) < len(all_hands)
+    assert np.all(-kept[:, 2, 1] >= np.cos(np.radians(40.0)) - 1e-12)
+    # Filtering is the only difference: the kept hands are exactly the wide set's survivors.
+    np.testing.assert_array_equal(kept, all_hands[S.approach_ok(all_hands, narrow)])

@@ -169,6 +169,7 @@ def test_malformed_clouds_raise():
     ("friction_cone_angle", 2.0, "grasp.friction_cone_angle"),
     ("curvature_depth_min", 0.5, "curvature_depth_min"),
     ("dedup_distance", -0.1, "grasp.dedup_distance"),
+    ("max_approach_angle", 0.0, "grasp.max_approach_angle"),
 ])
 def test_invalid_config_raises(field, value, match):
     bad = dataclasses.replace(CFG, **{field: value})

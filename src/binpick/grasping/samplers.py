@@ -12,7 +12,10 @@
   direction of largest curvature, and search rotations about the curvature
   axis and approach depths.
 
-All randomness comes from the Generator passed in. Clouds are validated by
+Every sampler drops hands whose approach is more than ``max_approach_angle``
+from straight down (a hand cannot come up from under the bin floor), as grasp
+pose detection filters approach directions. All randomness comes from the
+Generator passed in. Clouds are validated by
 ``cost.validate_cloud`` (the samplers take the validated arrays via GraspScene).
 """
 
@@ -78,6 +81,15 @@ def _place(R_base: np.ndarray, p_W: np.ndarray, p_G: np.ndarray, spin: np.ndarra
     return poses(R.reshape(-1, 3, 3), p.reshape(-1, 3))
 
 
+def approach_ok(X_WG: np.ndarray, config: GraspConfig) -> np.ndarray:
+    """(M,) bool: is each hand's approach (G's y) within max_approach_angle of straight down?"""
+    return -X_WG[:, 2, 1] >= np.cos(config.max_approach_angle) - 1e-12
+
+
+def _keep_approach(X_WG: np.ndarray, config: GraspConfig) -> np.ndarray:
+    return X_WG[approach_ok(X_WG, config)]
+
+
 def _seeds(scene: GraspScene, count: int, rng: np.random.Generator) -> np.ndarray:
     n = len(scene.xyz)
     if n == 0 or count == 0:
@@ -95,7 +107,7 @@ def antipodal(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
     p_GS = np.array([0.5 * gripper.tip_gap(config.opening) - config.contact_inset,
                      0.5 * (lo[1] + hi[1]), 0.0])
     spin = _axis_rotations(roll_sweep(config.antipodal_rotations, config.max_roll), 0)
-    return _place(R0, scene.xyz[idx], p_GS, spin)
+    return _keep_approach(_place(R0, scene.xyz[idx], p_GS, spin), config)
 
 
 class VoxelGrid:
@@ -165,7 +177,7 @@ def raycast(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
     lo, hi = gripper.region_G(config.opening)
     p_GC = np.array([0.0, 0.5 * (lo[1] + hi[1]), 0.0])
     spin = _axis_rotations(roll_sweep(config.raycast_rotations, config.max_roll), 0)
-    return _place(R0[valid], mid, p_GC, spin)
+    return _keep_approach(_place(R0[valid], mid, p_GC, spin), config)
 
 
 def darboux_frames(scene: GraspScene, idx: np.ndarray, k: int):
@@ -208,7 +220,7 @@ def curvature(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
     spin = np.repeat(_axis_rotations(rolls, 2), len(depths), axis=0)
     p_G = np.zeros((len(idx), len(spin), 3))
     p_G[:, :, 1] = np.tile(gripper.fingertip_y - depths, len(rolls))
-    return _place(R0, scene.xyz[idx], p_G, spin)
+    return _keep_approach(_place(R0, scene.xyz[idx], p_G, spin), config)
 
 
 SAMPLER_FUNCTIONS = {"antipodal": antipodal, "raycast": raycast, "curvature": curvature}

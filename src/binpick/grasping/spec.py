@@ -24,6 +24,9 @@ class GraspConfig:
     min_points: fewest cloud points between the fingers for a finite cost.
     collision_margin: m, inflates every gripper box in the collision tests.
     samplers: which samplers ``plan_grasp`` runs, by name (antipodal, raycast, curvature).
+    max_approach_angle: rad, samplers drop hands whose approach (G's y) is farther than this
+        from straight down (-z of W), as grasp pose detection filters approach directions;
+        pi keeps every hand.
     antipodal_samples: seed points of the antipodal heuristic.
     antipodal_rotations: hand orientations swept about each seed's normal.
     max_roll: rad, the sweep spans [-max_roll, max_roll] about the most vertical hand.
@@ -51,6 +54,7 @@ class GraspConfig:
     min_points: int = 1
     collision_margin: float = 0.0
     samplers: tuple[str, ...] = SAMPLERS
+    max_approach_angle: float = math.radians(75.0)
     antipodal_samples: int = 100
     antipodal_rotations: int = 7
     max_roll: float = math.pi / 3
@@ -95,6 +99,9 @@ class GraspConfig:
         if unknown or not self.samplers:
             raise ScenarioError(f"{path}.samplers={list(self.samplers)}; expected a non-empty "
                                 f"list from {', '.join(SAMPLERS)}")
+        if not (math.isfinite(self.max_approach_angle) and 0 < self.max_approach_angle <= math.pi):
+            raise ScenarioError(f"{path}.max_approach_angle={self.max_approach_angle}; "
+                                "expected 0 < angle <= pi rad")
         if not (math.isfinite(self.max_roll) and 0 <= self.max_roll <= math.pi):
             raise ScenarioError(f"{path}.max_roll={self.max_roll}; expected 0..pi rad")
         if not (math.isfinite(self.friction_cone_angle)
