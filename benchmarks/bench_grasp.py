@@ -65,12 +65,52 @@ def make_cloud(seed: int) -> tuple[ProcessedCloud, tuple]:
 
 
 def sampler_config(target: int) -> GraspConfig:
-    """Sampler counts that give roughly ``target`` candidates per sampler."""
+    """Sampler counts that give roughly ``target`` candidates per sampler on these piles.
+
+    The factors undo each sampler's losses: seeds with vertical normals (antipodal),
+    rays without an antipodal hit (raycast), hands outside the approach cone (curvature).
+    """
     c = GraspConfig()
     return dataclasses.replace(
-        c, antipodal_samples=math.ceil(target / c.antipodal_rotations),
+        c, antipodal_samples=math.ceil(1.1 * target / c.antipodal_rotations),
         raycast_samples=math.ceil(2.5 * target / c.raycast_rotations),
-        curvature_samples=math.ceil(target / (c.curvature_rotations * c.curvature_depths)))
+        curvature_samples=math.ceil(2.5 * target / (c.curvature_rotations * c.curvature_depths)))
+
+
+def plot_top_k(path: Path, seed: int) -> None:
+    """Top-K outlines of the default plan on pile ``seed``, two views, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from binpick.grasping.gripper import WSG_50
+    from binpick.grasping.viewer import gripper_edges_W
+
+    cloud, bins = make_cloud(seed)
+    config = GraspConfig()
+    res = plan_grasp(cloud, config, np.random.default_rng(seed), bins=bins)
+    lo, hi = bins[0].inner_box_W(height_above_rim=0.1)
+    fig = plt.figure(figsize=(11, 5))
+    for k, (elev, azim) in enumerate(((55, -60), (8, -90))):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        ax.scatter(*cloud.xyz.T, s=0.4, c=cloud.xyz[:, 2], cmap="Blues", alpha=0.5)
+        for i in range(len(res.top)):
+            start, end = gripper_edges_W(res.top.X_WG[i], WSG_50, config.opening)
+            color = plt.cm.RdYlGn_r(i / max(len(res.top) - 1, 1))
+            for a, b in zip(start.T, end.T):
+                ax.plot(*np.c_[a, b], color=color, lw=0.9)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_box_aspect(hi - lo)
+        ax.view_init(elev, azim)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+    fig.suptitle(f"top-{len(res.top)} grasps (green = lowest cost), status {res.status}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def time_best(fn, repeats: int) -> float:
@@ -192,6 +232,7 @@ def main() -> int:
     (out / "grasp.json").write_text(json.dumps(res, indent=1))
     md = markdown(res)
     (out / "grasp.md").write_text(md)
+    plot_top_k(out / "grasp_topk.png", args.seed)
     print(md)
     return 0
 

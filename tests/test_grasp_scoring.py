@@ -209,3 +209,10 @@ def test_empty_candidate_batch():
     out = score_candidates(np.zeros((0, 4, 4)), scene, CFG)
     assert len(out) == 0
     assert C.REASONS[0] == "ok"
+
+
+def test_a_cloud_spanning_kilometres_is_rejected():
+    xyz = np.array([[0.0, 0.0, 0.0], [1e9, 1e9, 1e9]])
+    cloud = ProcessedCloud(xyz, np.tile([0.0, 0.0, 1.0], (2, 1)))
+    with pytest.raises(ScenarioError, match="workspace"):
+        score_candidates(top_down((0, 0, 0))[None], GraspScene.build(cloud), CFG)

@@ -136,6 +136,9 @@ class CellIndex:
                        xyz, normals)
         ijk = np.floor((xyz - xyz.min(axis=0)) / size).astype(np.int64)
         dims = ijk.max(axis=0) + 1
+        if float(np.prod(dims.astype(float))) >= 2.0**62:
+            raise ScenarioError(f"the cloud spans {dims.tolist()} cells of {size} m; expected a "
+                                "cloud of one workspace (metres, not kilometres)")
         key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
         order = np.argsort(key, kind="stable")
         _, start, count = np.unique(key[order], return_index=True, return_counts=True)
@@ -355,22 +358,13 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     return CandidateCosts(X_c, total, antipodal, vertical, n_between, width, shift, reason)
 
 
-@dataclass(frozen=True)
 class _Geometry:
-    """The gripper numbers the cost phases need, for one opening and margin."""
-
-    centres: np.ndarray
-    half: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
-    d_pre: float
+    """The gripper numbers the cost phases need, for one opening and margin (m, in G)."""
 
     def __init__(self, gripper: WsgGeometry, config: GraspConfig):
-        centres, half = gripper.boxes_G(config.opening, config.collision_margin)
-        lo, hi = gripper.region_G(config.opening)
-        for k, v in (("centres", centres), ("half", half), ("lo", lo), ("hi", hi),
-                     ("d_pre", config.pregrasp_distance)):
-            object.__setattr__(self, k, v)
+        self.centres, self.half = gripper.boxes_G(config.opening, config.collision_margin)
+        self.lo, self.hi = gripper.region_G(config.opening)
+        self.d_pre = config.pregrasp_distance
 
 
 def _between(R, t, Rt_t, A, cells: CellIndex, geo: _Geometry):

@@ -24,12 +24,17 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from binpick.errors import ScenarioError
 from binpick.grasping.cost import GraspScene
 from binpick.grasping.gripper import WSG_50, WsgGeometry
 from binpick.grasping.spec import GraspConfig
 
 # A seed whose closing axis is this close to vertical has no "most vertical" hand (|sin|).
 MIN_HORIZONTAL = 1e-3
+# Ray marching, in voxels: half-voxel steps miss no occupied voxel along the ray, and the
+# march starts two voxels in so that the seed's own surface voxels are not a "hit".
+RAY_STEP_VOXELS = 0.5
+RAY_START_VOXELS = 2.0
 DOWN_W = np.array([0.0, 0.0, -1.0])
 
 
@@ -118,6 +123,7 @@ class VoxelGrid:
         self.origin = xyz.min(axis=0) - voxel
         ijk = np.floor((xyz - self.origin) / voxel).astype(np.int64)
         self.dims = ijk.max(axis=0) + 3
+        _check_key_range(self.dims, voxel)
         keys = self._key(ijk)
         self.keys, self.rep = np.unique(keys, return_index=True)
 
@@ -134,6 +140,12 @@ class VoxelGrid:
         return np.where(hit, self.rep[pos], -1)
 
 
+def _check_key_range(dims: np.ndarray, voxel: float) -> None:
+    if float(np.prod(dims.astype(float))) >= 2.0**62:
+        raise ScenarioError(f"the cloud spans {dims.tolist()} voxels of {voxel} m; expected a "
+                            "cloud of one workspace (metres, not kilometres)")
+
+
 def raycast_pairs(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
                   gripper: WsgGeometry = WSG_50):
     """Antipodal point pairs (i, j) found by marching from i against its normal.
@@ -145,8 +157,8 @@ def raycast_pairs(scene: GraspScene, config: GraspConfig, rng: np.random.Generat
     if idx.size == 0:
         return idx, idx
     grid = VoxelGrid(scene.xyz, config.voxel_size)
-    step = 0.5 * config.voxel_size
-    start = 2.0 * config.voxel_size  # leave the seed's own surface voxels behind
+    step = RAY_STEP_VOXELS * config.voxel_size
+    start = RAY_START_VOXELS * config.voxel_size
     max_width = gripper.tip_gap(config.opening)
     s = start + step * np.arange(int(np.ceil((max_width - start) / step)) + 1)
     p, n = scene.xyz[idx], scene.normals[idx]
