@@ -26,7 +26,11 @@ def add_parsers(sub) -> None:
     from binpick.cli import _positive_int, add_scenario_options, add_viewer_options
     from binpick.grasping.spec import SAMPLERS
 
-    p = sub.add_parser("grasp", help="sample and score antipodal grasps on a scene's cloud")
+    p = sub.add_parser(
+        "grasp", help="sample and score antipodal grasps on a scene's cloud",
+        description="Sample, score and rank grasps on a cloud of a saved scene. The grasp "
+                    "section comes from the scene's own scenario unless --scenario is given. "
+                    "Exit status 0: grasp found; 1: no_grasp or empty cloud; 2: error.")
     p.add_argument("--scene", required=True, help="SceneState file written by `binpick scene`")
     add_scenario_options(p)
     p.add_argument("--points", type=_positive_int, default=5000,

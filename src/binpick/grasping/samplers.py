@@ -151,7 +151,9 @@ def raycast_pairs(scene: GraspScene, config: GraspConfig, rng: np.random.Generat
     """Antipodal point pairs (i, j) found by marching from i against its normal.
 
     Returns (i, j) index arrays into the cloud; each pair is within the friction
-    cone at both ends and no wider than the tip gap.
+    cone at both ends and no wider than the tip gap. The hit j is the representative
+    point of the first occupied voxel along the ray (not an exact surface intersection);
+    the cone test uses the real points i and j, so the voxel only proposes.
     """
     idx = _seeds(scene, config.raycast_samples, rng)
     if idx.size == 0:
