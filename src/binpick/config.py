@@ -19,8 +19,9 @@ from typing import Any, Literal
 import yaml
 
 from binpick.errors import OutputError, ScenarioError
-from binpick.perception.spec import PerceptionSpec
 from binpick.experiments.spec import ExecutionSpec
+from binpick.grasping.spec import GraspConfig
+from binpick.perception.spec import PerceptionSpec
 
 ContactModel = Literal["hydroelastic", "point", "hydroelastic_with_fallback"]
 ContactApproximation = Literal["sap", "lagged", "similar", "tamsi"]
@@ -205,6 +206,7 @@ class Scenario:
     physics: PhysicsSpec = field(default_factory=PhysicsSpec)
     perception: PerceptionSpec = field(default_factory=PerceptionSpec)
     execution: ExecutionSpec = field(default_factory=ExecutionSpec)
+    grasp: GraspConfig = field(default_factory=GraspConfig)
 
     def validate(self) -> Scenario:
         if self.seed < 0:
@@ -213,6 +215,7 @@ class Scenario:
         self.physics.validate()
         self.perception.validate("perception", self.scene)
         self.execution.validate()
+        self.grasp.validate()
         return self
 
     def rng(self, stream: int = 0):
