@@ -19,7 +19,7 @@ from typing import Any, Literal
 import yaml
 
 from binpick.errors import OutputError, ScenarioError
-from binpick.experiments.spec import ExecutionSpec
+from binpick.experiments.spec import BenchmarkSpec, ExecutionSpec
 from binpick.grasping.spec import GraspConfig
 from binpick.perception.spec import PerceptionSpec
 
@@ -207,6 +207,7 @@ class Scenario:
     perception: PerceptionSpec = field(default_factory=PerceptionSpec)
     execution: ExecutionSpec = field(default_factory=ExecutionSpec)
     grasp: GraspConfig = field(default_factory=GraspConfig)
+    benchmark: BenchmarkSpec = field(default_factory=BenchmarkSpec)
 
     def validate(self) -> Scenario:
         if self.seed < 0:
@@ -216,6 +217,7 @@ class Scenario:
         self.perception.validate("perception", self.scene)
         self.execution.validate()
         self.grasp.validate()
+        self.benchmark.validate()
         return self
 
     def rng(self, stream: int = 0):

@@ -15,13 +15,11 @@ import logging
 import math
 import time
 import traceback
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from binpick.config import Scenario, from_dict
-from binpick.errors import ScenarioError
 from binpick.experiments import dataset
 
 log = logging.getLogger(__name__)
@@ -30,26 +28,7 @@ STREAM_GRASP = 7  # the round's grasp-sampling stream of its seed
 CLOUD_G_HALF_EXTENT = 0.1  # m: cloud_G keeps points within this cube around G's origin
 PLANNER_ERROR = "planner_error"
 REMOVED_OUTCOMES = ("success", "double_pick")
-
-
-@dataclass(frozen=True)
-class BenchmarkSpec:
-    """Stopping rules of the clutter-removal protocol.
-
-    max_consecutive_failures: K, failed attempts in a row that end a round.
-    max_attempts_per_object: a hard cap of attempts per object of the pile.
-    """
-
-    max_consecutive_failures: int = 2
-    max_attempts_per_object: float = 2.0
-
-    def validate(self, path: str = "benchmark") -> None:
-        if self.max_consecutive_failures <= 0:
-            raise ScenarioError(f"{path}.max_consecutive_failures="
-                                f"{self.max_consecutive_failures}; expected >= 1")
-        if not self.max_attempts_per_object >= 1:
-            raise ScenarioError(f"{path}.max_attempts_per_object={self.max_attempts_per_object}"
-                                f"; expected >= 1")
+COST_TERMS = ("antipodal", "vertical", "n_between", "width", "shift")
 
 
 def round_seed(seed: int, round_index: int) -> int:
@@ -70,7 +49,6 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     from binpick.experiments.grasp_trial import remove_lifted, run_grasp_trial
     from binpick.grasping.scoring import plan_grasp
     from binpick.perception.pipeline import perceive
-    from binpick.perception.rig import camera_obstacles
     from binpick.scene.drop import generate
 
     scenario = from_dict(Scenario, scenario_data).validate()
@@ -81,7 +59,8 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     state = generate(scenario)
     summary = {"round": round_index, "scene_seed": seed, "scene_status": state.quality.status,
                "objects": len(state), "objects_lost_at_drop": len(state.quality.lost),
-               "scene_wall_s": time.perf_counter() - t0, "attempts": 0, "removed": 0,
+               "scene_wall_s": time.perf_counter() - t0, "attempts": 0, "successes": 0,
+               "removed": 0,
                "stop": "", "object_names": [o.name for o in state.objects]}
     if state.quality.blew_up:
         summary["stop"] = "scene_blew_up"
@@ -128,7 +107,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
             summary["stop"] = f"no_grasp ({plan.status})"
             break
         X_WG = plan.best_X_WG
-        terms = plan.top.terms_of(0)
+        terms = {name: float(getattr(plan.top, name)[0]) for name in COST_TERMS}
         outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms)
         t_done = time.perf_counter()
         row = _row(scenario, round_index, attempt, state, X_WG, float(plan.top.total[0]), terms,
@@ -139,6 +118,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         row["sampler"] = str(plan.top_sampler[0])
         dataset.write_attempt(out, row)
         summary["attempts"] += 1
+        summary["successes"] = summary.get("successes", 0) + (row["outcome"] == "success")
         if row["outcome"] in REMOVED_OUTCOMES:
             summary["removed"] += len(outcome.lifted)
         failures = 0 if row["outcome"] == "success" else failures + 1
@@ -150,6 +130,14 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     summary["objects_left"] = len(state)
     dataset.write_round_marker(out, round_index, summary)
     return summary
+
+
+def camera_obstacles(scenario: Scenario):
+    """The camera bodies as grasp-planner obstacles."""
+    from binpick.grasping.boxes import OrientedBox
+    from binpick.perception.rig import camera_body_boxes
+
+    return [OrientedBox.from_pose(name, X, size) for name, X, size in camera_body_boxes(scenario)]
 
 
 def _bins(scenario: Scenario):

@@ -83,3 +83,23 @@ def _positive(value: float, path: str) -> None:
 def _nonneg(value: float, path: str) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
         raise ScenarioError(f"{path}={value}; expected a finite value >= 0")
+
+
+@dataclass(frozen=True)
+class BenchmarkSpec:
+    """Stopping rules of the clutter-removal protocol.
+
+    max_consecutive_failures: K, failed attempts in a row that end a round.
+    max_attempts_per_object: a cap on attempts, per object of the pile.
+    """
+
+    max_consecutive_failures: int = 2
+    max_attempts_per_object: float = 2.0
+
+    def validate(self, path: str = "benchmark") -> None:
+        if self.max_consecutive_failures <= 0:
+            raise ScenarioError(f"{path}.max_consecutive_failures="
+                                f"{self.max_consecutive_failures}; expected >= 1")
+        if not self.max_attempts_per_object >= 1:
+            raise ScenarioError(f"{path}.max_attempts_per_object="
+                                f"{self.max_attempts_per_object}; expected >= 1")

@@ -16,7 +16,10 @@ from pydrake.geometry import (
     Capsule,
     Cylinder,
     Ellipsoid,
+    GeometryInstance,
+    IllustrationProperties,
     Mesh,
+    PerceptionProperties,
     ProximityProperties,
     Sphere,
 )
@@ -114,7 +117,11 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
     if spec.visual is not None:
         X_OV = RigidTransform(RollPitchYaw(*spec.visual.rpy_OV), np.array(spec.visual.p_OV))
         mesh = Mesh(str(resolve_url(spec.visual.url)))
-        plant.RegisterVisualGeometry(body, X_OV, mesh, "visual", np.array(spec.color))
+        # No colour: the glTF brings its own materials, and Drake warns if we override them.
+        visual = GeometryInstance(X_OV, mesh, "visual")
+        visual.set_illustration_properties(IllustrationProperties())
+        visual.set_perception_properties(PerceptionProperties())
+        plant.RegisterVisualGeometry(body, visual)
     if free:
         plant.AddJoint(QuaternionFloatingJoint(f"{instance_name}_free", plant.world_frame(),
                                                body.body_frame(), physics.angular_damping, 0.0))

@@ -108,8 +108,25 @@ class CameraRig:
         return images
 
 
+class _IgnoreKtx2Warning(logging.Filter):
+    """Drops VTK's notice that drake_models' glTFs name a KTX2 texture extension.
+
+    VTK falls back to the PNG textures those files also carry, so the notice is
+    noise that would otherwise print once per rendered YCB object.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "KHR_texture_basisu" not in record.getMessage()
+
+
+_KTX2_FILTER = _IgnoreKtx2Warning()
+
+
 def ensure_renderer(scene_graph) -> str:
     """Add the headless VTK renderer to ``scene_graph`` once; returns its name."""
+    drake_log = logging.getLogger("drake")
+    if _KTX2_FILTER not in drake_log.filters:
+        drake_log.addFilter(_KTX2_FILTER)
     if not scene_graph.HasRenderer(RENDERER):
         scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
     return RENDERER
@@ -119,6 +136,19 @@ def camera_poses_W(scenario: Scenario, bin_index: int) -> list[np.ndarray]:
     """(4, 4) X_WC of each camera of bin ``bin_index``."""
     X_WB = station_bins(scenario.scene.bin)[bin_index].X_WB.GetAsMatrix4()
     return [X_WB @ cam.X_BC() for cam in scenario.perception.rig.cameras]
+
+
+def camera_body_boxes(scenario: Scenario) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """(name, X_WBox (4, 4), full size (3,) m) of every camera body of the rig's bins.
+
+    The box lies behind the lens plane: its centre is at -z of C (C looks along +z).
+    """
+    rig_spec = scenario.perception.rig
+    size = np.asarray(rig_spec.body_size, dtype=float)
+    X_CBox = np.eye(4)
+    X_CBox[2, 3] = -(BODY_SETBACK + 0.5 * size[2])
+    return [(f"bin{b}_camera{i}", X_WC @ X_CBox, size)
+            for b in rig_spec.bins for i, X_WC in enumerate(camera_poses_W(scenario, b))]
 
 
 def add_camera_rig(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
