@@ -138,12 +138,13 @@ class CameraRigSpec:
 class CropSpec:
     """The region of interest: the bin's inside, from the floor to above the rim (m).
 
-    floor_margin: points this close above the floor's top face are dropped (the floor).
+    floor_margin: points this close above the floor's top face are dropped: the floor
+        itself, which no grasp can use (the planner knows the floor from the bin model).
     """
 
     height_above_rim: float = 0.1
     wall_margin: float = 0.002
-    floor_margin: float = 0.0
+    floor_margin: float = 0.005
 
     def validate(self, path: str) -> None:
         for name in ("height_above_rim", "wall_margin", "floor_margin"):
