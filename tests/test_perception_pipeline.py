@@ -92,9 +92,10 @@ def test_pipeline_cloud_is_cropped_oriented_and_sees_the_sphere(rendered):
 
 
 def test_pca_and_depth_image_methods_give_similar_clouds(rendered):
-    state, scene = rendered
-    a = perceive(state, rendered=scene).cloud
-    b = perceive(state, scenario=_scenario("pca")).cloud
+    state, _ = rendered
+    keep_floor = {"floor_margin": 0.0}  # the floor is the flat reference here
+    a = perceive(state, scenario=_scenario(crop=keep_floor)).cloud
+    b = perceive(state, scenario=_scenario("pca", crop=keep_floor)).cloud
     assert abs(len(a) - len(b)) <= 0.02 * len(a)
     up = np.array([0.0, 0.0, 1.0])
     floor_a = a.xyz[:, 2] < 0.003
