@@ -1,0 +1,84 @@
+"""Clutter-removal benchmark: grasp success and declutter rates per sampler.
+
+Runs the `clutter_bench` protocol (piles dropped into bin 0, cleared with the
+floating WSG 50) for each sampler on 5-object piles of the `all` set, and on
+10-object piles. Attempt tables go to results/clutter/<run>/ (resumable);
+the summary goes to benchmarks/results/clutter.{json,md}.
+
+    python benchmarks/bench_clutter.py [--rounds 40] [--rounds-10 20] [--workers 2] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from binpick.cli import replace_path
+from binpick.config import load_scenario, to_dict
+from binpick.experiments import dataset, metrics
+from binpick.experiments.clutter import run_round
+from binpick.experiments.runner import RunSettings, run_rounds
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+RUNS = ROOT / "results" / "clutter"
+SAMPLERS = {"antipodal": ("antipodal",), "raycast": ("raycast",),
+            "curvature": ("curvature",), "all three": ("antipodal", "raycast", "curvature")}
+
+
+def run_one(label: str, samplers: tuple[str, ...], objects: int, rounds: int,
+            workers: int) -> dict:
+    scenario = replace_path(load_scenario("clutter_bench"), "scene.objects.count", objects)
+    scenario = replace_path(scenario, "grasp.samplers", samplers).validate()
+    folder = RUNS / f"{'+'.join(samplers)}_{objects}obj_{rounds}r_seed{scenario.seed}"
+    settings = RunSettings(to_dict(scenario), rounds, ",".join(samplers))
+    t0 = time.perf_counter()
+    summaries = run_rounds(settings, folder, run_round, workers=workers,
+                           resume=(folder / "run.json").exists(),
+                           progress=lambda d, n, s: print(f"  {label}, {objects} objects: "
+                                                          f"round {d}/{n}", flush=True))
+    table = dataset.consolidate(folder)
+    summary = metrics.summarize(table, summaries)
+    summary.update(label=label, samplers=list(samplers), objects_per_pile=objects,
+                   wall_s=time.perf_counter() - t0, folder=str(folder.relative_to(ROOT)))
+    print(metrics.markdown(f"{label}, {objects} objects", summary), flush=True)
+    return summary
+
+
+def markdown(results: list[dict], meta: dict) -> str:
+    lines = [f"Clutter removal, `clutter_bench` ({meta['set']} set, bin 0, floating WSG 50), "
+             f"seed {meta['seed']}, {meta['date']}. GSR = successful grasps / attempts; "
+             "DR = objects removed / objects in the piles; Wilson 95% intervals.", "",
+             metrics.MARKDOWN_HEADER]
+    for r in results:
+        lines.append(metrics.markdown_row(f"{r['label']}, {r['objects_per_pile']} objects", r))
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--rounds", type=int, default=40, help="rounds of 5-object piles")
+    p.add_argument("--rounds-10", type=int, default=20, help="rounds of 10-object piles")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--samplers", nargs="+", default=list(SAMPLERS), choices=list(SAMPLERS))
+    p.add_argument("--quick", action="store_true", help="4 and 2 rounds")
+    args = p.parse_args()
+    if args.quick:
+        args.rounds, args.rounds_10 = 4, 2
+    results = [run_one(name, SAMPLERS[name], 5, args.rounds, args.workers)
+               for name in args.samplers]
+    if args.rounds_10:
+        results += [run_one(name, SAMPLERS[name], 10, args.rounds_10, args.workers)
+                    for name in args.samplers]
+    base = load_scenario("clutter_bench")
+    meta = {"set": base.scene.objects.set, "seed": base.seed, "date": time.strftime("%Y-%m-%d")}
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "clutter.json").write_text(json.dumps({"meta": meta, "runs": results}, indent=1))
+    (RESULTS / "clutter.md").write_text(markdown(results, meta))
+    print(markdown(results, meta))
+
+
+if __name__ == "__main__":
+    main()
