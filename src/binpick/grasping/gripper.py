@@ -31,6 +31,7 @@ from binpick.errors import ScenarioError
 
 SDF_URL = "package://drake_models/wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf"
 BODY_LINK = "body"
+TIP_RADIUS = 0.001  # m, the SDF's fingertip contact spheres
 
 
 @dataclass(frozen=True)
@@ -95,6 +96,73 @@ class WsgGeometry:
         centres = np.array([[0.0, 0.0, 0.0], [-x, self.finger_y, 0.0], [x, self.finger_y, 0.0]])
         half = 0.5 * np.array([self.body_size, self.finger_size, self.finger_size]) + margin
         return centres, half
+
+    # ---- the same gripper as the physics rig sees it (per-finger joint opening q)
+
+    @property
+    def pad_center_y(self) -> float:
+        """m, y in G of the fingertip pad centre: the point to put mid-object."""
+        return 0.5 * (self.tip_y_range[0] + self.tip_y_range[1])
+
+    @property
+    def tip_y(self) -> float:
+        """m, y in G of the fingers' far ends (same as fingertip_y)."""
+        return self.fingertip_y
+
+    @property
+    def pad_inset(self) -> float:
+        """m, |x| in G of a pad's inner face (the tip spheres) with its joint at q = 0."""
+        return self.finger_inner_x(0.0) - self.tip_protrusion
+
+    @property
+    def max_opening(self) -> float:
+        """m, per-finger joint position at the open limit."""
+        return self.finger_travel
+
+    @property
+    def min_width(self) -> float:
+        """m, pad-to-pad width with the fingers closed."""
+        return self.width(0.0)
+
+    @property
+    def max_width(self) -> float:
+        """m, pad-to-pad width with the fingers open."""
+        return self.width(self.max_opening)
+
+    def width(self, q_open):
+        """Pad-to-pad width (m) for per-finger joint opening ``q_open`` (m)."""
+        return 2.0 * (self.pad_inset + np.asarray(q_open))
+
+    @property
+    def pad_half_length(self) -> float:
+        """m, half the y span of the tip spheres' centres (the pad's length)."""
+        return 0.5 * (self.tip_y_range[1] - self.tip_y_range[0]) - TIP_RADIUS
+
+    @property
+    def pad_half_depth(self) -> float:
+        """m, half the z span of the tip spheres' centres (the pad's depth)."""
+        return 0.5 * self.finger_size[2]
+
+    @property
+    def palm_half_extents(self) -> tuple[float, float, float]:
+        return tuple(0.5 * v for v in self.body_size)
+
+    def corners_G(self) -> np.ndarray:
+        """(8, 3) corners in G of a box holding the whole open gripper, m."""
+        x, y, z = self.palm_half_extents
+        return np.array(np.meshgrid([-x, x], [-y, self.tip_y], [-z, z],
+                                    indexing="ij")).reshape(3, -1).T
+
+    @property
+    def reach(self) -> float:
+        """m, radius about G's origin of a sphere holding the whole open gripper."""
+        return float(np.linalg.norm(self.corners_G(), axis=1).max())
+
+    def lowest_point_offset(self, R_WG) -> float:
+        """m, z in W of the open gripper's lowest point relative to G's origin, for
+        orientation ``R_WG`` (a RotationMatrix or (3, 3); negative: below the origin)."""
+        R = R_WG.matrix() if hasattr(R_WG, "matrix") else np.asarray(R_WG)
+        return float((R @ self.corners_G().T)[2].min())
 
     def region_G(self, command: float) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) corners in G of the region between the finger pads.

@@ -62,66 +62,16 @@ from pydrake.trajectories import Trajectory
 
 from binpick.config import PhysicsSpec
 from binpick.errors import ScenarioError
+from binpick.grasping.gripper import SDF_URL, WSG_50
 from binpick.models.register import proximity_properties
 from binpick.models.resolve import make_parser, resolve_url
 
-WSG_URL = "package://drake_models/wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf"
+WSG_URL = SDF_URL
 SAP_APPROXIMATIONS = ("sap", "lagged", "similar")
 
 
-@dataclass(frozen=True)
-class WsgGeometry:
-    """WSG 50 (with tips) dimensions in G, metres, read off the SDF.
-
-    pad_center_y: y_G of the fingertip pad centre (the grasp point).
-    tip_y: y_G of the end of the fingers.
-    pad_inset: |x_G| of a pad's inner face when its joint is at q = 0.
-    max_opening: q at the joint's open limit.
-    pad_half_length, pad_half_depth: half extents of a pad along y_G and z_G.
-    palm_half_extents: half extents of the palm's collision box in G.
-    """
-
-    pad_center_y: float = 0.108133
-    tip_y: float = 0.118133
-    pad_inset: float = 0.0025
-    max_opening: float = 0.055
-    pad_half_length: float = 0.01
-    pad_half_depth: float = 0.01
-    palm_half_extents: tuple[float, float, float] = (0.073, 0.03625, 0.025)
-
-    @property
-    def min_width(self) -> float:
-        """m, pad-to-pad width with the fingers closed."""
-        return 2.0 * self.pad_inset
-
-    @property
-    def max_width(self) -> float:
-        """m, pad-to-pad width with the fingers open."""
-        return 2.0 * (self.pad_inset + self.max_opening)
-
-    @property
-    def reach(self) -> float:
-        """m, radius about G's origin of a sphere holding the whole (open) gripper."""
-        x, y, z = self.palm_half_extents
-        return float(np.linalg.norm([x, max(y, self.tip_y), z]))
-
-    def corners_G(self) -> np.ndarray:
-        """(8, 3) corners of a box in G holding the whole open gripper, m."""
-        x, y, z = self.palm_half_extents
-        return np.array(np.meshgrid([-x, x], [-y, self.tip_y], [-z, z],
-                                    indexing="ij")).reshape(3, -1).T
-
-    def lowest_point_offset(self, R_WG: RotationMatrix) -> float:
-        """m, z in W of the open gripper's lowest point relative to G's origin, for
-        orientation ``R_WG`` (negative: below the origin)."""
-        return float((R_WG.matrix() @ self.corners_G().T)[2].min())
-
-    def width(self, q_open: float | np.ndarray) -> float | np.ndarray:
-        """Pad-to-pad width (m) for finger-joint opening ``q_open`` (m)."""
-        return 2.0 * (self.pad_inset + np.asarray(q_open))
-
-
-WSG = WsgGeometry()
+# The one WSG 50 geometry, shared with the grasp planner.
+WSG = WSG_50
 
 
 @dataclass(frozen=True)
