@@ -33,6 +33,9 @@ def add_parsers(sub) -> None:
                     "Exit status 0: grasp found; 1: no_grasp or empty cloud; 2: error.")
     p.add_argument("--scene", required=True, help="SceneState file written by `binpick scene`")
     add_scenario_options(p)
+    p.add_argument("--cloud", choices=("cameras", "synthetic"), default="cameras",
+                   help="cameras: the scene rendered by the perception rig (default); "
+                        "synthetic: points sampled on the objects' shapes")
     p.add_argument("--points", type=_positive_int, default=5000,
                    help="points in the synthetic cloud (default 5000)")
     p.add_argument("--sampler", dest="samplers", action="append", choices=SAMPLERS,
@@ -64,10 +67,22 @@ def run(args: argparse.Namespace) -> int:
                  if v is not None}
     config = dataclasses.replace(scenario.grasp, **overrides).validate()
     bins = station_bins(state.scenario.scene.bin)
-    cloud = sample_scene_cloud(state, np.random.default_rng([seed, STREAM_CLOUD]), args.points)
-    result = plan_grasp(cloud, config, np.random.default_rng([seed, STREAM_SAMPLERS]), bins=bins)
+    if args.cloud == "cameras":
+        from binpick.experiments.clutter import camera_obstacles
+        from binpick.perception.pipeline import perceive
 
-    _say(f"cloud: {len(cloud)} points (synthetic, from the scene's object shapes)")
+        cloud = perceive(state, scenario=scenario).cloud
+        obstacles = camera_obstacles(scenario)
+        source = "from the cameras"
+    else:
+        cloud = sample_scene_cloud(state, np.random.default_rng([seed, STREAM_CLOUD]),
+                                   args.points)
+        obstacles = []
+        source = "synthetic, from the scene's object shapes"
+    result = plan_grasp(cloud, config, np.random.default_rng([seed, STREAM_SAMPLERS]), bins=bins,
+                        obstacles=obstacles)
+
+    _say(f"cloud: {len(cloud)} points ({source})")
     for name, (n, finite) in result.counts.items():
         _say(f"  {name:10s} {n:6d} candidates, {finite:6d} finite")
     _say(f"status: {result.status}; scored in {1e3 * result.timings.get('score', 0):.1f} ms; "
