@@ -38,6 +38,9 @@ WORLD_RADIUS = 5.0
 # Lever arm (m) that turns angular speed into a comparable surface speed.
 ROTATION_LEVER = 0.05
 
+# N per metre of drawn contact-force arrow: a 0.4 kg box's weight draws as 8 cm.
+CONTACT_ARROW_SCALE = 50.0
+
 ProgressFn = Callable[[float, float], None]
 
 
@@ -89,10 +92,11 @@ def build_scene_plant(scenario: Scenario, objects: list[ObjectSpec], *, meshcat=
     plant.Finalize()
     if meshcat is not None:
         from binpick.contact.visualize import add_contact_visualizer
-        from binpick.viz.meshcat import add_visualizer
+        from binpick.viz.meshcat import add_visualizer, look_into_bin
 
         add_visualizer(builder, scene_graph, meshcat)
-        add_contact_visualizer(builder, plant, meshcat)
+        add_contact_visualizer(builder, plant, meshcat, newtons_per_meter=CONTACT_ARROW_SCALE)
+        look_into_bin(meshcat, bins[spec.bin_index])
     return ScenePlant(builder.Build(), plant, scene_graph, bins, bodies, joints)
 
 

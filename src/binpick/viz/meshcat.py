@@ -17,6 +17,14 @@ def make_meshcat(host: str = DEFAULT_HOST, port: int | None = None) -> Meshcat:
     return Meshcat(MeshcatParams(host=host, port=port, show_stats_plot=False))
 
 
+def look_into_bin(meshcat: Meshcat, bin_) -> None:
+    """Point the Meshcat camera into ``bin_`` (a BinGeometry) from above and to one side."""
+    import numpy as np
+
+    target = np.array(bin_.p_WB) + np.array([0.0, 0.0, 0.1])
+    meshcat.SetCameraPose(target + np.array([0.55, 0.45, 0.6]), target)
+
+
 def add_visualizer(builder, scene_graph, meshcat: Meshcat) -> MeshcatVisualizer:
     """Illustration-role visualizer on ``meshcat``; recordable."""
     return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
