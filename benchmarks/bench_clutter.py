@@ -63,6 +63,8 @@ def main() -> None:
     p.add_argument("--rounds-10", type=int, default=20, help="rounds of 10-object piles")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--samplers", nargs="+", default=list(SAMPLERS), choices=list(SAMPLERS))
+    p.add_argument("--samplers-10", nargs="+", default=["all three"], choices=list(SAMPLERS),
+                   help="samplers run on 10-object piles")
     p.add_argument("--quick", action="store_true", help="4 and 2 rounds")
     args = p.parse_args()
     if args.quick:
@@ -71,7 +73,7 @@ def main() -> None:
                for name in args.samplers]
     if args.rounds_10:
         results += [run_one(name, SAMPLERS[name], 10, args.rounds_10, args.workers)
-                    for name in args.samplers]
+                    for name in args.samplers_10]
     base = load_scenario("clutter_bench")
     meta = {"set": base.scene.objects.set, "seed": base.seed, "date": time.strftime("%Y-%m-%d")}
     RESULTS.mkdir(parents=True, exist_ok=True)

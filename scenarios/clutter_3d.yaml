@@ -10,6 +10,6 @@ scene:
   planar: false
   bin_index: 0
 physics:
-  time_step: 0.004
+  time_step: 0.002
   contact_model: hydroelastic_with_fallback
   discrete_contact_approximation: sap

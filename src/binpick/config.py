@@ -46,7 +46,7 @@ class PhysicsSpec:
     masses: kg, per object name, overriding the library mass.
     """
 
-    time_step: float = 4e-3
+    time_step: float = 2e-3
     contact_model: ContactModel = "hydroelastic_with_fallback"
     discrete_contact_approximation: ContactApproximation = "sap"
     static_friction: float = 0.9
