@@ -23,8 +23,11 @@ test: $(BIN)/binpick
 test-all: $(BIN)/binpick
 	$(BIN)/python -m pytest -n 2 -q -m ""
 
+# Every benchmark (tens of minutes on 2 cores), then the README's tables.
 bench: $(BIN)/binpick
-	$(BIN)/python benchmarks/run_all.py
+	for b in scene perception grasp gripper contact clutter; do \
+		$(BIN)/python benchmarks/bench_$$b.py || exit 1; done
+	$(BIN)/python benchmarks/update_readme.py
 
 lint: $(BIN)/binpick
 	$(BIN)/ruff check src tests benchmarks

@@ -1,0 +1,33 @@
+"""Copy the latest benchmark tables (benchmarks/results/*.md) into README.md.
+
+The README marks each quoted table with ``<!-- NAME-table -->`` and
+``<!-- /NAME-table -->``; everything between is replaced by results/NAME.md.
+
+    python benchmarks/update_readme.py
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    for name in re.findall(r"<!-- ([a-z_]+)-table -->", text):
+        source = ROOT / "benchmarks" / "results" / f"{name}.md"
+        if not source.exists():
+            print(f"{name}: no {source.relative_to(ROOT)} yet; left as is")
+            continue
+        body = source.read_text().strip()
+        text = re.sub(rf"(<!-- {name}-table -->\n).*?(\n<!-- /{name}-table -->)",
+                      lambda m, body=body: m.group(1) + body + m.group(2), text, flags=re.S)
+        print(f"{name}: quoted {source.relative_to(ROOT)}")
+    readme.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
