@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from pathlib import Path
 
@@ -34,6 +33,7 @@ from binpick.contact.drake_equilibrium import (
     sphere_scenario,
     verify_equilibrium,
 )
+from binpick.experiments.stats import wilson_interval as wilson
 from binpick.scene.drop import generate
 
 OUT = Path(__file__).resolve().parent / "results"
@@ -41,14 +41,6 @@ STAY_PUT = 5e-3  # m: a pile "stays put" if no sphere moves more than this in DR
 DRIFT_TIME = 1.0  # s
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (max(0.0, c - h), min(1.0, c + h))
 
 
 def _quat(R):

@@ -35,6 +35,7 @@ os.environ.setdefault("BINPICK_DRAKE_MODELS", str(HERE.parents[1] / "shared" / "
 
 from baseline_grasp import SceneGraphScorer  # noqa: E402
 from binpick.config import BinSpec  # noqa: E402
+from binpick.experiments.stats import wilson_interval as wilson  # noqa: E402
 from binpick.grasping import samplers as S  # noqa: E402
 from binpick.grasping.cost import REASONS, GraspScene  # noqa: E402
 from binpick.grasping.scoring import plan_grasp, score_candidates  # noqa: E402
@@ -46,14 +47,6 @@ from binpick.perception.cloud import ProcessedCloud  # noqa: E402
 N_POINTS = 5000
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (max(0.0, c - h), min(1.0, c + h))
 
 
 def make_cloud(seed: int) -> tuple[ProcessedCloud, tuple]:

@@ -33,6 +33,7 @@ from pydrake.systems.analysis import Simulator
 
 from binpick.config import ObjectSelection, load_scenario
 from binpick.experiments.grasp_trial import GraspStatus, run_grasp_trial
+from binpick.experiments.stats import wilson_interval as wilson
 from binpick.models.bins import station_bins
 from binpick.models.objects import NAMES, ObjectSpec, Shape
 from binpick.scene.drop import build_scene_plant, generate
@@ -50,14 +51,6 @@ GRID = 0.004  # m, spacing of the points sampling each object's volume
 YAWS = 72  # closing directions tried, over 180 degrees
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval for k successes out of n trials."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 # ------------------------------------------------------------------ oracle

@@ -26,6 +26,17 @@ from binpick.contact.spatial import shift, wrench_of_force
 from binpick.errors import ScenarioError
 
 
+def check_points_and_normals(p: np.ndarray, n: np.ndarray) -> None:
+    """Raise ScenarioError unless contact points p and normals n (N, 3) are finite and
+    every normal has unit length."""
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(n))):
+        raise ScenarioError("contact points or normals are not finite")
+    norms = np.linalg.norm(n, axis=1)
+    bad = np.flatnonzero(np.abs(norms - 1.0) > TOL.unit_normal)
+    if bad.size:
+        raise ScenarioError(f"contact normal {int(bad[0])} has length {norms[bad[0]]:.6g}; "
+                            "expected a unit vector")
+
 @dataclass(frozen=True)
 class ContactTolerances:
     """Input-checking tolerances (dimensionless or metres, as named)."""
@@ -60,13 +71,7 @@ class ContactSet:
             raise ScenarioError(f"p_FC has shape {p.shape}; expected (N, 3)")
         if n.shape != p.shape:
             raise ScenarioError(f"n_F has shape {n.shape}; expected {p.shape} like p_FC")
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(n))):
-            raise ScenarioError("contact points or normals are not finite")
-        norms = np.linalg.norm(n, axis=1)
-        bad = np.flatnonzero(np.abs(norms - 1.0) > TOL.unit_normal)
-        if bad.size:
-            raise ScenarioError(f"contact normal {int(bad[0])} has length {norms[bad[0]]:.6g}; "
-                                "expected a unit vector")
+        check_points_and_normals(p, n)
         mu = _per_contact("mu", self.mu, len(p))
         torsion = _per_contact("torsion", 0.0 if self.torsion is None else self.torsion, len(p))
         if len(p) > 1:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from binpick.contact.cones import TOL, _per_contact
+from binpick.contact.cones import TOL, _per_contact, check_points_and_normals
 from binpick.contact.forces import CONES, ForceSolution, balance_matrix, solve_contact_forces
 from binpick.contact.results import SolveStatus
 from binpick.contact.spatial import STANDARD_GRAVITY
@@ -74,13 +74,7 @@ class Contacts:
         if p.shape != (N, 3) or n.shape != (N, 3) or a.shape != (N,) or b.shape != (N,):
             raise ScenarioError(f"contacts: p_WC {p.shape}, n_W {n.shape}, body_a {a.shape}, "
                                 f"body_b {b.shape}; expected (N, 3), (N, 3), (N,), (N,)")
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(n))):
-            raise ScenarioError("contact points or normals are not finite")
-        norms = np.linalg.norm(n, axis=1)
-        bad = np.flatnonzero(np.abs(norms - 1.0) > TOL.unit_normal)
-        if bad.size:
-            raise ScenarioError(f"contact normal {int(bad[0])} has length {norms[bad[0]]:.6g}; "
-                                "expected a unit vector")
+        check_points_and_normals(p, n)
         if np.any(a == b):
             raise ScenarioError(f"contact {int(np.flatnonzero(a == b)[0])} joins a body to "
                                 "itself; expected two different bodies")

@@ -66,17 +66,8 @@ class GraspStatus(enum.StrEnum):
     BLEW_UP = "blew_up"
 
 
-@dataclass(frozen=True)
-class TrialTimings:
-    """Wall-clock seconds to build and to simulate, and simulated seconds."""
-
-    build_wall: float = 0.0
-    simulate_wall: float = 0.0
-    sim_time: float = 0.0
-
-    @property
-    def total_wall(self) -> float:
-        return self.build_wall + self.simulate_wall
+# A trial's timings have a scene's fields: build and simulate wall, simulated seconds.
+TrialTimings = SceneTimings
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,12 @@ def wilson(successes: int, trials: int, z: float = Z95) -> Rate:
     return Rate(successes, trials, max(0.0, centre - half), min(1.0, centre + half))
 
 
+def wilson_interval(successes: int, trials: int) -> tuple[float, float]:
+    """(low, high) of the Wilson 95% interval; (0, 1) for no trials."""
+    r = wilson(successes, trials)
+    return (r.low, r.high)
+
+
 def percentile(values, q: float) -> float:
     """The q-th percentile (0-100) of ``values``; NaN when empty."""
     values = np.asarray(list(values), dtype=float)
