@@ -135,3 +135,18 @@ def test_bench_cli_rejects_bad_arguments(capsys):
     with pytest.raises(SystemExit):
         main(["bench", "--rounds", "0"])
     assert "positive" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_ray_executor_gives_the_local_table(uninterrupted, tmp_path):
+    pytest.importorskip("ray")
+    _, settings, _, table = uninterrupted
+    run_rounds(settings, tmp_path, run_round, workers=2, executor="ray")
+    timing = ["perceive_wall_s", "select_wall_s", "execute_wall_s"]
+    assert dataset.consolidate(tmp_path).drop_columns(timing).equals(table.drop_columns(timing))
+
+
+def test_unknown_executor_is_refused(tmp_path):
+    settings = RunSettings(to_dict(_scenario()), rounds=1, sampler="all")
+    with pytest.raises(ScenarioError, match="executor='dask'"):
+        run_rounds(settings, tmp_path, run_round, executor="dask")

@@ -26,7 +26,10 @@ def add_parsers(sub) -> None:
                    help="object set (ycb, primitives, all) or one object name")
     p.add_argument("--sampler", choices=SAMPLERS + ("all",), default=None,
                    help="grasp sampler (default: the scenario's grasp.samplers)")
-    p.add_argument("--workers", type=_positive_int, default=2, help="local worker processes")
+    p.add_argument("--workers", type=_positive_int, default=2,
+                   help="rounds run at once (local processes, or Ray tasks)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local process pool (default) or a Ray cluster (the [ray] extra)")
     p.add_argument("--out", default="results/bench", help="results folder")
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
     p.set_defaults(func=run)
@@ -61,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         rounds = run_rounds(settings, out, run_round, workers=args.workers,
-                            resume=args.resume, progress=progress)
+                            resume=args.resume, progress=progress, executor=args.executor)
     finally:
         bar.close()
     table = dataset.consolidate(out)

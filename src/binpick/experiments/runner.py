@@ -77,18 +77,27 @@ def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, 
     return {}
 
 
+EXECUTORS = ("local", "ray")
+
+
 def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: int = 1,
-               resume: bool = False, progress: ProgressFn | None = None) -> list[dict]:
+               resume: bool = False, progress: ProgressFn | None = None,
+               executor: str = "local") -> list[dict]:
     """Run every round not yet finished; returns all round summaries in order.
 
     round_fn(scenario_dict, round_index, out) runs one round, writing its attempt
     parts and marker itself, and returns the round summary. It must be a
     module-level function (it is sent to worker processes).
     progress(done, total, summary) is called as each round finishes.
+    executor: "local" (a process pool on this machine) or "ray" (the optional
+    ``ray`` extra: rounds become Ray tasks on the cluster ``ray.init()`` finds;
+    ``out`` must then be a folder every node can write).
     """
     settings.validate()
     if workers <= 0:
         raise ScenarioError(f"workers={workers}; expected a positive number of workers")
+    if executor not in EXECUTORS:
+        raise ScenarioError(f"executor={executor!r}; expected one of {', '.join(EXECUTORS)}")
     out = Path(out)
     summaries = prepare_folder(out, settings, resume)
     todo = [r for r in range(settings.rounds) if r not in summaries]
@@ -96,7 +105,12 @@ def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: 
     if progress is not None:
         for s in sorted(summaries):
             progress(len(summaries), total, summaries[s])
-    if workers == 1 or len(todo) <= 1:
+    if executor == "ray":
+        for r, summary in _ray_map(round_fn, settings.scenario, todo, out, workers):
+            summaries[r] = summary
+            if progress is not None:
+                progress(len(summaries), total, summary)
+    elif workers == 1 or len(todo) <= 1:
         for r in todo:
             summaries[r] = round_fn(settings.scenario, r, out)
             if progress is not None:
@@ -114,3 +128,24 @@ def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: 
                     if progress is not None:
                         progress(len(summaries), total, summaries[r])
     return [summaries[r] for r in range(settings.rounds)]
+
+
+def _ray_map(round_fn: RoundFn, scenario: dict, todo: list[int], out: Path, workers: int):
+    """Yield (round, summary) as Ray finishes them, at most ``workers`` at a time."""
+    try:
+        import ray
+    except ImportError:
+        raise ScenarioError("executor='ray' needs the optional extra: pip install "
+                            "'binpick[ray]'") from None
+    if not ray.is_initialized():
+        ray.init(log_to_driver=False)
+    remote = ray.remote(round_fn)
+    pending: dict = {}
+    queue = list(todo)
+    while queue or pending:
+        while queue and len(pending) < workers:
+            r = queue.pop(0)
+            pending[remote.remote(scenario, r, out)] = r
+        done, _ = ray.wait(list(pending), num_returns=1)
+        for ref in done:
+            yield pending.pop(ref), ray.get(ref)
