@@ -165,7 +165,8 @@ def test_collision_margin_inflates_the_boxes():
     outer = WSG_50.finger_inner_x(CFG.opening) + WSG_50.finger_size[0]
     neighbour = box_grid_cloud((0.02, 0.06, 0.06), center=(outer + 0.002 + 0.01, 0.0, 0.0))
     both = merge(target, neighbour)
-    assert np.isfinite(score(top_down((0, 0, 0)), both).total[0])
+    thin = dataclasses.replace(CFG, collision_margin=0.0)
+    assert np.isfinite(score(top_down((0, 0, 0)), both, config=thin).total[0])
     fat = dataclasses.replace(CFG, collision_margin=0.004)
     assert score(top_down((0, 0, 0)), both, config=fat).reason[0] == C.CLOUD_COLLISION
 

@@ -75,7 +75,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     bins = _bins(scenario)
     obstacles = camera_obstacles(scenario)
     max_attempts = math.ceil(bench.max_attempts_per_object * max(len(state), 1))
-    failures = 0
+    failures, failed = 0, []  # failed: grasps that failed since the last success
     while True:
         if len(state) == 0:
             summary["stop"] = "empty"
@@ -106,22 +106,30 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         if not plan.ok:
             summary["stop"] = f"no_grasp ({plan.status})"
             break
-        X_WG = plan.best_X_WG
-        terms = {name: float(getattr(plan.top, name)[0]) for name in COST_TERMS}
+        k = _first_untried(plan.top.X_WG, failed, scenario.grasp)
+        if k is None:
+            summary["stop"] = "no_grasp (only failed grasps left)"
+            break
+        X_WG = plan.top.X_WG[k]
+        terms = {name: float(getattr(plan.top, name)[k]) for name in COST_TERMS}
         outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms)
         t_done = time.perf_counter()
-        row = _row(scenario, round_index, attempt, state, X_WG, float(plan.top.total[0]), terms,
+        row = _row(scenario, round_index, attempt, state, X_WG, float(plan.top.total[k]), terms,
                    str(outcome.status), outcome.reason, outcome.lifted, outcome.width_at_close,
                    t_select - t_perceive, t_execute - t_select, t_done - t_execute,
                    outcome.timings.sim_time,
                    cloud_in_gripper(cloud.xyz, cloud.normals, X_WG))
-        row["sampler"] = str(plan.top_sampler[0])
+        row["sampler"] = str(plan.top_sampler[k])
         dataset.write_attempt(out, row)
         summary["attempts"] += 1
         summary["successes"] = summary.get("successes", 0) + (row["outcome"] == "success")
         if row["outcome"] in REMOVED_OUTCOMES:
             summary["removed"] += len(outcome.lifted)
-        failures = 0 if row["outcome"] == "success" else failures + 1
+        if row["outcome"] == "success":
+            failures, failed = 0, []
+        else:
+            failures += 1
+            failed.append(X_WG)
         state = remove_lifted(state, outcome, drop_outside=True)
         if outcome.status == "blew_up":
             summary["stop"] = "blew_up"
@@ -130,6 +138,21 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     summary["objects_left"] = len(state)
     dataset.write_round_marker(out, round_index, summary)
     return summary
+
+
+def _first_untried(X_top: np.ndarray, failed: list[np.ndarray], config) -> int | None:
+    """Index of the best of the top-K grasps that is no near-duplicate of a failed one.
+
+    A failed grasp often leaves the pile as it was, so planning again would pick
+    it again; like a person, the loop tries its next-best idea instead.
+    """
+    from binpick.grasping.scoring import pose_distance
+
+    for k in range(len(X_top)):
+        if not any(pose_distance(X_top[k:k + 1], X_f, config.dedup_rot_scale)[0]
+                   < config.dedup_distance for X_f in failed):
+            return k
+    return None
 
 
 def camera_obstacles(scenario: Scenario):

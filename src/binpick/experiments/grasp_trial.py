@@ -130,6 +130,7 @@ class GraspMotion:
     base: PiecewisePolynomial
     opening: PiecewisePolynomial
     R_WN: RotationMatrix
+    q_open: float = WSG.max_opening
 
     @property
     def duration(self) -> float:
@@ -146,10 +147,12 @@ class GraspMotion:
 
 
 def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: float,
-                rig: GripperRig) -> GraspMotion:
+                rig: GripperRig, q_open: float = WSG.max_opening) -> GraspMotion:
     """The commanded trajectories for grasp pose ``X_WG``.
 
     clear_height: m, z in W that the gripper's lowest point must clear at the start.
+    q_open: m, per-finger opening while approaching: the planner's opening / 2, so
+        the fingers are where the planner checked them for collisions.
     Each move is a cubic with zero end velocities, timed so its peak speed is
     the spec's speed (1.5x the mean speed).
     """
@@ -177,7 +180,7 @@ def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: fl
     add("descend", X_pre, move_time(z_start - X_pre.translation()[2], ex.move_speed))
     add("approach", X_WG, move_time(ex.pregrasp_distance, ex.approach_speed))
     overclose = rig.gains.finger_overclose
-    close_ramp = (WSG.max_opening + overclose) / ex.closing_speed
+    close_ramp = (q_open + overclose) / ex.closing_speed
     add("close", X_WG, close_ramp + ex.close_settle_time)
     add("lift", X_lift, move_time(ex.lift_height, ex.lift_speed))
     add("hold", X_lift, max(ex.hold_time, ex.check_period))
@@ -198,8 +201,8 @@ def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: fl
     t_close = phases[2][1]
     opening = PiecewisePolynomial.FirstOrderHold(
         [0.0, t_close, t_close + close_ramp, knots_t[-1] + 1.0],
-        np.array([[WSG.max_opening, WSG.max_opening, -overclose, -overclose]]))
-    return GraspMotion(X_start, X_pre, X_WG, X_lift, tuple(phases), base, opening, R)
+        np.array([[q_open, q_open, -overclose, -overclose]]))
+    return GraspMotion(X_start, X_pre, X_WG, X_lift, tuple(phases), base, opening, R, q_open)
 
 
 def _shake_samples(q_hold: np.ndarray, t0: float, ex: ExecutionSpec):
@@ -256,7 +259,8 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
     rim_z = target.p_WB[2] + target.rim_height
     clear_height = max(rim_z, _pile_top(state, X_WG, execution.pregrasp_distance)) \
         + execution.start_clearance
-    motion = plan_motion(X_WG, execution, clear_height, rig)
+    q_open = min(0.5 * scenario.grasp.opening, WSG.max_opening)
+    motion = plan_motion(X_WG, execution, clear_height, rig, q_open)
     commander = connect_rig(builder, rig, motion.base, motion.opening)
     if meshcat is not None:
         from binpick.viz.meshcat import add_visualizer
@@ -270,7 +274,7 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
         plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
     rig.set_nominal_orientation(plant_context, motion.R_WN)
     rig.set_base_positions(plant_context, motion.base.value(0.0)[:, 0])
-    rig.set_opening(plant_context, WSG.max_opening)
+    rig.set_opening(plant_context, motion.q_open)
     simulator.Initialize()
     if meshcat is not None:
         from binpick.viz.meshcat import start_recording
@@ -347,7 +351,8 @@ def _simulate(simulator: Simulator, plant_context, motion: GraspMotion, commande
             close_checked = True
             if monitor.record_close(plant_context):
                 # Closed on nothing and touching nothing: nothing can be lifted.
-                return _Verdict(GraspStatus.MISS, "the fingers closed on nothing", phase, t)
+                # The verdict belongs to the close, even if this check fell just after it.
+                return _Verdict(GraspStatus.MISS, "the fingers closed on nothing", "close", t)
         if phase in _LIFT_PHASES:
             monitor.track_lift(plant_context)
     return _Verdict(None, "", motion.phases[-1][0], t)

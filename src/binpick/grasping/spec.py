@@ -22,7 +22,8 @@ class GraspConfig:
     opening: m, finger separation command used while approaching (<= the gripper's maximum).
     pregrasp_distance: m, back-off along -y of G for the pre-grasp pose, which must be free.
     min_points: fewest cloud points between the fingers for a finite cost.
-    collision_margin: m, inflates every gripper box in the collision tests.
+    collision_margin: m, inflates every gripper box in the collision tests: room for the
+        rig's tracking error and for surfaces the cameras saw a little off.
     samplers: which samplers ``plan_grasp`` runs, by name (antipodal, raycast, curvature).
     max_approach_angle: rad, samplers drop hands whose approach (G's y) is farther than this
         from straight down (-z of W), as grasp pose detection filters approach directions;
@@ -52,7 +53,7 @@ class GraspConfig:
     opening: float = 0.107
     pregrasp_distance: float = 0.08
     min_points: int = 1
-    collision_margin: float = 0.0
+    collision_margin: float = 0.004
     samplers: tuple[str, ...] = SAMPLERS
     max_approach_angle: float = math.radians(75.0)
     antipodal_samples: int = 100
