@@ -27,7 +27,7 @@ def add_parsers(sub) -> None:
 
 def _say(*parts, **kwargs) -> None:
     """CLI output (this module is the command line, so it prints)."""
-    print(*parts, **kwargs)  # noqa: T201
+    print(*parts, **kwargs)
 
 
 def _perceive(args: argparse.Namespace) -> int:
