@@ -47,6 +47,15 @@ def run_one(label: str, samplers: tuple[str, ...], objects: int, rounds: int,
     return summary
 
 
+def _merge_with_saved(results: list[dict]) -> list[dict]:
+    """This run's rows replace saved rows of the same sampler and pile size; others stay."""
+    saved_file = RESULTS / "clutter.json"
+    saved = json.loads(saved_file.read_text())["runs"] if saved_file.exists() else []
+    key = lambda r: (r["objects_per_pile"], list(SAMPLERS).index(r["label"]))  # noqa: E731
+    fresh = {key(r) for r in results}
+    return sorted([r for r in saved if key(r) not in fresh] + results, key=key)
+
+
 def markdown(results: list[dict], meta: dict) -> str:
     lines = [f"Clutter removal, `clutter_bench` ({meta['set']} set, bin 0, floating WSG 50), "
              f"seed {meta['seed']}, {meta['date']}. GSR = successful grasps / attempts; "
@@ -76,6 +85,7 @@ def main() -> None:
                     for name in args.samplers_10]
     base = load_scenario("clutter_bench")
     meta = {"set": base.scene.objects.set, "seed": base.seed, "date": time.strftime("%Y-%m-%d")}
+    results = _merge_with_saved(results)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "clutter.json").write_text(json.dumps({"meta": meta, "runs": results}, indent=1))
     (RESULTS / "clutter.md").write_text(markdown(results, meta))
