@@ -10,6 +10,7 @@ from binpick.contact.antipodal_analytic import (
     find_antipodal_pairs,
     gear,
     sample_boundary,
+    superellipsoid,
 )
 from binpick.contact.model_grasp import (
     STATUS_MISS,
@@ -107,3 +108,26 @@ def test_gear_widest_pair_is_tip_to_tip_and_cloud_pairs_are_no_wider():
     assert len(pairs) > 0
     widths = np.linalg.norm(xyz[pairs[:, 0]] - xyz[pairs[:, 1]], axis=1)
     assert widths.max() <= max(p.width for p in res.pairs) + 1e-3
+
+
+def test_ellipsoid_superellipsoid_pairs_lie_along_its_three_axes():
+    a, b, c = 0.05, 0.035, 0.025
+    res = find_antipodal_pairs(superellipsoid(a, b, c, 1), starts=12)  # n = 1: an ellipsoid
+    assert [p.kind for p in res.pairs] == ["maximum", "saddle", "saddle"]
+    np.testing.assert_allclose([p.width for p in res.pairs], [2 * a, 2 * b, 2 * c], atol=1e-7)
+    for axis, (pair, half) in enumerate(zip(res.pairs, (a, b, c))):
+        expected = np.zeros(3)
+        expected[axis] = half
+        np.testing.assert_allclose(np.abs(pair.p1), expected, atol=1e-7)
+        np.testing.assert_allclose(pair.p1, -pair.p2, atol=1e-7)
+
+
+def test_boxy_superellipsoid_diameter_is_its_farthest_boundary_point_pair():
+    shape = superellipsoid(0.05, 0.035, 0.025, 2)
+    res = find_antipodal_pairs(shape, starts=12)
+    widest = res.pairs[0]
+    assert widest.kind == "maximum" and widest.width > 2 * 0.05 + 1e-3  # a diagonal, not an axis
+    xyz, _ = sample_boundary(shape, 4000, np.random.default_rng(1))
+    assert np.isclose(widest.width, 2 * np.linalg.norm(xyz, axis=1).max(), atol=1e-3)
+    with pytest.raises(ScenarioError, match="n="):
+        superellipsoid(0.05, 0.035, 0.025, 0)
