@@ -1,5 +1,7 @@
 """Contact benchmarks: StaticEquilibriumProblem vs drop-and-settle on the same sphere piles,
-force-closure LP backends, and analytic antipodal pairs vs a cloud sampler.
+force-closure LP backends, analytic antipodal pairs vs a cloud sampler, the grasp
+planner's samplers checked against the true object model, and the samplers' grasps
+on an ellipsoid vs its analytic antipodal pairs.
 
     PYTHONPATH=src python benchmarks/bench_contact.py [--quick]
 
@@ -14,12 +16,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
 
+from binpick.config import Scenario
 from binpick.contact.antipodal_analytic import (
     cloud_antipodal_pairs,
     ellipse,
     find_antipodal_pairs,
     sample_boundary,
+    superellipsoid,
 )
 from binpick.contact.closure import ferrari_canny, force_closure
 from binpick.contact.cones import ContactSet
@@ -33,15 +38,27 @@ from binpick.contact.drake_equilibrium import (
     sphere_scenario,
     verify_equilibrium,
 )
+from binpick.contact.grasp_check import (
+    PosedObject,
+    check_planned_grasps,
+    nearest_pair,
+    random_grasps,
+    rest_in_bin,
+    summarise_checks,
+)
+from binpick.contact.model_grasp import FingerModel
+from binpick.experiments.spec import ExecutionSpec
 from binpick.experiments.stats import wilson_interval as wilson
+from binpick.grasping.spec import GraspConfig
+from binpick.models.bins import station_bins
+from binpick.models.objects import ObjectSpec, Shape, make_object, solid_inertia
 from binpick.scene.drop import generate
 
 OUT = Path(__file__).resolve().parent / "results"
 STAY_PUT = 5e-3  # m: a pile "stays put" if no sphere moves more than this in DRIFT_TIME
 DRIFT_TIME = 1.0  # s
-
-
-
+CHECK_OBJECTS = ("box", "cylinder", "sphere", "004_sugar_box", "005_tomato_soup_can")
+ELLIPSOID = (0.045, 0.03, 0.022)  # m, semi-axes: widths 0.09, 0.06, 0.044 fit the WSG
 
 def _quat(R):
     from pydrake.math import RotationMatrix
@@ -139,6 +156,74 @@ def antipodal_vs_cloud(points: int, mu: float):
                 frac_within_10mm=float(np.mean(dmin <= 0.01)) if len(pairs) else None)
 
 
+def planned_vs_model(seeds, mus, torsion: float):
+    """Each sampler alone on clouds of known objects resting in bin 0; top-K checked on the
+    model at each mu (the same objects, poses and clouds for every mu and sampler)."""
+    bin0 = station_bins(Scenario().scene.bin)[0]
+    closing_force = ExecutionSpec().closing_force
+    out = {}
+    for mu in mus:
+        fingers = FingerModel(mu=mu, torsion=torsion)
+        checks = []
+        for seed in seeds:
+            for i, name in enumerate(CHECK_OBJECTS):
+                rng = np.random.default_rng([seed, i])
+                obj = rest_in_bin(name, make_object(name, rng), bin0, rng)
+                checks += check_planned_grasps(obj, GraspConfig(), rng, fingers, bins=(bin0,))
+                checks.append(random_grasps(obj, GraspConfig().top_k, rng, fingers))
+        summary = summarise_checks(checks, closing_force)
+        per_object = {
+            (c.object, c.sampler): (sum(g.analysis.force_closure for g in c.grasps),
+                                    len(c.grasps)) for c in checks}
+        objects = {}
+        for (obj_name, sampler), (k, n) in per_object.items():
+            kk, nn = objects.setdefault(obj_name, {}).get(sampler, (0, 0))
+            objects[obj_name][sampler] = (kk + k, nn + n)
+        out[mu] = dict(summary=summary, objects=objects)
+        print(f"planned vs model, mu {mu}: " + "; ".join(
+            f"{s.sampler} closure {s.closure}" for s in summary), flush=True)
+    return out, closing_force
+
+
+def ellipsoid_vs_analytic(seeds, mu: float, torsion: float):
+    """The samplers' top grasps on an ellipsoid cloud vs the ellipsoid's analytic pairs."""
+    a, b, c = ELLIPSOID
+    res = find_antipodal_pairs(superellipsoid(a, b, c, 1), starts=12)
+    shape = Shape("ellipsoid", ELLIPSOID)
+    spec = ObjectSpec("ellipsoid", 0.1, solid_inertia(shape, 0.1), (shape,))
+    fingers = FingerModel(mu=mu, torsion=torsion)
+    rows: dict[str, dict] = {}
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        X = RigidTransform(RollPitchYaw(0.0, 0.0, rng.uniform(-np.pi, np.pi)),
+                           [0.0, 0.0, 0.1]).GetAsMatrix4()
+        pairs_W = np.array([[X[:3, :3] @ p.p1 + X[:3, 3], X[:3, :3] @ p.p2 + X[:3, 3]]
+                            for p in res.pairs])
+        obj = PosedObject("ellipsoid", spec, X)  # in free space, seen from above
+        checks = check_planned_grasps(obj, GraspConfig(), rng, fingers)
+        checks.append(random_grasps(obj, GraspConfig().top_k, rng, fingers))
+        for ch in checks:
+            row = rows.setdefault(ch.sampler, dict(grasps=0, ok=0, closure=0, dist=[], angle=[],
+                                                   nearest=[0] * len(res.pairs)))
+            ok = [g for g in ch.grasps if g.analysis.status == "ok"]
+            row["grasps"] += len(ch.grasps)
+            row["ok"] += len(ok)
+            row["closure"] += sum(g.analysis.force_closure for g in ok)
+            if ok:
+                d, ang, k = nearest_pair(np.array([g.analysis.p_WC for g in ok]), pairs_W)
+                row["dist"] += d.tolist()
+                row["angle"] += ang.tolist()
+                for j in k:
+                    row["nearest"][int(j)] += 1
+    return dict(pairs=[(p.kind, p.width) for p in res.pairs], analytic_time=res.solve_time,
+                analytic_converged=res.converged, analytic_starts=res.starts, mu=mu,
+                rows=rows)
+
+
+def _rate(r) -> str:
+    return f"{r.successes}/{r.trials} [{r.low:.2f}, {r.high:.2f}]"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -148,10 +233,27 @@ def main() -> None:
     summary = summarise(rows)
     speed = closure_speed(20 if args.quick else 100)
     anti = antipodal_vs_cloud(300 if args.quick else 600, 0.2)
+    scenario_mu = Scenario().physics.static_friction
+    torsion = FingerModel().torsion
+    check_seeds = range(2 if args.quick else 10)
+    planned, closing_force = planned_vs_model(check_seeds, (0.5, scenario_mu), torsion)
+    ell_seeds = range(2 if args.quick else 6)
+    ell = ellipsoid_vs_analytic(ell_seeds, 0.5, torsion)
     OUT.mkdir(parents=True, exist_ok=True)
+    planned_json = {
+        str(mu): dict(summary=[dict(s.__dict__, antipodal=s.antipodal.__dict__,
+                                    closure=s.closure.__dict__, holds=s.holds.__dict__)
+                               for s in v["summary"]],
+                      objects={o: {k: list(x) for k, x in d.items()}
+                               for o, d in v["objects"].items()})
+        for mu, v in planned.items()}
     (OUT / "contact.json").write_text(json.dumps(
         dict(piles=rows, summary=summary, closure_speed=speed, antipodal=anti,
-             spheres=3, mu=0.5, drift_time=DRIFT_TIME, stay_put_m=STAY_PUT), indent=2))
+             spheres=3, mu=0.5, drift_time=DRIFT_TIME, stay_put_m=STAY_PUT,
+             planned_vs_model=dict(objects=CHECK_OBJECTS, seeds=len(check_seeds),
+                                   torsion=torsion, closing_force=closing_force,
+                                   by_mu=planned_json),
+             ellipsoid=dict(ell, semi_axes=ELLIPSOID)), indent=2))
     drop, eq = summary
     lines = [
         f"Sphere piles: 3 library spheres, mu 0.5, the station bin; seeds 0..{len(seeds) - 1}.",
@@ -178,6 +280,50 @@ def main() -> None:
                   f" ms, median distance to an analytic pair "
                   f"{anti['median_dist_to_analytic_mm']:.1f} mm, "
                   f"{100 * anti['frac_within_10mm']:.0f}% within 10 mm."]
+    lines += ["", f"Planned grasps checked on the true model: {', '.join(CHECK_OBJECTS)} "
+                  f"(primitives with random sizes) resting on a random face in bin 0, "
+                  f"{len(check_seeds)} seeds each; a {GraspConfig().top_k}-grasp plan per "
+                  f"sampler on a 1500-point cloud with analytic normals (faces to the floor "
+                  f"hidden). Contacts: the closing line through the pads' centre. Soft fingers "
+                  f"(torsion {torsion * 1e3:.0f} mm); 'holds' = the weight is held with no "
+                  f"finger pushing over {closing_force:.0f} N (the rig's closing force). "
+                  f"'random' = uniformly random closing lines within 1 cm of the centre of "
+                  f"mass. mu {scenario_mu} is the scenario's friction.", "",
+              "| sampler | mu | plans (no grasp) | antipodal (n, Wilson 95%) | force closure | "
+              "holds weight | median epsilon | median squeeze N |",
+              "|---|---|---|---|---|---|---|---|"]
+    for mu, v in planned.items():
+        for s in v["summary"]:
+            lines.append(f"| {s.sampler} | {mu} | {s.plans} ({s.no_grasp}) | "
+                         f"{_rate(s.antipodal)} | {_rate(s.closure)} | {_rate(s.holds)} | "
+                         f"{s.median_epsilon:.3f} | {s.median_squeeze:.2f} |")
+    samplers = [s.sampler for s in planned[scenario_mu]["summary"]]
+    lines += ["", f"Force closure by object at mu {scenario_mu} (closed / checked):", "",
+              "| object | " + " | ".join(samplers) + " |",
+              "|---|" + "---|" * len(samplers)]
+    for obj_name, d in planned[scenario_mu]["objects"].items():
+        lines.append(f"| {obj_name} | " + " | ".join(
+            f"{d[smp][0]}/{d[smp][1]}" for smp in samplers) + " |")
+    widths = " / ".join(f"{w * 1e3:.0f}" for _, w in ell["pairs"])
+    lines += ["", f"Ellipsoid, semi-axes {' x '.join(f'{v * 1e3:.0f}' for v in ELLIPSOID)} mm, "
+                  f"in free space at a random yaw ({len(ell_seeds)} seeds): "
+                  f"analytic pairs (widths {widths} mm; "
+                  f"{', '.join(k for k, _ in ell['pairs'])}) from superellipsoid n=1 in "
+                  f"{ell['analytic_time']:.2f} s ({ell['analytic_converged']}/"
+                  f"{ell['analytic_starts']} starts converged). Distance: mean of the two "
+                  f"model contacts' distances to the nearest analytic pair; angle: between the "
+                  f"contact line and that pair's line; closure at mu {ell['mu']}.", "",
+              "| sampler | grasps (contacts found) | median / max distance mm | "
+              f"median / max angle deg | nearest pair ({widths} mm) | force closure |",
+              "|---|---|---|---|---|---|"]
+    for name, r in ell["rows"].items():
+        d, ang = np.array(r["dist"]) * 1e3, np.degrees(r["angle"])
+        lo, hi = wilson(r["closure"], r["grasps"])
+        dist = f"{np.median(d):.1f} / {d.max():.1f}" if len(d) else "n/a"
+        angle = f"{np.median(ang):.1f} / {ang.max():.1f}" if len(ang) else "n/a"
+        lines.append(f"| {name} | {r['grasps']} ({r['ok']}) | {dist} | {angle} | "
+                     f"{' / '.join(map(str, r['nearest']))} | "
+                     f"{r['closure']}/{r['grasps']} [{lo:.2f}, {hi:.2f}] |")
     (OUT / "contact.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
