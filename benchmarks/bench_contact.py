@@ -58,6 +58,7 @@ OUT = Path(__file__).resolve().parent / "results"
 STAY_PUT = 5e-3  # m: a pile "stays put" if no sphere moves more than this in DRIFT_TIME
 DRIFT_TIME = 1.0  # s
 CHECK_OBJECTS = ("box", "cylinder", "sphere", "004_sugar_box", "005_tomato_soup_can")
+NORMAL_NOISE = 0.1  # rad per tangent axis: roughly the error of estimated normals
 ELLIPSOID = (0.045, 0.03, 0.022)  # m, semi-axes: widths 0.09, 0.06, 0.044 fit the WSG
 
 def _quat(R):
@@ -156,31 +157,30 @@ def antipodal_vs_cloud(points: int, mu: float):
                 frac_within_10mm=float(np.mean(dmin <= 0.01)) if len(pairs) else None)
 
 
-def planned_vs_model(seeds, mus, torsion: float):
+def planned_vs_model(seeds, settings, torsion: float):
     """Each sampler alone on clouds of known objects resting in bin 0; top-K checked on the
-    model at each mu (the same objects, poses and clouds for every mu and sampler)."""
+    model for each (mu, normal noise) setting (the same objects and poses every time)."""
     bin0 = station_bins(Scenario().scene.bin)[0]
     closing_force = ExecutionSpec().closing_force
     out = {}
-    for mu in mus:
+    for mu, noise in settings:
         fingers = FingerModel(mu=mu, torsion=torsion)
         checks = []
         for seed in seeds:
             for i, name in enumerate(CHECK_OBJECTS):
                 rng = np.random.default_rng([seed, i])
                 obj = rest_in_bin(name, make_object(name, rng), bin0, rng)
-                checks += check_planned_grasps(obj, GraspConfig(), rng, fingers, bins=(bin0,))
+                checks += check_planned_grasps(obj, GraspConfig(), rng, fingers, bins=(bin0,),
+                                               normal_noise=noise)
                 checks.append(random_grasps(obj, GraspConfig().top_k, rng, fingers))
+        objects: dict[str, dict[str, list[int]]] = {}
+        for c in checks:
+            kn = objects.setdefault(c.object, {}).setdefault(c.sampler, [0, 0])
+            kn[0] += sum(g.analysis.force_closure for g in c.grasps)
+            kn[1] += len(c.grasps)
         summary = summarise_checks(checks, closing_force)
-        per_object = {
-            (c.object, c.sampler): (sum(g.analysis.force_closure for g in c.grasps),
-                                    len(c.grasps)) for c in checks}
-        objects = {}
-        for (obj_name, sampler), (k, n) in per_object.items():
-            kk, nn = objects.setdefault(obj_name, {}).get(sampler, (0, 0))
-            objects[obj_name][sampler] = (kk + k, nn + n)
-        out[mu] = dict(summary=summary, objects=objects)
-        print(f"planned vs model, mu {mu}: " + "; ".join(
+        out[(mu, noise)] = dict(summary=summary, objects=objects)
+        print(f"planned vs model, mu {mu}, normal noise {noise} rad: " + "; ".join(
             f"{s.sampler} closure {s.closure}" for s in summary), flush=True)
     return out, closing_force
 
@@ -236,17 +236,17 @@ def main() -> None:
     scenario_mu = Scenario().physics.static_friction
     torsion = FingerModel().torsion
     check_seeds = range(2 if args.quick else 10)
-    planned, closing_force = planned_vs_model(check_seeds, (0.5, scenario_mu), torsion)
+    settings = ((0.5, 0.0), (scenario_mu, 0.0), (scenario_mu, NORMAL_NOISE))
+    planned, closing_force = planned_vs_model(check_seeds, settings, torsion)
     ell_seeds = range(2 if args.quick else 6)
     ell = ellipsoid_vs_analytic(ell_seeds, 0.5, torsion)
     OUT.mkdir(parents=True, exist_ok=True)
     planned_json = {
-        str(mu): dict(summary=[dict(s.__dict__, antipodal=s.antipodal.__dict__,
-                                    closure=s.closure.__dict__, holds=s.holds.__dict__)
-                               for s in v["summary"]],
-                      objects={o: {k: list(x) for k, x in d.items()}
-                               for o, d in v["objects"].items()})
-        for mu, v in planned.items()}
+        f"mu={mu},normal_noise={noise}": dict(
+            summary=[dict(s.__dict__, antipodal=s.antipodal.__dict__, closure=s.closure.__dict__,
+                          holds=s.holds.__dict__) for s in v["summary"]],
+                      objects=v["objects"])
+        for (mu, noise), v in planned.items()}
     (OUT / "contact.json").write_text(json.dumps(
         dict(piles=rows, summary=summary, closure_speed=speed, antipodal=anti,
              spheres=3, mu=0.5, drift_time=DRIFT_TIME, stay_put_m=STAY_PUT,
@@ -285,23 +285,26 @@ def main() -> None:
                   f"{len(check_seeds)} seeds each; a {GraspConfig().top_k}-grasp plan per "
                   f"sampler on a 1500-point cloud with analytic normals (faces to the floor "
                   f"hidden). Contacts: the closing line through the pads' centre. Soft fingers "
-                  f"(torsion {torsion * 1e3:.0f} mm); 'holds' = the weight is held with no "
-                  f"finger pushing over {closing_force:.0f} N (the rig's closing force). "
+                  f"(torsion {torsion * 1e3:.0f} mm). Normal noise: each cloud normal tilted "
+                  f"by a tangent Gaussian of that many degrees per axis. 'holds' = the weight "
+                  f"is held with no finger pushing over {closing_force:.0f} N (the rig's "
+                  f"closing force). "
                   f"'random' = uniformly random closing lines within 1 cm of the centre of "
                   f"mass. mu {scenario_mu} is the scenario's friction.", "",
-              "| sampler | mu | plans (no grasp) | antipodal (n, Wilson 95%) | force closure | "
-              "holds weight | median epsilon | median squeeze N |",
-              "|---|---|---|---|---|---|---|---|"]
-    for mu, v in planned.items():
+              "| sampler | mu | normal noise deg | plans (no grasp) | antipodal (n, Wilson 95%) "
+              "| force closure | holds weight | median epsilon | median squeeze N |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for (mu, noise), v in planned.items():
         for s in v["summary"]:
-            lines.append(f"| {s.sampler} | {mu} | {s.plans} ({s.no_grasp}) | "
+            noise_deg = f"{np.degrees(noise):.0f}" if s.sampler != "random" else "-"
+            lines.append(f"| {s.sampler} | {mu} | {noise_deg} | {s.plans} ({s.no_grasp}) | "
                          f"{_rate(s.antipodal)} | {_rate(s.closure)} | {_rate(s.holds)} | "
                          f"{s.median_epsilon:.3f} | {s.median_squeeze:.2f} |")
-    samplers = [s.sampler for s in planned[scenario_mu]["summary"]]
+    samplers = [s.sampler for s in planned[(scenario_mu, 0.0)]["summary"]]
     lines += ["", f"Force closure by object at mu {scenario_mu} (closed / checked):", "",
               "| object | " + " | ".join(samplers) + " |",
               "|---|" + "---|" * len(samplers)]
-    for obj_name, d in planned[scenario_mu]["objects"].items():
+    for obj_name, d in planned[(scenario_mu, 0.0)]["objects"].items():
         lines.append(f"| {obj_name} | " + " | ".join(
             f"{d[smp][0]}/{d[smp][1]}" for smp in samplers) + " |")
     widths = " / ".join(f"{w * 1e3:.0f}" for _, w in ell["pairs"])

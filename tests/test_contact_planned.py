@@ -14,6 +14,7 @@ from binpick.contact.grasp_check import (
     rest_in_bin,
     rest_pose,
     summarise_checks,
+    tilt_normals,
 )
 from binpick.contact.model_grasp import FingerModel
 from binpick.errors import ScenarioError
@@ -106,3 +107,15 @@ def test_bad_input_is_rejected():
         check_planned_grasps(obj, GraspConfig(), 0, FingerModel())
     with pytest.raises(ScenarioError, match="count"):
         random_grasps(obj, -1, rng, FingerModel())
+
+
+def test_tilted_normals_stay_unit_and_tilt_by_about_sigma():
+    rng = np.random.default_rng(0)
+    n = np.tile([0.0, 0.0, 1.0], (4000, 1))
+    t = tilt_normals(n, 0.05, rng)
+    np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1.0)
+    tilt = np.arccos(np.clip(t[:, 2], -1, 1))
+    assert np.isclose(tilt.mean(), 0.05 * np.sqrt(np.pi / 2), rtol=0.05)  # Rayleigh mean
+    np.testing.assert_array_equal(tilt_normals(n, 0.0, rng), n)
+    with pytest.raises(ScenarioError, match="normal_noise"):
+        tilt_normals(n, -0.1, rng)

@@ -31,6 +31,7 @@ from binpick.grasping.scoring import plan_grasp
 from binpick.grasping.spec import SAMPLERS, GraspConfig
 from binpick.grasping.synthetic import sample_shapes_cloud, shape_pose
 from binpick.models.objects import ObjectSpec, Shape
+from binpick.perception.cloud import ProcessedCloud
 
 # Resting orientations tried by ``rest_pose``: each primitive axis pointing up in turn.
 _FACES = ((0.0, 0.0, 0.0), (0.5 * math.pi, 0.0, 0.0), (0.0, 0.5 * math.pi, 0.0))
@@ -144,17 +145,30 @@ class GraspCheck:
     grasps: tuple[CheckedGrasp, ...]
 
 
+def tilt_normals(normals: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """(N, 3) unit normals tilted at random: a tangent Gaussian offset of ``sigma`` rad per
+    axis (so the tilt is about Rayleigh(sigma) for small sigma), a stand-in for the error
+    of estimated normals."""
+    if not (math.isfinite(sigma) and sigma >= 0):
+        raise ScenarioError(f"normal_noise={sigma}; expected a finite angle >= 0 (rad)")
+    g = sigma * rng.normal(size=normals.shape)
+    g -= np.einsum("ij,ij->i", g, normals)[:, None] * normals
+    n = normals + g
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
 def check_planned_grasps(obj: PosedObject, config: GraspConfig, rng: np.random.Generator,
                          fingers: FingerModel, *, samplers=SAMPLERS, bins=(),
-                         points: int = 1500, gripper: WsgGeometry = WSG_50,
-                         ) -> list[GraspCheck]:
+                         points: int = 1500, normal_noise: float = 0.0,
+                         gripper: WsgGeometry = WSG_50) -> list[GraspCheck]:
     """Plan with each sampler alone on a cloud of ``obj`` and check its top-K on the model.
 
-    The cloud (about ``points`` points, analytic normals) is sampled once and
-    shared by the samplers; faces turned to the floor and points below
-    ``obj.floor_z`` are dropped, as no camera sees them. bins: BinGeometry
-    obstacles for the planner. fingers: friction and soft-finger torsion used by
-    the analysis. rng: the only source of randomness.
+    The cloud (about ``points`` points, analytic normals, tilted by
+    ``normal_noise`` rad if > 0) is sampled once and shared by the samplers;
+    faces turned to the floor and points below ``obj.floor_z`` are dropped, as
+    no camera sees them. bins: BinGeometry obstacles for the planner. fingers:
+    friction and soft-finger torsion used by the analysis. rng: the only source
+    of randomness.
     """
     if not isinstance(rng, np.random.Generator):
         raise ScenarioError(f"rng is a {type(rng).__name__}; expected numpy.random.Generator")
@@ -163,6 +177,9 @@ def check_planned_grasps(obj: PosedObject, config: GraspConfig, rng: np.random.G
         raise ScenarioError(f"samplers={list(samplers)}; expected names from "
                             f"{', '.join(SAMPLERS)}")
     cloud = sample_shapes_cloud(obj.shapes_W(), rng, points, floor_z=obj.floor_z)
+    if normal_noise and len(cloud.xyz):
+        cloud = ProcessedCloud(cloud.xyz, tilt_normals(cloud.normals, normal_noise, rng),
+                               cloud.curvature)
     out = []
     for sampler in samplers:  # a few planner calls; each is vectorised
         result = plan_grasp(cloud, replace(config, samplers=(sampler,)), rng, bins=bins,
