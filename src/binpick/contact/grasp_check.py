@@ -103,9 +103,11 @@ def rest_in_bin(name: str, spec: ObjectSpec, bin_, rng: np.random.Generator,
 
 
 def contact_frame(X_WG: np.ndarray, gripper: WsgGeometry = WSG_50,
-                  opening: float = 0.107) -> np.ndarray:
-    """(K, 4, 4) X_WC: the gripper poses X_WG (K, 4, 4) moved to the pads' centre C."""
-    lo, hi = gripper.region_G(opening)
+                  opening: float | None = None) -> np.ndarray:
+    """(K, 4, 4) X_WC: the gripper poses X_WG (K, 4, 4) moved to the pads' centre C.
+
+    opening: m, the finger separation command (default GraspConfig's)."""
+    lo, hi = gripper.region_G(GraspConfig().opening if opening is None else opening)
     X_GC = np.eye(4)
     X_GC[1, 3] = 0.5 * (lo[1] + hi[1])
     return np.asarray(X_WG, float) @ X_GC
