@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
+from binpick.perception.normals import PointImage
 from binpick.perception.rig import CameraImage, Intrinsics
-
-_CHUNK = 8192
 
 
 @dataclass(frozen=True)
@@ -57,13 +57,74 @@ def depth_to_points_C(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     return np.stack([rx[None, :] * z, ry[:, None] * z, z], axis=-1)
 
 
-def pixels_to_points_C(depth: np.ndarray, pixels: np.ndarray,
-                       intrinsics: Intrinsics) -> np.ndarray:
-    """(N, 3) points in C of the flat pixel indices ``pixels`` of ``depth`` (H, W)."""
-    rows, cols = np.divmod(pixels, intrinsics.width)
+def point_image_C(depth: np.ndarray, valid: np.ndarray, intrinsics: Intrinsics) -> PointImage:
+    """The organised cloud in C of ``depth`` (H, W) m; invalid pixels become C's origin."""
+    z = np.where(valid, np.asarray(depth, dtype=np.float64), 0.0)
     rx, ry = pixel_rays(intrinsics)
-    z = np.asarray(depth, dtype=np.float64).reshape(-1)[pixels]
-    return np.stack([rx[cols] * z, ry[rows] * z, z], axis=1)
+    P = np.stack([rx[None, :] * z, ry[:, None] * z, z])
+    return PointImage(z, np.asarray(valid, bool), P, intrinsics, np.eye(4))
+
+
+@lru_cache(maxsize=8)
+def _rays_W(intrinsics: Intrinsics, R_WC: bytes) -> np.ndarray:
+    """(3, H, W) each pixel's ray direction in W, scaled to unit depth (z = 1 in C)."""
+    R = np.frombuffer(R_WC).reshape(3, 3)
+    rx, ry = pixel_rays(intrinsics)
+    d = np.empty((3, intrinsics.height, intrinsics.width))
+    for i in range(3):
+        d[i] = R[i, 0] * rx[None, :] + R[i, 1] * ry[:, None] + R[i, 2]
+    d.flags.writeable = False
+    return d
+
+
+def ray_directions_W(intrinsics: Intrinsics, X_WC: np.ndarray) -> np.ndarray:
+    """(3, H, W) read-only, cached: p_W = p_WC + depth * rays at each pixel."""
+    R = np.ascontiguousarray(np.asarray(X_WC, dtype=np.float64)[:3, :3])
+    return _rays_W(intrinsics, R.tobytes())
+
+
+@dataclass(frozen=True)
+class DepthImage:
+    """A camera's depth image back-projected into W, pixel by pixel (no point list yet).
+
+    points: the organised cloud (PointImage in W: depth (H, W) float32, 0 where
+    invalid; valid (H, W); P_F (3, H, W) float64 points in W, the camera origin
+    where invalid). nonfinite: NaN or inf depths dropped; out_of_range: finite
+    depths outside the camera's range.
+    """
+
+    points: PointImage
+    nonfinite: int
+    out_of_range: int
+
+    def select(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) points in W and (N,) flat pixel indices of the pixels in ``mask``."""
+        pixels = np.flatnonzero(mask)
+        P = self.points.P_F.reshape(3, -1)
+        return np.stack([P[i].take(pixels) for i in range(3)], axis=1), pixels
+
+
+def back_project_image(image: CameraImage, depth: np.ndarray | None = None) -> DepthImage:
+    """Back-project every pixel of ``image`` (or of a replacement ``depth``) into W.
+
+    Non-finite depths and depths outside ``image.depth_range`` (Drake reports 0
+    for too close, inf for too far) are invalid and counted.
+    """
+    depth = np.asarray(image.depth if depth is None else depth)
+    lo, hi = image.depth_range
+    with np.errstate(invalid="ignore"):
+        valid = depth >= lo  # NaN compares False
+        valid &= depth <= hi
+    z = np.where(valid, depth, np.float32(0.0))
+    rays = ray_directions_W(image.intrinsics, image.X_WC)
+    P = np.empty(rays.shape)
+    for i in range(3):
+        np.multiply(rays[i], z, out=P[i])
+        P[i] += image.X_WC[i, 3]
+    n_finite = int(np.count_nonzero(np.isfinite(depth)))
+    n_valid = int(np.count_nonzero(valid))
+    return DepthImage(PointImage(z, valid, P, image.intrinsics, np.asarray(image.X_WC, float)),
+                      int(depth.size - n_finite), n_finite - n_valid)
 
 
 def back_project(image: CameraImage, depth: np.ndarray | None = None,
@@ -75,23 +136,17 @@ def back_project(image: CameraImage, depth: np.ndarray | None = None,
     only every stride-th pixel of every stride-th row becomes a point; ``valid``
     stays full-resolution, so pixel-window normals still use every neighbour.
     """
-    depth = image.depth if depth is None else depth
-    finite = np.isfinite(depth)
-    lo, hi = image.depth_range
-    with np.errstate(invalid="ignore"):
-        valid = finite & (depth >= lo) & (depth <= hi)
-    z = np.where(valid, depth, np.float32(0.0))
-    if stride > 1:
-        sampled = np.zeros_like(valid)
-        sampled[::stride, ::stride] = valid[::stride, ::stride]
-        pixels = np.flatnonzero(sampled)
-    else:
-        pixels = np.flatnonzero(valid)
-    p_W = np.empty((len(pixels), 3))
-    for i in range(0, len(pixels), _CHUNK):  # blocks: see normals.CHUNK
-        sl = slice(i, i + _CHUNK)
-        p_W[sl] = transform_points(image.X_WC, pixels_to_points_C(z, pixels[sl],
-                                                                  image.intrinsics))
-    n_finite = int(np.count_nonzero(finite))
-    return DepthPoints(z, valid, p_W, pixels, int(depth.size - n_finite),
-                       n_finite - int(np.count_nonzero(valid)))
+    img = back_project_image(image, depth)
+    valid = img.points.valid
+    mask = stride_mask(valid, stride)
+    p_W, pixels = img.select(mask)
+    return DepthPoints(img.points.depth, valid, p_W, pixels, img.nonfinite, img.out_of_range)
+
+
+def stride_mask(mask: np.ndarray, stride: int) -> np.ndarray:
+    """``mask`` (H, W) kept only at every stride-th pixel of every stride-th row."""
+    if stride <= 1:
+        return mask
+    out = np.zeros_like(mask)
+    out[::stride, ::stride] = mask[::stride, ::stride]
+    return out

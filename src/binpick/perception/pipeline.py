@@ -12,17 +12,18 @@ import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from binpick.config import Scenario
 from binpick.models.bins import station_bins
 from binpick.perception.cloud import ProcessedCloud
-from binpick.perception.crop import crop_box_W, crop_mask
-from binpick.perception.depth import DepthPoints, back_project, rotate_vectors
+from binpick.perception.crop import crop_box_W, crop_mask_image
+from binpick.perception.depth import DepthImage, back_project_image, stride_mask
 from binpick.perception.downsample import merge, voxel_downsample
 from binpick.perception.noise import add_depth_noise
-from binpick.perception.normals import NormalEstimate, depth_image_normals, pca_normals
+from binpick.perception.normals import NormalEstimate, image_normals, pca_normals
 from binpick.perception.rig import CameraImage, RenderedScene, build_rendered_scene
 from binpick.perception.spec import NormalSpec, PerceptionSpec
 
@@ -42,20 +43,30 @@ STATUS_NO_NORMALS = "no_normals"  # cropped points exist, none with enough neigh
 class CameraStage:
     """One camera's intermediate results, in W.
 
-    raw: (N, 3) every valid return; cropped: (M, 3) those inside the crop box;
-    cloud: the cropped points with normals (points without a normal removed).
-    nonfinite, out_of_range: depths dropped; no_normal: cropped points dropped.
+    cropped: (M, 3) the points inside the crop box; cloud: the cropped points with
+    normals (points without a normal removed). raw: (N, 3) every valid return,
+    made on first access from ``depth_image`` (the pipeline itself never needs it).
+    n_raw: N. nonfinite, out_of_range: depths dropped; no_normal: cropped points dropped.
     """
 
     name: str
     camera: int
     X_WC: np.ndarray
-    raw: np.ndarray
     cropped: np.ndarray
     cloud: ProcessedCloud
+    n_raw: int = 0
     nonfinite: int = 0
     out_of_range: int = 0
     no_normal: int = 0
+    depth_image: DepthImage | None = field(default=None, repr=False)
+    pixel_stride: int = 1
+
+    @cached_property
+    def raw(self) -> np.ndarray:
+        if self.depth_image is None:
+            return np.zeros((0, 3))
+        return self.depth_image.select(stride_mask(self.depth_image.points.valid,
+                                                   self.pixel_stride))[0]
 
 
 @dataclass
@@ -78,15 +89,13 @@ class PipelineResult:
         return float(sum(self.timings_ms.values()))
 
 
-def estimate_normals(points: DepthPoints, keep: np.ndarray, image: CameraImage,
-                     spec: NormalSpec) -> NormalEstimate:
-    """Normals in W of the valid points selected by ``keep`` (a mask over ``points.p_W``)."""
+def estimate_normals(depth_image: DepthImage, keep: np.ndarray, cropped: np.ndarray,
+                     image: CameraImage, spec: NormalSpec) -> NormalEstimate:
+    """Normals in W of the pixels ``keep`` (H, W) of ``depth_image``, whose points are
+    ``cropped`` (N, 3) in row-major pixel order."""
     if spec.method == "pca":
-        return pca_normals(points.p_W[keep], image.p_WC, k=spec.k, radius=spec.radius)
-    est = depth_image_normals(points.depth, points.valid, points.pixels[keep],
-                              image.intrinsics, spec.window, spec.depth_jump)
-    return NormalEstimate(rotate_vectors(image.X_WC[:3, :3], est.normals), est.curvature,
-                          est.ok, est.eigenvalues)
+        return pca_normals(cropped, image.p_WC, k=spec.k, radius=spec.radius)
+    return image_normals(depth_image.points, keep, spec.window, spec.depth_jump)
 
 
 def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
@@ -108,28 +117,37 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
         depth = add_depth_noise(image.depth, spec.noise, rng) if spec.noise.enabled \
             else image.depth
         t1 = time.perf_counter()
-        points = back_project(image, depth, spec.pixel_stride)
+        dimg = back_project_image(image, depth)
         t2 = time.perf_counter()
-        keep = crop_mask(points.p_W, lower, upper)
-        cropped = points.p_W[keep]
+        # The crop in image space: the normals are wanted at these pixels only.
+        sampled = stride_mask(dimg.points.valid, spec.pixel_stride)
+        keep = crop_mask_image(dimg.points.P_F, sampled, lower, upper)
+        cropped, _ = dimg.select(keep)
         t3 = time.perf_counter()
-        est = estimate_normals(points, keep, image, spec.normals)
-        cloud = ProcessedCloud(cropped[est.ok], est.normals[est.ok], est.curvature[est.ok],
-                               np.full(int(est.ok.sum()), image.camera))
+        est = estimate_normals(dimg, keep, cropped, image, spec.normals)
+        ok = est.ok
+        n_ok = int(np.count_nonzero(ok))
+        if n_ok == len(ok):
+            cloud = ProcessedCloud(cropped, est.normals, est.curvature,
+                                   np.full(n_ok, image.camera))
+        else:
+            cloud = ProcessedCloud(cropped[ok], est.normals[ok], est.curvature[ok],
+                                   np.full(n_ok, image.camera))
         t4 = time.perf_counter()
         t["noise"] += t1 - t0
         t["back_project"] += t2 - t1
         t["crop"] += t3 - t2
         t["normals"] += t4 - t3
-        if points.nonfinite:
-            log.info("%s: dropped %d NaN/inf depths", image.name, points.nonfinite)
-        if len(points.p_W) == 0:
+        n_raw = int(np.count_nonzero(sampled))
+        if dimg.nonfinite:
+            log.info("%s: dropped %d NaN/inf depths", image.name, dimg.nonfinite)
+        if n_raw == 0:
             log.warning("%s sees nothing (no valid depth)", image.name)
         elif len(cropped) == 0:
             log.warning("%s: no points inside the crop box", image.name)
-        stages.append(CameraStage(image.name, image.camera, image.X_WC, points.p_W, cropped,
-                                  cloud, points.nonfinite, points.out_of_range,
-                                  int(len(cropped) - est.ok.sum())))
+        stages.append(CameraStage(image.name, image.camera, image.X_WC, cropped, cloud, n_raw,
+                                  dimg.nonfinite, dimg.out_of_range, len(cropped) - n_ok,
+                                  dimg, spec.pixel_stride))
     t5 = time.perf_counter()
     status = _status(stages)
     merged = merge([s.cloud for s in stages], status)
@@ -144,7 +162,7 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
 
 
 def _status(stages: list[CameraStage]) -> str:
-    if not stages or all(len(s.raw) == 0 for s in stages):
+    if not stages or all(s.n_raw == 0 for s in stages):
         return STATUS_NO_POINTS
     if all(len(s.cropped) == 0 for s in stages):
         return STATUS_EMPTY_CROP
