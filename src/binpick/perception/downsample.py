@@ -8,7 +8,6 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.perception.cloud import ProcessedCloud
-from binpick.perception.normals import _chunks
 
 
 def merge(clouds: Sequence[ProcessedCloud], status: str = "ok") -> ProcessedCloud:
@@ -32,28 +31,33 @@ def voxel_index(xyz: np.ndarray, voxel_size: float) -> tuple[np.ndarray, int]:
     """(N,) voxel id in [0, M) of each point and the number M of occupied voxels.
 
     Cells have edge ``voxel_size`` m, aligned to W's origin. A cloud inside a
-    bin spans few cells, so ids come from a dense grid with ``bincount``; a
-    sparse, far-flung cloud falls back to a sort (``np.unique``).
+    bin spans few cells, so ids come from a dense grid with ``bincount`` (no
+    sort); a sparse, far-flung cloud falls back to a sort (``np.unique``).
     """
     if not (np.isfinite(voxel_size) and voxel_size > 0):
         raise ScenarioError(f"voxel_size={voxel_size}; expected a size > 0 (m)")
     xyz = np.asarray(xyz, float)
-    lo = np.floor(xyz.min(axis=0) / voxel_size)
-    extent = np.floor(xyz.max(axis=0) / voxel_size) - lo + 1
+    # Column by column: numpy's (N, 3).min(axis=0) is ~15x slower than three 1-D reductions.
+    lo = np.floor(np.array([xyz[:, i].min() for i in range(3)]) / voxel_size)
+    extent = np.floor(np.array([xyz[:, i].max() for i in range(3)]) / voxel_size) - lo + 1
     if np.prod(extent) >= 2.0 ** 62:
         raise ScenarioError(f"voxel_size={voxel_size} gives {extent} cells; expected a coarser "
                             "voxel or a smaller cloud")
     ex = extent.astype(np.int64)
-    key = np.empty(len(xyz), dtype=np.int64)
-    for sl in _chunks(len(xyz)):
-        cell = np.floor(xyz[sl] / voxel_size - lo).astype(np.int64)
-        np.clip(cell, 0, ex - 1, out=cell)  # guards the floor() of values on a cell boundary
-        key[sl] = (cell[:, 0] * ex[1] + cell[:, 1]) * ex[2] + cell[:, 2]
+    key = np.zeros(len(xyz), dtype=np.int64)
+    f = np.empty(len(xyz))
+    for i in range(3):  # whole-cloud ops, one column at a time: no (N, 3) temporaries
+        np.divide(xyz[:, i], voxel_size, out=f)
+        f -= lo[i]
+        np.floor(f, out=f)
+        np.clip(f, 0, ex[i] - 1, out=f)  # guards the floor() of values on a cell boundary
+        key *= ex[i]
+        key += f.astype(np.int64)
     n_cells = int(np.prod(ex))
     if n_cells <= _DENSE_CELLS_PER_POINT * len(xyz) + 1024:
         occupied = np.bincount(key, minlength=n_cells) > 0
         lut = np.cumsum(occupied) - 1
-        return lut[key], int(occupied.sum())
+        return lut.take(key), int(lut[-1]) + 1
     _, inverse = np.unique(key, return_inverse=True)
     return inverse.reshape(-1), int(inverse.max()) + 1
 
@@ -67,26 +71,22 @@ def voxel_downsample(cloud: ProcessedCloud, voxel_size: float) -> ProcessedCloud
     if cloud.empty:
         return ProcessedCloud.empty_cloud(cloud.status if cloud.status != "ok" else "no_points")
     inverse, n_vox = voxel_index(cloud.xyz, voxel_size)
-    counts = np.bincount(inverse, minlength=n_vox)
-    # Per-voxel sums of xyz, normals, curvature, accumulated in blocks (see normals.CHUNK).
-    values = (cloud.xyz, cloud.normals, cloud.curvature[:, None])
-    sums = np.zeros((7, n_vox))
-    for sl in _chunks(len(inverse)):
-        inv = inverse[sl]
-        block = np.concatenate([v[sl] for v in values], axis=1)
-        for j in range(7):
-            sums[j] += np.bincount(inv, weights=block[:, j], minlength=n_vox)
-    sums /= counts
-    xyz, normals = sums[0:3].T.copy(), sums[3:6].T.copy()
-    norm = np.linalg.norm(normals, axis=1)
+    counts = np.bincount(inverse, minlength=n_vox).astype(float)
+    xyz, normals = np.empty((n_vox, 3)), np.empty((n_vox, 3))
+    for i in range(3):  # per-voxel sums by bincount: no sort
+        xyz[:, i] = np.bincount(inverse, weights=cloud.xyz[:, i], minlength=n_vox)
+        normals[:, i] = np.bincount(inverse, weights=cloud.normals[:, i], minlength=n_vox)
+    xyz /= counts[:, None]
+    curvature = np.bincount(inverse, weights=cloud.curvature, minlength=n_vox) / counts
+    norm = np.sqrt(np.einsum("ij,ij->i", normals, normals))
     # Opposite normals in one voxel (a thin wall seen from both sides) cancel: keep the first.
-    first = np.zeros(n_vox, dtype=np.int64)
-    first[inverse[::-1]] = np.arange(len(inverse))[::-1]
-    cancelled = norm < 1e-6
-    normals[cancelled] = cloud.normals[first[cancelled]]
-    norm[cancelled] = 1.0
+    cancelled = norm < 1e-6 * counts
+    if np.any(cancelled):
+        first = np.zeros(n_vox, dtype=np.int64)
+        first[inverse[::-1]] = np.arange(len(inverse))[::-1]
+        normals[cancelled] = cloud.normals[first[cancelled]]
+        norm[cancelled] = 1.0
     normals /= norm[:, None]
-    curvature = sums[6]
     n_cam = int(cloud.camera.max()) + 2  # camera -1 (unknown) maps to column 0
     votes = np.bincount(inverse * n_cam + (cloud.camera + 1), minlength=n_vox * n_cam)
     camera = votes.reshape(n_vox, n_cam).argmax(axis=1) - 1

@@ -17,6 +17,7 @@ lambda_min / (lambda_0 + lambda_1 + lambda_2) of the local covariance
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from math import factorial
 
@@ -41,6 +42,9 @@ _GATED_BLOCK = 2048
 # cos(x) = sum_k _COS[k] x^(2k); to x^16 the error is below 3e-16 for |x| <= pi/3.
 _COS = tuple((-1) ** k / factorial(2 * k) for k in range(9))
 _SQRT3_2 = np.sqrt(3.0) / 2.0
+_SCRATCH = threading.local()
+# Depth stand-in for invalid pixels in the float32 depth planes (finite: 0 * it is 0).
+_FAR = np.float32(1e30)
 
 
 def _chunks(n: int, size: int = CHUNK):
@@ -341,6 +345,28 @@ def _window_sums(a: np.ndarray, n: int, step: int, out: np.ndarray, tmp: tuple,
     return m
 
 
+def _scratch(name: str, shape, dtype=np.float64) -> np.ndarray:
+    """A per-thread work array reused across calls (contents undefined).
+
+    Fresh multi-megabyte arrays are new pages on every call, and on a VM the page
+    faults cost more than the arithmetic; these stay mapped (tens of MB per thread
+    for 640x480 images). ``release_scratch`` frees them.
+    """
+    pool = getattr(_SCRATCH, "pool", None)
+    if pool is None:
+        pool = _SCRATCH.pool = {}
+    size = int(np.prod(shape))
+    buf = pool.get((name, np.dtype(dtype)))
+    if buf is None or buf.size < size:
+        buf = pool[(name, np.dtype(dtype))] = np.empty(size, dtype)
+    return buf[:size].reshape(shape)
+
+
+def release_scratch() -> None:
+    """Free this thread's work arrays of ``image_normals``."""
+    _SCRATCH.pool = {}
+
+
 def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
                   depth_jump: float = 5.0) -> NormalEstimate:
     """Normals in F at the pixels ``want`` (H, W) bool of ``img``, in row-major pixel order.
@@ -371,70 +397,88 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     P = img.P_F
     step = max(1, N // 1024)
     origin = P[:, rows[::step], cols[::step]].mean(axis=1)  # sums near 0 keep their precision
-    base = np.zeros((4, Hp, Wp))  # weight, x, y, z (0 where invalid or outside)
+    base = _scratch("base", (4, Hp, Wp))  # weight, x, y, z (0 where invalid or outside)
+    base[:, :inner[0].start] = 0.0
+    base[:, inner[0].stop:] = 0.0
+    base[:, :, :inner[1].start] = 0.0
+    base[:, :, inner[1].stop:] = 0.0
     base[0][inner] = v
     for i in range(3):
         np.subtract(P[i, R0:R1, C0:C1], origin[i], out=base[1 + i][inner])
         base[1 + i][inner] *= base[0][inner]
-    zpad = np.full((Hp, Wp), np.nan)  # depth, NaN where invalid or outside
-    np.copyto(zpad[inner], img.depth[R0:R1, C0:C1], where=v)
-    base_f, z_f = base.reshape(4, -1), zpad.reshape(-1)
+    # Depth and minus depth, float32 like the sensor's, -_FAR where invalid or outside:
+    # both window maxima ignore those, and the gate always leaves them out.
+    zpad = _scratch("zpad", (2, Hp, Wp), np.float32)
+    zpad.fill(-_FAR)
+    np.copyto(zpad[0][inner], img.depth[R0:R1, C0:C1], where=v, casting="unsafe")
+    np.negative(zpad[0][inner], out=zpad[1][inner], where=v)
+    z_f = zpad[0].reshape(-1)
     pix = (rows - r0 + win) * Wp + (cols - c0 + win)  # padded flat index of each wanted pixel
 
-    # Pass 1, row blocks: window sums by box filters -> covariance; depth range -> jumpy.
-    cov = np.empty((6, N))
-    count = np.empty(N)
-    jumpy = np.empty(N, bool)
-    zc = z_f[pix]
+    # Pass 1, blocks of rows, each cut to its wanted pixels' columns plus the window:
+    # window sums by box filters -> covariance; depth range -> jumpy.
+    cov = _scratch("cov", (6, N))
+    count = _scratch("count", (N,))
+    jumpy = _scratch("jumpy", (N,), bool)
+    toward = _scratch("toward", (3, N))  # centre points (relative to origin), for now
+    zc = z_f.take(pix)
     k = img.intrinsics
-    thr = zc * (depth_jump * win / k.fy)
-    rows_per = max(1, _BLOCK_PIXELS // Wp)
-    L_max = (min(rows_per, h) + 2 * win) * Wp
-    ch, t0, t1, hs, vs = (np.empty((10, L_max)) for _ in range(5))
-    z_bufs = [np.empty(L_max) for _ in range(4)]
-    bounds = np.searchsorted(rows, np.arange(r0, r1, rows_per)).tolist() + [N]
-    for b, s in enumerate(range(0, h, rows_per)):
-        a0, a1 = bounds[b], bounds[b + 1]
-        if a0 == a1:
-            continue
-        L = (min(rows_per, h - s) + 2 * win) * Wp
-        src = base_f[:, s * Wp:s * Wp + L]
+    thr = zc * np.float32(depth_jump * win / k.fy)
+    span = N / h + 2 * win  # mean padded row length actually needed
+    rows_per = max(1, int(_BLOCK_PIXELS / span) - 2 * win)
+    starts = np.arange(0, h, rows_per)
+    bounds = np.append(np.searchsorted(rows - r0, starts), N)
+    nonempty = bounds[:-1] < bounds[1:]
+    cb0 = np.zeros(len(starts), np.int64)
+    cb1 = np.zeros(len(starts), np.int64)
+    cb0[nonempty] = np.minimum.reduceat(cols, bounds[:-1][nonempty]) - c0
+    cb1[nonempty] = np.maximum.reduceat(cols, bounds[:-1][nonempty]) - c0 + 1
+    L_max = int(((np.minimum(rows_per, h - starts) + 2 * win) * (cb1 - cb0 + 2 * win)).max())
+    ch, t0, t1, hs, vs = (_scratch(f"block{i}", (10, L_max)) for i in range(5))
+    zch, zh, zv, za = (_scratch(f"zblock{i}", (2, L_max), np.float32) for i in range(4))
+    g_all = _scratch("gathered", (10, int(np.diff(bounds).max())))
+    for b in np.flatnonzero(nonempty).tolist():
+        a0, a1, s = int(bounds[b]), int(bounds[b + 1]), int(starts[b])
+        rb, x0, x1 = min(rows_per, h - s) + 2 * win, int(cb0[b]), int(cb1[b]) + 2 * win
+        wb = x1 - x0
+        L = rb * wb
         c = ch[:, :L]
-        c[:4] = src
+        c[:4].reshape(4, rb, wb)[:] = base[:, s:s + rb, x0:x1]
         for j, (p, q) in enumerate(((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))):
-            np.multiply(src[p], src[q], out=c[4 + j])
+            np.multiply(c[p], c[q], out=c[4 + j])
         m = _window_sums(c, n, 1, hs[:, :L], (t0[:, :L], t1[:, :L]))
         hs[:, m:L] = 0.0  # row-wrapped tail, read only by unused outputs
-        _window_sums(hs[:, :L], n, Wp, vs[:, :L], (t0[:, :L], t1[:, :L]))
-        local = pix[a0:a1] - (s + win) * Wp - win
-        g = vs[:, local]
+        _window_sums(hs[:, :L], n, wb, vs[:, :L], (t0[:, :L], t1[:, :L]))
+        local = (rows[a0:a1] - (r0 + s)) * wb + (cols[a0:a1] - (c0 + x0))
+        g = g_all[:, :a1 - a0]
+        np.take(vs[:, :L], local, axis=1, out=g)
+        np.take(c[1:4], local + (win * wb + win), axis=1, out=toward[:, a0:a1])
         s0 = g[0]
-        inv = np.divide(1.0, s0, out=np.zeros_like(s0), where=s0 > 0)
-        mean = g[1:4] * inv
-        for j, (p, q) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
-            np.multiply(g[4 + j], inv, out=cov[j, a0:a1])
-            cov[j, a0:a1] -= mean[p] * mean[q]
         count[a0:a1] = s0
-        # Depth range in each window (NaN, invalid, is ignored by fmax/fmin).
-        zs = z_f[s * Wp:s * Wp + L]
-        zh, zv, za, zb = (zb_[:L] for zb_ in z_bufs)
+        np.divide(1.0, s0, out=s0, where=s0 > 0)  # s0 >= 1: the centre is valid
+        g[1:] *= s0
+        for j, (p, q) in enumerate(((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))):
+            np.multiply(g[p], g[q], out=cov[j, a0:a1])
+            np.subtract(g[4 + j], cov[j, a0:a1], out=cov[j, a0:a1])
+        # Depth range in each window: max z - zc and zc - min z = max(-z) + zc, both at once.
         zc_b, thr_b = zc[a0:a1], thr[a0:a1]
-        hi = _window_sums(zs, n, 1, zh, (za, zb), np.fmax)
-        zh[hi:] = np.nan
-        _window_sums(zh, n, Wp, zv, (za, zb), np.fmax)
-        jb = zv[local] - zc_b > thr_b
-        hi = _window_sums(zs, n, 1, zh, (za, zb), np.fmin)
-        zh[hi:] = np.nan
-        _window_sums(zh, n, Wp, zv, (za, zb), np.fmin)
-        jb |= zc_b - zv[local] > thr_b
-        jumpy[a0:a1] = jb
+        zb_ = zch[:, :L]
+        zb_.reshape(2, rb, wb)[:] = zpad[:, s:s + rb, x0:x1]
+        m = _window_sums(zb_, n, 1, zh[:, :L], (zv[:, :L], za[:, :L]), np.maximum)
+        zh[:, m:L] = -_FAR
+        _window_sums(zh[:, :L], n, wb, zv[:, :L], (zb_, za[:, :L]), np.maximum)
+        ext = np.take(zv[:, :L], local, axis=1)
+        ext[0] -= zc_b
+        ext[1] += zc_b
+        np.maximum(ext[0], ext[1], out=ext[0])
+        np.greater(ext[0], thr_b, out=jumpy[a0:a1])
 
     # Pass 2: windows across a depth jump, neighbour by neighbour.
     idx = np.flatnonzero(jumpy)
     if idx.size:
         ray_x = (cols[idx] - k.cx) / k.fx
         ray_y = (rows[idx] - k.cy) / k.fy
-        allowed = zc[idx] * (depth_jump / k.fy)
+        allowed = zc[idx] * np.float32(depth_jump / k.fy)
         R_FC = np.asarray(img.X_FC, float)[:3, :3]
         for sl in _chunks(idx.size, _GATED_BLOCK):
             g_cov, g_count = _gated_covariance(z_f, pix[idx[sl]], zc[idx[sl]], allowed[sl],
@@ -444,20 +488,24 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
 
     # Pass 3: one eigen-solve per point; normals face the camera.
     ok = count >= MIN_NEIGHBOURS
-    cov[:, ~ok] = 0.0
-    toward = base_f[1:4][:, pix]
+    if not ok.all():
+        cov[:, ~ok] = 0.0
     np.subtract((np.asarray(img.X_FC, float)[:3, 3] - origin)[:, None], toward, out=toward)
-    normals = np.empty((N, 3))
-    eig = np.empty((N, 3))
+    normals = np.empty((3, N))
+    eig = np.empty((3, N))
+    curvature = np.empty(N)
     for sl in _chunks(N):
-        l_min, l_mid, l_max, vec = sym3_smallest(*cov[:, sl], toward=toward[:, sl])
-        normals[sl] = vec.T
-        eig[sl, 0], eig[sl, 1], eig[sl, 2] = l_min, l_mid, l_max
-    total = eig.sum(axis=1)
-    curvature = np.divide(np.maximum(eig[:, 0], 0.0), total, out=np.zeros(N), where=total > 0)
-    normals[~ok] = np.nan
-    curvature[~ok] = np.nan
-    return NormalEstimate(normals, curvature, ok, eig)
+        l_min, l_mid, l_max, normals[:, sl] = sym3_smallest(*cov[:, sl], toward=toward[:, sl])
+        eig[0, sl], eig[1, sl], eig[2, sl] = l_min, l_mid, l_max
+        total = l_min + l_mid
+        total += l_max
+        np.maximum(l_min, 0.0, out=l_min)
+        np.divide(l_min, total, out=curvature[sl], where=total > 0)
+        curvature[sl][total <= 0] = 0.0
+    if not ok.all():
+        normals[:, ~ok] = np.nan
+        curvature[~ok] = np.nan
+    return NormalEstimate(normals.T, curvature, ok, eig.T)
 
 
 def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k, R_FC):
@@ -466,26 +514,31 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k, R_FC):
 
     A neighbour at pixel offset (dr, dc) with depth z lies at, relative to the
     centre and in C, d = L e with e = (z dc / fx, z dr / fy, z - zc) and
-    L = [[1, 0, ray_x], [0, 1, ray_y], [0, 0, 1]]; so the moments of e are
-    matrix products of the (M, window) depth arrays with per-offset constants,
-    and the covariance is L cov(e) L^T, rotated into F.
+    L = [[1, 0, ray_x], [0, 1, ray_y], [0, 0, 1]]; so the moments of e are sums
+    over the (M, window) depth arrays weighted by per-offset constants, and the
+    covariance is L cov(e) L^T, rotated into F. Everything is relative to the
+    centre, so float32 (the sensor's precision) loses nothing; the moments are
+    combined in float64.
     """
     dr, dc = np.divmod(np.arange((2 * win + 1) ** 2), 2 * win + 1)
     dr, dc = dr - win, dc - win
-    offsets = dr * Wp + dc
-    lim = np.maximum(1.0, np.hypot(dr, dc))
-    a, b = dc / k.fx, dr / k.fy
-    zn = z_f[pix[:, None] + offsets]  # (M, n^2), NaN outside or invalid
+    f32 = np.float32
+    lim = np.maximum(1.0, np.hypot(dr, dc)).astype(f32)
+    ab = np.stack([dc / k.fx, dr / k.fy]).astype(f32)
+    ab2 = np.stack([ab[0] * ab[0], ab[0] * ab[1], ab[1] * ab[1]])
+    zn = z_f.take(pix[:, None] + (dr * Wp + dc))  # (M, n^2); -_FAR outside or invalid
     dz = zn - zc[:, None]
-    keep = np.abs(dz) <= allowed[:, None] * lim  # NaN compares False
-    kz = np.where(keep, zn, 0.0)
-    kd = np.where(keep, dz, 0.0)
-    cnt = keep.sum(axis=1).astype(float)
-    s_e1, s_e2 = (kz @ np.stack([a, b], axis=1)).T
-    s_e3 = kd.sum(axis=1)
-    e11, e12, e22 = ((kz * kz) @ np.stack([a * a, a * b, b * b], axis=1)).T
-    e13, e23 = ((kz * kd) @ np.stack([a, b], axis=1)).T
-    e33 = (kd * kd).sum(axis=1)
+    keep = np.abs(dz) <= allowed[:, None] * lim
+    kz = zn * keep
+    kd = dz * keep
+    cnt = np.einsum("ij->i", keep.view(np.int8), dtype=np.int32).astype(float)
+    # einsum, not matmul: no threaded BLAS (see depth.transform_points); float32 sums
+    # of window-many terms relative to the centre keep ~1e-7 relative precision.
+    s_e1, s_e2 = np.einsum("ij,kj->ki", kz, ab).astype(float)
+    s_e3 = np.einsum("ij->i", kd).astype(float)
+    e11, e12, e22 = np.einsum("ij,kj->ki", kz * kz, ab2).astype(float)
+    e13, e23 = np.einsum("ij,kj->ki", kz * kd, ab).astype(float)
+    e33 = np.einsum("ij,ij->i", kd, kd).astype(float)
     inv = np.divide(1.0, cnt, out=np.zeros_like(cnt), where=cnt > 0)
     m1, m2, m3 = s_e1 * inv, s_e2 * inv, s_e3 * inv
     e11 = e11 * inv - m1 * m1
