@@ -98,17 +98,21 @@ class DepthImage:
     out_of_range: int
 
     def select(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(N, 3) points in W and (N,) flat pixel indices of the pixels in ``mask``."""
+        """(N, 3) points in W and (N,) flat pixel indices of the pixels in ``mask``.
+
+        The points are a transposed (3, N) array: each coordinate is contiguous.
+        """
         pixels = np.flatnonzero(mask)
-        P = self.points.P_F.reshape(3, -1)
-        return np.stack([P[i].take(pixels) for i in range(3)], axis=1), pixels
+        return np.take(self.points.P_F.reshape(3, -1), pixels, axis=1).T, pixels
 
 
-def back_project_image(image: CameraImage, depth: np.ndarray | None = None) -> DepthImage:
+def back_project_image(image: CameraImage, depth: np.ndarray | None = None,
+                       out: np.ndarray | None = None) -> DepthImage:
     """Back-project every pixel of ``image`` (or of a replacement ``depth``) into W.
 
     Non-finite depths and depths outside ``image.depth_range`` (Drake reports 0
-    for too close, inf for too far) are invalid and counted.
+    for too close, inf for too far) are invalid and counted. out: optional
+    (3, H, W) float64 array to hold the points (e.g. a reused work array).
     """
     depth = np.asarray(image.depth if depth is None else depth)
     lo, hi = image.depth_range
@@ -117,7 +121,7 @@ def back_project_image(image: CameraImage, depth: np.ndarray | None = None) -> D
         valid &= depth <= hi
     z = np.where(valid, depth, np.float32(0.0))
     rays = ray_directions_W(image.intrinsics, image.X_WC)
-    P = np.empty(rays.shape)
+    P = np.empty(rays.shape) if out is None else out
     for i in range(3):
         np.multiply(rays[i], z, out=P[i])
         P[i] += image.X_WC[i, 3]

@@ -11,12 +11,16 @@ from binpick.perception.cloud import ProcessedCloud
 
 
 def merge(clouds: Sequence[ProcessedCloud], status: str = "ok") -> ProcessedCloud:
-    """Concatenate clouds; every point keeps its normal, curvature and camera index."""
+    """Concatenate clouds; every point keeps its normal, curvature and camera index.
+
+    xyz and normals are transposed (3, N) arrays: each coordinate is contiguous,
+    which is what ``voxel_downsample`` reads.
+    """
     if not clouds:
         return ProcessedCloud.empty_cloud("no_points")
     return ProcessedCloud(
-        np.concatenate([c.xyz for c in clouds]),
-        np.concatenate([c.normals for c in clouds]),
+        np.concatenate([c.xyz.T for c in clouds], axis=1).T,
+        np.concatenate([c.normals.T for c in clouds], axis=1).T,
         np.concatenate([c.curvature for c in clouds]),
         np.concatenate([c.camera for c in clouds]),
         status=status,
@@ -34,32 +38,46 @@ def voxel_index(xyz: np.ndarray, voxel_size: float) -> tuple[np.ndarray, int]:
     bin spans few cells, so ids come from a dense grid with ``bincount`` (no
     sort); a sparse, far-flung cloud falls back to a sort (``np.unique``).
     """
+    ids, n_vox = _voxel_ids([np.asarray(xyz, float).reshape(-1, 3)], voxel_size)
+    return ids[0], n_vox
+
+
+def _voxel_ids(xyzs: Sequence[np.ndarray], voxel_size: float) -> tuple[list[np.ndarray], int]:
+    """Voxel ids, as in ``voxel_index``, of the points of several (N_i, 3) clouds at once."""
     if not (np.isfinite(voxel_size) and voxel_size > 0):
         raise ScenarioError(f"voxel_size={voxel_size}; expected a size > 0 (m)")
-    xyz = np.asarray(xyz, float)
     # Column by column: numpy's (N, 3).min(axis=0) is ~15x slower than three 1-D reductions.
-    lo = np.floor(np.array([xyz[:, i].min() for i in range(3)]) / voxel_size)
-    extent = np.floor(np.array([xyz[:, i].max() for i in range(3)]) / voxel_size) - lo + 1
+    lo = np.floor(np.array([min(p[:, i].min() for p in xyzs) for i in range(3)]) / voxel_size)
+    hi = np.floor(np.array([max(p[:, i].max() for p in xyzs) for i in range(3)]) / voxel_size)
+    extent = hi - lo + 1
     if np.prod(extent) >= 2.0 ** 62:
         raise ScenarioError(f"voxel_size={voxel_size} gives {extent} cells; expected a coarser "
                             "voxel or a smaller cloud")
     ex = extent.astype(np.int64)
-    key = np.zeros(len(xyz), dtype=np.int64)
-    f = np.empty(len(xyz))
-    for i in range(3):  # whole-cloud ops, one column at a time: no (N, 3) temporaries
-        np.divide(xyz[:, i], voxel_size, out=f)
-        f -= lo[i]
-        np.floor(f, out=f)
-        np.clip(f, 0, ex[i] - 1, out=f)  # guards the floor() of values on a cell boundary
-        key *= ex[i]
-        key += f.astype(np.int64)
+    keys = []
+    for p in xyzs:
+        key = np.zeros(len(p), dtype=np.int64)
+        f = np.empty(len(p))
+        for i in range(3):  # whole-cloud ops, one column at a time: no (N, 3) temporaries
+            np.divide(p[:, i], voxel_size, out=f)
+            f -= lo[i]
+            np.floor(f, out=f)
+            np.clip(f, 0, ex[i] - 1, out=f)  # guards the floor() of values on a cell boundary
+            key *= ex[i]
+            key += f.astype(np.int64)
+        keys.append(key)
     n_cells = int(np.prod(ex))
-    if n_cells <= _DENSE_CELLS_PER_POINT * len(xyz) + 1024:
-        occupied = np.bincount(key, minlength=n_cells) > 0
+    n_pts = sum(len(k) for k in keys)
+    if n_cells <= _DENSE_CELLS_PER_POINT * n_pts + 1024:
+        occupied = np.zeros(n_cells, bool)
+        for key in keys:
+            occupied[key] = True
         lut = np.cumsum(occupied) - 1
-        return lut.take(key), int(lut[-1]) + 1
-    _, inverse = np.unique(key, return_inverse=True)
-    return inverse.reshape(-1), int(inverse.max()) + 1
+        return [lut.take(key) for key in keys], int(lut[-1]) + 1
+    _, inverse = np.unique(np.concatenate(keys), return_inverse=True)
+    inverse = inverse.reshape(-1)
+    splits = np.cumsum([len(k) for k in keys])[:-1]
+    return np.split(inverse, splits), int(inverse.max()) + 1
 
 
 def voxel_downsample(cloud: ProcessedCloud, voxel_size: float) -> ProcessedCloud:
@@ -68,26 +86,51 @@ def voxel_downsample(cloud: ProcessedCloud, voxel_size: float) -> ProcessedCloud
     The normal is the re-normalised mean of the voxel's normals, the curvature
     their mean, and the camera the one that contributed most points.
     """
-    if cloud.empty:
-        return ProcessedCloud.empty_cloud(cloud.status if cloud.status != "ok" else "no_points")
-    inverse, n_vox = voxel_index(cloud.xyz, voxel_size)
-    counts = np.bincount(inverse, minlength=n_vox).astype(float)
-    xyz, normals = np.empty((n_vox, 3)), np.empty((n_vox, 3))
-    for i in range(3):  # per-voxel sums by bincount: no sort
-        xyz[:, i] = np.bincount(inverse, weights=cloud.xyz[:, i], minlength=n_vox)
-        normals[:, i] = np.bincount(inverse, weights=cloud.normals[:, i], minlength=n_vox)
-    xyz /= counts[:, None]
-    curvature = np.bincount(inverse, weights=cloud.curvature, minlength=n_vox) / counts
+    return voxel_downsample_clouds([cloud], voxel_size, cloud.status)
+
+
+def voxel_downsample_clouds(clouds: Sequence[ProcessedCloud], voxel_size: float,
+                            status: str = "ok") -> ProcessedCloud:
+    """``voxel_downsample(merge(clouds, status), voxel_size)`` without making the merged cloud.
+
+    Per-voxel sums are accumulated cloud by cloud with ``bincount`` (no sort, no
+    whole-cloud concatenation).
+    """
+    clouds = [c for c in clouds if not c.empty]
+    if not clouds:
+        return ProcessedCloud.empty_cloud(status if status != "ok" else "no_points")
+    ids, n_vox = _voxel_ids([c.xyz for c in clouds], voxel_size)
+    counts = np.zeros(n_vox)
+    sums = np.zeros((7, n_vox))  # xyz, normals, curvature
+    n_cam = max(int(c.camera.max()) for c in clouds) + 2  # camera -1 (unknown): column 0
+    votes = np.zeros(n_vox * n_cam, np.int64)
+    for c, inv in zip(clouds, ids):
+        counts += np.bincount(inv, minlength=n_vox)
+        for j in range(3):
+            sums[j] += np.bincount(inv, weights=c.xyz[:, j], minlength=n_vox)
+            sums[3 + j] += np.bincount(inv, weights=c.normals[:, j], minlength=n_vox)
+        sums[6] += np.bincount(inv, weights=c.curvature, minlength=n_vox)
+        votes += np.bincount(inv * n_cam + (c.camera + 1), minlength=n_vox * n_cam)
+    xyz = (sums[0:3] / counts).T.copy()
+    normals = sums[3:6].T.copy()
     norm = np.sqrt(np.einsum("ij,ij->i", normals, normals))
     # Opposite normals in one voxel (a thin wall seen from both sides) cancel: keep the first.
     cancelled = norm < 1e-6 * counts
     if np.any(cancelled):
-        first = np.zeros(n_vox, dtype=np.int64)
-        first[inverse[::-1]] = np.arange(len(inverse))[::-1]
-        normals[cancelled] = cloud.normals[first[cancelled]]
+        normals[cancelled] = _first_normals(clouds, ids, n_vox)[cancelled]
         norm[cancelled] = 1.0
     normals /= norm[:, None]
-    n_cam = int(cloud.camera.max()) + 2  # camera -1 (unknown) maps to column 0
-    votes = np.bincount(inverse * n_cam + (cloud.camera + 1), minlength=n_vox * n_cam)
+    curvature = sums[6] / counts
     camera = votes.reshape(n_vox, n_cam).argmax(axis=1) - 1
-    return ProcessedCloud(xyz, normals, curvature, camera, status=cloud.status)
+    return ProcessedCloud(xyz, normals, curvature, camera, status=status)
+
+
+def _first_normals(clouds, ids, n_vox) -> np.ndarray:
+    """(n_vox, 3) the normal of each voxel's first point (clouds in order, then points)."""
+    out = np.zeros((n_vox, 3))
+    for c, inv in zip(reversed(clouds), reversed(ids)):  # earlier clouds overwrite later
+        first = np.full(n_vox, -1, dtype=np.int64)
+        first[inv[::-1]] = np.arange(len(inv))[::-1]
+        has = first >= 0
+        out[has] = c.normals[first[has]]
+    return out

@@ -17,7 +17,6 @@ lambda_min / (lambda_0 + lambda_1 + lambda_2) of the local covariance
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 from math import factorial
 
@@ -25,6 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from binpick.errors import ScenarioError
+from binpick.perception.scratch import scratch
 
 # Fewer neighbours than this cannot define a plane.
 MIN_NEIGHBOURS = 3
@@ -42,7 +42,6 @@ _GATED_BLOCK = 2048
 # cos(x) = sum_k _COS[k] x^(2k); to x^16 the error is below 3e-16 for |x| <= pi/3.
 _COS = tuple((-1) ** k / factorial(2 * k) for k in range(9))
 _SQRT3_2 = np.sqrt(3.0) / 2.0
-_SCRATCH = threading.local()
 # Depth stand-in for invalid pixels in the float32 depth planes (finite: 0 * it is 0).
 _FAR = np.float32(1e30)
 
@@ -345,28 +344,6 @@ def _window_sums(a: np.ndarray, n: int, step: int, out: np.ndarray, tmp: tuple,
     return m
 
 
-def _scratch(name: str, shape, dtype=np.float64) -> np.ndarray:
-    """A per-thread work array reused across calls (contents undefined).
-
-    Fresh multi-megabyte arrays are new pages on every call, and on a VM the page
-    faults cost more than the arithmetic; these stay mapped (tens of MB per thread
-    for 640x480 images). ``release_scratch`` frees them.
-    """
-    pool = getattr(_SCRATCH, "pool", None)
-    if pool is None:
-        pool = _SCRATCH.pool = {}
-    size = int(np.prod(shape))
-    buf = pool.get((name, np.dtype(dtype)))
-    if buf is None or buf.size < size:
-        buf = pool[(name, np.dtype(dtype))] = np.empty(size, dtype)
-    return buf[:size].reshape(shape)
-
-
-def release_scratch() -> None:
-    """Free this thread's work arrays of ``image_normals``."""
-    _SCRATCH.pool = {}
-
-
 def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
                   depth_jump: float = 5.0) -> NormalEstimate:
     """Normals in F at the pixels ``want`` (H, W) bool of ``img``, in row-major pixel order.
@@ -397,7 +374,7 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     P = img.P_F
     step = max(1, N // 1024)
     origin = P[:, rows[::step], cols[::step]].mean(axis=1)  # sums near 0 keep their precision
-    base = _scratch("base", (4, Hp, Wp))  # weight, x, y, z (0 where invalid or outside)
+    base = scratch("base", (4, Hp, Wp))  # weight, x, y, z (0 where invalid or outside)
     base[:, :inner[0].start] = 0.0
     base[:, inner[0].stop:] = 0.0
     base[:, :, :inner[1].start] = 0.0
@@ -408,7 +385,7 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
         base[1 + i][inner] *= base[0][inner]
     # Depth and minus depth, float32 like the sensor's, -_FAR where invalid or outside:
     # both window maxima ignore those, and the gate always leaves them out.
-    zpad = _scratch("zpad", (2, Hp, Wp), np.float32)
+    zpad = scratch("zpad", (2, Hp, Wp), np.float32)
     zpad.fill(-_FAR)
     np.copyto(zpad[0][inner], img.depth[R0:R1, C0:C1], where=v, casting="unsafe")
     np.negative(zpad[0][inner], out=zpad[1][inner], where=v)
@@ -417,10 +394,10 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
 
     # Pass 1, blocks of rows, each cut to its wanted pixels' columns plus the window:
     # window sums by box filters -> covariance; depth range -> jumpy.
-    cov = _scratch("cov", (6, N))
-    count = _scratch("count", (N,))
-    jumpy = _scratch("jumpy", (N,), bool)
-    toward = _scratch("toward", (3, N))  # centre points (relative to origin), for now
+    cov = scratch("cov", (6, N))
+    count = scratch("count", (N,))
+    jumpy = scratch("jumpy", (N,), bool)
+    toward = scratch("toward", (3, N))  # centre points (relative to origin), for now
     zc = z_f.take(pix)
     k = img.intrinsics
     thr = zc * np.float32(depth_jump * win / k.fy)
@@ -434,9 +411,9 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     cb0[nonempty] = np.minimum.reduceat(cols, bounds[:-1][nonempty]) - c0
     cb1[nonempty] = np.maximum.reduceat(cols, bounds[:-1][nonempty]) - c0 + 1
     L_max = int(((np.minimum(rows_per, h - starts) + 2 * win) * (cb1 - cb0 + 2 * win)).max())
-    ch, t0, t1, hs, vs = (_scratch(f"block{i}", (10, L_max)) for i in range(5))
-    zch, zh, zv, za = (_scratch(f"zblock{i}", (2, L_max), np.float32) for i in range(4))
-    g_all = _scratch("gathered", (10, int(np.diff(bounds).max())))
+    ch, t0, t1, hs, vs = (scratch(f"block{i}", (10, L_max)) for i in range(5))
+    zch, zh, zv, za = (scratch(f"zblock{i}", (2, L_max), np.float32) for i in range(4))
+    g_all = scratch("gathered", (10, int(np.diff(bounds).max())))
     for b in np.flatnonzero(nonempty).tolist():
         a0, a1, s = int(bounds[b]), int(bounds[b + 1]), int(starts[b])
         rb, x0, x1 = min(rows_per, h - s) + 2 * win, int(cb0[b]), int(cb1[b]) + 2 * win
@@ -479,12 +456,11 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
         ray_x = (cols[idx] - k.cx) / k.fx
         ray_y = (rows[idx] - k.cy) / k.fy
         allowed = zc[idx] * np.float32(depth_jump / k.fy)
-        R_FC = np.asarray(img.X_FC, float)[:3, :3]
+        cov_C = np.empty((6, idx.size))
         for sl in _chunks(idx.size, _GATED_BLOCK):
-            g_cov, g_count = _gated_covariance(z_f, pix[idx[sl]], zc[idx[sl]], allowed[sl],
-                                               ray_x[sl], ray_y[sl], Wp, win, k, R_FC)
-            cov[:, idx[sl]] = g_cov
-            count[idx[sl]] = g_count
+            cov_C[:, sl], count[idx[sl]] = _gated_covariance(
+                z_f, pix[idx[sl]], zc[idx[sl]], allowed[sl], ray_x[sl], ray_y[sl], Wp, win, k)
+        cov[:, idx] = _rotate_sym(np.asarray(img.X_FC, float)[:3, :3], cov_C)
 
     # Pass 3: one eigen-solve per point; normals face the camera.
     ok = count >= MIN_NEIGHBOURS
@@ -508,8 +484,8 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     return NormalEstimate(normals.T, curvature, ok, eig.T)
 
 
-def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k, R_FC):
-    """(6, M) covariance in F and (M,) count of the windows at padded flat pixels ``pix``,
+def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k):
+    """(6, M) covariance in C and (M,) count of the windows at padded flat pixels ``pix``,
     leaving out neighbours with |depth - zc| > allowed * max(1, lateral distance in px).
 
     A neighbour at pixel offset (dr, dc) with depth z lies at, relative to the
@@ -552,19 +528,18 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k, R_FC):
     c00 = e11 + ray_x * e13 + ray_x * x02
     c01 = e12 + ray_x * e23 + ray_y * x02
     c11 = e22 + ray_y * e23 + ray_y * x12
-    return _rotate_sym(R_FC, (c00, c01, x02, c11, x12, e33)), cnt
+    return np.stack((c00, c01, x02, c11, x12, e33)), cnt
 
 
-def _rotate_sym(R: np.ndarray, c) -> np.ndarray:
-    """(6, M) upper triangles of R C R^T for symmetric C given as six (M,) components."""
-    full = ((c[0], c[1], c[2]), (c[1], c[3], c[4]), (c[2], c[4], c[5]))
-    if np.array_equal(R, np.eye(3)):
-        return np.stack(c)
-    rc = [[sum(R[i, a] * full[a][j] for a in range(3)) for j in range(3)] for i in range(3)]
-    out = np.empty((6, len(c[0])))
-    for t, (i, j) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
-        out[t] = sum(rc[i][a] * R[j, a] for a in range(3))
-    return out
+_SYM = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
+_UPPER = (np.array([0, 0, 0, 1, 1, 2]), np.array([0, 1, 2, 1, 2, 2]))
+
+
+def _rotate_sym(R: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(6, M) upper triangles (xx, xy, xz, yy, yz, zz) of R C R^T, for C given likewise."""
+    full = c[_SYM]  # (3, 3, M)
+    rc = np.einsum("ia,abm->ibm", R, full)
+    return np.einsum("ibm,jb->ijm", rc, R)[_UPPER]
 
 
 def depth_image_normals(depth: np.ndarray, valid: np.ndarray, pixels: np.ndarray,

@@ -20,11 +20,12 @@ from binpick.config import Scenario
 from binpick.models.bins import station_bins
 from binpick.perception.cloud import ProcessedCloud
 from binpick.perception.crop import crop_box_W, crop_mask_image
-from binpick.perception.depth import DepthImage, back_project_image, stride_mask
-from binpick.perception.downsample import merge, voxel_downsample
+from binpick.perception.depth import DepthImage, back_project, back_project_image, stride_mask
+from binpick.perception.downsample import merge, voxel_downsample_clouds
 from binpick.perception.noise import add_depth_noise
 from binpick.perception.normals import NormalEstimate, image_normals, pca_normals
 from binpick.perception.rig import CameraImage, RenderedScene, build_rendered_scene
+from binpick.perception.scratch import scratch
 from binpick.perception.spec import NormalSpec, PerceptionSpec
 
 log = logging.getLogger(__name__)
@@ -45,8 +46,9 @@ class CameraStage:
 
     cropped: (M, 3) the points inside the crop box; cloud: the cropped points with
     normals (points without a normal removed). raw: (N, 3) every valid return,
-    made on first access from ``depth_image`` (the pipeline itself never needs it).
-    n_raw: N. nonfinite, out_of_range: depths dropped; no_normal: cropped points dropped.
+    back-projected again from ``image`` and ``depth`` on first access (the pipeline
+    itself never needs it). n_raw: N. nonfinite, out_of_range: depths dropped;
+    no_normal: cropped points dropped.
     """
 
     name: str
@@ -58,27 +60,36 @@ class CameraStage:
     nonfinite: int = 0
     out_of_range: int = 0
     no_normal: int = 0
-    depth_image: DepthImage | None = field(default=None, repr=False)
+    image: CameraImage | None = field(default=None, repr=False)
+    depth: np.ndarray | None = field(default=None, repr=False)
     pixel_stride: int = 1
 
     @cached_property
     def raw(self) -> np.ndarray:
-        if self.depth_image is None:
+        if self.image is None:
             return np.zeros((0, 3))
-        return self.depth_image.select(stride_mask(self.depth_image.points.valid,
-                                                   self.pixel_stride))[0]
+        return back_project(self.image, self.depth, self.pixel_stride).p_W
 
 
 @dataclass
 class PipelineResult:
-    """The processed cloud plus every intermediate stage and per-stage wall times (ms)."""
+    """The processed cloud plus every intermediate stage and per-stage wall times (ms).
+
+    "merge" times only the status check: the merged cloud is made on demand.
+    """
 
     cloud: ProcessedCloud
-    merged: ProcessedCloud
     cameras: list[CameraStage]
     crop_box: tuple[np.ndarray, np.ndarray]
     timings_ms: dict[str, float] = field(default_factory=dict)
     render_ms: float = 0.0
+    merge_status: str = STATUS_OK
+
+    @cached_property
+    def merged(self) -> ProcessedCloud:
+        """The per-camera clouds merged (made on first access; the down-sample reads the
+        per-camera clouds directly)."""
+        return merge([s.cloud for s in self.cameras], self.merge_status)
 
     @property
     def status(self) -> str:
@@ -117,7 +128,8 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
         depth = add_depth_noise(image.depth, spec.noise, rng) if spec.noise.enabled \
             else image.depth
         t1 = time.perf_counter()
-        dimg = back_project_image(image, depth)
+        # The point image is a work array: only the cropped points are kept.
+        dimg = back_project_image(image, depth, scratch("P_W", (3, *image.depth.shape)))
         t2 = time.perf_counter()
         # The crop in image space: the normals are wanted at these pixels only.
         sampled = stride_mask(dimg.points.valid, spec.pixel_stride)
@@ -131,8 +143,8 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
             cloud = ProcessedCloud(cropped, est.normals, est.curvature,
                                    np.full(n_ok, image.camera))
         else:
-            cloud = ProcessedCloud(cropped[ok], est.normals[ok], est.curvature[ok],
-                                   np.full(n_ok, image.camera))
+            cloud = ProcessedCloud(_rows(cropped, ok), _rows(est.normals, ok),
+                                   est.curvature[ok], np.full(n_ok, image.camera))
         t4 = time.perf_counter()
         t["noise"] += t1 - t0
         t["back_project"] += t2 - t1
@@ -147,18 +159,22 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
             log.warning("%s: no points inside the crop box", image.name)
         stages.append(CameraStage(image.name, image.camera, image.X_WC, cropped, cloud, n_raw,
                                   dimg.nonfinite, dimg.out_of_range, len(cropped) - n_ok,
-                                  dimg, spec.pixel_stride))
+                                  image, depth, spec.pixel_stride))
     t5 = time.perf_counter()
     status = _status(stages)
-    merged = merge([s.cloud for s in stages], status)
     t6 = time.perf_counter()
-    final = voxel_downsample(merged, spec.voxel_size) if not merged.empty else merged
+    final = voxel_downsample_clouds([s.cloud for s in stages], spec.voxel_size, status)
     t7 = time.perf_counter()
     t["merge"], t["downsample"] = t6 - t5, t7 - t6
     if final.empty:
         log.warning("perception produced an empty cloud: %s", status)
-    return PipelineResult(final, merged, stages, (lower, upper),
-                          {k: 1e3 * v for k, v in t.items()})
+    return PipelineResult(final, stages, (lower, upper), {k: 1e3 * v for k, v in t.items()},
+                          merge_status=status)
+
+
+def _rows(a: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """a[keep] for (N, 3) ``a``, as a transposed (3, M) array (each coordinate contiguous)."""
+    return np.compress(keep, a.T, axis=1).T
 
 
 def _status(stages: list[CameraStage]) -> str:
