@@ -127,7 +127,8 @@ def sym3_smallest(a00, a01, a02, a11, a12, a22, toward=None):
     den = p2 * p
     den *= 2.0
     r = np.divide(det, den, out=np.ones_like(det), where=den > 0)  # C = q I: r = 1
-    np.clip(r, -1.0, 1.0, out=r)
+    np.minimum(r, 1.0, out=r)  # ufuncs, not np.clip: less call overhead
+    np.maximum(r, -1.0, out=r)
     x = np.arccos(r, out=r)
     x *= 1.0 / 3.0
     x *= x
@@ -135,7 +136,8 @@ def sym3_smallest(a00, a01, a02, a11, a12, a22, toward=None):
     for k in _COS[-2::-1]:  # Horner in x^2
         c_max *= x
         c_max += k
-    np.clip(c_max, 0.5, 1.0, out=c_max)
+    np.minimum(c_max, 1.0, out=c_max)
+    np.maximum(c_max, 0.5, out=c_max)
     # cos(phi + 2 pi / 3) = -cos(phi) / 2 - sin(phi) sqrt(3) / 2, phi in [0, pi / 3]
     s = c_max * c_max
     np.subtract(1.0, s, out=s)
@@ -374,15 +376,6 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     P = img.P_F
     step = max(1, N // 1024)
     origin = P[:, rows[::step], cols[::step]].mean(axis=1)  # sums near 0 keep their precision
-    base = scratch("base", (4, Hp, Wp))  # weight, x, y, z (0 where invalid or outside)
-    base[:, :inner[0].start] = 0.0
-    base[:, inner[0].stop:] = 0.0
-    base[:, :, :inner[1].start] = 0.0
-    base[:, :, inner[1].stop:] = 0.0
-    base[0][inner] = v
-    for i in range(3):
-        np.subtract(P[i, R0:R1, C0:C1], origin[i], out=base[1 + i][inner])
-        base[1 + i][inner] *= base[0][inner]
     # Depth and minus depth, float32 like the sensor's, -_FAR where invalid or outside:
     # both window maxima ignore those, and the gate always leaves them out.
     zpad = scratch("zpad", (2, Hp, Wp), np.float32)
@@ -420,7 +413,18 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
         wb = x1 - x0
         L = rb * wb
         c = ch[:, :L]
-        c[:4].reshape(4, rb, wb)[:] = base[:, s:s + rb, x0:x1]
+        # Channels 0-3: weight and x, y, z relative to origin (0 where invalid or outside).
+        blk = c[:4].reshape(4, rb, wb)
+        i0, j0 = r0 - win + s, c0 - win + x0  # image pixel of the block's corner
+        i1, j1 = i0 + rb, j0 + wb
+        ci0, cj0, ci1, cj1 = max(i0, 0), max(j0, 0), min(i1, H), min(j1, W)
+        if (ci0, cj0, ci1, cj1) != (i0, j0, i1, j1):
+            blk.fill(0.0)
+        blk = blk[:, ci0 - i0:ci1 - i0, cj0 - j0:cj1 - j0]
+        blk[0] = valid[ci0:ci1, cj0:cj1]
+        for i in range(3):
+            np.subtract(P[i, ci0:ci1, cj0:cj1], origin[i], out=blk[1 + i])
+            blk[1 + i] *= blk[0]
         for j, (p, q) in enumerate(((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))):
             np.multiply(c[p], c[q], out=c[4 + j])
         m = _window_sums(c, n, 1, hs[:, :L], (t0[:, :L], t1[:, :L]))
