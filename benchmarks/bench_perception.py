@@ -4,10 +4,12 @@ Run: PYTHONPATH=src python benchmarks/bench_perception.py [--quick]
 Writes benchmarks/results/perception.json and perception.md.
 
 Speed: the full pipeline for 3 cameras at 640x480 over a settled 10-object bin
-(scenario clutter_3d), median wall time per stage; the normal estimators timed
-on the same per-camera cropped clouds, as ratios to Open3D (and Drake) measured
-in the same run; the reference configuration (Drake's DepthImageToPointCloud,
-Crop, EstimateNormals(radius 0.1, 30 neighbours) per camera, then 5 mm voxels).
+(scenario clutter_3d), median wall time per stage, interleaved run by run with
+the pipeline as first merged (benchmarks/_perception_v1.py, the "before" peer)
+on the same images; the normal estimators timed on the same per-camera cropped
+clouds, as ratios to Open3D (and Drake) measured in the same run; the reference
+configuration (Drake's DepthImageToPointCloud, Crop, EstimateNormals(radius 0.1,
+30 neighbours) per camera, then 5 mm voxels).
 Accuracy: median and 95th-percentile angle error against analytic normals on
 ray-cast shapes, noise-free and with range-dependent depth noise.
 """
@@ -30,11 +32,12 @@ from pydrake.perception import BaseField, DepthImageToPointCloud, Fields, PointC
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageDepth32F
 
+import _perception_v1 as before
 from binpick.config import load_scenario
 from binpick.perception.crop import crop_mask
-from binpick.perception.depth import back_project, rotate_vectors
+from binpick.perception.depth import back_project, back_project_image, rotate_vectors
 from binpick.perception.noise import add_depth_noise
-from binpick.perception.normals import depth_image_normals, pca_normals
+from binpick.perception.normals import image_normals, pca_normals
 from binpick.perception.pipeline import bin_crop_box, process_images
 from binpick.perception.rig import build_rendered_scene
 from binpick.perception.spec import NoiseSpec, NormalSpec
@@ -89,10 +92,24 @@ def ours_pca(points, keep, image):
     return pca_normals(points.p_W[keep], image.p_WC, k=K, radius=RADIUS).normals
 
 
+def _want(points, keep):
+    """(H, W) mask of the pixels of ``points.p_W[keep]`` (row-major, like the points)."""
+    want = np.zeros(points.valid.shape, bool)
+    want.reshape(-1)[points.pixels[keep]] = True
+    return want
+
+
 def ours_depth_image(points, keep, image):
+    """As the pipeline runs it: the point image in W, normals at the wanted pixels."""
     spec = NormalSpec()  # the scenario default: a 7x7 pixel window
-    est = depth_image_normals(points.depth, points.valid, points.pixels[keep], image.intrinsics,
-                              spec.window, spec.depth_jump)
+    img = back_project_image(image, points.depth).points
+    return image_normals(img, _want(points, keep), spec.window, spec.depth_jump).normals
+
+
+def before_depth_image(points, keep, image):
+    spec = NormalSpec()
+    est = before.depth_image_normals(points.depth, points.valid, points.pixels[keep],
+                                     image.intrinsics, spec.window, spec.depth_jump)
     return rotate_vectors(image.X_WC[:3, :3], est.normals)
 
 
@@ -100,6 +117,7 @@ def estimators():
     """name -> fn(points, keep, image) -> (N, 3) normals in W."""
     out = {
         "binpick depth_image (7x7 px)": ours_depth_image,
+        "binpick depth_image, before (7fdfe63)": before_depth_image,
         "binpick pca (k=30, r=2 cm)": ours_pca,
         "Drake EstimateNormals (r=2 cm, 30)": lambda pts, keep, im: drake_normals(
             pts.p_W[keep], im.p_WC),
@@ -166,13 +184,50 @@ def speed(quick: bool) -> dict:
                                                              method="pca")),
     }
     pipelines = {}
-    for name, spec in configs.items():
-        runs = [process_images(images, spec, box) for _ in range(1 if "pca" in name and quick
-                                                                    else reps)]
-        stages = {k: statistics.median(r.timings_ms[k] for r in runs) for k in runs[0].timings_ms}
+    # The default pipeline and the before peer, interleaved run by run (after a warm-up
+    # each), so both see the same machine load; results are dropped as they come, as in
+    # a perceive loop.
+    main = "binpick depth_image (7x7 px)"
+    peer = "before (7fdfe63): depth_image (7x7 px)"
+    runs = {main: [], peer: []}
+    last = {}
+    process_images(images, scenario.perception, box)
+    before.process_images(images, scenario.perception, box)
+    for _ in range(max(reps, 5) if quick else 3 * reps):
+        r = process_images(images, scenario.perception, box)
+        runs[main].append(dict(r.timings_ms))
+        last[main] = (len(r.merged), len(r.cloud))
+        del r
+        final, merged, t_ms = before.process_images(images, scenario.perception, box)
+        runs[peer].append(t_ms)
+        last[peer] = (len(merged), len(final))
+        del final, merged
+    for name in (main, peer):
+        stages = {k: statistics.median(t[k] for t in runs[name]) for k in runs[name][0]}
         pipelines[name] = {
-            "stages_ms": stages, "total_ms": statistics.median(r.processing_ms for r in runs),
-            "cropped_points": len(runs[0].merged), "output_points": len(runs[0].cloud),
+            "stages_ms": stages, "total_ms": statistics.median(sum(t.values())
+                                                               for t in runs[name]),
+            "runs": len(runs[name]), "cropped_points": last[name][0],
+            "output_points": last[name][1],
+        }
+    ratios = [sum(b.values()) / sum(a.values()) for a, b in zip(runs[main], runs[peer])]
+    pipelines[main]["speedup_vs_before"] = statistics.median(ratios)
+    pipelines[main]["speedup_vs_before_range"] = [min(ratios), max(ratios)]
+    for name, spec in configs.items():
+        if name == main:
+            continue
+        n_runs = 1 if "pca" in name and quick else reps
+        process_images(images, spec, box)
+        runs_ = []
+        for _ in range(n_runs):
+            r = process_images(images, spec, box)
+            runs_.append((dict(r.timings_ms), len(r.merged), len(r.cloud)))
+            del r
+        stages = {k: statistics.median(t[0][k] for t in runs_) for k in runs_[0][0]}
+        pipelines[name] = {
+            "stages_ms": stages, "total_ms": statistics.median(sum(t[0].values())
+                                                               for t in runs_),
+            "runs": n_runs, "cropped_points": runs_[-1][1], "output_points": runs_[-1][2],
         }
     ref_ms, ref_cloud = timed(lambda: reference_pipeline(images, box), 1 if quick else 2)
     pipelines["reference: Drake Crop + EstimateNormals(r=0.1, 30) per camera + 5 mm voxels"] = {
@@ -187,7 +242,8 @@ def speed(quick: bool) -> dict:
         per_cam.append((pts, crop_mask(pts.p_W, *box), image))
     normals = {}
     for name, fn in estimators().items():
-        slow = "depth_image" not in name
+        slow = "depth_image" not in name or "before" in name
+        fn(*per_cam[0])  # warm-up (caches, work arrays)
         ms, _ = timed(lambda fn=fn: [fn(*c) for c in per_cam], 1 if (quick and slow) else
                       (3 if slow else reps))
         normals[name] = {"ms": ms}
@@ -259,19 +315,25 @@ def markdown(res: dict) -> str:
         "reported separately from processing.",
         "",
         "| pipeline (processing only) | total ms | back_project | crop | normals | merge | "
-        "downsample | cropped pts | output pts |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "downsample | cropped pts | output pts | runs |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, p in s["pipelines"].items():
         st = p["stages_ms"]
         cells = [f"{st[k]:.1f}" if k in st else "-" for k in
                  ("back_project", "crop", "normals", "merge", "downsample")]
         lines.append(f"| {name} | {p['total_ms']:.1f} | " + " | ".join(cells)
-                     + f" | {p['cropped_points'] or '-'} | {p['output_points']} |")
+                     + f" | {p['cropped_points'] or '-'} | {p['output_points']} | "
+                     + f"{p.get('runs', '-')} |")
     ref = next(v for k, v in s["pipelines"].items() if k.startswith("reference"))
     ours = s["pipelines"]["binpick depth_image (7x7 px)"]
-    lines += ["", f"Default pipeline vs the reference configuration: "
-              f"**{ref['total_ms'] / ours['total_ms']:.1f}x** faster.", "",
+    lo, hi = ours["speedup_vs_before_range"]
+    lines += ["", f"Default pipeline vs before (7fdfe63), same images, interleaved: "
+              f"**{ours['speedup_vs_before']:.1f}x** faster (median of the per-run ratios; "
+              f"range {lo:.1f}-{hi:.1f}x over {ours['runs']} run pairs). "
+              f"Vs the reference configuration: **{ref['total_ms'] / ours['total_ms']:.0f}x**.",
+              "", "merge is on demand now (the down-sample reads the per-camera clouds), so "
+              "its cost moved into downsample.", "",
               f"| normal estimation, same cropped clouds (3 cameras) | ms | speed vs "
               f"{s['normals_peer']} |", "|---|---|---|"]
     for name, v in s["normals"].items():

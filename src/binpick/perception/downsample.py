@@ -62,7 +62,8 @@ def _voxel_ids(xyzs: Sequence[np.ndarray], voxel_size: float) -> tuple[list[np.n
             np.divide(p[:, i], voxel_size, out=f)
             f -= lo[i]
             np.floor(f, out=f)
-            np.clip(f, 0, ex[i] - 1, out=f)  # guards the floor() of values on a cell boundary
+            np.minimum(f, ex[i] - 1, out=f)  # guards the floor() of values on a cell boundary
+            np.maximum(f, 0, out=f)
             key *= ex[i]
             key += f.astype(np.int64)
         keys.append(key)
@@ -105,12 +106,17 @@ def voxel_downsample_clouds(clouds: Sequence[ProcessedCloud], voxel_size: float,
     n_cam = max(int(c.camera.max()) for c in clouds) + 2  # camera -1 (unknown): column 0
     votes = np.zeros(n_vox * n_cam, np.int64)
     for c, inv in zip(clouds, ids):
-        counts += np.bincount(inv, minlength=n_vox)
+        n_c = np.bincount(inv, minlength=n_vox)
+        counts += n_c
         for j in range(3):
             sums[j] += np.bincount(inv, weights=c.xyz[:, j], minlength=n_vox)
             sums[3 + j] += np.bincount(inv, weights=c.normals[:, j], minlength=n_vox)
         sums[6] += np.bincount(inv, weights=c.curvature, minlength=n_vox)
-        votes += np.bincount(inv * n_cam + (c.camera + 1), minlength=n_vox * n_cam)
+        cam = int(c.camera[0])
+        if np.all(c.camera == cam):  # one camera's cloud (the pipeline's): votes are counts
+            votes.reshape(n_vox, n_cam)[:, cam + 1] += n_c
+        else:
+            votes += np.bincount(inv * n_cam + (c.camera + 1), minlength=n_vox * n_cam)
     xyz = (sums[0:3] / counts).T.copy()
     normals = sums[3:6].T.copy()
     norm = np.sqrt(np.einsum("ij,ij->i", normals, normals))

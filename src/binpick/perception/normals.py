@@ -506,7 +506,9 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k):
     lim = np.maximum(1.0, np.hypot(dr, dc)).astype(f32)
     ab = np.stack([dc / k.fx, dr / k.fy]).astype(f32)
     ab2 = np.stack([ab[0] * ab[0], ab[0] * ab[1], ab[1] * ab[1]])
-    zn = z_f.take(pix[:, None] + (dr * Wp + dc))  # (M, n^2); -_FAR outside or invalid
+    itype = np.int32 if z_f.size < 2 ** 31 else np.int64  # half the index traffic
+    offsets = (dr * Wp + dc).astype(itype)
+    zn = z_f.take(pix.astype(itype)[:, None] + offsets)  # (M, n^2); -_FAR if invalid
     dz = zn - zc[:, None]
     keep = np.abs(dz) <= allowed[:, None] * lim
     kz = zn * keep
@@ -516,8 +518,8 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k):
     # of window-many terms relative to the centre keep ~1e-7 relative precision.
     s_e1, s_e2 = np.einsum("ij,kj->ki", kz, ab).astype(float)
     s_e3 = np.einsum("ij->i", kd).astype(float)
-    e11, e12, e22 = np.einsum("ij,kj->ki", kz * kz, ab2).astype(float)
-    e13, e23 = np.einsum("ij,kj->ki", kz * kd, ab).astype(float)
+    e11, e12, e22 = np.einsum("ij,kj->ki", np.multiply(kz, kz, out=zn), ab2).astype(float)
+    e13, e23 = np.einsum("ij,kj->ki", np.multiply(kz, kd, out=zn), ab).astype(float)
     e33 = np.einsum("ij,ij->i", kd, kd).astype(float)
     inv = np.divide(1.0, cnt, out=np.zeros_like(cnt), where=cnt > 0)
     m1, m2, m3 = s_e1 * inv, s_e2 * inv, s_e3 * inv
