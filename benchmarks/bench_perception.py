@@ -40,6 +40,7 @@ from binpick.perception.noise import add_depth_noise
 from binpick.perception.normals import image_normals, pca_normals
 from binpick.perception.pipeline import bin_crop_box, process_images
 from binpick.perception.rig import build_rendered_scene
+from binpick.perception.scratch import scratch
 from binpick.perception.spec import NoiseSpec, NormalSpec
 from binpick.perception.synthetic import (
     Box,
@@ -102,7 +103,7 @@ def _want(points, keep):
 def ours_depth_image(points, keep, image):
     """As the pipeline runs it: the point image in W, normals at the wanted pixels."""
     spec = NormalSpec()  # the scenario default: a 7x7 pixel window
-    img = back_project_image(image, points.depth).points
+    img = back_project_image(image, points.depth, scratch("P_W", (3, *points.depth.shape))).points
     return image_normals(img, _want(points, keep), spec.window, spec.depth_jump).normals
 
 

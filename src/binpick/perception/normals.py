@@ -492,43 +492,44 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k):
     """(6, M) covariance in C and (M,) count of the windows at padded flat pixels ``pix``,
     leaving out neighbours with |depth - zc| > allowed * max(1, lateral distance in px).
 
-    A neighbour at pixel offset (dr, dc) with depth z lies at, relative to the
-    centre and in C, d = L e with e = (z dc / fx, z dr / fy, z - zc) and
-    L = [[1, 0, ray_x], [0, 1, ray_y], [0, 0, 1]]; so the moments of e are sums
-    over the (M, window) depth arrays weighted by per-offset constants, and the
-    covariance is L cov(e) L^T, rotated into F. Everything is relative to the
-    centre, so float32 (the sensor's precision) loses nothing; the moments are
-    combined in float64.
+    A neighbour at pixel offset (dr, dc) with depth z = zc + dz lies at, relative
+    to the centre and in C, d = L e with e = (z dc / fx, z dr / fy, dz) and
+    L = [[1, 0, ray_x], [0, 1, ray_y], [0, 0, 1]]. The moments of e are sums of
+    1, dz and dz^2 over the kept neighbours, weighted by 1, dc, dr, dc^2, dc dr,
+    dr^2: the large zc-terms are sums of small integers (exact in float32), and dz
+    (exact in float32: both depths are float32 and close) carries only the small
+    terms, so float32 sums lose little; they are combined in float64. The
+    covariance is L cov(e) L^T.
     """
     dr, dc = np.divmod(np.arange((2 * win + 1) ** 2), 2 * win + 1)
     dr, dc = dr - win, dc - win
     f32 = np.float32
     lim = np.maximum(1.0, np.hypot(dr, dc)).astype(f32)
-    ab = np.stack([dc / k.fx, dr / k.fy]).astype(f32)
-    ab2 = np.stack([ab[0] * ab[0], ab[0] * ab[1], ab[1] * ab[1]])
+    weights = np.stack([np.ones(dr.size), dc, dr, dc * dc, dc * dr, dr * dr]).astype(f32)
     itype = np.int32 if z_f.size < 2 ** 31 else np.int64  # half the index traffic
-    offsets = (dr * Wp + dc).astype(itype)
-    zn = z_f.take(pix.astype(itype)[:, None] + offsets)  # (M, n^2); -_FAR if invalid
-    dz = zn - zc[:, None]
+    dz = z_f.take(pix.astype(itype)[:, None] + (dr * Wp + dc).astype(itype))  # (M, n^2)
+    dz -= zc[:, None]  # -_FAR (invalid) stays far
     keep = np.abs(dz) <= allowed[:, None] * lim
-    kz = zn * keep
-    kd = dz * keep
-    cnt = np.einsum("ij->i", keep.view(np.int8), dtype=np.int32).astype(float)
-    # einsum, not matmul: no threaded BLAS (see depth.transform_points); float32 sums
-    # of window-many terms relative to the centre keep ~1e-7 relative precision.
-    s_e1, s_e2 = np.einsum("ij,kj->ki", kz, ab).astype(float)
-    s_e3 = np.einsum("ij->i", kd).astype(float)
-    e11, e12, e22 = np.einsum("ij,kj->ki", np.multiply(kz, kz, out=zn), ab2).astype(float)
-    e13, e23 = np.einsum("ij,kj->ki", np.multiply(kz, kd, out=zn), ab).astype(float)
-    e33 = np.einsum("ij,ij->i", kd, kd).astype(float)
+    kept = keep.astype(f32)
+    dz *= kept
+    # einsum, not matmul: no threaded BLAS (see depth.transform_points).
+    s1 = np.einsum("ij,kj->ki", kept, weights).astype(float)  # sum of w: exact
+    sd = np.einsum("ij,kj->ki", dz, weights).astype(float)  # sum of dz w
+    sdd = np.einsum("ij,kj->ki", np.multiply(dz, dz, out=dz), weights).astype(float)
+    cnt = s1[0]
     inv = np.divide(1.0, cnt, out=np.zeros_like(cnt), where=cnt > 0)
-    m1, m2, m3 = s_e1 * inv, s_e2 * inv, s_e3 * inv
-    e11 = e11 * inv - m1 * m1
-    e12 = e12 * inv - m1 * m2
-    e13 = e13 * inv - m1 * m3
-    e22 = e22 * inv - m2 * m2
-    e23 = e23 * inv - m2 * m3
-    e33 = e33 * inv - m3 * m3
+    z = zc.astype(float)
+    fx, fy = k.fx, k.fy
+    m1 = (z * s1[1] + sd[1]) * inv / fx
+    m2 = (z * s1[2] + sd[2]) * inv / fy
+    m3 = sd[0] * inv
+    z2 = z * z
+    e11 = (z2 * s1[3] + 2.0 * z * sd[3] + sdd[3]) * inv / (fx * fx) - m1 * m1
+    e12 = (z2 * s1[4] + 2.0 * z * sd[4] + sdd[4]) * inv / (fx * fy) - m1 * m2
+    e22 = (z2 * s1[5] + 2.0 * z * sd[5] + sdd[5]) * inv / (fy * fy) - m2 * m2
+    e13 = (z * sd[1] + sdd[1]) * inv / fx - m1 * m3
+    e23 = (z * sd[2] + sdd[2]) * inv / fy - m2 * m3
+    e33 = sdd[0] * inv - m3 * m3
     # X = L cov(e); cov_C = X L^T
     x02, x12 = e13 + ray_x * e33, e23 + ray_y * e33
     c00 = e11 + ray_x * e13 + ray_x * x02
