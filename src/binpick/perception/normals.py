@@ -507,15 +507,17 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k):
     lim = np.maximum(1.0, np.hypot(dr, dc)).astype(f32)
     weights = np.stack([np.ones(dr.size), dc, dr, dc * dc, dc * dr, dr * dr]).astype(f32)
     itype = np.int32 if z_f.size < 2 ** 31 else np.int64  # half the index traffic
-    dz = z_f.take(pix.astype(itype)[:, None] + (dr * Wp + dc).astype(itype))  # (M, n^2)
-    dz -= zc[:, None]  # -_FAR (invalid) stays far
-    keep = np.abs(dz) <= allowed[:, None] * lim
+    # Offset-major (n^2, M): every row is one neighbour offset for all M windows, so
+    # the weighted sums below run along M (einsum is ~3x slower along a 49-long axis).
+    dz = z_f.take((dr * Wp + dc).astype(itype)[:, None] + pix.astype(itype)[None, :])
+    dz -= zc[None, :]  # -_FAR (invalid) stays far
+    keep = np.abs(dz) <= lim[:, None] * allowed[None, :]
     kept = keep.astype(f32)
     dz *= kept
     # einsum, not matmul: no threaded BLAS (see depth.transform_points).
-    s1 = np.einsum("ij,kj->ki", kept, weights).astype(float)  # sum of w: exact
-    sd = np.einsum("ij,kj->ki", dz, weights).astype(float)  # sum of dz w
-    sdd = np.einsum("ij,kj->ki", np.multiply(dz, dz, out=dz), weights).astype(float)
+    s1 = np.einsum("kj,jm->km", weights, kept).astype(float)  # sum of w: exact
+    sd = np.einsum("kj,jm->km", weights, dz).astype(float)  # sum of dz w
+    sdd = np.einsum("kj,jm->km", weights, np.multiply(dz, dz, out=dz)).astype(float)
     cnt = s1[0]
     inv = np.divide(1.0, cnt, out=np.zeros_like(cnt), where=cnt > 0)
     z = zc.astype(float)
