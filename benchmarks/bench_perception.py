@@ -230,24 +230,39 @@ def speed(quick: bool) -> dict:
                                                                for t in runs_),
             "runs": n_runs, "cropped_points": runs_[-1][1], "output_points": runs_[-1][2],
         }
-    ref_ms, ref_cloud = timed(lambda: reference_pipeline(images, box), 1 if quick else 2)
-    pipelines["reference: Drake Crop + EstimateNormals(r=0.1, 30) per camera + 5 mm voxels"] = {
-        "stages_ms": {}, "total_ms": ref_ms, "cropped_points": None,
-        "output_points": ref_cloud.size(),
-    }
-
-    # Normal estimators alone, on the same per-camera cropped clouds.
+    # Normal estimators alone, on the same per-camera cropped clouds. The two
+    # depth-image ones go first and round-robin (same load for both); the
+    # OpenMP-threaded peers (Drake, Open3D) after them, so that their idle spinning
+    # threads cannot slow the others down.
     per_cam = []
     for image in images:
         pts = back_project(image)
         per_cam.append((pts, crop_mask(pts.p_W, *box), image))
     normals = {}
-    for name, fn in estimators().items():
-        slow = "depth_image" not in name or "before" in name
-        fn(*per_cam[0])  # warm-up (caches, work arrays)
-        ms, _ = timed(lambda fn=fn: [fn(*c) for c in per_cam], 1 if (quick and slow) else
-                      (3 if slow else reps))
-        normals[name] = {"ms": ms}
+    fns = estimators()
+    fast = [n for n in fns if "depth_image" in n]
+    for name in fast:
+        fns[name](*per_cam[0])  # warm-up (caches, work arrays)
+    times = {name: [] for name in fast}
+    for _ in range(reps):
+        for name in fast:
+            t0 = time.perf_counter()
+            [fns[name](*c) for c in per_cam]
+            times[name].append(1e3 * (time.perf_counter() - t0))
+    for name in fast:
+        normals[name] = {"ms": statistics.median(times[name]), "runs": reps}
+    for name, fn in fns.items():
+        if name in fast:
+            continue
+        n_runs = 1 if quick else 3
+        ms, _ = timed(lambda fn=fn: [fn(*c) for c in per_cam], n_runs)
+        normals[name] = {"ms": ms, "runs": n_runs}
+
+    ref_ms, ref_cloud = timed(lambda: reference_pipeline(images, box), 1 if quick else 2)
+    pipelines["reference: Drake Crop + EstimateNormals(r=0.1, 30) per camera + 5 mm voxels"] = {
+        "stages_ms": {}, "total_ms": ref_ms, "cropped_points": None,
+        "output_points": ref_cloud.size(), "runs": 1 if quick else 2,
+    }
     peer = "Open3D estimate_normals (r=2 cm, 30)" if HAVE_O3D else \
         "Drake EstimateNormals (r=2 cm, 30)"
     for v in normals.values():
@@ -335,10 +350,10 @@ def markdown(res: dict) -> str:
               f"Vs the reference configuration: **{ref['total_ms'] / ours['total_ms']:.0f}x**.",
               "", "merge is on demand now (the down-sample reads the per-camera clouds), so "
               "its cost moved into downsample.", "",
-              f"| normal estimation, same cropped clouds (3 cameras) | ms | speed vs "
-              f"{s['normals_peer']} |", "|---|---|---|"]
+              f"| normal estimation, same cropped clouds (3 cameras) | ms | runs | speed vs "
+              f"{s['normals_peer']} |", "|---|---|---|---|"]
     for name, v in s["normals"].items():
-        lines.append(f"| {name} | {v['ms']:.1f} | {v['speedup_vs_peer']:.2f}x |")
+        lines.append(f"| {name} | {v['ms']:.1f} | {v['runs']} | {v['speedup_vs_peer']:.2f}x |")
     if not s["open3d"]:
         lines += ["", "Open3D is not installed (`pip install open3d==0.20.0`): its row is "
                   "skipped and Drake is the peer."]
