@@ -209,3 +209,26 @@ def test_scratch_arrays_are_reused_per_name_and_released():
     assert not np.shares_memory(a, scratch("test", (4, 5), np.float32))
     release()
     assert not np.shares_memory(a, scratch("test", (4, 5)))
+
+
+def test_pixel_stride_keeps_full_windows_and_invalid_wanted_pixels_get_no_normal():
+    K = intrinsics_for(80, 60)
+    view = render([Sphere((0.0, 0.0, 0.06), 0.06), Plane((0, 0, 1), 0.0)],
+                  look_at((0.3, -0.4, 0.6), (0, 0, 0.05)), K)
+    box = (np.array([-0.1, -0.1, -0.01]), np.array([0.1, 0.1, 0.2]))
+    full = process_images([view.image], PerceptionSpec(), box).cameras[0]
+    half = process_images([view.image], PerceptionSpec(pixel_stride=2), box).cameras[0]
+    # The strided points are a subset, with the same normals (same full-resolution windows).
+    index = {tuple(p): i for i, p in enumerate(full.cloud.xyz)}
+    rows = [index[tuple(p)] for p in half.cloud.xyz]
+    assert 0 < len(rows) < len(full.cloud)
+    np.testing.assert_allclose(half.cloud.normals, full.cloud.normals[rows], atol=1e-12)
+    # A wanted pixel without a valid depth has no neighbourhood of its own: no normal.
+    img = back_project_image(view.image).points
+    want = img.valid.copy()
+    want[0, :] = True
+    img.valid[0, :] = False
+    est = image_normals(img, want)
+    assert np.all(np.flatnonzero(want)[:80] < 80)  # the first 80 results are row 0
+    assert not est.ok[:80].any() and est.ok[80:].all()
+    assert np.isnan(est.normals[:80]).all()
