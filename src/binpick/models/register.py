@@ -65,7 +65,7 @@ def _hydro_resolution(shape: Shape) -> float:
     below HYDRO_CHORD_TOLERANCE (edge ~ 2 sqrt(2 tol r)): the mesh is inscribed in
     the true shape, which therefore penetrates by up to that error. Coarser is faster.
     """
-    r = min(shape.size) if shape.kind != "cylinder" and shape.kind != "capsule" else shape.size[0]
+    r = shape.size[0] if shape.kind in ("cylinder", "capsule") else min(shape.size)
     return 2.0 * float(np.sqrt(2.0 * HYDRO_CHORD_TOLERANCE * r))
 
 
