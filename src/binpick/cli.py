@@ -167,9 +167,10 @@ def _scene(args: argparse.Namespace) -> int:
         progress.close()
     path = state.save(args.out)
     q, t = state.quality, state.timings
+    lost = ", ".join(f"{i} ({state.objects[i].name})" for i in q.lost) or "none"
     print(f"{len(state)} objects, seed {state.seed}: {q.status} "
           f"(at rest {q.at_rest}, inside bin {q.inside_bin}, "
-          f"max penetration {q.max_penetration * 1e3:.2f} mm, lost {list(q.lost)}) "
+          f"max penetration {q.max_penetration * 1e3:.2f} mm, outside the bin: {lost}) "
           f"in {t.total_wall:.2f} s wall, {t.sim_time:.2f} s simulated -> {path}")
     if args.record:
         print(f"replay: {args.record}")
