@@ -28,13 +28,21 @@ def test_single_box_alone_is_picked_by_each_sampler(sampler):
     from binpick.experiments.grasp_trial import run_grasp_trial
     from binpick.grasping.scoring import plan_grasp
     from binpick.models.bins import station_bins
+    from binpick.models.objects import make_object
     from binpick.perception.pipeline import perceive
-    from binpick.scene.drop import generate
+    from binpick.scene.state import QualityReport, SceneState
 
     scenario = replace_path(_scenario(count=1, object_set="foam_brick"), "grasp.samplers",
                             (sampler,))
-    state = generate(scenario)
-    assert state.quality.passed
+    # The brick lies flat in the middle of bin 0, turned 30 degrees: every camera sees it.
+    bin0 = station_bins(scenario.scene.bin)[0]
+    X_BO = np.eye(4)
+    X_BO[:3, :3] = np.array([[np.cos(0.5), -np.sin(0.5), 0], [np.sin(0.5), np.cos(0.5), 0],
+                             [0, 0, 1]])
+    X_BO[:3, 3] = (0.03, -0.02, 0.025)
+    brick = make_object("foam_brick", None)
+    state = SceneState(scenario, [brick], (bin0.X_WB.GetAsMatrix4() @ X_BO)[None],
+                       QualityReport(True, True, 0.0))
     cloud = perceive(state, scenario=scenario).cloud
     plan = plan_grasp(cloud, scenario.grasp, np.random.default_rng(0),
                       bins=station_bins(scenario.scene.bin), obstacles=camera_obstacles(scenario))
