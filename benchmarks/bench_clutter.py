@@ -66,6 +66,34 @@ def markdown(results: list[dict], meta: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot(results: list[dict], path: Path) -> None:
+    """Bar chart of GSR and DR per run, with their Wilson 95% intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    labels = [f"{r['label']}\n{r['objects_per_pile']} objects" for r in results]
+    x = np.arange(len(results))
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    for k, (metric, name) in enumerate((("gsr", "grasp success"), ("dr", "declutter"))):
+        rate = np.array([r[metric]["successes"] / r[metric]["trials"] for r in results])
+        lo = rate - np.array([r[metric]["low"] for r in results])
+        hi = np.array([r[metric]["high"] for r in results]) - rate
+        ax.bar(x + (k - 0.5) * 0.38, 100 * rate, 0.38, yerr=100 * np.vstack([lo, hi]),
+               capsize=3, label=name)
+    ax.axhline(95, color="grey", lw=0.8, ls="--")
+    ax.set_xticks(x, labels, fontsize=8)
+    ax.set_ylabel("% (Wilson 95% CI)")
+    ax.set_ylim(50, 100)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title("Clutter removal with the floating WSG 50 (clutter_bench)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rounds", type=int, default=40, help="rounds of 5-object piles")
@@ -75,7 +103,12 @@ def main() -> None:
     p.add_argument("--samplers-10", nargs="+", default=["all three"], choices=list(SAMPLERS),
                    help="samplers run on 10-object piles")
     p.add_argument("--quick", action="store_true", help="4 and 2 rounds")
+    p.add_argument("--plot-only", action="store_true",
+                   help="redraw clutter.png from the saved clutter.json")
     args = p.parse_args()
+    if args.plot_only:
+        plot(json.loads((RESULTS / "clutter.json").read_text())["runs"], RESULTS / "clutter.png")
+        return
     if args.quick:
         args.rounds, args.rounds_10 = 4, 2
     results = [run_one(name, SAMPLERS[name], 5, args.rounds, args.workers)
@@ -89,6 +122,7 @@ def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "clutter.json").write_text(json.dumps({"meta": meta, "runs": results}, indent=1))
     (RESULTS / "clutter.md").write_text(markdown(results, meta))
+    plot(results, RESULTS / "clutter.png")
     print(markdown(results, meta))
 
 
