@@ -141,3 +141,15 @@ def test_blow_up_is_a_reported_status(monkeypatch):
     state = generate(small())
     assert state.quality.blew_up and state.quality.status == "blew_up"
     assert "converge" in state.quality.reason
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in
+                                        __import__("pathlib").Path(__file__).resolve()
+                                        .parents[1].joinpath("scenarios").glob("*.yaml")))
+def test_every_shipped_scenario_runs_briefly(name):
+    from binpick.cli import replace_path
+
+    scenario = replace_path(load_scenario(name), "scene.settle.timeout", 0.2)
+    state = generate(scenario)
+    assert len(state) == scenario.scene.objects.count
+    assert not state.quality.blew_up, state.quality.reason
