@@ -49,6 +49,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     from binpick.experiments.grasp_trial import remove_lifted, run_grasp_trial
     from binpick.grasping.scoring import plan_grasp
     from binpick.perception.pipeline import perceive
+    from binpick.perception.rig import build_rendered_scene
     from binpick.scene.drop import generate
 
     scenario = from_dict(Scenario, scenario_data).validate()
@@ -75,6 +76,9 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     bins = _bins(scenario)
     obstacles = camera_obstacles(scenario)
     max_attempts = math.ceil(bench.max_attempts_per_object * max(len(state), 1))
+    # One camera diagram per round: objects that leave the pile are parked out of view.
+    rendered = build_rendered_scene(state, scenario=scenario) if len(state) else None
+    alive = list(range(len(state)))  # indices into the rendered scene's objects
     failures, failed = 0, []  # failed: grasps that failed since the last success
     while True:
         if len(state) == 0:
@@ -89,7 +93,8 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         attempt = summary["attempts"]
         t_perceive = time.perf_counter()
         try:
-            cloud = perceive(state, scenario=scenario).cloud
+            rendered.show_only(alive, state.X_WO)
+            cloud = perceive(state, scenario=scenario, rendered=rendered).cloud
             t_select = time.perf_counter()
             plan = plan_grasp(cloud, scenario.grasp, rng, bins=bins, obstacles=obstacles)
         except Exception as e:  # a planner bug must not end the whole run
@@ -130,6 +135,8 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         else:
             failures += 1
             failed.append(X_WG)
+        gone = set(outcome.lifted) | set(outcome.outside)
+        alive = [a for i, a in enumerate(alive) if i not in gone]
         state = remove_lifted(state, outcome, drop_outside=True)
         if outcome.status == "blew_up":
             summary["stop"] = "blew_up"

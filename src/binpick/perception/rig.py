@@ -108,6 +108,10 @@ class CameraRig:
         return images
 
 
+# Where show_only parks objects that left the pile: out of every camera's view (m).
+PARK_DEPTH, PARK_SPACING = -50.0, 1.0
+
+
 class _IgnoreKtx2Warning(logging.Filter):
     """Drops VTK's notice that drake_models' glTFs name a KTX2 texture extension.
 
@@ -204,9 +208,23 @@ class RenderedScene:
     rig: CameraRig
     plant: MultibodyPlant
     build_seconds: float
+    bodies: list = None  # the object bodies, in the built state's order
 
     def capture(self, bin_index: int) -> list[CameraImage]:
         return self.rig.capture(self.context, bin_index)
+
+    def show_only(self, indices, X_WO: np.ndarray) -> None:
+        """Pose the objects ``indices`` (of the built state) at X_WO (K, 4, 4), m, in W,
+        and park every other object out of the cameras' view, so that one built
+        diagram serves a pile as objects leave it."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
+        shown = dict(zip(indices, np.asarray(X_WO, float)))
+        for i, body in enumerate(self.bodies):
+            X = shown.get(i)
+            if X is None:  # far below the floor, each in its own spot
+                X = np.eye(4)
+                X[:3, 3] = (PARK_SPACING * i, 0.0, PARK_DEPTH)
+            self.plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
 
 
 def build_rendered_scene(state, *, scenario: Scenario | None = None,
@@ -240,7 +258,8 @@ def build_rendered_scene(state, *, scenario: Scenario | None = None,
             scene.plant.SetFreeBodyPose(plant_context, body, RigidTransform(X_WO))
     if meshcat is not None:
         diagram.ForcedPublish(context)
-    return RenderedScene(diagram, context, rig, scene.plant, time.perf_counter() - t0)
+    return RenderedScene(diagram, context, rig, scene.plant, time.perf_counter() - t0,
+                         scene.bodies)
 
 
 def render_scene(state, bin_index: int | None = None, *,
