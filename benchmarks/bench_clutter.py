@@ -25,14 +25,20 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 RUNS = ROOT / "results" / "clutter"
 SAMPLERS = {"antipodal": ("antipodal",), "raycast": ("raycast",),
-            "curvature": ("curvature",), "all three": ("antipodal", "raycast", "curvature")}
+            "curvature": ("curvature",), "all three": ("antipodal", "raycast", "curvature"),
+            "all three + contact check": ("antipodal", "raycast", "curvature")}
+# Runs whose label asks for it turn on grasp.contact_check (see GraspConfig).
+CONTACT_CHECK_SUFFIX = "+ contact check"
 
 
 def run_one(label: str, samplers: tuple[str, ...], objects: int, rounds: int,
             workers: int) -> dict:
     scenario = replace_path(load_scenario("clutter_bench"), "scene.objects.count", objects)
-    scenario = replace_path(scenario, "grasp.samplers", samplers).validate()
-    folder = RUNS / f"{'+'.join(samplers)}_{objects}obj_{rounds}r_seed{scenario.seed}"
+    scenario = replace_path(scenario, "grasp.samplers", samplers)
+    checked = label.endswith(CONTACT_CHECK_SUFFIX)
+    scenario = replace_path(scenario, "grasp.contact_check", checked).validate()
+    folder = RUNS / (f"{'+'.join(samplers)}{'_checked' if checked else ''}_{objects}obj_"
+                     f"{rounds}r_seed{scenario.seed}")
     settings = RunSettings(to_dict(scenario), rounds, ",".join(samplers))
     t0 = time.perf_counter()
     summaries = run_rounds(settings, folder, run_round, workers=workers,

@@ -216,3 +216,15 @@ def test_a_cloud_spanning_kilometres_is_rejected():
     cloud = ProcessedCloud(xyz, np.tile([0.0, 0.0, 1.0], (2, 1)))
     with pytest.raises(ScenarioError, match="workspace"):
         score_candidates(top_down((0, 0, 0))[None], GraspScene.build(cloud), CFG)
+
+
+def test_contact_check_rejects_a_hand_closing_across_a_corner():
+    from binpick.grasping.cost import GraspScene
+    from binpick.grasping.scoring import contact_alignment
+
+    scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06), bottom=True))
+    square = top_down((0.0, 0.0, 0.02))
+    corner = top_down((0.0, 0.0, 0.02), yaw=np.radians(35.0))  # closes across two faces
+    a_square, a_corner = contact_alignment(np.stack([square, corner]), scene, CFG)
+    assert a_square == pytest.approx(1.0)
+    assert a_corner < np.cos(CFG.contact_angle) < a_square

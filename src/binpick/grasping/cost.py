@@ -47,9 +47,9 @@ log = logging.getLogger(__name__)
 # Reason codes for an infinite cost, in the order they are checked (the first failing
 # check is reported).
 (OK, NO_POINTS, TOO_WIDE, ENV_COLLISION, PREGRASP_ENV_COLLISION, CLOUD_COLLISION,
- PREGRASP_CLOUD_COLLISION) = range(7)
+ PREGRASP_CLOUD_COLLISION, CONTACTS_NOT_ANTIPODAL) = range(8)
 REASONS = ("ok", "no_points", "too_wide", "env_collision", "pregrasp_env_collision",
-           "cloud_collision", "pregrasp_cloud_collision")
+           "cloud_collision", "pregrasp_cloud_collision", "contacts_not_antipodal")
 
 
 @dataclass(frozen=True)

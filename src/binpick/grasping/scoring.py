@@ -10,6 +10,7 @@ raises ScenarioError instead.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -27,6 +28,9 @@ log = logging.getLogger(__name__)
 STATUS_OK = "ok"
 STATUS_NO_GRASP = "no_grasp"
 STATUS_EMPTY = "empty_cloud"
+# The contact check reads this quantile of |n_Gx| in each band: the cameras see a
+# box's top face far better than its sides, so most band points lie on the top edge.
+CONTACT_QUANTILE = 0.9
 # m, grid used to sort candidates into spatially coherent chunks (a speed knob only).
 SORT_CELL = 0.05
 
@@ -72,6 +76,49 @@ def pose_distance(X_a: np.ndarray, X_b: np.ndarray, rot_scale: float) -> np.ndar
     Ra, Rb = X_a[:, :3, :3], X_b[:3, :3]
     angle = np.minimum(rotation_angle(Ra, Rb), rotation_angle(Ra, Rb @ _FLIP_Y))
     return dp + rot_scale * angle
+
+
+def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
+                      gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """(K,) the lower of the two contact bands' median |n_Gx| for poses X_WG (K, 4, 4).
+
+    A band is the enclosed points (between the pads, see WsgGeometry.region_G)
+    within config.contact_band of the outermost enclosed point on that side;
+    0 where a side has no point. Vectorised over candidates and points, in chunks.
+    """
+    lo, hi = gripper.region_G(config.opening)
+    out = np.zeros(len(X_WG))
+    for c0 in range(0, len(X_WG), config.chunk_size):
+        X = X_WG[c0:c0 + config.chunk_size]
+        R, p = X[:, :3, :3], X[:, :3, 3]
+        p_G = np.einsum("kji,knj->kni", R, scene.xyz[None] - p[:, None])  # (K, N, 3)
+        inside = np.all((p_G > lo) & (p_G < hi), axis=2)
+        n_x = np.abs(np.einsum("kj,nj->kn", R[:, :, 0], scene.normals))
+        x = np.where(inside, p_G[:, :, 0], np.nan)
+        with np.errstate(all="ignore"):  # candidates with no enclosed point give NaN
+            x_min, x_max = np.nanmin(x, axis=1), np.nanmax(x, axis=1)
+            left = inside & (p_G[:, :, 0] < x_min[:, None] + config.contact_band)
+            right = inside & (p_G[:, :, 0] > x_max[:, None] - config.contact_band)
+            med_l = np.nanquantile(np.where(left, n_x, np.nan), CONTACT_QUANTILE, axis=1)
+            med_r = np.nanquantile(np.where(right, n_x, np.nan), CONTACT_QUANTILE, axis=1)
+        out[c0:c0 + len(X)] = np.nan_to_num(np.minimum(med_l, med_r), nan=0.0)
+    return out
+
+
+def _reject_misaligned_contacts(costs: CandidateCosts, scene: GraspScene, config: GraspConfig,
+                                gripper: WsgGeometry) -> CandidateCosts:
+    """Costs with every finite candidate that fails the contact check set to inf
+    (reason contacts_not_antipodal)."""
+    from binpick.grasping.cost import CONTACTS_NOT_ANTIPODAL
+
+    pool = np.flatnonzero(np.isfinite(costs.total))
+    if len(pool) == 0:
+        return costs
+    bad = pool[contact_alignment(costs.X_WG[pool], scene, config, gripper)
+               < np.cos(config.contact_angle)]
+    total, reason = costs.total.copy(), costs.reason.copy()
+    total[bad], reason[bad] = np.inf, CONTACTS_NOT_ANTIPODAL
+    return dataclasses.replace(costs, total=total, reason=reason)
 
 
 def top_k_unique(costs: CandidateCosts, k: int, distance: float, rot_scale: float) -> np.ndarray:
@@ -151,6 +198,8 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     t2 = time.perf_counter()
     counts = {name: (int(np.sum(names == name)), int(np.sum(costs.finite[names == name])))
               for name, _ in batches}
+    if config.contact_check:
+        costs = _reject_misaligned_contacts(costs, scene, config, gripper)
     order = np.argsort(costs.total, kind="stable")
     ranked, ranked_names = costs.take(order), names[order]
     top_idx = top_k_unique(ranked, config.top_k, config.dedup_distance, config.dedup_rot_scale)

@@ -42,6 +42,15 @@ class GraspConfig:
     curvature_depths: approach depths per seed.
     curvature_depth_min, curvature_depth_max: m, how far the fingertips reach past the
         seed point along the approach; depths are spread evenly over this range.
+    contact_check: after scoring, reject every feasible candidate whose two contact
+        bands (the enclosed points within contact_band of each pad) are not antipodal:
+        |n_Gx| (its 90th percentile) on either side below cos(contact_angle). The
+        antipodal term sums over every enclosed point, so a hand closing diagonally
+        across a box's corner can outscore a square grasp; such grasps slip in physics.
+        Off by default: on the clutter benchmark it trades declutter rate for grasp
+        success (README, "Clutter removal").
+    contact_band: m, depth of each contact band along G's x.
+    contact_angle: rad, how far a band's median normal may tilt from G's x.
     top_k: candidates kept after removing near-duplicates.
     dedup_distance: m, two poses closer than this (position + dedup_rot_scale * angle) are
         duplicates; the WSG's symmetry (a half turn about y) is taken into account.
@@ -70,12 +79,19 @@ class GraspConfig:
     curvature_depths: int = 2
     curvature_depth_min: float = 0.02
     curvature_depth_max: float = 0.04
+    contact_check: bool = False
+    contact_band: float = 0.005
+    contact_angle: float = math.radians(25.0)
     top_k: int = 10
     dedup_distance: float = 0.02
     dedup_rot_scale: float = 0.05
     chunk_size: int = 64
 
     def validate(self, path: str = "grasp", max_opening: float | None = None) -> GraspConfig:
+        _positive(self.contact_band, f"{path}.contact_band")
+        if not (math.isfinite(self.contact_angle) and 0 < self.contact_angle < math.pi / 2):
+            raise ScenarioError(f"{path}.contact_angle={self.contact_angle}; expected an "
+                                "angle in (0, pi/2) rad")
         _finite(self.alpha, f"{path}.alpha")
         if self.alpha < 0:
             raise ScenarioError(f"{path}.alpha={self.alpha}; expected a weight >= 0")
