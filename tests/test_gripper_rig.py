@@ -156,13 +156,15 @@ def test_motion_plan_follows_the_documented_sequence():
     from binpick.experiments.grasp_trial import plan_motion
 
     _, _, rig = _rig()
-    execution = load_scenario({}).execution
+    scenario = load_scenario({})
+    execution, pregrasp = scenario.execution, scenario.grasp.pregrasp_distance
     X_WG = RigidTransform(TOP_DOWN, [0.0, -0.6, 0.15])
-    motion = plan_motion(X_WG, execution, clear_height=0.3, rig=rig)
+    motion = plan_motion(X_WG, execution, clear_height=0.3, rig=rig, q_open=WSG.max_opening,
+                         pregrasp_distance=pregrasp)
     assert [p[0] for p in motion.phases] == ["descend", "approach", "close", "lift", "hold"]
     y_G = TOP_DOWN.col(1)
     np.testing.assert_allclose(motion.X_WG_pre.translation(),
-                               X_WG.translation() - execution.pregrasp_distance * y_G)
+                               X_WG.translation() - pregrasp * y_G)
     # The start is straight above the pre-grasp, with the fingertips at the clear height.
     start = motion.X_WG_start.translation()
     np.testing.assert_allclose(start[:2], motion.X_WG_pre.translation()[:2])

@@ -5,7 +5,7 @@
 every motion driven by the rig's PD-controlled actuators (never teleported):
 
 1. start open, above the pre-grasp pose (clear of the bin rim and the pile);
-2. move down to the pre-grasp pose, backed off ``pregrasp_distance`` along -y_G;
+2. move down to the pre-grasp pose, backed off grasp.pregrasp_distance along -y_G;
 3. approach along y_G to the grasp pose X_WG;
 4. close the fingers with the force limit ``closing_force``;
 5. lift ``lift_height`` straight up in W; hold; optionally shake; hold again.
@@ -147,19 +147,20 @@ class GraspMotion:
 
 
 def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: float,
-                rig: GripperRig, q_open: float = WSG.max_opening) -> GraspMotion:
+                rig: GripperRig, q_open: float, pregrasp_distance: float) -> GraspMotion:
     """The commanded trajectories for grasp pose ``X_WG``.
 
     clear_height: m, z in W that the gripper's lowest point must clear at the start.
-    q_open: m, per-finger opening while approaching: the planner's opening / 2, so
-        the fingers are where the planner checked them for collisions.
+    q_open: m, per-finger opening while approaching: the planner's opening / 2;
+    pregrasp_distance: m, the planner's back-off along -y_G. Both come from the
+        grasp config, so the fingers move where the planner checked for collisions.
     Each move is a cubic with zero end velocities, timed so its peak speed is
     the spec's speed (1.5x the mean speed).
     """
     ex = execution
     R = X_WG.rotation()
     y_G = R.col(1)
-    X_pre = RigidTransform(R, X_WG.translation() - ex.pregrasp_distance * y_G)
+    X_pre = RigidTransform(R, X_WG.translation() - pregrasp_distance * y_G)
     lowest = WSG.lowest_point_offset(R)  # z of the lowest gripper point relative to G
     z_start = max(X_pre.translation()[2], clear_height - lowest)
     X_start = RigidTransform(R, np.r_[X_pre.translation()[:2], z_start])
@@ -178,7 +179,7 @@ def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: fl
         phases.append((name, t0, t0 + duration))
 
     add("descend", X_pre, move_time(z_start - X_pre.translation()[2], ex.move_speed))
-    add("approach", X_WG, move_time(ex.pregrasp_distance, ex.approach_speed))
+    add("approach", X_WG, move_time(pregrasp_distance, ex.approach_speed))
     overclose = rig.gains.finger_overclose
     close_ramp = (q_open + overclose) / ex.closing_speed
     add("close", X_WG, close_ramp + ex.close_settle_time)
@@ -257,10 +258,10 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
     plant.Finalize()
     target = scene.bins[scenario.scene.bin_index]
     rim_z = target.p_WB[2] + target.rim_height
-    clear_height = max(rim_z, _pile_top(state, X_WG, execution.pregrasp_distance)) \
-        + execution.start_clearance
+    pregrasp = scenario.grasp.pregrasp_distance
+    clear_height = max(rim_z, _pile_top(state, X_WG, pregrasp)) + execution.start_clearance
     q_open = min(0.5 * scenario.grasp.opening, WSG.max_opening)
-    motion = plan_motion(X_WG, execution, clear_height, rig, q_open)
+    motion = plan_motion(X_WG, execution, clear_height, rig, q_open, pregrasp)
     commander = connect_rig(builder, rig, motion.base, motion.opening)
     if meshcat is not None:
         from binpick.viz.meshcat import add_visualizer

@@ -17,7 +17,8 @@ class ExecutionSpec:
     """Parameters of one grasp trial: motion, closing, lifting and judging.
 
     Motion (m, m/s, s):
-    pregrasp_distance: how far the pre-grasp pose is backed off along -y_G.
+    (The pre-grasp back-off along -y_G is grasp.pregrasp_distance: the planner
+    checks that pose for collisions, so the trial must use the same one.)
     start_clearance: the gripper starts above the pre-grasp pose, at least this
         high above the bin rim, and moves down to it.
     move_speed: speed of the free-space move to the pre-grasp pose.
@@ -41,7 +42,6 @@ class ExecutionSpec:
         fraction of ``lift_height`` and its origin is above the bin rim.
     """
 
-    pregrasp_distance: float = 0.08
     start_clearance: float = 0.04
     move_speed: float = 0.5
     approach_speed: float = 0.25
@@ -61,7 +61,7 @@ class ExecutionSpec:
     lifted_fraction: float = 0.5
 
     def validate(self, path: str = "execution") -> None:
-        for name in ("pregrasp_distance", "start_clearance", "shake_amplitude", "shake_angle",
+        for name in ("start_clearance", "shake_amplitude", "shake_angle",
                      "close_settle_time", "hold_time"):
             _nonneg(getattr(self, name), f"{path}.{name}")
         for name in ("move_speed", "approach_speed", "closing_force", "closing_speed",
