@@ -52,6 +52,7 @@ from binpick.perception.synthetic import (
     look_at,
     render,
 )
+from binpick.runtime import keep_freed_memory
 from binpick.scene.drop import generate
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -376,7 +377,9 @@ def main() -> None:
     args = ap.parse_args()
     os.environ.setdefault("BINPICK_DRAKE_MODELS",
                           str(Path(__file__).resolve().parents[2] / "shared" / "drake_models"))
+    malloc_tuned = keep_freed_memory()  # as the CLI and the benchmark workers run
     res = {"quick": args.quick, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+           "malloc_keeps_freed_memory": malloc_tuned,
            "speed": speed(args.quick), "accuracy": accuracy(args.quick)}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "perception.json").write_text(json.dumps(res, indent=1))

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from binpick.config import Scenario, load_scenario
 from binpick.errors import BinPickError, OutputError, ScenarioError
+from binpick.runtime import keep_freed_memory
 
 DEFAULT_SCENARIO = "clutter_3d"
 DEFAULT_PLANAR_SCENARIO = "clutter_planar"
@@ -218,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    keep_freed_memory()
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:

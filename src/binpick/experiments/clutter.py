@@ -21,6 +21,7 @@ import numpy as np
 
 from binpick.config import Scenario, from_dict
 from binpick.experiments import dataset
+from binpick.runtime import keep_freed_memory
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +53,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     from binpick.perception.rig import build_rendered_scene
     from binpick.scene.drop import generate
 
+    keep_freed_memory()  # this may be a fresh worker process
     scenario = from_dict(Scenario, scenario_data).validate()
     seed = round_seed(scenario.seed, round_index)
     scenario = dataclasses.replace(scenario, seed=seed)

@@ -9,6 +9,7 @@ import numpy as np
 
 from binpick.perception.normals import PointImage
 from binpick.perception.rig import CameraImage, Intrinsics
+from binpick.perception.scratch import scratch
 
 
 @dataclass(frozen=True)
@@ -122,8 +123,10 @@ def back_project_image(image: CameraImage, depth: np.ndarray | None = None,
     z = np.where(valid, depth, np.float32(0.0))
     rays = ray_directions_W(image.intrinsics, image.X_WC)
     P = np.empty(rays.shape) if out is None else out
+    z64 = scratch("z64", z.shape)
+    np.copyto(z64, z)  # one cast, not one per coordinate
     for i in range(3):
-        np.multiply(rays[i], z, out=P[i])
+        np.multiply(rays[i], z64, out=P[i])
         P[i] += image.X_WC[i, 3]
     n_finite = int(np.count_nonzero(np.isfinite(depth)))
     n_valid = int(np.count_nonzero(valid))

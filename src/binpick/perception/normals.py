@@ -406,7 +406,6 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     L_max = int(((np.minimum(rows_per, h - starts) + 2 * win) * (cb1 - cb0 + 2 * win)).max())
     ch, t0, t1, hs, vs = (scratch(f"block{i}", (10, L_max)) for i in range(5))
     zch, zh, zv, za = (scratch(f"zblock{i}", (2, L_max), np.float32) for i in range(4))
-    g_all = scratch("gathered", (10, int(np.diff(bounds).max())))
     for b in np.flatnonzero(nonempty).tolist():
         a0, a1, s = int(bounds[b]), int(bounds[b + 1]), int(starts[b])
         rb, x0, x1 = min(rows_per, h - s) + 2 * win, int(cb0[b]), int(cb1[b]) + 2 * win
@@ -431,9 +430,13 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
         hs[:, m:L] = 0.0  # row-wrapped tail, read only by unused outputs
         _window_sums(hs[:, :L], n, wb, vs[:, :L], (t0[:, :L], t1[:, :L]))
         local = (rows[a0:a1] - (r0 + s)) * wb + (cols[a0:a1] - (c0 + x0))
-        g = g_all[:, :a1 - a0]
-        np.take(vs[:, :L], local, axis=1, out=g)
-        np.take(c[1:4], local + (win * wb + win), axis=1, out=toward[:, a0:a1])
+        # Contiguous outputs and mode="clip" (the indices are in range): np.take buffers
+        # ``out`` otherwise.
+        g = scratch("gathered", (10, a1 - a0))
+        np.take(vs[:, :L], local, axis=1, out=g, mode="clip")
+        centres = scratch("centres", (3, a1 - a0))
+        np.take(c[1:4], local + (win * wb + win), axis=1, out=centres, mode="clip")
+        toward[:, a0:a1] = centres
         s0 = g[0]
         count[a0:a1] = s0
         np.divide(1.0, s0, out=s0, where=s0 > 0)  # s0 >= 1: the centre is valid
