@@ -56,17 +56,18 @@ def _voxel_ids(xyzs: Sequence[np.ndarray], voxel_size: float) -> tuple[list[np.n
     ex = extent.astype(np.int64)
     keys = []
     for p in xyzs:
-        key = np.zeros(len(p), dtype=np.int64)
+        # Keys as whole numbers in float64 (exact below 2^53 > the cell count), one column
+        # at a time (no (N, 3) temporaries). floor(p / v) lies in [lo, hi] with no clamp:
+        # division rounds monotonically, and lo, hi came from the same division.
+        key = np.zeros(len(p))
         f = np.empty(len(p))
-        for i in range(3):  # whole-cloud ops, one column at a time: no (N, 3) temporaries
+        for i in range(3):
             np.divide(p[:, i], voxel_size, out=f)
-            f -= lo[i]
             np.floor(f, out=f)
-            np.minimum(f, ex[i] - 1, out=f)  # guards the floor() of values on a cell boundary
-            np.maximum(f, 0, out=f)
+            f -= lo[i]
             key *= ex[i]
-            key += f.astype(np.int64)
-        keys.append(key)
+            key += f
+        keys.append(key.astype(np.int64))
     n_cells = int(np.prod(ex))
     n_pts = sum(len(k) for k in keys)
     if n_cells <= _DENSE_CELLS_PER_POINT * n_pts + 1024:
