@@ -102,10 +102,12 @@ def _want(points, keep):
 
 
 def ours_depth_image(points, keep, image):
-    """As the pipeline runs it: the point image in W, normals at the wanted pixels."""
+    """As the pipeline runs it: the point image in W, normals at the wanted pixels from
+    neighbours among them (the kNN estimators get the same points)."""
     spec = NormalSpec()  # the scenario default: a 7x7 pixel window
     img = back_project_image(image, points.depth, scratch("P_W", (3, *points.depth.shape))).points
-    return image_normals(img, _want(points, keep), spec.window, spec.depth_jump).normals
+    want = _want(points, keep)
+    return image_normals(img, want, spec.window, spec.depth_jump, want).normals
 
 
 def before_depth_image(points, keep, image):

@@ -347,10 +347,12 @@ def _window_sums(a: np.ndarray, n: int, step: int, out: np.ndarray, tmp: tuple,
 
 
 def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
-                  depth_jump: float = 5.0) -> NormalEstimate:
+                  depth_jump: float = 5.0, neighbours: np.ndarray | None = None) -> NormalEstimate:
     """Normals in F at the pixels ``want`` (H, W) bool of ``img``, in row-major pixel order.
 
-    Each pixel's neighbours are the valid pixels of its (2 window + 1)^2 window.
+    Each pixel's neighbours are the valid pixels of its (2 window + 1)^2 window that
+    are also in ``neighbours`` (H, W) bool, if given (the pipeline passes its crop,
+    so that normals come from the cropped cloud alone, as kNN normals do).
     A window whose depth range exceeds ``depth_jump`` times ``window`` pixels' worth
     of lateral distance at the centre's depth straddles a depth discontinuity; it
     is redone leaving out each neighbour whose depth differs from the centre's by
@@ -359,6 +361,8 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     if window < 1:
         raise ScenarioError(f"window={window}; expected a half-width >= 1 pixel")
     valid = np.asarray(img.valid, bool)
+    if neighbours is not None:
+        valid = valid & neighbours
     H, W = valid.shape
     flat = np.flatnonzero(want)
     N = flat.size

@@ -107,13 +107,13 @@ class PipelineResult:
         return float(sum(self.timings_ms.values()))
 
 
-def estimate_normals(depth_image: DepthImage, keep: np.ndarray, cropped: np.ndarray,
-                     image: CameraImage, spec: NormalSpec) -> NormalEstimate:
+def estimate_normals(depth_image: DepthImage, keep: np.ndarray, inside: np.ndarray,
+                     cropped: np.ndarray, image: CameraImage, spec: NormalSpec) -> NormalEstimate:
     """Normals in W of the pixels ``keep`` (H, W) of ``depth_image``, whose points are
-    ``cropped`` (N, 3) in row-major pixel order."""
+    ``cropped`` (N, 3) in row-major pixel order, from the neighbours ``inside`` the crop."""
     if spec.method == "pca":
         return pca_normals(cropped, image.p_WC, k=spec.k, radius=spec.radius)
-    return image_normals(depth_image.points, keep, spec.window, spec.depth_jump)
+    return image_normals(depth_image.points, keep, spec.window, spec.depth_jump, inside)
 
 
 def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
@@ -138,12 +138,13 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
         # The point image is a work array: only the cropped points are kept.
         dimg = back_project_image(image, depth, scratch("P_W", (3, *image.depth.shape)))
         t2 = time.perf_counter()
-        # The crop in image space: the normals are wanted at these pixels only.
-        sampled = stride_mask(dimg.points.valid, spec.pixel_stride)
-        keep = crop_mask_image(dimg.points.P_F, sampled, lower, upper)
+        # The crop in image space: the normals are wanted at these pixels only, and
+        # computed from the cropped pixels only (at full resolution).
+        inside = crop_mask_image(dimg.points.P_F, dimg.points.valid, lower, upper)
+        keep = stride_mask(inside, spec.pixel_stride)
         cropped, _ = dimg.select(keep)
         t3 = time.perf_counter()
-        est = estimate_normals(dimg, keep, cropped, image, spec.normals)
+        est = estimate_normals(dimg, keep, inside, cropped, image, spec.normals)
         ok = est.ok
         n_ok = int(np.count_nonzero(ok))
         if n_ok == len(ok):
@@ -157,7 +158,7 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
         t["back_project"] += t2 - t1
         t["crop"] += t3 - t2
         t["normals"] += t4 - t3
-        n_raw = int(np.count_nonzero(sampled))
+        n_raw = int(np.count_nonzero(stride_mask(dimg.points.valid, spec.pixel_stride)))
         if dimg.nonfinite:
             log.info("%s: dropped %d NaN/inf depths", image.name, dimg.nonfinite)
         if n_raw == 0:
