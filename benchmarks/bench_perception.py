@@ -57,6 +57,7 @@ from binpick.scene.drop import generate
 
 RESULTS = Path(__file__).resolve().parent / "results"
 RADIUS, K = 0.02, 30  # equal neighbourhoods for every estimator in the comparison
+BALL = "binpick depth_image, 3D ball (7x7 px, r = 4.25 px)"
 HAVE_O3D = importlib.util.find_spec("open3d") is not None
 
 
@@ -101,13 +102,17 @@ def _want(points, keep):
     return want
 
 
-def ours_depth_image(points, keep, image):
+def ours_depth_image(points, keep, image, ball=None):
     """As the pipeline runs it: the point image in W, normals at the wanted pixels from
     neighbours among them (the kNN estimators get the same points)."""
     spec = NormalSpec()  # the scenario default: a 7x7 pixel window
     img = back_project_image(image, points.depth, scratch("P_W", (3, *points.depth.shape))).points
     want = _want(points, keep)
-    return image_normals(img, want, spec.window, spec.depth_jump, want).normals
+    return image_normals(img, want, spec.window, spec.depth_jump, want, ball).normals
+
+
+def ours_depth_image_ball(points, keep, image):
+    return ours_depth_image(points, keep, image, NormalSpec().ball_radius)
 
 
 def before_depth_image(points, keep, image):
@@ -121,6 +126,7 @@ def estimators():
     """name -> fn(points, keep, image) -> (N, 3) normals in W."""
     out = {
         "binpick depth_image (7x7 px)": ours_depth_image,
+        BALL: ours_depth_image_ball,
         "binpick depth_image, before (7fdfe63)": before_depth_image,
         "binpick pca (k=30, r=2 cm)": ours_pca,
         "Drake EstimateNormals (r=2 cm, 30)": lambda pts, keep, im: drake_normals(
@@ -186,6 +192,9 @@ def speed(quick: bool) -> dict:
         "binpick pca (k=30, r=2 cm)": dataclasses.replace(
             scenario.perception, normals=dataclasses.replace(scenario.perception.normals,
                                                              method="pca")),
+        BALL: dataclasses.replace(
+            scenario.perception, normals=dataclasses.replace(scenario.perception.normals,
+                                                             neighbourhood="ball")),
     }
     pipelines = {}
     # The default pipeline and the before peer, interleaved run by run (after a warm-up
@@ -316,7 +325,7 @@ def accuracy(quick: bool) -> dict:
                 out.setdefault(shape_name, {}).setdefault(name, {})[
                     "noisy" if noisy else "noise-free"] = {
                     "median_deg": float(np.median(err)), "p95_deg": float(np.percentile(err, 95)),
-                    "points": int(keep.sum())}
+                    "points": int(keep.sum()), "with_normal": int(err.size)}
     return out
 
 
@@ -370,6 +379,12 @@ def markdown(res: dict) -> str:
             cells = [f"{per[m][cond]['median_deg']:.2f} / {per[m][cond]['p95_deg']:.2f}"
                      for m in methods]
             lines.append(f"| {shape} | {cond} | " + " | ".join(cells) + " |")
+    for m in methods:
+        cells = [c for per in res["accuracy"].values() for c in per[m].values()]
+        least = min(c["with_normal"] / c["points"] for c in cells)
+        if least < 1.0:
+            lines += ["", f"{m} gives no normal to some points (down to {100 * least:.1f}% "
+                      "with one, in the worst row); the errors are over those that have one."]
     return "\n".join(lines) + "\n"
 
 

@@ -5,6 +5,7 @@ crop, the per-camera voxel sums, and the on-demand intermediate stages."""
 import numpy as np
 import pytest
 
+from binpick.errors import ScenarioError
 from binpick.perception.cloud import ProcessedCloud
 from binpick.perception.crop import crop_mask, crop_mask_image
 from binpick.perception.depth import back_project, back_project_image, ray_directions_W
@@ -90,8 +91,11 @@ def test_window_sums_match_a_direct_sum(op, n):
         np.testing.assert_allclose(out[:, :m], ref, rtol=1e-12)
 
 
-def _loop_normals(view, window=3, depth_jump=5.0):
-    """Per-pixel plane fits by explicit loops: the definition image_normals implements."""
+def _loop_normals(view, window=3, depth_jump=5.0, neighbours=None, ball=None):
+    """Per-pixel plane fits by explicit loops: the definition image_normals implements.
+
+    Normals at every pixel of ``neighbours`` (default: every valid pixel), from
+    neighbours among them; NaN where a ball leaves a line (no plane)."""
     image = view.image
     pts = back_project(image)
     k = image.intrinsics
@@ -99,20 +103,25 @@ def _loop_normals(view, window=3, depth_jump=5.0):
     P = np.zeros((H, W, 3))
     P.reshape(-1, 3)[pts.pixels] = pts.p_W
     z = pts.depth
+    usable = pts.valid if neighbours is None else pts.valid & neighbours
     normals, curvature = [], []
-    for pix in pts.pixels:
+    for pix in np.flatnonzero(usable):
         r, c = divmod(int(pix), W)
         r0, r1, c0, c1 = max(r - window, 0), min(r + window + 1, H), max(c - window, 0), \
             min(c + window + 1, W)
         dr, dc = np.mgrid[r0 - r:r1 - r, c0 - c:c1 - c]
-        ok = pts.valid[r0:r1, c0:c1].copy()
+        ok = usable[r0:r1, c0:c1].copy()
         dz = np.where(ok, z[r0:r1, c0:c1] - z[r, c], 0.0)
-        allowed = depth_jump * z[r, c] / k.fy
-        if np.abs(dz[ok]).max() > allowed * window:  # across a depth jump: gate each one
-            ok &= np.abs(dz) <= allowed * np.maximum(1.0, np.hypot(dr, dc))
+        px = z[r, c] / k.fy  # metres per pixel at the centre's depth
+        if np.abs(dz[ok]).max() > depth_jump * px * window:  # across a jump: gate each one
+            ok &= np.abs(dz) <= depth_jump * px * np.maximum(1.0, np.hypot(dr, dc))
+        if ball is not None:
+            ok &= dr ** 2 + dc ** 2 + (dz / px) ** 2 <= ball ** 2
         q = P[r0:r1, c0:c1][ok]
         w, vec = np.linalg.eigh(np.cov(q.T, bias=True))
         n = vec[:, 0] * np.sign(vec[:, 0] @ (image.p_WC - P[r, c]))
+        if ball is not None and w[1] < 0.02 * w[2]:
+            n = np.full(3, np.nan)
         normals.append(n)
         curvature.append(max(w[0], 0.0) / w.sum())
     return pts, np.array(normals), np.array(curvature)
@@ -135,6 +144,62 @@ def test_image_normals_match_per_pixel_plane_fits_across_depth_jumps():
     est_C = depth_image_normals(pts.depth, pts.valid, pts.pixels[order], K)
     n_W = est_C.normals @ view.image.X_WC[:3, :3].T
     assert np.all(np.einsum("ij,ij->i", n_W, ref_n[order]) > np.cos(np.radians(1e-3)))
+
+
+def _scene_view():
+    K = intrinsics_for(64, 48)
+    X_WC = look_at((0.25, -0.3, 0.45), (0.0, 0.0, 0.05))
+    return render([Sphere((0.0, 0.0, 0.06), 0.06), Box((0.03, 0.02, 0.0), (0.09, 0.07, 0.1)),
+                   Plane((0, 0, 1), 0.0)], X_WC, K)
+
+
+def test_image_normals_use_only_the_given_neighbours():
+    # The sphere alone (as a crop would leave it): the floor under it must not count.
+    view = _scene_view()
+    sphere = view.shape == 0
+    _, ref_n, _ = _loop_normals(view, neighbours=sphere)
+    img = back_project_image(view.image).points
+    est = image_normals(img, sphere & img.valid, neighbours=sphere)
+    assert np.all(np.einsum("ij,ij->i", est.normals, ref_n) > np.cos(np.radians(1e-3)))
+    everything = image_normals(img, sphere & img.valid)  # the floor as neighbours too
+    assert not np.allclose(everything.normals, est.normals)
+
+
+def test_ball_normals_match_per_pixel_ball_fits():
+    view = _scene_view()
+    _, ref_n, ref_c = _loop_normals(view, ball=4.25)
+    img = back_project_image(view.image).points
+    est = image_normals(img, img.valid, ball=4.25)
+    has = np.isfinite(ref_n[:, 0])
+    np.testing.assert_array_equal(est.ok, has)
+    cos = np.einsum("ij,ij->i", est.normals[has], ref_n[has])
+    assert np.all(cos > np.cos(np.radians(1e-3)))
+    np.testing.assert_allclose(est.curvature[has], ref_c[has], atol=1e-6)
+
+
+def test_a_ball_that_keeps_only_a_line_gives_no_normal():
+    # A plane seen at 87 degrees: pixels along its slope are far apart in 3D, so a ball
+    # keeps little more than the row across it, which spans no plane.
+    K = intrinsics_for(64, 48)
+    eye, target = np.array([0.3, -0.4, 0.6]), np.array([0.0, 0.0, 0.05])
+    v = (target - eye) / np.linalg.norm(target - eye)
+    u = np.cross(v, [1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    n = np.cos(np.radians(87.0)) * -v + np.sin(np.radians(87.0)) * u
+    view = render([Plane(tuple(n), float(n @ target))], look_at(eye, target), K)
+    img = back_project_image(view.image).points
+    assert image_normals(img, img.valid).ok.mean() > 0.99  # the whole window spans the plane
+    est = image_normals(img, img.valid, ball=4.25)
+    assert est.ok.mean() < 0.9
+    gt = view.normals_W.reshape(-1, 3)[img.valid.reshape(-1)][est.ok]
+    assert np.all(np.einsum("ij,ij->i", est.normals[est.ok], gt) > np.cos(np.radians(0.1)))
+
+
+def test_ball_radius_must_be_positive():
+    view = _scene_view()
+    img = back_project_image(view.image).points
+    with pytest.raises(ScenarioError, match="ball"):
+        image_normals(img, img.valid, ball=0.0)
 
 
 def test_image_space_crop_equals_the_point_crop():

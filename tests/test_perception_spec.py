@@ -65,6 +65,8 @@ def test_other_bad_perception_values():
         ({"rig": {"depth_range": [0.5, 0.2]}}, "perception.rig.depth_range"),
         ({"normals": {"method": "magic"}}, "perception.normals.method"),
         ({"normals": {"k": 2}}, "perception.normals.k"),
+        ({"normals": {"neighbourhood": "sphere"}}, "perception.normals.neighbourhood"),
+        ({"normals": {"ball_radius": 0.0}}, "perception.normals.ball_radius"),
         ({"noise": {"dropout": 1.5}}, "perception.noise.dropout"),
         ({"crop": {"bogus": 1}}, "perception.crop.bogus"),
     ]:

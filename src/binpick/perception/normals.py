@@ -42,6 +42,9 @@ _GATED_BLOCK = 2048
 # cos(x) = sum_k _COS[k] x^(2k); to x^16 the error is below 3e-16 for |x| <= pi/3.
 _COS = tuple((-1) ** k / factorial(2 * k) for k in range(9))
 _SQRT3_2 = np.sqrt(3.0) / 2.0
+# Ball neighbourhoods whose middle eigenvalue is below this fraction of the largest are
+# (nearly) collinear: they define no plane, and their normals were off by up to 90 degrees.
+_LINE_RATIO = 0.02
 # Depth stand-in for invalid pixels in the float32 depth planes (finite: 0 * it is 0).
 _FAR = np.float32(1e30)
 
@@ -347,7 +350,8 @@ def _window_sums(a: np.ndarray, n: int, step: int, out: np.ndarray, tmp: tuple,
 
 
 def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
-                  depth_jump: float = 5.0, neighbours: np.ndarray | None = None) -> NormalEstimate:
+                  depth_jump: float = 5.0, neighbours: np.ndarray | None = None,
+                  ball: float | None = None) -> NormalEstimate:
     """Normals in F at the pixels ``want`` (H, W) bool of ``img``, in row-major pixel order.
 
     Each pixel's neighbours are the valid pixels of its (2 window + 1)^2 window that
@@ -357,9 +361,18 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     of lateral distance at the centre's depth straddles a depth discontinuity; it
     is redone leaving out each neighbour whose depth differs from the centre's by
     more than ``depth_jump`` times its own lateral distance. Normals face the camera.
+
+    ball: optional radius in pixels' worth of distance at the centre's depth; then
+    only neighbours inside that ball around the centre count (lateral distance at
+    the centre's depth, plus depth difference). Windows that may reach outside it
+    are redone neighbour by neighbour, so this is slower; it takes the neighbours a
+    3D radius search would, and removes the bias of pixel windows on curved surfaces
+    seen at an angle (their pixels spread unevenly along the surface).
     """
     if window < 1:
         raise ScenarioError(f"window={window}; expected a half-width >= 1 pixel")
+    if ball is not None and not (np.isfinite(ball) and ball > 0):
+        raise ScenarioError(f"ball={ball}; expected a radius > 0 pixels")
     valid = np.asarray(img.valid, bool)
     if neighbours is not None:
         valid = valid & neighbours
@@ -398,6 +411,10 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     zc = z_f.take(pix)
     k = img.intrinsics
     thr = zc * np.float32(depth_jump * win / k.fy)
+    if ball is not None:
+        # A window lies inside the ball if even its corners (win sqrt(2) px away) do.
+        inside = np.sqrt(max(ball * ball - 2.0 * win * win, 0.0))
+        np.minimum(thr, zc * np.float32(inside / k.fy), out=thr)
     span = N / h + 2 * win  # mean padded row length actually needed
     rows_per = max(1, int(_BLOCK_PIXELS / span) - 2 * win)
     starts = np.arange(0, h, rows_per)
@@ -460,6 +477,8 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
         ext[1] += zc_b
         np.maximum(ext[0], ext[1], out=ext[0])
         np.greater(ext[0], thr_b, out=jumpy[a0:a1])
+        if ball is not None and inside == 0.0:
+            jumpy[a0:a1] = True  # ``>`` let depth ranges of exactly 0 through
 
     # Pass 2: windows across a depth jump, neighbour by neighbour.
     idx = np.flatnonzero(jumpy)
@@ -470,7 +489,8 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
         cov_C = np.empty((6, idx.size))
         for sl in _chunks(idx.size, _GATED_BLOCK):
             cov_C[:, sl], count[idx[sl]] = _gated_covariance(
-                z_f, pix[idx[sl]], zc[idx[sl]], allowed[sl], ray_x[sl], ray_y[sl], Wp, win, k)
+                z_f, pix[idx[sl]], zc[idx[sl]], allowed[sl], ray_x[sl], ray_y[sl], Wp, win, k,
+                ball)
         cov[:, idx] = _rotate_sym(np.asarray(img.X_FC, float)[:3, :3], cov_C)
 
     # Pass 3: one eigen-solve per point; normals face the camera.
@@ -489,15 +509,20 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
         np.maximum(l_min, 0.0, out=l_min)
         np.divide(l_min, total, out=curvature[sl], where=total > 0)
         curvature[sl][total <= 0] = 0.0
+    if ball is not None:
+        # At grazing views a ball can keep only a row of pixels: a line spans no plane.
+        ok = ok & (eig[1] >= _LINE_RATIO * eig[2])
     if not ok.all():
         normals[:, ~ok] = np.nan
         curvature[~ok] = np.nan
     return NormalEstimate(normals.T, curvature, ok, eig.T)
 
 
-def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k):
+def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k, ball=None):
     """(6, M) covariance in C and (M,) count of the windows at padded flat pixels ``pix``,
-    leaving out neighbours with |depth - zc| > allowed * max(1, lateral distance in px).
+    leaving out neighbours with |depth - zc| > allowed * max(1, lateral distance in px)
+    and, given ``ball`` (px), those with (lateral px)^2 + (depth difference in px at
+    zc)^2 > ball^2.
 
     A neighbour at pixel offset (dr, dc) with depth z = zc + dz lies at, relative
     to the centre and in C, d = L e with e = (z dc / fx, z dr / fy, dz) and
@@ -519,6 +544,13 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k):
     dz = z_f.take((dr * Wp + dc).astype(itype)[:, None] + pix.astype(itype)[None, :])
     dz -= zc[None, :]  # -_FAR (invalid) stays far
     keep = np.abs(dz) <= lim[:, None] * allowed[None, :]
+    if ball is not None:
+        # dz^2 <= (ball^2 - lateral^2) (zc / fy)^2; -_FAR squared is inf, never kept.
+        room = (ball * ball - (dr * dr + dc * dc)).astype(f32)
+        px2 = zc / f32(k.fy)
+        px2 *= px2
+        with np.errstate(over="ignore"):
+            keep &= dz * dz <= room[:, None] * px2[None, :]
     kept = keep.astype(f32)
     dz *= kept
     # einsum, not matmul: no threaded BLAS (see depth.transform_points).
@@ -559,7 +591,8 @@ def _rotate_sym(R: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def depth_image_normals(depth: np.ndarray, valid: np.ndarray, pixels: np.ndarray,
-                        intrinsics, window: int = 3, depth_jump: float = 5.0) -> NormalEstimate:
+                        intrinsics, window: int = 3, depth_jump: float = 5.0,
+                        ball: float | None = None) -> NormalEstimate:
     """Normals in camera frame C at flat pixel indices ``pixels`` (N,) of a depth image.
 
     depth: (H, W) m along C's +z; valid: (H, W) bool; intrinsics: the camera's
@@ -574,7 +607,8 @@ def depth_image_normals(depth: np.ndarray, valid: np.ndarray, pixels: np.ndarray
         return NormalEstimate.empty()
     want = np.zeros(valid.shape, bool)
     want.reshape(-1)[pixels] = True
-    est = image_normals(point_image_C(depth, valid, intrinsics), want, window, depth_jump)
+    est = image_normals(point_image_C(depth, valid, intrinsics), want, window, depth_jump,
+                        ball=ball)
     order = np.searchsorted(np.flatnonzero(want), pixels)
     return NormalEstimate(est.normals[order], est.curvature[order], est.ok[order],
                           est.eigenvalues[order])

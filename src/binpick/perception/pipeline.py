@@ -113,7 +113,8 @@ def estimate_normals(depth_image: DepthImage, keep: np.ndarray, inside: np.ndarr
     ``cropped`` (N, 3) in row-major pixel order, from the neighbours ``inside`` the crop."""
     if spec.method == "pca":
         return pca_normals(cropped, image.p_WC, k=spec.k, radius=spec.radius)
-    return image_normals(depth_image.points, keep, spec.window, spec.depth_jump, inside)
+    return image_normals(depth_image.points, keep, spec.window, spec.depth_jump, inside,
+                         spec.ball_radius if spec.neighbourhood == "ball" else None)
 
 
 def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,

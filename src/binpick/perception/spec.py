@@ -17,6 +17,7 @@ import numpy as np
 from binpick.errors import ScenarioError
 
 NormalMethod = Literal["pca", "depth_image"]
+Neighbourhood = Literal["window", "ball"]
 
 
 @dataclass(frozen=True)
@@ -163,6 +164,11 @@ class NormalSpec:
     window: pixels, the half-width of the "depth_image" window ((2w+1)^2 pixels).
     depth_jump: a neighbour whose depth differs by more than depth_jump times its
         lateral distance is across a depth discontinuity and ignored ("depth_image").
+    neighbourhood: "window" (every pixel of the window; box filters, the fastest) or
+        "ball" (only the window's pixels within ``ball_radius`` of the centre in 3D,
+        as a radius search would take: kNN accuracy on curved surfaces, slower).
+    ball_radius: pixels' worth of distance at the centre's depth ("ball"); the
+        default is the window's half-diagonal, 3 sqrt(2).
     """
 
     method: NormalMethod = "depth_image"
@@ -170,6 +176,8 @@ class NormalSpec:
     radius: float = 0.02
     window: int = 3
     depth_jump: float = 5.0
+    neighbourhood: Neighbourhood = "window"
+    ball_radius: float = 4.25
 
     def validate(self, path: str) -> None:
         if self.k < 3:
@@ -180,6 +188,12 @@ class NormalSpec:
             raise ScenarioError(f"{path}.window={self.window}; expected a half-width >= 1 px")
         if not (math.isfinite(self.depth_jump) and self.depth_jump > 0):
             raise ScenarioError(f"{path}.depth_jump={self.depth_jump}; expected a ratio > 0")
+        if self.neighbourhood not in ("window", "ball"):
+            raise ScenarioError(f"{path}.neighbourhood={self.neighbourhood!r}; expected "
+                                "'window' or 'ball'")
+        if not (math.isfinite(self.ball_radius) and self.ball_radius > 0):
+            raise ScenarioError(f"{path}.ball_radius={self.ball_radius}; expected a radius "
+                                "> 0 pixels")
 
 
 @dataclass(frozen=True)
