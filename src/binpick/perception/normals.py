@@ -553,10 +553,9 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k, ball=None
             keep &= dz * dz <= room[:, None] * px2[None, :]
     kept = keep.astype(f32)
     dz *= kept
-    # einsum, not matmul: no threaded BLAS (see depth.transform_points).
-    s1 = np.einsum("kj,jm->km", weights, kept).astype(float)  # sum of w: exact
-    sd = np.einsum("kj,jm->km", weights, dz).astype(float)  # sum of dz w
-    sdd = np.einsum("kj,jm->km", weights, np.multiply(dz, dz, out=dz)).astype(float)
+    s1 = _weighted_sums(weights, kept)  # sum of w: exact
+    sd = _weighted_sums(weights, dz)  # sum of dz w
+    sdd = _weighted_sums(weights, np.multiply(dz, dz, out=dz))
     cnt = s1[0]
     inv = np.divide(1.0, cnt, out=np.zeros_like(cnt), where=cnt > 0)
     z = zc.astype(float)
@@ -577,6 +576,21 @@ def _gated_covariance(z_f, pix, zc, allowed, ray_x, ray_y, Wp, win, k, ball=None
     c01 = e12 + ray_x * e23 + ray_y * x02
     c11 = e22 + ray_y * e23 + ray_y * x12
     return np.stack((c00, c01, x02, c11, x12, e33)), cnt
+
+
+# Columns per matrix product in _weighted_sums: 6 x 49 x 512 multiply-adds stay below
+# OpenBLAS's threading threshold (4 x 65536), so no BLAS threads start (they can stall
+# for ~100 ms when the other core is busy; see depth.transform_points).
+_GEMM_COLUMNS = 512
+
+
+def _weighted_sums(weights: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(K, M) float64 weights @ x for float32 weights (K, J) and x (J, M), by single-threaded
+    BLAS products (3x faster than einsum)."""
+    out = np.empty((weights.shape[0], x.shape[1]), np.float32)
+    for j in range(0, x.shape[1], _GEMM_COLUMNS):
+        np.matmul(weights, x[:, j:j + _GEMM_COLUMNS], out=out[:, j:j + _GEMM_COLUMNS])
+    return out.astype(float)
 
 
 _SYM = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
