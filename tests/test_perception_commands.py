@@ -37,3 +37,14 @@ def test_perceive_rejects_bad_arguments(main, tmp_path, capsys):
     assert main(["perceive", "--scene", str(tmp_path / "missing.yaml")]) == 2
     with pytest.raises(SystemExit):
         main(["perceive", "--method", "magic"])
+
+
+def test_perceive_with_ball_neighbourhoods(main, tmp_path, capsys):
+    scene = _scene_file(tmp_path)
+    out = tmp_path / "cloud.npz"
+    assert main(["perceive", "--scene", str(scene), "--neighbourhood", "ball",
+                 "--out", str(out)]) == 0
+    assert "status ok" in capsys.readouterr().out
+    cloud = ProcessedCloud.load(out)
+    assert len(cloud) > 100
+    np.testing.assert_allclose(np.linalg.norm(cloud.normals, axis=1), 1.0, atol=1e-9)

@@ -18,6 +18,9 @@ def add_parsers(sub) -> None:
                    help="which bin's cameras to use (default: the scene's bin)")
     p.add_argument("--method", choices=("pca", "depth_image"), default=None,
                    help="normal estimation method")
+    p.add_argument("--neighbourhood", choices=("window", "ball"), default=None,
+                   help="depth_image neighbours: the whole pixel window (fastest) or its "
+                        "pixels within a 3D ball (kNN-like accuracy, about 2x slower)")
     p.add_argument("--voxel", type=float, default=None, help="voxel size, m")
     p.add_argument("--noise", action="store_true", help="enable seeded depth noise and dropout")
     p.add_argument("--out", default=None, metavar="NPZ", help="write the processed cloud")
@@ -39,7 +42,9 @@ def _perceive(args: argparse.Namespace) -> int:
 
     check_writable(args.out)
     check_writable(args.record, "--record")
-    overrides = {"perception.normals.method": args.method, "perception.voxel_size": args.voxel}
+    overrides = {"perception.normals.method": args.method,
+                 "perception.normals.neighbourhood": args.neighbourhood,
+                 "perception.voxel_size": args.voxel}
     if args.noise:
         overrides["perception.noise.enabled"] = True
     if args.scene is not None:
