@@ -57,7 +57,7 @@ from binpick.scene.drop import generate
 
 RESULTS = Path(__file__).resolve().parent / "results"
 RADIUS, K = 0.02, 30  # equal neighbourhoods for every estimator in the comparison
-BALL = "binpick depth_image, 3D ball (7x7 px, r = 4.25 px)"
+BALL = "binpick depth_image, 3D ball (7x7 px, r = 4.2 px)"
 HAVE_O3D = importlib.util.find_spec("open3d") is not None
 
 

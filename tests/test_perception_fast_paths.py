@@ -167,9 +167,9 @@ def test_image_normals_use_only_the_given_neighbours():
 
 def test_ball_normals_match_per_pixel_ball_fits():
     view = _scene_view()
-    _, ref_n, ref_c = _loop_normals(view, ball=4.25)
+    _, ref_n, ref_c = _loop_normals(view, ball=4.2)
     img = back_project_image(view.image).points
-    est = image_normals(img, img.valid, ball=4.25)
+    est = image_normals(img, img.valid, ball=4.2)
     has = np.isfinite(ref_n[:, 0])
     np.testing.assert_array_equal(est.ok, has)
     cos = np.einsum("ij,ij->i", est.normals[has], ref_n[has])
@@ -189,7 +189,7 @@ def test_a_ball_that_keeps_only_a_line_gives_no_normal():
     view = render([Plane(tuple(n), float(n @ target))], look_at(eye, target), K)
     img = back_project_image(view.image).points
     assert image_normals(img, img.valid).ok.mean() > 0.99  # the whole window spans the plane
-    est = image_normals(img, img.valid, ball=4.25)
+    est = image_normals(img, img.valid, ball=4.2)
     assert est.ok.mean() < 0.9
     gt = view.normals_W.reshape(-1, 3)[img.valid.reshape(-1)][est.ok]
     assert np.all(np.einsum("ij,ij->i", est.normals[est.ok], gt) > np.cos(np.radians(0.1)))

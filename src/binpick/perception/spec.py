@@ -167,8 +167,11 @@ class NormalSpec:
     neighbourhood: "window" (every pixel of the window; box filters, the fastest) or
         "ball" (only the window's pixels within ``ball_radius`` of the centre in 3D,
         as a radius search would take: kNN accuracy on curved surfaces, slower).
-    ball_radius: pixels' worth of distance at the centre's depth ("ball"); the
-        default is the window's half-diagonal, 3 sqrt(2).
+    ball_radius: pixels' worth of distance at the centre's depth ("ball"). The
+        default, 4.2, is just inside the 7x7 window's half-diagonal (4.24), so the
+        ball is round; smaller balls follow curved surfaces more closely, larger
+        ones average more sensor noise (4.2 matches or beats kNN normals on both,
+        see the README).
     """
 
     method: NormalMethod = "depth_image"
@@ -177,7 +180,7 @@ class NormalSpec:
     window: int = 3
     depth_jump: float = 5.0
     neighbourhood: Neighbourhood = "window"
-    ball_radius: float = 4.25
+    ball_radius: float = 4.2
 
     def validate(self, path: str) -> None:
         if self.k < 3:
