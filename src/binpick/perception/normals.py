@@ -8,7 +8,10 @@
     image, with no neighbour search. The ten window sums (count, first and
     second moments) come from separable box filters computed by shifted adds
     in row blocks that stay in cache; the few windows that straddle a depth
-    discontinuity are redone with neighbours across the jump left out.
+    discontinuity are redone with neighbours across the jump left out. With a
+    ``ball``, only the window's pixels within that 3D distance of the centre
+    count (a radius search's neighbours, without the search), and windows
+    that may reach outside it are redone pixel by pixel too.
 
 Both return unit normals pointing toward the camera and the curvature
 lambda_min / (lambda_0 + lambda_1 + lambda_2) of the local covariance

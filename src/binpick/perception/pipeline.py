@@ -8,7 +8,8 @@ camera that saw it.
 For speed each camera stays an image until its normals are done: every pixel
 is back-projected into a reused point image (rays cached per camera), the crop
 is a pixel mask, and the depth-image normals are computed at the masked pixels
-only (with full windows of neighbours). Only the cropped points become a list.
+only, from neighbours inside the crop (at full resolution, whatever the pixel
+stride), as the kNN normals are. Only the cropped points become a list.
 The raw per-camera clouds and the merged cloud are made on demand for
 inspection; the down-sample reads the per-camera clouds directly.
 """
