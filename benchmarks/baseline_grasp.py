@@ -13,9 +13,9 @@ imported by the library.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.geometry import Box, ProximityProperties, SceneGraph
+from pydrake.geometry import Box, ProximityProperties
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
@@ -33,14 +33,7 @@ class SceneGraphScorer:
         scene = C.GraspScene.build(cloud, bins, obstacles)
         self.xyz, self.normals = scene.xyz, scene.normals
         builder = DiagramBuilder()
-        plant = MultibodyPlant(0.0)
-        scene_graph = builder.AddSystem(SceneGraph())
-        plant.RegisterAsSourceForSceneGraph(scene_graph)
-        builder.AddSystem(plant)
-        builder.Connect(plant.get_geometry_pose_output_port(),
-                        scene_graph.get_source_pose_port(plant.get_source_id()))
-        builder.Connect(scene_graph.get_query_output_port(),
-                        plant.get_geometry_query_input_port())
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         self.body = plant.AddRigidBody("gripper", SpatialInertia.SolidBoxWithMass(
             1.0, 0.1, 0.1, 0.1))
         centres, half = gripper.boxes_G(config.opening, config.collision_margin)

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from pydrake.geometry import Box, ProximityProperties, SceneGraph
+from pydrake.geometry import Box, ProximityProperties
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
@@ -60,13 +60,7 @@ def test_edge_edge_case_needs_a_cross_axis():
 def _drake_overlap(cA, RA, hA, cB, RB, hB) -> bool:
     """Drake's answer for one pair: a fresh plant with two free boxes (slow, test only)."""
     builder = DiagramBuilder()
-    plant = MultibodyPlant(0.0)
-    sg = builder.AddSystem(SceneGraph())
-    plant.RegisterAsSourceForSceneGraph(sg)
-    builder.AddSystem(plant)
-    builder.Connect(plant.get_geometry_pose_output_port(),
-                    sg.get_source_pose_port(plant.get_source_id()))
-    builder.Connect(sg.get_query_output_port(), plant.get_geometry_query_input_port())
+    plant, sg = AddMultibodyPlantSceneGraph(builder, 0.0)
     bodies = []
     for i, h in enumerate((hA, hB)):
         b = plant.AddRigidBody(f"b{i}", SpatialInertia.SolidBoxWithMass(1, 1, 1, 1))
