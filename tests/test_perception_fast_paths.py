@@ -127,11 +127,16 @@ def _loop_normals(view, window=3, depth_jump=5.0, neighbours=None, ball=None):
     return pts, np.array(normals), np.array(curvature)
 
 
-def test_image_normals_match_per_pixel_plane_fits_across_depth_jumps():
+def _scene_view():
     K = intrinsics_for(64, 48)
     X_WC = look_at((0.25, -0.3, 0.45), (0.0, 0.0, 0.05))
-    view = render([Sphere((0.0, 0.0, 0.06), 0.06), Box((0.03, 0.02, 0.0), (0.09, 0.07, 0.1)),
+    return render([Sphere((0.0, 0.0, 0.06), 0.06), Box((0.03, 0.02, 0.0), (0.09, 0.07, 0.1)),
                    Plane((0, 0, 1), 0.0)], X_WC, K)
+
+
+def test_image_normals_match_per_pixel_plane_fits_across_depth_jumps():
+    view = _scene_view()
+    K = view.image.intrinsics
     pts, ref_n, ref_c = _loop_normals(view)
     img = back_project_image(view.image).points
     est = image_normals(img, img.valid)
@@ -144,13 +149,6 @@ def test_image_normals_match_per_pixel_plane_fits_across_depth_jumps():
     est_C = depth_image_normals(pts.depth, pts.valid, pts.pixels[order], K)
     n_W = est_C.normals @ view.image.X_WC[:3, :3].T
     assert np.all(np.einsum("ij,ij->i", n_W, ref_n[order]) > np.cos(np.radians(1e-3)))
-
-
-def _scene_view():
-    K = intrinsics_for(64, 48)
-    X_WC = look_at((0.25, -0.3, 0.45), (0.0, 0.0, 0.05))
-    return render([Sphere((0.0, 0.0, 0.06), 0.06), Box((0.03, 0.02, 0.0), (0.09, 0.07, 0.1)),
-                   Plane((0, 0, 1), 0.0)], X_WC, K)
 
 
 def test_image_normals_use_only_the_given_neighbours():

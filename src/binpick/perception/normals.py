@@ -415,9 +415,13 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
     k = img.intrinsics
     thr = zc * np.float32(depth_jump * win / k.fy)
     if ball is not None:
-        # A window lies inside the ball if even its corners (win sqrt(2) px away) do.
-        inside = np.sqrt(max(ball * ball - 2.0 * win * win, 0.0))
-        np.minimum(thr, zc * np.float32(inside / k.fy), out=thr)
+        # A window lies inside the ball if even its corners (win sqrt(2) px away) do;
+        # if they never can, every window is redone (ranges are >= 0 > -1).
+        room = ball * ball - 2.0 * win * win
+        if room > 0:
+            np.minimum(thr, zc * np.float32(np.sqrt(room) / k.fy), out=thr)
+        else:
+            thr.fill(-1.0)
     span = N / h + 2 * win  # mean padded row length actually needed
     rows_per = max(1, int(_BLOCK_PIXELS / span) - 2 * win)
     starts = np.arange(0, h, rows_per)
@@ -480,8 +484,6 @@ def image_normals(img: PointImage, want: np.ndarray, window: int = 3,
         ext[1] += zc_b
         np.maximum(ext[0], ext[1], out=ext[0])
         np.greater(ext[0], thr_b, out=jumpy[a0:a1])
-        if ball is not None and inside == 0.0:
-            jumpy[a0:a1] = True  # ``>`` let depth ranges of exactly 0 through
 
     # Pass 2: windows across a depth jump, neighbour by neighbour.
     idx = np.flatnonzero(jumpy)

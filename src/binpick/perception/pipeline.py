@@ -160,7 +160,8 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
         t["back_project"] += t2 - t1
         t["crop"] += t3 - t2
         t["normals"] += t4 - t3
-        n_raw = int(np.count_nonzero(stride_mask(dimg.points.valid, spec.pixel_stride)))
+        n_raw = int(np.count_nonzero(dimg.points.valid[::spec.pixel_stride,
+                                                       ::spec.pixel_stride]))
         if dimg.nonfinite:
             log.info("%s: dropped %d NaN/inf depths", image.name, dimg.nonfinite)
         if n_raw == 0:
