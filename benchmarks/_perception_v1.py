@@ -16,7 +16,7 @@ from scipy import ndimage
 
 from binpick.errors import ScenarioError
 from binpick.perception.cloud import ProcessedCloud
-from binpick.perception.rig import CameraImage, Intrinsics
+from binpick.station.cameras import CameraImage, Intrinsics
 
 _CHUNK = 8192
 

@@ -20,8 +20,8 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from binpick.grasping import cost as C
-from binpick.grasping.gripper import WSG_50, WsgGeometry
-from binpick.grasping.spec import GraspConfig
+from binpick.models.gripper import WSG_50, WsgGeometry
+from binpick.spec.grasp import GraspConfig
 
 
 class SceneGraphScorer:

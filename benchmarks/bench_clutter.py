@@ -15,11 +15,10 @@ import json
 import time
 from pathlib import Path
 
-from binpick.cli import replace_path
-from binpick.config import load_scenario, to_dict
 from binpick.experiments import dataset, metrics
 from binpick.experiments.clutter import run_round
 from binpick.experiments.runner import RunSettings, run_rounds
+from binpick.loader import load_scenario, replace_path, to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"

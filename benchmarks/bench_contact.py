@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from binpick.config import Scenario
 from binpick.contact.antipodal_analytic import (
     cloud_antipodal_pairs,
     ellipse,
@@ -28,7 +27,20 @@ from binpick.contact.antipodal_analytic import (
 )
 from binpick.contact.closure import ferrari_canny, force_closure
 from binpick.contact.cones import ContactSet
-from binpick.contact.drake_equilibrium import (
+from binpick.contact.model_grasp import FingerModel
+from binpick.experiments.grasp_check import (
+    PosedObject,
+    check_planned_grasps,
+    nearest_pair,
+    random_grasps,
+    rest_in_bin,
+    summarise_checks,
+)
+from binpick.experiments.stats import wilson_interval as wilson
+from binpick.models.bins import station_bins
+from binpick.models.objects import ObjectSpec, Shape, make_object, solid_inertia
+from binpick.scene.drop import generate
+from binpick.scene.static_equilibrium import (
     max_penetration,
     poses_to_q,
     random_initial_q,
@@ -38,21 +50,10 @@ from binpick.contact.drake_equilibrium import (
     sphere_scenario,
     verify_equilibrium,
 )
-from binpick.contact.grasp_check import (
-    PosedObject,
-    check_planned_grasps,
-    nearest_pair,
-    random_grasps,
-    rest_in_bin,
-    summarise_checks,
-)
-from binpick.contact.model_grasp import FingerModel
-from binpick.experiments.spec import ExecutionSpec
-from binpick.experiments.stats import wilson_interval as wilson
-from binpick.grasping.spec import GraspConfig
-from binpick.models.bins import station_bins
-from binpick.models.objects import ObjectSpec, Shape, make_object, solid_inertia
-from binpick.scene.drop import generate
+from binpick.seeds import Stream
+from binpick.spec import Scenario
+from binpick.spec.execution import ExecutionSpec
+from binpick.spec.grasp import GraspConfig
 
 OUT = Path(__file__).resolve().parent / "results"
 STAY_PUT = 5e-3  # m: a pile "stays put" if no sphere moves more than this in DRIFT_TIME
@@ -84,7 +85,7 @@ def piles(seeds, count: int, mu: float):
                          penetration=float(state.quality.max_penetration),
                          drift=drop_drift.max_displacement))
         # StaticEquilibriumProblem from a random sample in the same bin.
-        q0 = random_initial_q(pile, scenario.rng(7))
+        q0 = random_initial_q(pile, scenario.rng(Stream.EQUILIBRIUM_START))
         t0 = time.perf_counter()
         res = solve_pile(pile, q0)
         eq_wall = time.perf_counter() - t0

@@ -34,15 +34,15 @@ sys.path.insert(0, str(HERE))
 os.environ.setdefault("BINPICK_DRAKE_MODELS", str(HERE.parents[1] / "shared" / "drake_models"))
 
 from baseline_grasp import SceneGraphScorer  # noqa: E402
-from binpick.config import BinSpec  # noqa: E402
 from binpick.experiments.stats import wilson_interval as wilson  # noqa: E402
 from binpick.grasping import samplers as S  # noqa: E402
 from binpick.grasping.cost import REASONS, GraspScene  # noqa: E402
 from binpick.grasping.scoring import plan_grasp, score_candidates  # noqa: E402
-from binpick.grasping.spec import GraspConfig  # noqa: E402
 from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud  # noqa: E402
 from binpick.models.bins import station_bins  # noqa: E402
 from binpick.perception.cloud import ProcessedCloud  # noqa: E402
+from binpick.spec import BinSpec  # noqa: E402
+from binpick.spec.grasp import GraspConfig  # noqa: E402
 
 N_POINTS = 5000
 
@@ -77,8 +77,8 @@ def plot_top_k(path: Path, seed: int) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from binpick.grasping.gripper import WSG_50
-    from binpick.grasping.viewer import gripper_edges_W
+    from binpick.models.gripper import WSG_50
+    from binpick.viz.grasps import gripper_edges_W
 
     cloud, bins = make_cloud(seed)
     config = GraspConfig()

@@ -31,14 +31,15 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
-from binpick.config import ObjectSelection, load_scenario
 from binpick.experiments.grasp_trial import GraspStatus, run_grasp_trial
 from binpick.experiments.stats import wilson_interval as wilson
+from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
+from binpick.models.gripper import WSG
 from binpick.models.objects import NAMES, ObjectSpec, Shape
-from binpick.scene.drop import build_scene_plant, generate
+from binpick.scene.drop import build_scene_station, generate
 from binpick.scene.state import SceneState
-from binpick.station.floating_gripper import WSG
+from binpick.spec import ObjectSelection
 
 RESULTS = Path(__file__).resolve().parent / "results"
 # Oracle grasp margins (m): width left free between open pads and the object,
@@ -148,7 +149,7 @@ def oracle_grasp(state: SceneState, index: int = 0) -> RigidTransform | None:
 
 def scene_only_wall(state: SceneState, sim_time: float) -> float:
     """Wall seconds to simulate ``state`` without the gripper for ``sim_time`` s."""
-    scene = build_scene_plant(state.scenario, state.objects)
+    scene = build_scene_station(state.scenario, state.objects)
     simulator = Simulator(scene.diagram)
     pc = scene.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
     for body, X in zip(scene.bodies, state.X_WO):

@@ -33,15 +33,14 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageDepth32F
 
 import _perception_v1 as before
-from binpick.config import load_scenario
+from binpick.loader import load_scenario
 from binpick.perception.crop import crop_mask
 from binpick.perception.depth import back_project, back_project_image, rotate_vectors
 from binpick.perception.noise import add_depth_noise
 from binpick.perception.normals import image_normals, pca_normals
 from binpick.perception.pipeline import bin_crop_box, process_images
-from binpick.perception.rig import build_rendered_scene
+from binpick.perception.render import build_rendered_scene
 from binpick.perception.scratch import scratch
-from binpick.perception.spec import NoiseSpec, NormalSpec
 from binpick.perception.synthetic import (
     Box,
     Cylinder,
@@ -54,6 +53,7 @@ from binpick.perception.synthetic import (
 )
 from binpick.runtime import keep_freed_memory
 from binpick.scene.drop import generate
+from binpick.spec.perception import NoiseSpec, NormalSpec
 
 RESULTS = Path(__file__).resolve().parent / "results"
 RADIUS, K = 0.02, 30  # equal neighbourhoods for every estimator in the comparison

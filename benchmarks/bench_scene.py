@@ -20,9 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.cli import replace_path
-from binpick.config import load_scenario
 from binpick.experiments.stats import wilson
+from binpick.loader import load_scenario, replace_path
 from binpick.scene.drop import generate
 
 RESULTS = Path(__file__).resolve().parent / "results"

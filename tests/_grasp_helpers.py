@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from binpick.grasping.gripper import WSG_50
-from binpick.grasping.spec import GraspConfig
+from binpick.models.gripper import WSG_50
 from binpick.models.objects import Shape
 from binpick.perception.cloud import ProcessedCloud
+from binpick.spec.grasp import GraspConfig
 
 CFG = GraspConfig()
 LO, HI = WSG_50.region_G(CFG.opening)

@@ -8,12 +8,11 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from binpick.cli import replace_path
-from binpick.config import load_scenario, to_dict
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments import dataset
 from binpick.experiments.clutter import camera_obstacles, run_round
 from binpick.experiments.runner import RunSettings, run_rounds
+from binpick.loader import load_scenario, replace_path, to_dict
 
 
 def _scenario(count=2, object_set="box", seed=11):

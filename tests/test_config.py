@@ -1,7 +1,8 @@
 import pytest
 
-from binpick.config import Scenario, dump_scenario, load_scenario
 from binpick.errors import ScenarioError
+from binpick.loader import dump_scenario, load_scenario
+from binpick.spec import Scenario
 
 
 def test_defaults_load_and_round_trip(tmp_path):
@@ -50,7 +51,7 @@ def test_rpy_tag_converts_degrees():
 
     import yaml
 
-    from binpick.config import _Loader
+    from binpick.loader import _Loader
 
     assert yaml.load("!Rpy {deg: [0, 90, 180]}", Loader=_Loader) == pytest.approx(
         [0, math.pi / 2, math.pi])

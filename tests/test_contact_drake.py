@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 import binpick.cli as cli
-from binpick.contact.commands import contact_demo
-from binpick.contact.drake_equilibrium import (
+from binpick.contact.results import SolveStatus
+from binpick.errors import ScenarioError
+from binpick.scene.contact_pair import contact_demo
+from binpick.scene.static_equilibrium import (
     centres,
     max_penetration,
     poses_to_q,
@@ -15,8 +17,6 @@ from binpick.contact.drake_equilibrium import (
     sphere_scenario,
     verify_equilibrium,
 )
-from binpick.contact.results import SolveStatus
-from binpick.errors import ScenarioError
 
 
 @pytest.fixture(scope="module")

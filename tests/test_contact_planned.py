@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from binpick.config import Scenario
-from binpick.contact.grasp_check import (
+from binpick.contact.model_grasp import FingerModel
+from binpick.errors import ScenarioError
+from binpick.experiments.grasp_check import (
     PosedObject,
     check_planned_grasps,
     contact_frame,
@@ -16,13 +17,12 @@ from binpick.contact.grasp_check import (
     summarise_checks,
     tilt_normals,
 )
-from binpick.contact.model_grasp import FingerModel
-from binpick.errors import ScenarioError
-from binpick.grasping.gripper import WSG_50
-from binpick.grasping.spec import GraspConfig
 from binpick.grasping.synthetic import shape_pose
 from binpick.models.bins import station_bins
+from binpick.models.gripper import WSG_50
 from binpick.models.objects import ObjectSpec, Shape, solid_inertia
+from binpick.spec import Scenario
+from binpick.spec.grasp import GraspConfig
 
 BIN0 = station_bins(Scenario().scene.bin)[0]
 

@@ -8,7 +8,6 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from binpick.config import BinSpec
 from binpick.errors import ScenarioError
 from binpick.grasping.boxes import (
     BoxSet,
@@ -18,6 +17,7 @@ from binpick.grasping.boxes import (
     rigid_set_overlap,
 )
 from binpick.models.bins import station_bins
+from binpick.spec import BinSpec
 
 
 def _one(cA, RA, hA, cB, RB, hB) -> bool:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from binpick import cli
-from binpick.config import load_scenario
+from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
 from binpick.models.objects import make_object
 from binpick.scene.state import QualityReport, SceneState
@@ -60,11 +60,11 @@ def test_grasp_command_record(scene_file, tmp_path, capsys):
 
 def test_viewer_draws_cloud_outlines_and_contacts():
     from _grasp_helpers import box_grid_cloud
-    from binpick.grasping.gripper import WSG_50
     from binpick.grasping.scoring import plan_grasp
-    from binpick.grasping.spec import GraspConfig
-    from binpick.grasping.viewer import gripper_edges_W, show_result
-    from binpick.viz.meshcat import make_meshcat
+    from binpick.models.gripper import WSG_50
+    from binpick.spec.grasp import GraspConfig
+    from binpick.station.meshcat import make_meshcat
+    from binpick.viz.grasps import gripper_edges_W, show_result
 
     cloud = box_grid_cloud((0.06, 0.06, 0.06))
     config = GraspConfig(top_k=3)

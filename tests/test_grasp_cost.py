@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from _grasp_helpers import CFG, HI, LO, Y_MID, box_grid_cloud, merge, pose, top_down
-from binpick.config import BinSpec
 from binpick.grasping import cost as C
 from binpick.grasping.boxes import OrientedBox
 from binpick.grasping.cost import GraspScene
-from binpick.grasping.gripper import WSG_50
 from binpick.grasping.scoring import score_candidates
 from binpick.models.bins import station_bins
+from binpick.models.gripper import WSG_50
+from binpick.spec import BinSpec
 
 BIN = station_bins(BinSpec())[0]
 

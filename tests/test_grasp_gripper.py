@@ -6,7 +6,7 @@ from pydrake.geometry import Box, SceneGraph, Sphere
 from pydrake.multibody.plant import MultibodyPlant
 
 from binpick.errors import ScenarioError
-from binpick.grasping.gripper import BODY_LINK, SDF_URL, WSG_50, WsgGeometry
+from binpick.models.gripper import BODY_LINK, SDF_URL, WSG_50, WsgGeometry
 from binpick.models.resolve import make_parser
 
 

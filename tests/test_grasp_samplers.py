@@ -8,7 +8,7 @@ import pytest
 from _grasp_helpers import CFG, Y_MID, box_grid_cloud, pose, shapes_cloud
 from binpick.grasping import samplers as S
 from binpick.grasping.cost import GraspScene
-from binpick.grasping.gripper import WSG_50
+from binpick.models.gripper import WSG_50
 from binpick.models.objects import Shape
 
 CUBE = box_grid_cloud((0.06, 0.06, 0.06), spacing=0.003)

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from _grasp_helpers import CFG, box_grid_cloud, top_down
-from binpick.config import BinSpec, load_scenario
 from binpick.errors import ScenarioError
 from binpick.grasping import cost as C
 from binpick.grasping import samplers as S
@@ -20,8 +19,11 @@ from binpick.grasping.scoring import (
     top_k_unique,
 )
 from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud
+from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
+from binpick.models.gripper import WSG_50
 from binpick.perception.cloud import ProcessedCloud
+from binpick.spec import BinSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 BINS = station_bins(BinSpec())
@@ -174,7 +176,7 @@ def test_malformed_clouds_raise():
 def test_invalid_config_raises(field, value, match):
     bad = dataclasses.replace(CFG, **{field: value})
     with pytest.raises(ScenarioError, match=match):
-        bad.validate()
+        bad.validate(max_opening=WSG_50.max_command)
     with pytest.raises(ScenarioError, match=match):
         plan_grasp(box_grid_cloud((0.06, 0.06, 0.06)), bad, np.random.default_rng(0))
 

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from _grasp_helpers import pose
-from binpick.config import load_scenario
 from binpick.errors import ScenarioError
 from binpick.grasping.synthetic import (
     sample_scene_cloud,
@@ -12,6 +11,7 @@ from binpick.grasping.synthetic import (
     sample_surface,
     surface_area,
 )
+from binpick.loader import load_scenario
 from binpick.models.objects import Shape, make_object
 from binpick.scene.state import QualityReport, SceneState
 

@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 from pydrake.trajectories import PiecewisePolynomial
 
-from binpick.config import load_scenario
 from binpick.errors import ScenarioError
+from binpick.loader import load_scenario
+from binpick.models.gripper import WSG_50
 from binpick.models.objects import ObjectSpec, Shape, solid_inertia
-from binpick.scene.drop import build_scene_plant
-from binpick.station.floating_gripper import WSG, add_floating_wsg, connect_rig
+from binpick.station.builder import StationBuilder
+from binpick.station.floating_gripper import connect_rig
 
 TOP_DOWN = RotationMatrix(np.column_stack([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]))
 
@@ -23,11 +23,11 @@ def _box(size, mass=0.1):
 
 def _rig(objects=(), closing_force=40.0, scenario=None):
     scenario = scenario or load_scenario({})
-    builder = DiagramBuilder()
-    scene = build_scene_plant(scenario, list(objects), finalize=False, builder=builder)
-    rig = add_floating_wsg(scene.plant, scene.scene_graph, scenario.physics, closing_force)
-    scene.plant.Finalize()
-    return builder, scene, rig
+    sb = StationBuilder(scenario)
+    sb.add_objects(list(objects))
+    rig = sb.add_floating_gripper(closing_force)
+    sb.finalize()
+    return sb.builder, sb, rig
 
 
 def test_gripper_frame_is_the_sdf_body_and_pads_match_the_documented_geometry():
@@ -38,7 +38,7 @@ def test_gripper_frame_is_the_sdf_body_and_pads_match_the_documented_geometry():
     pc = plant.GetMyMutableContextFromRoot(context)
     inspector = scene.scene_graph.model_inspector()
     assert rig.body.name() == "body"
-    for q in (0.0, 0.02, WSG.max_opening):
+    for q in (0.0, 0.02, WSG_50.max_opening):
         rig.set_opening(pc, q)
         X_WG = rig.X_WG(pc)
         for finger, sign in ((rig.right.child_body(), 1.0), (rig.left.child_body(), -1.0)):
@@ -50,13 +50,13 @@ def test_gripper_frame_is_the_sdf_body_and_pads_match_the_documented_geometry():
                              for g in spheres])
             radius = inspector.GetShape(spheres[0]).radius()
             # Pads' inner faces: x_G = +-(pad_inset + q); fingers slide along x_G.
-            np.testing.assert_allclose(sign * p_GS[:, 0] - radius, WSG.pad_inset + q, atol=1e-6)
+            np.testing.assert_allclose(sign * p_GS[:, 0] - radius, WSG_50.pad_inset + q, atol=1e-6)
             # Pads span y_G around pad_center_y (toward the tips) and z_G around 0.
-            assert np.mean(p_GS[:, 1]) == pytest.approx(WSG.pad_center_y, abs=1e-6)
-            assert np.ptp(p_GS[:, 1]) == pytest.approx(2 * WSG.pad_half_length, abs=1e-6)
-            assert np.ptp(p_GS[:, 2]) == pytest.approx(2 * WSG.pad_half_depth, abs=1e-6)
-        assert rig.finger_width(pc) == pytest.approx(2 * (WSG.pad_inset + q))
-    assert WSG.max_width == pytest.approx(0.115)
+            assert np.mean(p_GS[:, 1]) == pytest.approx(WSG_50.pad_center_y, abs=1e-6)
+            assert np.ptp(p_GS[:, 1]) == pytest.approx(2 * WSG_50.pad_half_length, abs=1e-6)
+            assert np.ptp(p_GS[:, 2]) == pytest.approx(2 * WSG_50.pad_half_depth, abs=1e-6)
+        assert rig.finger_width(pc) == pytest.approx(2 * (WSG_50.pad_inset + q))
+    assert WSG_50.max_width == pytest.approx(0.115)
 
 
 def test_base_positions_reach_any_pose_including_gimbal_lock():
@@ -86,7 +86,7 @@ def test_grip_force_equals_the_closing_force_limit(force):
     builder, scene, rig = _rig([_box(size)], closing_force=force)
     plant = scene.plant
     p_WO = np.array(scene.bins[0].p_WB) + [0.0, 0.0, 0.025]
-    X_WG = RigidTransform(TOP_DOWN, p_WO + [0.0, 0.0, WSG.pad_center_y])
+    X_WG = RigidTransform(TOP_DOWN, p_WO + [0.0, 0.0, WSG_50.pad_center_y])
     q = rig.base_positions(X_WG, TOP_DOWN)
     base = PiecewisePolynomial.ZeroOrderHold([0.0, 1.0], np.column_stack([q, q]))
     opening = PiecewisePolynomial.FirstOrderHold([0.0, 0.4, 1.0], [[0.03, -0.02, -0.02]])
@@ -153,13 +153,13 @@ def test_finger_contact_material_is_the_scenes():
 
 
 def test_motion_plan_follows_the_documented_sequence():
-    from binpick.experiments.grasp_trial import plan_motion
+    from binpick.planning.floating_motion import plan_motion
 
     _, _, rig = _rig()
     scenario = load_scenario({})
     execution, pregrasp = scenario.execution, scenario.grasp.pregrasp_distance
     X_WG = RigidTransform(TOP_DOWN, [0.0, -0.6, 0.15])
-    motion = plan_motion(X_WG, execution, clear_height=0.3, rig=rig, q_open=WSG.max_opening,
+    motion = plan_motion(X_WG, execution, clear_height=0.3, rig=rig, q_open=WSG_50.max_opening,
                          pregrasp_distance=pregrasp)
     assert [p[0] for p in motion.phases] == ["descend", "approach", "close", "lift", "hold"]
     y_G = TOP_DOWN.col(1)
@@ -168,7 +168,7 @@ def test_motion_plan_follows_the_documented_sequence():
     # The start is straight above the pre-grasp, with the fingertips at the clear height.
     start = motion.X_WG_start.translation()
     np.testing.assert_allclose(start[:2], motion.X_WG_pre.translation()[:2])
-    assert start[2] - WSG.tip_y == pytest.approx(0.3)
+    assert start[2] - WSG_50.tip_y == pytest.approx(0.3)
     np.testing.assert_allclose(motion.X_WG_lift.translation() - X_WG.translation(),
                                [0, 0, execution.lift_height])
     # Commanded base positions pass through each pose at the phase boundaries, at rest.
@@ -184,5 +184,5 @@ def test_motion_plan_follows_the_documented_sequence():
     speed = max(np.linalg.norm(motion.base.EvalDerivative(t, 1)[:3, 0]) for t in ts)
     assert speed == pytest.approx(execution.approach_speed, rel=1e-3)
     # Fingers stay open until the close, then the command goes past fully closed.
-    assert motion.opening.value(motion.phases[2][1])[0, 0] == pytest.approx(WSG.max_opening)
+    assert motion.opening.value(motion.phases[2][1])[0, 0] == pytest.approx(WSG_50.max_opening)
     assert motion.opening.value(motion.end_of("close"))[0, 0] < 0

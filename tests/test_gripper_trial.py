@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from binpick.config import load_scenario
 from binpick.errors import ScenarioError
-from binpick.experiments.grasp_trial import GraspStatus, remove_lifted, run_grasp_trial
+from binpick.experiments.clutter import remove_lifted
+from binpick.experiments.grasp_trial import GraspStatus, run_grasp_trial
+from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
+from binpick.models.gripper import WSG_50
 from binpick.models.objects import ObjectSpec, Shape, solid_inertia
 from binpick.scene.state import QualityReport, SceneState
-from binpick.station.floating_gripper import WSG
 
 SCENARIO = load_scenario({"seed": 1})
 BIN = station_bins(SCENARIO.scene.bin)[0]
@@ -38,7 +39,7 @@ def _state(objects, positions, scenario=SCENARIO):
 def _top_down(p_bottom, height):
     """Hand-computed grasp: pad centre at the object's mid-height above ``p_bottom``."""
     return RigidTransform(TOP_DOWN, np.asarray(p_bottom, float)
-                          + [0.0, 0.0, 0.5 * height + WSG.pad_center_y])
+                          + [0.0, 0.0, 0.5 * height + WSG_50.pad_center_y])
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +75,7 @@ def test_grasp_in_empty_space_is_a_miss():
     outcome = run_grasp_trial(state, _top_down(CENTRE + [0.0, 0.15, 0.0], BOX[2]))
     assert outcome.status is GraspStatus.MISS, outcome.reason
     assert outcome.lifted == () and outcome.held_at_close == ()
-    assert outcome.width_at_close == pytest.approx(WSG.min_width, abs=5e-4)
+    assert outcome.width_at_close == pytest.approx(WSG_50.min_width, abs=5e-4)
     assert outcome.phase == "close"  # stopped once the empty close was certain
     np.testing.assert_allclose(outcome.X_WO_final, state.X_WO, atol=2e-3)  # box untouched
 

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from binpick.config import BinSpec, PrimitiveSizes
 from binpick.errors import ModelError, ScenarioError
 from binpick.models.bins import station_bins
 from binpick.models.objects import PRIMITIVES, SETS, Shape, make_object, solid_inertia
 from binpick.models.resolve import ENV_VAR, resolve_url
+from binpick.spec import BinSpec, PrimitiveSizes
 
 URL = "package://drake_models/ycb/meshes/003_cracker_box_textured.gltf"
 

@@ -7,8 +7,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageDepth32F
 
 from binpick.perception.depth import back_project
-from binpick.perception.rig import CameraImage
 from binpick.perception.synthetic import Plane, Sphere, intrinsics_for, look_at, render
+from binpick.station.cameras import CameraImage
 
 
 def _drake_points_W(image: CameraImage) -> np.ndarray:

@@ -19,8 +19,8 @@ from binpick.perception.normals import (
 )
 from binpick.perception.pipeline import process_images
 from binpick.perception.scratch import release, scratch
-from binpick.perception.spec import PerceptionSpec
 from binpick.perception.synthetic import Box, Plane, Sphere, intrinsics_for, look_at, render
+from binpick.spec.perception import PerceptionSpec
 
 
 def _spd_cases(rng):

@@ -6,15 +6,16 @@ import logging
 import numpy as np
 import pytest
 
-from binpick.config import load_scenario
+from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
 from binpick.models.objects import ObjectSpec, Shape, solid_inertia
 from binpick.perception.noise import add_depth_noise
 from binpick.perception.pipeline import bin_crop_box, perceive, process_images
-from binpick.perception.rig import CameraImage, build_rendered_scene, render_scene
-from binpick.perception.spec import NoiseSpec
+from binpick.perception.render import build_rendered_scene, render_scene
 from binpick.perception.synthetic import intrinsics_for
 from binpick.scene.state import QualityReport, SceneState
+from binpick.spec.perception import NoiseSpec
+from binpick.station.cameras import CameraImage
 
 RADIUS = 0.05
 

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 
-from binpick.perception.rig import build_rendered_scene
+from binpick.perception.render import build_rendered_scene
 from test_perception_pipeline import _scenario, _state
 
 

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import yaml
 
-from binpick.config import dump_scenario, load_scenario
 from binpick.errors import ScenarioError
-from binpick.perception.spec import CameraSpec
+from binpick.loader import dump_scenario, load_scenario
+from binpick.spec.perception import CameraSpec
+from binpick.station.cameras import check_rig_clear_of_bins
 
 
 def _with_camera(**camera):
@@ -52,8 +53,10 @@ def test_bad_camera_names_the_field(camera, field):
 
 def test_camera_inside_a_wall_is_rejected():
     # Bin frame B: the +x wall's centre is at x = inner/2 + thickness/2, z = height/2.
+    # A model check (it needs the bins' geometry), made wherever cameras are built.
+    scenario = load_scenario(_with_camera(p_BC=[0.22, 0.0, 0.1]))
     with pytest.raises(ScenarioError, match=r"perception\.rig\.cameras\[0\]\.p_BC.*wall_px"):
-        load_scenario(_with_camera(p_BC=[0.22, 0.0, 0.1]))
+        check_rig_clear_of_bins(scenario)
 
 
 def test_other_bad_perception_values():

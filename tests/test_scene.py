@@ -5,8 +5,8 @@ import logging
 import numpy as np
 import pytest
 
-from binpick.config import load_scenario
 from binpick.errors import ScenarioError
+from binpick.loader import load_scenario
 from binpick.models.objects import NAMES, make_object
 from binpick.scene.drop import generate
 from binpick.scene.state import SceneState
@@ -73,7 +73,7 @@ def test_planar_scene_keeps_objects_in_plane():
     p_B = bin0.to_bin_frame(state.X_WO[:, :3, 3])
     np.testing.assert_allclose(p_B[:, 1], 0.0, atol=1e-9)  # the plane is B's xz plane
     # The bodies only rotate about the plane normal: each body's z axis stays on it.
-    from binpick.scene.drop import planar_frame_pose
+    from binpick.station.builder import planar_frame_pose
 
     z_F_W = planar_frame_pose(bin0).rotation().matrix()[:, 2]
     np.testing.assert_allclose(state.X_WO[:, :3, 2], np.tile(z_F_W, (len(state), 1)), atol=1e-9)
@@ -106,8 +106,8 @@ def test_ycb_meshes_resolve_through_the_environment_variable(monkeypatch, tmp_pa
 
 
 def test_mix_weights_select_objects():
-    from binpick.config import ObjectSelection
     from binpick.models.objects import draw_objects
+    from binpick.spec import ObjectSelection
 
     sel = ObjectSelection(count=200, mix={"sphere": 3.0, "ycb": 1.0})
     names = [o.name for o in draw_objects(sel, np.random.default_rng(0))]
@@ -147,7 +147,7 @@ def test_blow_up_is_a_reported_status(monkeypatch):
                                         __import__("pathlib").Path(__file__).resolve()
                                         .parents[1].joinpath("scenarios").glob("*.yaml")))
 def test_every_shipped_scenario_runs_briefly(name):
-    from binpick.cli import replace_path
+    from binpick.loader import replace_path
 
     scenario = replace_path(load_scenario(name), "scene.settle.timeout", 0.2)
     state = generate(scenario)

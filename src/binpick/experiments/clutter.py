@@ -19,13 +19,24 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.config import Scenario, from_dict
+from binpick.errors import ScenarioError
 from binpick.experiments import dataset
+from binpick.experiments.grasp_trial import GraspOutcome, GraspStatus, run_grasp_trial
+from binpick.grasping.boxes import OrientedBox
+from binpick.grasping.scoring import plan_grasp, pose_distance
+from binpick.loader import from_dict
+from binpick.models.bins import station_bins
+from binpick.perception.pipeline import perceive
+from binpick.perception.render import build_rendered_scene
 from binpick.runtime import keep_freed_memory
+from binpick.scene.drop import generate
+from binpick.scene.state import QualityReport, SceneState, SceneTimings
+from binpick.seeds import Stream
+from binpick.spec import Scenario
+from binpick.station.cameras import camera_body_boxes
 
 log = logging.getLogger(__name__)
 
-STREAM_GRASP = 7  # the round's grasp-sampling stream of its seed
 CLOUD_G_HALF_EXTENT = 0.1  # m: cloud_G keeps points within this cube around G's origin
 PLANNER_ERROR = "planner_error"
 REMOVED_OUTCOMES = ("success", "double_pick")
@@ -47,12 +58,6 @@ def cloud_in_gripper(xyz_W: np.ndarray, normals_W: np.ndarray, X_WG: np.ndarray)
 
 def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     """Run one round and write its attempts and marker into ``out``; returns its summary."""
-    from binpick.experiments.grasp_trial import remove_lifted, run_grasp_trial
-    from binpick.grasping.scoring import plan_grasp
-    from binpick.perception.pipeline import perceive
-    from binpick.perception.rig import build_rendered_scene
-    from binpick.scene.drop import generate
-
     keep_freed_memory()  # this may be a fresh worker process
     scenario = from_dict(Scenario, scenario_data).validate()
     seed = round_seed(scenario.seed, round_index)
@@ -74,7 +79,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     summary["objects"] = len(state)
     summary["object_names"] = [o.name for o in state.objects]
 
-    rng = np.random.default_rng([seed, STREAM_GRASP])
+    rng = scenario.rng(Stream.CLUTTER_GRASP)
     bins = _bins(scenario)
     obstacles = camera_obstacles(scenario)
     max_attempts = math.ceil(bench.max_attempts_per_object * max(len(state), 1))
@@ -155,8 +160,6 @@ def _first_untried(X_top: np.ndarray, failed: list[np.ndarray], config) -> int |
     A failed grasp often leaves the pile as it was, so planning again would pick
     it again; like a person, the loop tries its next-best idea instead.
     """
-    from binpick.grasping.scoring import pose_distance
-
     for k in range(len(X_top)):
         if not any(pose_distance(X_top[k:k + 1], X_f, config.dedup_rot_scale)[0]
                    < config.dedup_distance for X_f in failed):
@@ -166,15 +169,10 @@ def _first_untried(X_top: np.ndarray, failed: list[np.ndarray], config) -> int |
 
 def camera_obstacles(scenario: Scenario):
     """The camera bodies as grasp-planner obstacles."""
-    from binpick.grasping.boxes import OrientedBox
-    from binpick.perception.rig import camera_body_boxes
-
     return [OrientedBox.from_pose(name, X, size) for name, X, size in camera_body_boxes(scenario)]
 
 
 def _bins(scenario: Scenario):
-    from binpick.models.bins import station_bins
-
     return station_bins(scenario.scene.bin)
 
 
@@ -193,4 +191,36 @@ def _row(scenario, round_index, attempt, state, X_WG, cost, terms, outcome, reas
         lifted_names=[state.objects[i].name for i in lifted], finger_width=width,
         perceive_wall_s=perceive_s, select_wall_s=select_s, execute_wall_s=execute_s,
         sim_time_s=sim_s, cloud_G=cloud_G,
+    )
+
+
+def remove_lifted(state: SceneState, outcome: GraspOutcome,
+                  drop_outside: bool = False) -> SceneState:
+    """A new SceneState without the objects ``outcome`` lifted.
+
+    The remaining objects take their poses as simulated at the end of the
+    trial. ``drop_outside`` also removes objects that ended outside the bin.
+    The quality report describes the remaining objects at the end of the trial;
+    after a blow-up it says so (``quality.blew_up``) and the poses are not usable.
+    """
+    if outcome.X_WO_final.shape != (len(state.objects), 4, 4):
+        raise ScenarioError(f"outcome has {outcome.X_WO_final.shape[0]} object poses but the "
+                            f"state has {len(state.objects)} objects; expected the same scene")
+    removed = set(outcome.lifted) | (set(outcome.outside) if drop_outside else set())
+    keep = [i for i in range(len(state.objects)) if i not in removed]
+    blew_up = outcome.status is GraspStatus.BLEW_UP
+    lost = tuple(k for k, i in enumerate(keep) if i in set(outcome.outside))
+    quality = QualityReport(
+        at_rest=(not blew_up) and outcome.final_max_speed
+        < state.scenario.scene.settle.speed_threshold,
+        inside_bin=not lost, max_penetration=outcome.final_penetration, lost=lost,
+        blew_up=blew_up, max_speed=outcome.final_max_speed,
+        reason=outcome.reason if blew_up else "",
+        max_penetration_allowed=state.quality.max_penetration_allowed,
+    )
+    t = outcome.timings
+    return dataclasses.replace(
+        state, objects=[state.objects[i] for i in keep],
+        X_WO=outcome.X_WO_final[keep].copy().reshape(len(keep), 4, 4), quality=quality,
+        timings=SceneTimings(t.build_wall, t.simulate_wall, t.sim_time), q_planar=None,
     )

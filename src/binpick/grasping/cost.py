@@ -39,8 +39,8 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.grasping.boxes import BoxSet, OrientedBox, bin_boxes, rigid_set_overlap
-from binpick.grasping.gripper import WSG_50, WsgGeometry
-from binpick.grasping.spec import GraspConfig
+from binpick.models.gripper import WSG_50, WsgGeometry
+from binpick.spec.grasp import GraspConfig
 
 log = logging.getLogger(__name__)
 

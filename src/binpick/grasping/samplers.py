@@ -26,8 +26,8 @@ from scipy.spatial import cKDTree
 
 from binpick.errors import ScenarioError
 from binpick.grasping.cost import GraspScene
-from binpick.grasping.gripper import WSG_50, WsgGeometry
-from binpick.grasping.spec import GraspConfig
+from binpick.models.gripper import WSG_50, WsgGeometry
+from binpick.spec.grasp import GraspConfig
 
 # A seed whose closing axis is this close to vertical has no "most vertical" hand (|sin|).
 MIN_HORIZONTAL = 1e-3

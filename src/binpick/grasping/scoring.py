@@ -19,9 +19,9 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.grasping.cost import CandidateCosts, GraspScene, check_poses, evaluate
-from binpick.grasping.gripper import WSG_50, WsgGeometry
 from binpick.grasping.samplers import SAMPLER_FUNCTIONS
-from binpick.grasping.spec import GraspConfig
+from binpick.models.gripper import WSG_50, WsgGeometry
+from binpick.spec.grasp import GraspConfig
 
 log = logging.getLogger(__name__)
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from binpick.config import BinSpec
 from binpick.errors import ScenarioError
+from binpick.spec import BinSpec
 
 # The standard two-bin station (robot base at the world origin): bin 0 beside the
 # robot on -y, turned 90 degrees; bin 1 in front of it on +x. Metres, radians.

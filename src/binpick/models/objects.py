@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from binpick.config import ObjectSelection, PrimitiveSizes
 from binpick.errors import ScenarioError
+from binpick.spec import ObjectSelection, PrimitiveSizes
 
 ShapeKind = str  # "box" | "cylinder" | "sphere" | "capsule" | "ellipsoid"
 

@@ -32,10 +32,10 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 
-from binpick.config import PhysicsSpec
 from binpick.models.bins import BinGeometry
 from binpick.models.objects import ObjectSpec, Shape
 from binpick.models.resolve import resolve_url
+from binpick.spec import PhysicsSpec
 
 BIN_COLOR = np.array([0.55, 0.6, 0.65, 1.0])
 GROUND_SIZE = (4.0, 4.0, 0.1)  # m

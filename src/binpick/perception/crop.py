@@ -6,7 +6,7 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.models.bins import BinGeometry
-from binpick.perception.spec import CropSpec
+from binpick.spec.perception import CropSpec
 
 
 def crop_box_W(bin_: BinGeometry, spec: CropSpec) -> tuple[np.ndarray, np.ndarray]:

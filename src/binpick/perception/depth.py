@@ -8,8 +8,8 @@ from functools import lru_cache
 import numpy as np
 
 from binpick.perception.normals import PointImage
-from binpick.perception.rig import CameraImage, Intrinsics
 from binpick.perception.scratch import scratch
+from binpick.station.cameras import CameraImage, Intrinsics
 
 
 @dataclass(frozen=True)

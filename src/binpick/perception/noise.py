@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from binpick.perception.spec import NoiseSpec
+from binpick.spec.perception import NoiseSpec
 
 
 def add_depth_noise(depth: np.ndarray, spec: NoiseSpec, rng: np.random.Generator) -> np.ndarray:

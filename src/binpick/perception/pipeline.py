@@ -24,7 +24,7 @@ from functools import cached_property
 
 import numpy as np
 
-from binpick.config import Scenario
+from binpick.errors import ScenarioError
 from binpick.models.bins import station_bins
 from binpick.perception.cloud import ProcessedCloud
 from binpick.perception.crop import crop_box_W, crop_mask_image
@@ -32,14 +32,16 @@ from binpick.perception.depth import DepthImage, back_project, back_project_imag
 from binpick.perception.downsample import merge, voxel_downsample_clouds
 from binpick.perception.noise import add_depth_noise
 from binpick.perception.normals import NormalEstimate, image_normals, pca_normals
-from binpick.perception.rig import CameraImage, RenderedScene, build_rendered_scene
+from binpick.perception.render import RenderedScene, build_rendered_scene
 from binpick.perception.scratch import scratch
-from binpick.perception.spec import NormalSpec, PerceptionSpec
+from binpick.seeds import Stream
+from binpick.spec import Scenario
+from binpick.spec.perception import NormalSpec, PerceptionSpec
+from binpick.station.cameras import CameraImage
 
 log = logging.getLogger(__name__)
 
 # The scenario seed's stream for sensor noise (scene generation uses 0 and 1).
-STREAM_NOISE = 10
 STAGES = ("noise", "back_project", "crop", "normals", "merge", "downsample")
 
 STATUS_OK = "ok"
@@ -123,12 +125,13 @@ def process_images(images: Sequence[CameraImage], spec: PerceptionSpec,
                    rng: np.random.Generator | None = None) -> PipelineResult:
     """Run the pipeline on one bin's camera images.
 
-    crop_box: (lower, upper) m in W. rng: needed only when ``spec.noise.enabled``.
-    An empty result is a status on the cloud plus a logged warning, never an exception.
+    crop_box: (lower, upper) m in W. rng: required when ``spec.noise.enabled`` (there is
+    no hidden default stream). An empty result is a status on the cloud plus a logged
+    warning, never an exception.
     """
     if spec.noise.enabled and rng is None:
-        rng = np.random.default_rng(0)
-        log.warning("noise enabled without an rng; using default_rng(0)")
+        raise ScenarioError("perception.noise.enabled=True needs an explicit rng "
+                            "(e.g. scenario.rng(Stream.PERCEPTION_NOISE))")
     lower, upper = (np.asarray(v, float) for v in crop_box)
     t = dict.fromkeys(STAGES, 0.0)
     stages: list[CameraStage] = []
@@ -217,6 +220,6 @@ def perceive(state, bin_index: int | None = None, *, scenario: Scenario | None =
     images = rendered.capture(b)
     render_ms = 1e3 * (time.perf_counter() - t0)
     result = process_images(images, scenario.perception, bin_crop_box(scenario, b),
-                            scenario.rng(STREAM_NOISE))
+                            scenario.rng(Stream.PERCEPTION_NOISE))
     result.render_ms = render_ms
     return result

@@ -14,25 +14,19 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import SceneGraph
-from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import PlanarJoint, RigidBody
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
-from binpick.config import Scenario
 from binpick.models.bins import BinGeometry, capacity_check, station_bins
 from binpick.models.objects import ObjectSpec, draw_objects
-from binpick.models.register import add_bin, add_ground, add_object
 from binpick.scene.placement import drop_poses_W, staggered_positions_B
 from binpick.scene.state import QualityReport, SceneState, SceneTimings
-from binpick.station.physics import add_plant
+from binpick.seeds import Stream
+from binpick.spec import Scenario
+from binpick.station.builder import Station, StationBuilder
+from binpick.station.meshcat import save_recording, start_recording
 
 log = logging.getLogger(__name__)
 
-# Seeded streams of the scenario seed, one per kind of draw.
-STREAM_OBJECTS, STREAM_POSES = 0, 1
 # A body farther than this from the origin (m) has left the world.
 WORLD_RADIUS = 5.0
 # Lever arm (m) that turns angular speed into a comparable surface speed.
@@ -44,60 +38,16 @@ CONTACT_ARROW_SCALE = 50.0
 ProgressFn = Callable[[float, float], None]
 
 
-@dataclass
-class ScenePlant:
-    """A built scene: the diagram and handles into it."""
-
-    diagram: object
-    plant: MultibodyPlant
-    scene_graph: SceneGraph
-    bins: tuple[BinGeometry, BinGeometry]
-    bodies: list[RigidBody]
-    planar_joints: list[PlanarJoint]
-
-
-def planar_frame_pose(bin_: BinGeometry) -> RigidTransform:
-    """X_WF for the plane of planar scenes: F's x, y are B's x, z (F's z is -y_B)."""
-    return bin_.X_WB.multiply(RigidTransform(RollPitchYaw(math.pi / 2, 0.0, 0.0), np.zeros(3)))
-
-
-def build_scene_plant(scenario: Scenario, objects: list[ObjectSpec], *, meshcat=None,
-                      builder: DiagramBuilder | None = None, finalize: bool = True) -> ScenePlant:
-    """The plant with both station bins and ``objects`` (free, or planar-jointed).
-
-    With ``finalize=False`` the caller may add more to the plant (a gripper,
-    cameras) and must call ``plant.Finalize()`` and build the diagram itself;
-    ``diagram`` is then None.
-    """
-    spec, physics = scenario.scene, scenario.physics
-    builder = builder or DiagramBuilder()
-    plant, scene_graph = add_plant(builder, physics)
-    bins = station_bins(spec.bin)
-    add_ground(plant, physics, -spec.bin.floor_thickness)
-    for b in bins:
-        add_bin(plant, b, physics)
-    bodies = [add_object(plant, o, physics, f"object{i:02d}_{o.name}", free=not spec.planar)
-              for i, o in enumerate(objects)]
-    joints = []
-    if spec.planar:
-        X_WF = planar_frame_pose(bins[spec.bin_index])
-        from pydrake.multibody.tree import FixedOffsetFrame
-
-        F = plant.AddFrame(FixedOffsetFrame("planar_frame", plant.world_frame(), X_WF))
-        damping = np.array([0.0, 0.0, physics.angular_damping])  # (x, y, theta)
-        joints = [plant.AddJoint(PlanarJoint(f"planar{i:02d}", F, b.body_frame(), damping))
-                  for i, b in enumerate(bodies)]
-    if not finalize:
-        return ScenePlant(None, plant, scene_graph, bins, bodies, joints)
-    plant.Finalize()
+def build_scene_station(scenario: Scenario, objects: list[ObjectSpec], *,
+                        meshcat=None) -> Station:
+    """The station of a drop: both bins, the ground and ``objects`` (free or planar),
+    drawn in ``meshcat`` with contact forces when given."""
+    sb = StationBuilder(scenario)
+    sb.add_objects(objects)
+    sb.finalize()
     if meshcat is not None:
-        from binpick.contact.visualize import add_contact_visualizer
-        from binpick.viz.meshcat import add_visualizer, look_into_bin
-
-        add_visualizer(builder, scene_graph, meshcat)
-        add_contact_visualizer(builder, plant, meshcat, newtons_per_meter=CONTACT_ARROW_SCALE)
-        look_into_bin(meshcat, bins[spec.bin_index])
-    return ScenePlant(builder.Build(), plant, scene_graph, bins, bodies, joints)
+        sb.add_meshcat(meshcat, contact_arrows=CONTACT_ARROW_SCALE, look_into=sb.receiving_bin)
+    return sb.build()
 
 
 def draw_scene_objects(scenario: Scenario) -> list[ObjectSpec]:
@@ -107,7 +57,7 @@ def draw_scene_objects(scenario: Scenario) -> list[ObjectSpec]:
     def mass_of(o: ObjectSpec) -> float:
         return physics.masses.get(o.name, o.mass) * physics.mass_scale
 
-    rng = scenario.rng(STREAM_OBJECTS)
+    rng = scenario.rng(Stream.OBJECTS)
     return draw_objects(spec.objects, rng, spec.primitives, mass_of)
 
 
@@ -127,15 +77,13 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
     target = station_bins(spec.bin)[spec.bin_index]
     capacity_check(target, sum(o.volume for o in objects), len(objects))
 
-    scene = build_scene_plant(scenario, objects, meshcat=meshcat)
+    scene = build_scene_station(scenario, objects, meshcat=meshcat)
     simulator = Simulator(scene.diagram)
     context = simulator.get_mutable_context()
     plant_context = scene.plant.GetMyMutableContextFromRoot(context)
     _set_start_poses(scene, plant_context, objects, target, scenario)
     simulator.Initialize()
     if meshcat is not None:
-        from binpick.viz.meshcat import start_recording
-
         start_recording(scene.diagram)
     build_wall = time.perf_counter() - t0
 
@@ -143,8 +91,6 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
     settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress)
     simulate_wall = time.perf_counter() - t1
     if meshcat is not None and record:
-        from binpick.viz.meshcat import save_recording
-
         save_recording(scene.diagram, meshcat, record)
 
     X_WO = np.array([scene.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
@@ -161,9 +107,9 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
     )
 
 
-def _set_start_poses(scene: ScenePlant, plant_context, objects, target: BinGeometry,
+def _set_start_poses(scene: Station, plant_context, objects, target: BinGeometry,
                      scenario: Scenario) -> None:
-    rng = scenario.rng(STREAM_POSES)
+    rng = scenario.rng(Stream.DROP_POSES)
     radii = np.array([o.bounding_radius for o in objects])
     gap = scenario.scene.drop_gap
     if scenario.scene.planar:
@@ -186,7 +132,7 @@ class _Settle:
     reason: str = ""
 
 
-def _simulate_to_rest(simulator: Simulator, scene: ScenePlant, plant_context,
+def _simulate_to_rest(simulator: Simulator, scene: Station, plant_context,
                       scenario: Scenario, progress: ProgressFn | None) -> _Settle:
     settle = scenario.scene.settle
     plant = scene.plant
@@ -220,7 +166,7 @@ def _simulate_to_rest(simulator: Simulator, scene: ScenePlant, plant_context,
     return _Settle(False, t, speed)
 
 
-def _quality(scene: ScenePlant, context, target: BinGeometry, X_WO: np.ndarray,
+def _quality(scene: Station, context, target: BinGeometry, X_WO: np.ndarray,
              settle: _Settle, max_penetration: float) -> QualityReport:
     p_WO = X_WO[:, :3, 3]
     if settle.blew_up:
@@ -236,7 +182,7 @@ def _quality(scene: ScenePlant, context, target: BinGeometry, X_WO: np.ndarray,
     )
 
 
-def max_penetration_depth(scene: ScenePlant, context) -> float:
+def max_penetration_depth(scene: Station, context) -> float:
     """m, the deepest penetration among all geometry pairs, from SceneGraph."""
     sg_context = scene.scene_graph.GetMyContextFromRoot(context)
     query = scene.scene_graph.get_query_output_port().Eval(sg_context)

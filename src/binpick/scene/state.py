@@ -14,9 +14,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from binpick.config import Scenario, from_dict, to_dict, write_text
 from binpick.errors import ScenarioError
+from binpick.io import write_text
+from binpick.loader import from_dict, to_dict
 from binpick.models.objects import ObjectSpec
+from binpick.spec import Scenario
 
 STATUS_OK = "ok"
 STATUS_NOT_SETTLED = "not_settled"

@@ -17,9 +17,9 @@ this rig unchanged) is exactly the SDF's ``body`` link frame:
 
 Each fingertip pad is four 1 mm spheres whose centres span y_G in
 [0.0981, 0.1181] m and z_G in [-0.01, 0.01] m, so the pad centre is
-p_GF = (0, 0.1081, 0) m (``WSG.pad_center_y``): put this point at the middle
+p_GF = (0, 0.1081, 0) m (``WSG_50.pad_center_y``): put this point at the middle
 of what is to be grasped. The finger boxes (0.012 x 0.082 x 0.02 m, centred
-at y_G = 0.0771 m) end at y_G = 0.1181 m (``WSG.tip_y``); the spheres reach
+at y_G = 0.0771 m) end at y_G = 0.1181 m (``WSG_50.tip_y``); the spheres reach
 0.1191 m. The pads' inner faces sit at x_G = -(0.0025 + q) and
 +(0.0025 + q), where q in [0, 0.055] m is the opening of each finger joint
 (3 mm inward of the finger boxes' faces); the pad-to-pad width therefore
@@ -60,18 +60,15 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import LeafSystem
 from pydrake.trajectories import Trajectory
 
-from binpick.config import PhysicsSpec
 from binpick.errors import ScenarioError
-from binpick.grasping.gripper import SDF_URL, WSG_50
+from binpick.models.gripper import SDF_URL, WSG_50
 from binpick.models.register import proximity_properties
 from binpick.models.resolve import make_parser, resolve_url
+from binpick.spec import PhysicsSpec
 
 WSG_URL = SDF_URL
 SAP_APPROXIMATIONS = ("sap", "lagged", "similar")
 
-
-# The one WSG 50 geometry, shared with the grasp planner.
-WSG = WSG_50
 
 
 @dataclass(frozen=True)
@@ -167,7 +164,7 @@ class GripperRig:
                 joint.set_angle(plant_context, q)
 
     def set_opening(self, plant_context, q_open: float) -> None:
-        """Set both fingers to opening ``q_open`` (m, per finger; see WSG.width)."""
+        """Set both fingers to opening ``q_open`` (m, per finger; see WSG_50.width)."""
         self.left.set_translation(plant_context, -q_open)
         self.right.set_translation(plant_context, q_open)
 
@@ -178,7 +175,7 @@ class GripperRig:
 
     def finger_width(self, plant_context) -> float:
         """m, the pad-to-pad width between the fingertips."""
-        return float(WSG.width(self.opening(plant_context)))
+        return float(WSG_50.width(self.opening(plant_context)))
 
     def X_WG(self, plant_context) -> RigidTransform:
         return self.plant.EvalBodyPoseInWorld(plant_context, self.body)

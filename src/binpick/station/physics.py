@@ -5,7 +5,7 @@ from __future__ import annotations
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from binpick.config import PhysicsSpec
+from binpick.spec import PhysicsSpec
 
 
 def plant_config(physics: PhysicsSpec) -> MultibodyPlantConfig:

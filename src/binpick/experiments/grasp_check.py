@@ -26,12 +26,12 @@ from scipy.spatial.transform import Rotation
 from binpick.contact.model_grasp import FingerModel, GraspAnalysis, analyze_grasp
 from binpick.errors import ScenarioError
 from binpick.experiments.stats import Rate, wilson
-from binpick.grasping.gripper import WSG_50, WsgGeometry
 from binpick.grasping.scoring import plan_grasp
-from binpick.grasping.spec import SAMPLERS, GraspConfig
 from binpick.grasping.synthetic import sample_shapes_cloud, shape_pose
+from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.models.objects import ObjectSpec, Shape
 from binpick.perception.cloud import ProcessedCloud
+from binpick.spec.grasp import SAMPLERS, GraspConfig
 
 # Resting orientations tried by ``rest_pose``: each primitive axis pointing up in turn.
 _FACES = ((0.0, 0.0, 0.0), (0.5 * math.pi, 0.0, 0.0), (0.0, 0.5 * math.pi, 0.0))

@@ -10,13 +10,19 @@ import sys
 
 import numpy as np
 
-from binpick.errors import ScenarioError
+from binpick.cli.common import (
+    add_scenario_options,
+    add_viewer_options,
+    make_meshcat_from_args,
+    positive_int,
+)
+from binpick.io import write_text
+from binpick.scene.contact_pair import SHAPE_CHOICES
+from binpick.seeds import Stream
 
-SHAPE_CHOICES = ("box", "sphere", "cylinder", "capsule", "ellipsoid")
-# Fixed demo sizes (m) so the `contact` command's output is reproducible.
-DEMO_SIZES = {"box": (0.1, 0.1, 0.1), "sphere": (0.05,), "cylinder": (0.05, 0.1),
-              "capsule": (0.04, 0.08), "ellipsoid": (0.06, 0.05, 0.04)}
-DEMO_DENSITY = 500.0  # kg/m^3
+# Library modules are imported inside each command: loading them all (pydrake, scipy,
+# pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
+
 
 
 def _say(text: str) -> None:
@@ -35,12 +41,11 @@ def _nonneg_float(text: str) -> float:
 
 
 def add_parsers(sub) -> None:
-    from binpick.cli import _positive_int, add_scenario_options, add_viewer_options
 
     p = sub.add_parser("wrench", help="friction cones and wrench-cone projections, 1 and 2 "
                                       "contacts, at the contact and at the body frame")
     p.add_argument("--mu", type=_nonneg_float, default=0.5, help="friction coefficient")
-    p.add_argument("--edges", type=_positive_int, default=8, help="friction-cone edges")
+    p.add_argument("--edges", type=positive_int, default=8, help="friction-cone edges")
     p.add_argument("--torsion", type=_nonneg_float, default=0.005,
                    help="soft-finger torsional coefficient, m (for the two-contact grasp)")
     add_viewer_options(p)
@@ -49,7 +54,7 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("equilibrium", help="solve a sphere pile's static equilibrium with "
                                            "Drake's StaticEquilibriumProblem")
     add_scenario_options(p)
-    p.add_argument("--spheres", type=_positive_int, default=3, help="number of spheres")
+    p.add_argument("--spheres", type=positive_int, default=3, help="number of spheres")
     p.add_argument("--mu", type=_nonneg_float, default=0.5, help="friction coefficient")
     p.add_argument("--container", choices=("bin", "ground"), default="bin")
     p.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt")
@@ -73,7 +78,6 @@ def _finish_viewer(args, meshcat) -> None:
     if meshcat is None:
         return
     if args.record:
-        from binpick.config import write_text
 
         write_text(args.record, meshcat.StaticHtml())
         _say(f"replay: {args.record}")
@@ -85,7 +89,6 @@ def _finish_viewer(args, meshcat) -> None:
 
 
 def _wrench(args: argparse.Namespace) -> int:
-    from binpick.cli import make_meshcat_from_args
     from binpick.contact.closure import force_closure
     from binpick.contact.cones import ContactSet, contact_wrench_generators, project
 
@@ -124,7 +127,7 @@ def _draw_wrench(meshcat, one, pair, edges: int, half: float) -> None:
     from pydrake.math import RigidTransform
 
     from binpick.contact.cones import contact_wrench_generators, friction_cone_edges, project
-    from binpick.contact.visualize import draw_arrows, draw_cone
+    from binpick.viz.contact import draw_arrows, draw_cone
 
     for name, cs, y in (("one_contact", one, 0.0), ("two_contacts", pair, 0.35)):
         root = f"/wrench/{name}"
@@ -149,8 +152,7 @@ def _draw_wrench(meshcat, one, pair, edges: int, half: float) -> None:
 
 
 def _equilibrium(args: argparse.Namespace) -> int:
-    from binpick.cli import make_meshcat_from_args
-    from binpick.contact.drake_equilibrium import (
+    from binpick.scene.static_equilibrium import (
         EquilibriumTolerances,
         centres,
         max_penetration,
@@ -164,7 +166,7 @@ def _equilibrium(args: argparse.Namespace) -> int:
 
     scenario = sphere_scenario(args.spheres, args.mu, 0 if args.seed is None else args.seed)
     pile = sphere_pile(scenario, container=args.container)
-    q0 = random_initial_q(pile, scenario.rng(7))
+    q0 = random_initial_q(pile, scenario.rng(Stream.EQUILIBRIUM_START))
     result = solve_pile(pile, q0, solver=args.solver,
                         tol=EquilibriumTolerances(complementarity=args.tol))
     _say(f"{args.spheres} spheres, mu {args.mu}, {args.container}, seed {scenario.seed}: "
@@ -192,7 +194,7 @@ def _equilibrium(args: argparse.Namespace) -> int:
     meshcat = make_meshcat_from_args(args)
     view = pile
     if meshcat is not None:
-        from binpick.contact.visualize import draw_arrows
+        from binpick.viz.contact import draw_arrows
 
         view = sphere_pile(scenario, container=args.container, meshcat=meshcat)
         context = view.diagram.CreateDefaultContext()
@@ -213,67 +215,9 @@ def _equilibrium(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------- contact
 
 
-def _demo_object(kind: str):
-    from binpick.models.objects import ObjectSpec, Shape, solid_inertia
-
-    shape = Shape(kind, DEMO_SIZES[kind])
-    mass = DEMO_DENSITY * shape.volume
-    return ObjectSpec(kind, mass, solid_inertia(shape, mass), (shape,))
-
-
-def _half_height(kind: str) -> float:
-    s = DEMO_SIZES[kind]
-    if kind == "box":
-        return s[2] / 2
-    if kind == "cylinder":
-        return s[1] / 2
-    if kind == "capsule":
-        return s[0] + s[1] / 2
-    return s[-1]  # sphere radius, ellipsoid c
-
-
-def contact_demo(shapes, model: str = "hydroelastic", depth: float = 0.005, meshcat=None):
-    """Shape 0 welded at the origin, shape 1 resting into it by ``depth`` (m); returns the
-    evaluated ContactResults and the diagram (published to ``meshcat`` if given)."""
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.plant import AddMultibodyPlant
-    from pydrake.systems.framework import DiagramBuilder
-
-    from binpick.config import PhysicsSpec
-    from binpick.models.register import add_object
-    from binpick.station.physics import plant_config
-
-    if len(shapes) != 2 or any(s not in SHAPE_CHOICES for s in shapes):
-        raise ScenarioError(f"shapes={list(shapes)}; expected two of {', '.join(SHAPE_CHOICES)}")
-    physics = PhysicsSpec(contact_model=model)
-    builder = DiagramBuilder()
-    config = plant_config(physics)
-    # Unsampled ports: contact results come from the current state, with no step taken.
-    config.use_sampled_output_ports = False
-    plant, scene_graph = AddMultibodyPlant(config, builder)
-    a = add_object(plant, _demo_object(shapes[0]), physics, "fixed", free=False)
-    b = add_object(plant, _demo_object(shapes[1]), physics, "free")
-    plant.WeldFrames(plant.world_frame(), a.body_frame(), RigidTransform())
-    plant.Finalize()
-    if meshcat is not None:
-        from binpick.contact.visualize import add_contact_visualizer
-        from binpick.viz.meshcat import add_visualizer
-
-        add_visualizer(builder, scene_graph, meshcat)
-        add_contact_visualizer(builder, plant, meshcat, newtons_per_meter=50.0)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    z = _half_height(shapes[0]) + _half_height(shapes[1]) - depth
-    plant.SetFreeBodyPose(plant_context, b, RigidTransform([0.0, 0.0, z]))
-    results = plant.get_contact_results_output_port().Eval(plant_context)
-    if meshcat is not None:
-        diagram.ForcedPublish(context)
-    return results, diagram
-
-
 def _contact(args: argparse.Namespace) -> int:
-    from binpick.cli import make_meshcat_from_args
+    from binpick.scene.contact_pair import contact_demo
+
 
     meshcat = make_meshcat_from_args(args)
     results, _ = contact_demo(args.shapes, args.model, args.depth, meshcat)

@@ -1,20 +1,10 @@
-"""Meshcat drawing for contact mechanics: friction cones, wrench-cone projections,
-contact forces, and Drake's ContactVisualizer for simulated scenes."""
+"""Meshcat drawing for contact mechanics: friction cones, wrench-cone projections
+and contact forces."""
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.geometry import Rgba
-from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
-
-
-def add_contact_visualizer(builder, plant, meshcat, *, newtons_per_meter: float = 10.0):
-    """Drake's ContactVisualizer on ``plant``: point contacts as force arrows, hydroelastic
-    contacts as force and moment arrows at the patch centroid. Call before builder.Build()."""
-    params = ContactVisualizerParams()
-    params.newtons_per_meter = newtons_per_meter
-    params.force_threshold = 1e-3
-    return ContactVisualizer.AddToBuilder(builder, plant, meshcat, params)
 
 
 def draw_cone(meshcat, path: str, apex, directions, length: float = 0.05,

@@ -7,6 +7,12 @@ import json
 import sys
 from pathlib import Path
 
+from binpick.cli.common import Progress, add_scenario_options, positive_int, scenario_from_args
+from binpick.loader import to_dict
+
+# Library modules are imported inside each command: loading them all (pydrake, scipy,
+# pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
+
 SAMPLERS = ("antipodal", "raycast", "curvature")
 
 
@@ -15,18 +21,17 @@ def _say(text: str) -> None:
 
 
 def add_parsers(sub) -> None:
-    from binpick.cli import _positive_int, add_scenario_options
 
     p = sub.add_parser("bench", help="clutter-removal benchmark: rounds of piles cleared by "
                                      "grasps in physics, with success rates")
     add_scenario_options(p)
-    p.add_argument("--rounds", type=_positive_int, default=40, help="piles to clear")
-    p.add_argument("--objects", type=_positive_int, default=None, help="objects per pile")
+    p.add_argument("--rounds", type=positive_int, default=40, help="piles to clear")
+    p.add_argument("--objects", type=positive_int, default=None, help="objects per pile")
     p.add_argument("--set", dest="object_set", default=None,
                    help="object set (ycb, primitives, all) or one object name")
     p.add_argument("--sampler", choices=SAMPLERS + ("all",), default=None,
                    help="grasp sampler (default: the scenario's grasp.samplers)")
-    p.add_argument("--workers", type=_positive_int, default=2,
+    p.add_argument("--workers", type=positive_int, default=2,
                    help="rounds run at once (local processes, or Ray tasks)")
     p.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local process pool (default) or a Ray cluster (the [ray] extra)")
@@ -36,8 +41,6 @@ def add_parsers(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from binpick.cli import _Progress, scenario_from_args
-    from binpick.config import to_dict
     from binpick.experiments import dataset, metrics
     from binpick.experiments.clutter import run_round
     from binpick.experiments.runner import RunSettings, run_rounds
@@ -52,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     settings = RunSettings(to_dict(scenario), args.rounds, ",".join(scenario.grasp.samplers))
 
-    bar = _Progress("rounds", unit="rounds")
+    bar = Progress("rounds", unit="rounds")
     tally = {"attempts": 0, "successes": 0}
 
     def progress(done: int, total: int, summary: dict) -> None:

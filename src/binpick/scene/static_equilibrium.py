@@ -28,16 +28,26 @@ from pydrake.multibody.optimization import StaticEquilibriumProblem
 from pydrake.multibody.tree import QuaternionFloatingJoint
 from pydrake.solvers import IpoptSolver, SnoptSolver
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
-from binpick.config import load_scenario
+from binpick.contact.equilibrium import (
+    WORLD,
+    Bodies,
+    Contacts,
+    EquilibriumResult,
+    solve_equilibrium,
+)
 from binpick.contact.results import SolveStatus, status_of
 from binpick.errors import ScenarioError
-from binpick.models.register import free_joint
+from binpick.loader import load_scenario
+from binpick.models.register import free_joint, proximity_properties
+from binpick.scene.drop import draw_scene_objects
+from binpick.station.builder import StationBuilder
 
 log = logging.getLogger(__name__)
 
 SOLVERS = ("snopt", "ipopt")
+# N per metre of drawn contact-force arrow in the sphere piles' viewer.
+CONTACT_ARROWS = 10.0
 
 
 @dataclass(frozen=True)
@@ -167,42 +177,33 @@ def sphere_scenario(count: int, mu: float, seed: int = 0, extra: dict | None = N
 def sphere_pile(scenario, *, container: str = "bin", meshcat=None) -> SpherePile:
     """The scenario's spheres in its receiving bin ("bin", as drop-and-settle uses) or on
     a ground half space at z = 0 ("ground"). Spheres ignore the other bin's geometry."""
-    from binpick.models.register import add_object, proximity_properties
-    from binpick.scene.drop import build_scene_plant, draw_scene_objects
-    from binpick.station.physics import add_plant
-
     objects = draw_scene_objects(scenario)
     if any(o.collision[0].kind != "sphere" or len(o.collision) != 1 for o in objects):
         raise ScenarioError("sphere_pile needs scene.objects.set='sphere'; got "
                             f"{sorted({o.name for o in objects})}")
     radii = np.array([o.collision[0].size[0] for o in objects])
     masses = np.array([o.mass for o in objects])
-    builder = DiagramBuilder()
     if container == "bin":
-        scene = build_scene_plant(scenario, objects, builder=builder, finalize=False)
-        plant, scene_graph, bodies = scene.plant, scene.scene_graph, scene.bodies
-        target = scene.bins[scenario.scene.bin_index]
-        other = scene.bins[1 - scenario.scene.bin_index]
+        sb = StationBuilder(scenario)
+        bodies = sb.add_objects(objects)
+        target = sb.receiving_bin
+        other = sb.bins[1 - scenario.scene.bin_index]
         region = target.inner_box_W()
     elif container == "ground":
-        plant, scene_graph = add_plant(builder, scenario.physics)
-        plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(),
-                                        "ground", proximity_properties(scenario.physics, False))
-        bodies = [add_object(plant, o, scenario.physics, f"sphere{i:02d}")
-                  for i, o in enumerate(objects)]
+        sb = StationBuilder(scenario, bins=False, ground=False)
+        sb.plant.RegisterCollisionGeometry(sb.plant.world_body(), RigidTransform(), HalfSpace(),
+                                           "ground", proximity_properties(scenario.physics, False))
+        bodies = sb.add_objects(objects, names=[f"sphere{i:02d}" for i in range(len(objects))])
         side = 2.0 * float(radii.sum())
         region = (np.array([-side / 2, -side / 2, 0.0]), np.array([side / 2, side / 2, side]))
         other = None
     else:
         raise ScenarioError(f"container={container!r}; expected 'bin' or 'ground'")
-    plant.Finalize()
+    sb.finalize()
     if meshcat is not None:
-        from binpick.contact.visualize import add_contact_visualizer
-        from binpick.viz.meshcat import add_visualizer
-
-        add_visualizer(builder, scene_graph, meshcat)
-        add_contact_visualizer(builder, plant, meshcat)
-    diagram = builder.Build()
+        sb.add_meshcat(meshcat, contact_arrows=CONTACT_ARROWS)
+    station = sb.build()
+    plant, scene_graph, diagram = station.plant, station.scene_graph, station.diagram
     ignored = []
     if other is not None:
         walls = plant.GetCollisionGeometriesForBody(plant.GetBodyByName(f"{other.name}_body"))
@@ -293,8 +294,6 @@ def verify_equilibrium(pile: SpherePile, q: np.ndarray, gap_tol: float = 1e-3):
 
     Returns (EquilibriumResult, Contacts or None when no pair is that close).
     """
-    from binpick.contact.equilibrium import WORLD, Bodies, Contacts, solve_equilibrium
-
     context = pile.diagram.CreateDefaultContext()
     pile.plant.SetPositions(pile.plant.GetMyMutableContextFromRoot(context), q)
     query = pile.scene_graph.get_query_output_port().Eval(
@@ -320,8 +319,6 @@ def verify_equilibrium(pile: SpherePile, q: np.ndarray, gap_tol: float = 1e-3):
         n.append(-np.asarray(pair.nhat_BA_W))  # from A into B
     bodies = Bodies(pile.masses, centres(pile, q))
     if not a:
-        from binpick.contact.equilibrium import EquilibriumResult
-
         return EquilibriumResult(SolveStatus.INFEASIBLE, np.zeros((0, 3)), np.zeros(0), "none",
                                  0.0, float("nan"), "no contacts within gap_tol"), None
     contacts = Contacts(a, b, np.array(p), np.array(n), pile.scenario.physics.static_friction)

@@ -6,9 +6,21 @@ import argparse
 import dataclasses
 import sys
 
+from binpick.cli.common import (
+    Progress,
+    add_scenario_options,
+    add_viewer_options,
+    make_meshcat_from_args,
+    scenario_from_args,
+)
+from binpick.io import check_writable, write_text
+from binpick.loader import replace_path
+
+# Library modules are imported inside each command: loading them all (pydrake, scipy,
+# pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
+
 
 def add_parsers(sub) -> None:
-    from binpick.cli import add_scenario_options, add_viewer_options
 
     p = sub.add_parser("perceive", help="render a scene's cameras and process the point cloud")
     add_scenario_options(p)
@@ -34,10 +46,8 @@ def _say(*parts, **kwargs) -> None:
 
 
 def _perceive(args: argparse.Namespace) -> int:
-    from binpick.cli import _Progress, check_writable, make_meshcat_from_args, scenario_from_args
-    from binpick.config import write_text
     from binpick.perception.pipeline import perceive
-    from binpick.perception.rig import build_rendered_scene
+    from binpick.perception.render import build_rendered_scene
     from binpick.scene.state import SceneState
 
     check_writable(args.out)
@@ -54,7 +64,6 @@ def _perceive(args: argparse.Namespace) -> int:
             # The scene fixes the bins and objects; --scenario supplies the perception section.
             scenario = dataclasses.replace(
                 scenario, perception=scenario_from_args(args, {}).perception)
-        from binpick.cli import replace_path
 
         for path, value in overrides.items():
             if value is not None:
@@ -64,7 +73,7 @@ def _perceive(args: argparse.Namespace) -> int:
         from binpick.scene.drop import generate
 
         scenario = scenario_from_args(args, overrides)
-        progress = _Progress("settling", unit="s sim")
+        progress = Progress("settling", unit="s sim")
         try:
             state = generate(scenario, progress=progress)
         finally:
@@ -84,7 +93,7 @@ def _perceive(args: argparse.Namespace) -> int:
     if args.out:
         _say(f"cloud -> {result.cloud.save(args.out)}")
     if meshcat is not None:
-        from binpick.perception.view import draw_stages
+        from binpick.viz.perception import draw_stages
 
         layers = draw_stages(meshcat, result)
         _say(f"Meshcat layers (toggle in the scene tree): {', '.join(layers)}", file=sys.stderr)

@@ -7,7 +7,7 @@ from pydrake.geometry import Box, Rgba
 from pydrake.math import RigidTransform
 from pydrake.perception import PointCloud
 
-from binpick.grasping.gripper import WSG_50, WsgGeometry
+from binpick.models.gripper import WSG_50, WsgGeometry
 
 PREFIX = "grasp"
 CLOUD_RGBA = Rgba(0.3, 0.5, 0.9, 1.0)

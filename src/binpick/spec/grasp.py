@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 from binpick.errors import ScenarioError
+from binpick.spec.checks import finite, int_at_least, nonneg, positive
 
 SAMPLERS = ("antipodal", "raycast", "curvature")
 
@@ -88,30 +89,27 @@ class GraspConfig:
     chunk_size: int = 64
 
     def validate(self, path: str = "grasp", max_opening: float | None = None) -> GraspConfig:
-        _positive(self.contact_band, f"{path}.contact_band")
+        positive(self.contact_band, f"{path}.contact_band")
         if not (math.isfinite(self.contact_angle) and 0 < self.contact_angle < math.pi / 2):
             raise ScenarioError(f"{path}.contact_angle={self.contact_angle}; expected an "
                                 "angle in (0, pi/2) rad")
-        _finite(self.alpha, f"{path}.alpha")
+        finite(self.alpha, f"{path}.alpha")
         if self.alpha < 0:
             raise ScenarioError(f"{path}.alpha={self.alpha}; expected a weight >= 0")
-        _positive(self.opening, f"{path}.opening")
-        if max_opening is None:
-            from binpick.grasping.gripper import WSG_50
-
-            max_opening = WSG_50.max_command
-        if self.opening > max_opening:
+        positive(self.opening, f"{path}.opening")
+        # The gripper's limit is a model fact: the grasping layer passes it in.
+        if max_opening is not None and self.opening > max_opening:
             raise ScenarioError(f"{path}.opening={self.opening}; expected <= the gripper's "
                                 f"maximum separation {max_opening} m")
-        _nonneg(self.pregrasp_distance, f"{path}.pregrasp_distance")
-        _nonneg(self.collision_margin, f"{path}.collision_margin")
+        nonneg(self.pregrasp_distance, f"{path}.pregrasp_distance")
+        nonneg(self.collision_margin, f"{path}.collision_margin")
         for name in ("min_points", "antipodal_rotations", "raycast_rotations",
                      "curvature_rotations", "curvature_depths",
                      "top_k", "chunk_size"):
-            _int_at_least(getattr(self, name), 1, f"{path}.{name}")
+            int_at_least(getattr(self, name), 1, f"{path}.{name}")
         for name in ("antipodal_samples", "raycast_samples", "curvature_samples"):
-            _int_at_least(getattr(self, name), 0, f"{path}.{name}")
-        _int_at_least(self.curvature_neighbours, 3, f"{path}.curvature_neighbours")
+            int_at_least(getattr(self, name), 0, f"{path}.{name}")
+        int_at_least(self.curvature_neighbours, 3, f"{path}.curvature_neighbours")
         unknown = [s for s in self.samplers if s not in SAMPLERS]
         if unknown or not self.samplers:
             raise ScenarioError(f"{path}.samplers={list(self.samplers)}; expected a non-empty "
@@ -125,35 +123,13 @@ class GraspConfig:
                 and 0 < self.friction_cone_angle < math.pi / 2):
             raise ScenarioError(f"{path}.friction_cone_angle={self.friction_cone_angle}; "
                                 "expected 0 < angle < pi/2 rad")
-        _nonneg(self.contact_inset, f"{path}.contact_inset")
-        _positive(self.voxel_size, f"{path}.voxel_size")
-        _nonneg(self.curvature_depth_min, f"{path}.curvature_depth_min")
-        _nonneg(self.curvature_depth_max, f"{path}.curvature_depth_max")
+        nonneg(self.contact_inset, f"{path}.contact_inset")
+        positive(self.voxel_size, f"{path}.voxel_size")
+        nonneg(self.curvature_depth_min, f"{path}.curvature_depth_min")
+        nonneg(self.curvature_depth_max, f"{path}.curvature_depth_max")
         if self.curvature_depth_min > self.curvature_depth_max:
             raise ScenarioError(f"{path}.curvature_depth_min={self.curvature_depth_min} > "
                                 f"curvature_depth_max={self.curvature_depth_max}")
-        _positive(self.dedup_distance, f"{path}.dedup_distance")
-        _nonneg(self.dedup_rot_scale, f"{path}.dedup_rot_scale")
+        positive(self.dedup_distance, f"{path}.dedup_distance")
+        nonneg(self.dedup_rot_scale, f"{path}.dedup_rot_scale")
         return self
-
-
-def _finite(value, path: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ScenarioError(f"{path}={value!r}; expected a finite number")
-
-
-def _positive(value, path: str) -> None:
-    _finite(value, path)
-    if value <= 0:
-        raise ScenarioError(f"{path}={value}; expected a value > 0")
-
-
-def _nonneg(value, path: str) -> None:
-    _finite(value, path)
-    if value < 0:
-        raise ScenarioError(f"{path}={value}; expected a value >= 0")
-
-
-def _int_at_least(value, low: int, path: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ScenarioError(f"{path}={value!r}; expected an integer >= {low}")

@@ -1,15 +1,14 @@
 """ExecutionSpec: how the floating gripper executes one grasp (SI units).
 
-Kept free of Drake and of ``binpick.config`` imports so that config.py can
-import it for the ``Scenario.execution`` field without a cycle.
+Like every spec module, it imports only the errors and the shared range checks.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from binpick.errors import ScenarioError
+from binpick.spec.checks import nonneg, positive
 
 
 @dataclass(frozen=True)
@@ -63,26 +62,16 @@ class ExecutionSpec:
     def validate(self, path: str = "execution") -> None:
         for name in ("start_clearance", "shake_amplitude", "shake_angle",
                      "close_settle_time", "hold_time"):
-            _nonneg(getattr(self, name), f"{path}.{name}")
+            nonneg(getattr(self, name), f"{path}.{name}")
         for name in ("move_speed", "approach_speed", "closing_force", "closing_speed",
                      "lift_height", "lift_speed", "shake_frequency", "check_period",
                      "blocked_tolerance"):
-            _positive(getattr(self, name), f"{path}.{name}")
+            positive(getattr(self, name), f"{path}.{name}")
         if self.shake_cycles < 0:
             raise ScenarioError(f"{path}.shake_cycles={self.shake_cycles}; expected >= 0")
         if not (0.0 < self.lifted_fraction <= 1.0):
             raise ScenarioError(
                 f"{path}.lifted_fraction={self.lifted_fraction}; expected a value in (0, 1]")
-
-
-def _positive(value: float, path: str) -> None:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ScenarioError(f"{path}={value}; expected a finite value > 0")
-
-
-def _nonneg(value: float, path: str) -> None:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-        raise ScenarioError(f"{path}={value}; expected a finite value >= 0")
 
 
 @dataclass(frozen=True)

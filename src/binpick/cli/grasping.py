@@ -13,8 +13,19 @@ import dataclasses
 import json
 import sys
 
-# Seed streams (of the scenario seed) used by this command.
-STREAM_CLOUD, STREAM_SAMPLERS = 20, 21
+from binpick.cli.common import (
+    add_scenario_options,
+    add_viewer_options,
+    make_meshcat_from_args,
+    positive_int,
+)
+from binpick.io import check_writable, write_text
+from binpick.loader import load_scenario
+from binpick.seeds import Stream, generator
+
+# Library modules are imported inside each command: loading them all (pydrake, scipy,
+# pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
+
 
 
 def _say(text: str) -> None:
@@ -23,8 +34,7 @@ def _say(text: str) -> None:
 
 
 def add_parsers(sub) -> None:
-    from binpick.cli import _positive_int, add_scenario_options, add_viewer_options
-    from binpick.grasping.spec import SAMPLERS
+    from binpick.spec.grasp import SAMPLERS
 
     p = sub.add_parser(
         "grasp", help="sample and score antipodal grasps on a scene's cloud",
@@ -36,11 +46,11 @@ def add_parsers(sub) -> None:
     p.add_argument("--cloud", choices=("cameras", "synthetic"), default="cameras",
                    help="cameras: the scene rendered by the perception rig (default); "
                         "synthetic: points sampled on the objects' shapes")
-    p.add_argument("--points", type=_positive_int, default=5000,
+    p.add_argument("--points", type=positive_int, default=5000,
                    help="points in the synthetic cloud (default 5000)")
     p.add_argument("--sampler", dest="samplers", action="append", choices=SAMPLERS,
                    default=None, help="sampler to run (repeatable; default: the scenario's)")
-    p.add_argument("--top-k", type=_positive_int, default=None, help="grasps to keep")
+    p.add_argument("--top-k", type=positive_int, default=None, help="grasps to keep")
     p.add_argument("--alpha", type=float, default=None, help="hand-vertical weight")
     add_viewer_options(p)
     p.add_argument("--out", default=None, help="write the top-K grasps as JSON")
@@ -48,10 +58,7 @@ def add_parsers(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
 
-    from binpick.cli import check_writable, make_meshcat_from_args
-    from binpick.config import load_scenario, write_text
     from binpick.grasping.scoring import plan_grasp
     from binpick.grasping.synthetic import sample_scene_cloud
     from binpick.models.bins import station_bins
@@ -75,11 +82,11 @@ def run(args: argparse.Namespace) -> int:
         obstacles = camera_obstacles(scenario)
         source = "from the cameras"
     else:
-        cloud = sample_scene_cloud(state, np.random.default_rng([seed, STREAM_CLOUD]),
+        cloud = sample_scene_cloud(state, generator(seed, Stream.SYNTHETIC_CLOUD),
                                    args.points)
         obstacles = []
         source = "synthetic, from the scene's object shapes"
-    result = plan_grasp(cloud, config, np.random.default_rng([seed, STREAM_SAMPLERS]), bins=bins,
+    result = plan_grasp(cloud, config, generator(seed, Stream.GRASP_SAMPLING), bins=bins,
                         obstacles=obstacles)
 
     _say(f"cloud: {len(cloud)} points ({source})")
@@ -106,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         _say(f"wrote {args.out}")
     meshcat = make_meshcat_from_args(args)
     if meshcat is not None:
-        from binpick.grasping.viewer import show_result
+        from binpick.viz.grasps import show_result
 
         show_result(meshcat, cloud, result, config, bins)
         if args.record:

@@ -1,12 +1,15 @@
-"""Meshcat: a viewer bound to loopback by default, visualizers and HTML recordings."""
+"""Meshcat in a station diagram: a viewer bound to loopback by default, the
+illustration and contact visualizers, and HTML recordings."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer
+from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 
-from binpick.config import write_text
+from binpick.io import write_text
 
 # Drake's default host '*' listens on every interface; the viewer stays local unless asked.
 DEFAULT_HOST = "127.0.0.1"
@@ -19,8 +22,6 @@ def make_meshcat(host: str = DEFAULT_HOST, port: int | None = None) -> Meshcat:
 
 def look_into_bin(meshcat: Meshcat, bin_) -> None:
     """Point the Meshcat camera into ``bin_`` (a BinGeometry) from above and to one side."""
-    import numpy as np
-
     target = np.array(bin_.p_WB) + np.array([0.0, 0.0, 0.1])
     meshcat.SetCameraPose(target + np.array([0.55, 0.45, 0.6]), target)
 
@@ -28,6 +29,15 @@ def look_into_bin(meshcat: Meshcat, bin_) -> None:
 def add_visualizer(builder, scene_graph, meshcat: Meshcat) -> MeshcatVisualizer:
     """Illustration-role visualizer on ``meshcat``; recordable."""
     return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+
+
+def add_contact_visualizer(builder, plant, meshcat, *, newtons_per_meter: float = 10.0):
+    """Drake's ContactVisualizer on ``plant``: point contacts as force arrows, hydroelastic
+    contacts as force and moment arrows at the patch centroid. Call before builder.Build()."""
+    params = ContactVisualizerParams()
+    params.newtons_per_meter = newtons_per_meter
+    params.force_threshold = 1e-3
+    return ContactVisualizer.AddToBuilder(builder, plant, meshcat, params)
 
 
 def _visualizers(diagram) -> list[MeshcatVisualizer]:

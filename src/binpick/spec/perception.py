@@ -98,7 +98,7 @@ class CameraRigSpec:
     depth_range: tuple[float, float] = (0.1, 3.0)
     body_size: tuple[float, float, float] = (0.09, 0.03, 0.04)
 
-    def validate(self, path: str, scene=None) -> None:
+    def validate(self, path: str) -> None:
         if not self.cameras:
             raise ScenarioError(f"{path}.cameras is empty; expected at least one camera")
         for i, cam in enumerate(self.cameras):
@@ -113,26 +113,6 @@ class CameraRigSpec:
         if len(self.body_size) != 3 or not all(math.isfinite(v) and v > 0
                                                for v in self.body_size):
             raise ScenarioError(f"{path}.body_size={self.body_size}; expected 3 sizes > 0 (m)")
-        if scene is not None:
-            self._check_clear_of_walls(path, scene)
-
-    def _check_clear_of_walls(self, path: str, scene) -> None:
-        from binpick.models.bins import station_bins
-
-        bins = station_bins(scene.bin)
-        half_body = 0.5 * float(np.linalg.norm(self.body_size))  # a sphere bounding the body
-        for b in self.bins:
-            for i, cam in enumerate(self.cameras):
-                p_W = bins[b].X_WB.multiply(np.asarray(cam.p_BC, float))
-                for other in bins:
-                    p_B = other.to_bin_frame(p_W[None])[0]
-                    for piece in other.pieces():
-                        gap = np.abs(p_B - piece.p_BP) - 0.5 * np.asarray(piece.size)
-                        if np.all(gap < half_body):
-                            raise ScenarioError(
-                                f"{path}.cameras[{i}].p_BC={cam.p_BC}: the camera body at bin "
-                                f"{b} overlaps {other.name}'s {piece.name}; expected a camera "
-                                "outside the bin walls")
 
 
 @dataclass(frozen=True)
@@ -239,8 +219,8 @@ class PerceptionSpec:
     voxel_size: float = 0.005
     pixel_stride: int = 1
 
-    def validate(self, path: str = "perception", scene=None) -> None:
-        self.rig.validate(f"{path}.rig", scene)
+    def validate(self, path: str = "perception") -> None:
+        self.rig.validate(f"{path}.rig")
         self.crop.validate(f"{path}.crop")
         self.normals.validate(f"{path}.normals")
         self.noise.validate(f"{path}.noise")

@@ -1,14 +1,13 @@
 """The camera rig: RgbdSensors rendered by RenderEngineVtk (headless), with camera bodies.
 
-``add_camera_rig`` adds the cameras to a builder whose plant is not finalized
-yet (the grasp-execution station reuses it); ``render_scene`` renders a
-SceneState once and returns each camera's depth image, pose and intrinsics.
+``add_camera_rig`` adds the cameras (welded bodies, which are also obstacles
+for the planner, and one RgbdSensor each) to a plant that is not finalized
+yet; ``CameraRig.capture`` renders one bin's cameras in a context.
 """
 
 from __future__ import annotations
 
 import logging
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,10 +27,10 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-from binpick.config import Scenario
 from binpick.errors import ScenarioError
 from binpick.models.bins import station_bins
 from binpick.models.register import proximity_properties
+from binpick.spec import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +38,8 @@ RENDERER = "binpick_vtk"
 CAMERA_BODY_COLOR = np.array([0.15, 0.15, 0.18, 1.0])
 # The body box sits this far behind the optical centre (m), so the camera never sees itself.
 BODY_SETBACK = 0.005
+# kg; the bodies are welded fixtures, so this only keeps their inertia valid.
+CAMERA_BODY_MASS = 0.3
 
 
 @dataclass(frozen=True)
@@ -108,10 +109,6 @@ class CameraRig:
         return images
 
 
-# Where show_only parks objects that left the pile: out of every camera's view (m).
-PARK_DEPTH, PARK_SPACING = -50.0, 1.0
-
-
 class _IgnoreKtx2Warning(logging.Filter):
     """Drops VTK's notice that drake_models' glTFs name a KTX2 texture extension.
 
@@ -148,6 +145,7 @@ def camera_body_boxes(scenario: Scenario) -> list[tuple[str, np.ndarray, np.ndar
     The box lies behind the lens plane: its centre is at -z of C (C looks along +z).
     """
     rig_spec = scenario.perception.rig
+    check_rig_clear_of_bins(scenario)
     size = np.asarray(rig_spec.body_size, dtype=float)
     X_CBox = np.eye(4)
     X_CBox[2, 3] = -(BODY_SETBACK + 0.5 * size[2])
@@ -163,7 +161,8 @@ def add_camera_rig(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
     query port here.
     """
     rig_spec = scenario.perception.rig
-    rig_spec.validate("perception.rig", scenario.scene)
+    rig_spec.validate("perception.rig")
+    check_rig_clear_of_bins(scenario)
     bins = rig_spec.bins if bins is None else tuple(bins)
     ensure_renderer(scene_graph)
     near, far = rig_spec.depth_range
@@ -178,7 +177,7 @@ def add_camera_rig(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
         for i, (cam, X_WC) in enumerate(zip(rig_spec.cameras, camera_poses_W(scenario, b))):
             name = f"bin{b}_camera{i}"
             body = plant.AddRigidBody(name, instance,
-                                      SpatialInertia.SolidBoxWithMass(0.3, *body_size))
+                                      SpatialInertia.SolidBoxWithMass(CAMERA_BODY_MASS, *body_size))
             plant.RegisterVisualGeometry(body, X_CBox, Box(*body_size), f"{name}_visual",
                                          CAMERA_BODY_COLOR)
             plant.RegisterCollisionGeometry(body, X_CBox, Box(*body_size),
@@ -199,72 +198,20 @@ def add_camera_rig(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
     return rig
 
 
-@dataclass
-class RenderedScene:
-    """A built diagram with cameras and a context holding a SceneState's poses."""
-
-    diagram: object
-    context: object
-    rig: CameraRig
-    plant: MultibodyPlant
-    build_seconds: float
-    bodies: list = None  # the object bodies, in the built state's order
-
-    def capture(self, bin_index: int) -> list[CameraImage]:
-        return self.rig.capture(self.context, bin_index)
-
-    def show_only(self, indices, X_WO: np.ndarray) -> None:
-        """Pose the objects ``indices`` (of the built state) at X_WO (K, 4, 4), m, in W,
-        and park every other object out of the cameras' view, so that one built
-        diagram serves a pile as objects leave it."""
-        plant_context = self.plant.GetMyMutableContextFromRoot(self.context)
-        shown = dict(zip(indices, np.asarray(X_WO, float)))
-        for i, body in enumerate(self.bodies):
-            X = shown.get(i)
-            if X is None:  # far below the floor, each in its own spot
-                X = np.eye(4)
-                X[:3, 3] = (PARK_SPACING * i, 0.0, PARK_DEPTH)
-            self.plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
-
-
-def build_rendered_scene(state, *, scenario: Scenario | None = None,
-                         meshcat=None) -> RenderedScene:
-    """Rebuild ``state``'s plant with the camera rig and set the object poses.
-
-    ``scenario`` overrides the state's scenario (e.g. other cameras); its scene
-    section must describe the same bins.
-    """
-    from binpick.scene.drop import build_scene_plant
-
-    t0 = time.perf_counter()
-    scenario = (scenario or state.scenario).validate()
-    builder = DiagramBuilder()
-    scene = build_scene_plant(scenario, state.objects, finalize=False, builder=builder)
-    rig = add_camera_rig(builder, scene.plant, scene.scene_graph, scenario)
-    scene.plant.Finalize()
-    if meshcat is not None:
-        from binpick.viz.meshcat import add_visualizer
-
-        add_visualizer(builder, scene.scene_graph, meshcat)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
-    if scenario.scene.planar:
-        q = np.asarray(state.q_planar, float).reshape(-1, 3)
-        for joint, (x, z, theta) in zip(scene.planar_joints, q):
-            joint.set_pose(plant_context, np.array([x, z]), float(theta))
-    else:
-        for body, X_WO in zip(scene.bodies, np.asarray(state.X_WO, float)):
-            scene.plant.SetFreeBodyPose(plant_context, body, RigidTransform(X_WO))
-    if meshcat is not None:
-        diagram.ForcedPublish(context)
-    return RenderedScene(diagram, context, rig, scene.plant, time.perf_counter() - t0,
-                         scene.bodies)
-
-
-def render_scene(state, bin_index: int | None = None, *,
-                 scenario: Scenario | None = None) -> list[CameraImage]:
-    """Each camera's depth image, X_WC and intrinsics for ``state`` (default: its bin)."""
-    rendered = build_rendered_scene(state, scenario=scenario)
-    b = rendered.rig.scenario.scene.bin_index if bin_index is None else bin_index
-    return rendered.capture(b)
+def check_rig_clear_of_bins(scenario: Scenario, path: str = "perception.rig") -> None:
+    """Raise ScenarioError if a camera body (its bounding sphere) overlaps a bin's walls."""
+    rig_spec = scenario.perception.rig
+    bins = station_bins(scenario.scene.bin)
+    half_body = 0.5 * float(np.linalg.norm(rig_spec.body_size))
+    for b in rig_spec.bins:
+        for i, cam in enumerate(rig_spec.cameras):
+            p_W = bins[b].X_WB.multiply(np.asarray(cam.p_BC, float))
+            for other in bins:
+                p_B = other.to_bin_frame(p_W[None])[0]
+                for piece in other.pieces():
+                    gap = np.abs(p_B - piece.p_BP) - 0.5 * np.asarray(piece.size)
+                    if np.all(gap < half_body):
+                        raise ScenarioError(
+                            f"{path}.cameras[{i}].p_BC={cam.p_BC}: the camera body at bin "
+                            f"{b} overlaps {other.name}'s {piece.name}; expected a camera "
+                            "outside the bin walls")

@@ -1,0 +1,44 @@
+"""The ``binpick`` command: thin argparse front ends over library functions.
+
+Each subcommand builds a Scenario from ``--scenario`` plus its overrides and
+calls one library function. Errors that binpick raises on purpose are printed
+as one line and exit with status 2; nothing else is caught.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from binpick.cli import bench, contact, grasping, perception, scene
+from binpick.errors import BinPickError
+from binpick.runtime import keep_freed_memory
+
+# One module per area; each adds its subparsers and binds them with set_defaults(func=...).
+AREAS = (scene, perception, grasping, bench, contact)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="binpick", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for area in AREAS:
+        area.add_parsers(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    keep_freed_memory()
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except BinPickError as e:
+        print(f"binpick {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+

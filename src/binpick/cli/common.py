@@ -1,0 +1,105 @@
+"""Options and helpers shared by every subcommand's front end."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from binpick.loader import load_scenario, replace_path
+from binpick.spec import Scenario
+
+DEFAULT_SCENARIO = "clutter_3d"
+DEFAULT_PLANAR_SCENARIO = "clutter_planar"
+
+# -------------------------------------------------------------- shared options
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{value}; expected a positive integer")
+    return value
+
+
+def nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value}; expected an integer >= 0")
+    return value
+
+
+def add_scenario_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default=None,
+                   help=f"scenario YAML path or name in scenarios/ (default {DEFAULT_SCENARIO})")
+    p.add_argument("--seed", type=nonneg_int, default=None, help="override the scenario seed")
+
+
+def add_viewer_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
+    p.add_argument("--meshcat-host", default=None,
+                   help="interface Meshcat listens on (default 127.0.0.1, loopback only)")
+    p.add_argument("--meshcat-port", type=positive_int, default=None)
+    p.add_argument("--record", default=None, metavar="HTML",
+                   help="write a self-contained HTML replay (implies a Meshcat server)")
+
+
+def make_meshcat_from_args(args: argparse.Namespace):
+    if not (args.meshcat or args.record):
+        return None
+    from binpick.station.meshcat import DEFAULT_HOST, make_meshcat
+
+    meshcat = make_meshcat(args.meshcat_host or DEFAULT_HOST, args.meshcat_port)
+    print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr)
+    return meshcat
+
+
+
+
+def scenario_from_args(args: argparse.Namespace, overrides: dict[str, object],
+                       default: str = DEFAULT_SCENARIO) -> Scenario:
+    scenario = load_scenario(args.scenario or default)
+    if args.seed is not None:
+        overrides = {"seed": args.seed, **overrides}
+    for path, value in overrides.items():
+        if value is not None:
+            scenario = replace_path(scenario, path, value)
+    scenario.validate()
+    check_against_models(scenario)
+    return scenario
+
+
+def check_against_models(scenario: Scenario) -> None:
+    """The checks that need the models (bins, cameras, gripper), before any long work."""
+    # Deferred: the station modules load pydrake (see the note in binpick.cli.scene).
+    from binpick.models.gripper import WSG_50
+    from binpick.station.cameras import check_rig_clear_of_bins
+
+    scenario.grasp.validate(max_opening=WSG_50.max_command)
+    check_rig_clear_of_bins(scenario)
+
+
+class Progress:
+    """A tqdm bar driven by (done, total) callbacks from library code."""
+
+    def __init__(self, desc: str, unit: str = "s"):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=1.0, desc=desc, unit=unit, file=sys.stderr, mininterval=0.5,
+                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} "
+                                   "{unit} [{elapsed}]")
+
+    def __call__(self, done: float, total: float) -> None:
+        if self.bar.total != total:
+            self.bar.total = total
+        self.bar.update(done - self.bar.n)  # tqdm throttles redraws itself
+
+    def close(self) -> None:
+        self.bar.total = self.bar.n  # work that ends early (a settled pile) is complete
+        self.bar.refresh()
+        self.bar.close()

@@ -1,0 +1,91 @@
+"""``binpick scene`` and ``binpick objects``: random piles and the object library."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from binpick.cli.common import (
+    DEFAULT_PLANAR_SCENARIO,
+    DEFAULT_SCENARIO,
+    Progress,
+    add_scenario_options,
+    add_viewer_options,
+    make_meshcat_from_args,
+    positive_int,
+    scenario_from_args,
+)
+from binpick.io import check_writable
+
+# Library modules are imported inside each command: loading them all (pydrake, scipy,
+# pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
+
+
+def _scene_parser(sub) -> None:
+    p = sub.add_parser("scene", help="drop random objects into a bin and simulate them to rest")
+    add_scenario_options(p)
+    p.add_argument("--objects", type=positive_int, default=None, help="number of objects")
+    p.add_argument("--planar", action="store_true",
+                   help=f"planar (x, z, theta) scene; default scenario {DEFAULT_PLANAR_SCENARIO}")
+    p.add_argument("--set", dest="object_set", default=None,
+                   help="object set (ycb, primitives, all) or a single object name")
+    p.add_argument("--contact", choices=("hydroelastic", "point", "hydroelastic_with_fallback"),
+                   default=None, help="contact model")
+    add_viewer_options(p)
+    p.add_argument("--out", default="scene.yaml", help="where to write the SceneState")
+    p.set_defaults(func=_scene)
+
+
+def _scene(args: argparse.Namespace) -> int:
+    from binpick.scene.drop import generate
+
+    check_writable(args.out)
+    overrides: dict[str, object] = {
+        "scene.objects.count": args.objects,
+        "physics.contact_model": args.contact,
+    }
+    if args.object_set is not None:
+        overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
+                          "scene.objects.mix": {}})
+    if args.planar:
+        overrides["scene.planar"] = True
+    default = DEFAULT_PLANAR_SCENARIO if args.planar else DEFAULT_SCENARIO
+    scenario = scenario_from_args(args, overrides, default)
+    meshcat = make_meshcat_from_args(args)
+    progress = Progress("settling", unit="s sim")
+    try:
+        state = generate(scenario, meshcat=meshcat, record=args.record, progress=progress)
+    finally:
+        progress.close()
+    path = state.save(args.out)
+    q, t = state.quality, state.timings
+    lost = ", ".join(f"{i} ({state.objects[i].name})" for i in q.lost) or "none"
+    print(f"{len(state)} objects, seed {state.seed}: {q.status} "
+          f"(at rest {q.at_rest}, inside bin {q.inside_bin}, "
+          f"max penetration {q.max_penetration * 1e3:.2f} mm, outside the bin: {lost}) "
+          f"in {t.total_wall:.2f} s wall, {t.sim_time:.2f} s simulated -> {path}")
+    if args.record:
+        print(f"replay: {args.record}")
+    if args.meshcat and sys.stdin.isatty():
+        input("Meshcat is serving; press Enter to exit. ")
+    return 0
+
+
+def _objects_parser(sub) -> None:
+    p = sub.add_parser("objects", help="list the object library and its sets")
+    p.set_defaults(func=_objects)
+
+
+def _objects(args: argparse.Namespace) -> int:
+    from binpick.models.objects import library
+
+    for entry in library():
+        print(f"{entry.name:22s} [{', '.join(entry.sets)}]  {entry.description}")
+    return 0
+
+
+
+
+def add_parsers(sub) -> None:
+    _scene_parser(sub)
+    _objects_parser(sub)

@@ -1,0 +1,189 @@
+"""Strict YAML <-> dataclass loading of scenarios.
+
+Loading rejects unknown keys, wrong types and out-of-range values with a
+ScenarioError that names the offending field by its dotted path (for example
+``scene.objects.count``). Angles are radians in code; YAML may write
+``!Rpy {deg: [r, p, y]}``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from binpick.errors import ScenarioError
+from binpick.io import write_text
+from binpick.spec.scenario import Scenario
+
+
+def _rpy_constructor(loader: yaml.SafeLoader, node: yaml.Node) -> list[float]:
+    data = loader.construct_mapping(node, deep=True)
+    if "deg" in data:
+        return [math.radians(float(v)) for v in data["deg"]]
+    if "rad" in data:
+        return [float(v) for v in data["rad"]]
+    raise ScenarioError(f"!Rpy needs a 'deg' or 'rad' list, got keys {sorted(data)}")
+
+
+class _Loader(yaml.SafeLoader):
+    pass
+
+
+_Loader.add_constructor("!Rpy", _rpy_constructor)
+
+
+def from_dict(cls: type, data: Any, path: str = ""):
+    """Build dataclass ``cls`` from plain data, strictly.
+
+    Unknown keys and wrong types raise ScenarioError naming the dotted path.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path or 'scenario'}: expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        where = f"{path}." if path else ""
+        raise ScenarioError(
+            f"unknown key(s) {', '.join(where + k for k in unknown)}; "
+            f"allowed: {', '.join(sorted(fields))}"
+        )
+    kwargs = {}
+    for key, value in data.items():
+        kwargs[key] = _coerce(hints[key], value, f"{path}.{key}" if path else key)
+    return cls(**kwargs)
+
+
+def _coerce(tp: Any, value: Any, path: str) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if dataclasses.is_dataclass(tp):
+        return from_dict(tp, value, path)
+    if origin is Literal:
+        if value not in args:
+            raise ScenarioError(f"{path}={value!r}; expected one of {', '.join(map(repr, args))}")
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(arg, value, path)
+            except ScenarioError as e:
+                errors.append(str(e))
+        raise ScenarioError("; ".join(errors))
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise ScenarioError(f"{path}={value!r}; expected a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ScenarioError(f"{path}={value!r}; expected a list of {len(args)} values")
+        return tuple(_coerce(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{path}={value!r}; expected a mapping")
+        return {
+            _coerce(args[0], k, path): _coerce(args[1], v, f"{path}.{k}") for k, v in value.items()
+        }
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{path}={value!r}; expected true or false")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{path}={value!r}; expected an integer")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(f"{path}={value!r}; expected a number")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{path}={value!r}; expected a string")
+        return value
+    raise ScenarioError(f"{path}: unsupported field type {tp}")  # a schema bug, not user input
+
+
+def to_dict(obj: Any) -> Any:
+    """Plain-data form of a dataclass tree (tuples become lists)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, tuple | list):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
+
+
+def load_scenario(source: str | Path | dict) -> Scenario:
+    """Load and validate a scenario from a YAML path, a YAML string, or a dict.
+
+    A bare name such as ``"clutter_3d"`` refers to ``scenarios/<name>.yaml``
+    shipped with the project.
+    """
+    if isinstance(source, dict):
+        data = source
+    else:
+        text = _read_scenario_text(source)
+        try:
+            data = yaml.load(text, Loader=_Loader)
+        except yaml.YAMLError as e:
+            raise ScenarioError(f"scenario {source}: malformed YAML: {e}") from None
+        if data is None:
+            data = {}
+    return from_dict(Scenario, data).validate()
+
+
+def scenario_dirs() -> list[Path]:
+    """Folders searched for named scenarios: the project's ``scenarios/``."""
+    here = Path(__file__).resolve()
+    return [p / "scenarios" for p in here.parents[:3] if (p / "scenarios").is_dir()]
+
+
+def _read_scenario_text(source: str | Path) -> str:
+    if isinstance(source, str) and "\n" in source:
+        return source  # inline YAML text, never a path
+    path = Path(source)
+    if path.suffix not in (".yaml", ".yml") and not path.exists():
+        for d in scenario_dirs():
+            candidate = d / f"{source}.yaml"
+            if candidate.exists():
+                path = candidate
+                break
+        else:
+            if ":" in str(source):
+                return str(source)  # inline one-line YAML text
+            names = sorted(p.stem for d in scenario_dirs() for p in d.glob("*.yaml"))
+            raise ScenarioError(
+                f"scenario {source!r} not found; expected a YAML path or one of: {', '.join(names)}"
+            )
+    try:
+        return path.read_text()
+    except OSError as e:
+        raise ScenarioError(f"scenario {str(path)!r} cannot be read: {e.strerror}") from None
+
+
+def dump_scenario(scenario: Scenario, path: str | Path | None = None) -> str:
+    """YAML text of ``scenario``; also written to ``path`` when given."""
+    text = yaml.safe_dump(to_dict(scenario), sort_keys=False)
+    if path is not None:
+        write_text(path, text)
+    return text
+
+
+def replace_path(obj, path: str, value):
+    """dataclasses.replace along a dotted path, e.g. ('scene.objects.count', 20)."""
+    head, _, rest = path.partition(".")
+    if not rest:
+        return dataclasses.replace(obj, **{head: value})
+    return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})

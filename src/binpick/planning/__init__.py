@@ -1,0 +1,1 @@
+"""Motion and task planning: keyframes, trajectories, the floating rig's grasp motion."""

@@ -1,0 +1,25 @@
+"""Typed scenario schemas: frozen dataclasses with units, validated on load.
+
+Each area's spec is its own module and imports only the errors and the
+shared range checks (never models or Drake); ``Scenario`` composes them.
+"""
+
+from binpick.spec.execution import BenchmarkSpec, ExecutionSpec
+from binpick.spec.grasp import SAMPLERS, GraspConfig
+from binpick.spec.perception import (
+    CameraRigSpec,
+    CameraSpec,
+    CropSpec,
+    NoiseSpec,
+    NormalSpec,
+    PerceptionSpec,
+)
+from binpick.spec.physics import PhysicsSpec
+from binpick.spec.scenario import Scenario
+from binpick.spec.scene import BinSpec, ObjectSelection, PrimitiveSizes, SceneSpec, SettleSpec
+
+__all__ = [
+    "SAMPLERS", "BenchmarkSpec", "BinSpec", "CameraRigSpec", "CameraSpec", "CropSpec",
+    "ExecutionSpec", "GraspConfig", "NoiseSpec", "NormalSpec", "ObjectSelection",
+    "PerceptionSpec", "PhysicsSpec", "PrimitiveSizes", "Scenario", "SceneSpec", "SettleSpec",
+]

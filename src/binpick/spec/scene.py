@@ -1,0 +1,126 @@
+"""The scene section: which objects, which bin, when a dropped pile is at rest (SI units)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from binpick.errors import ScenarioError
+from binpick.spec.checks import nonneg, positive
+
+
+@dataclass(frozen=True)
+class ObjectSelection:
+    """Which objects a scene draws, and how many.
+
+    Exactly one source is used, in this order of precedence: ``mix`` (weights
+    by object or set name), then ``names`` (drawn uniformly), then ``set``.
+    """
+
+    count: int = 5
+    set: str = "all"
+    names: tuple[str, ...] = ()
+    mix: dict[str, float] = field(default_factory=dict)
+
+    def validate(self, path: str = "scene.objects") -> None:
+        if self.count <= 0:
+            raise ScenarioError(f"{path}.count={self.count}; expected a positive object count")
+        for key, weight in self.mix.items():
+            if not (math.isfinite(weight) and weight >= 0):
+                raise ScenarioError(f"{path}.mix.{key}={weight}; expected a weight >= 0")
+        if self.mix and sum(self.mix.values()) <= 0:
+            raise ScenarioError(f"{path}.mix has all-zero weights; expected a positive total")
+
+
+@dataclass(frozen=True)
+class PrimitiveSizes:
+    """Ranges for procedural primitives, metres and kg/m^3.
+
+    Each primitive draws its dimensions uniformly in [min_size, max_size]
+    (box edges, diameters, lengths); density sets the mass.
+    """
+
+    min_size: float = 0.03
+    max_size: float = 0.08
+    density: float = 500.0
+
+    def validate(self, path: str = "scene.primitives") -> None:
+        positive(self.min_size, f"{path}.min_size")
+        positive(self.max_size, f"{path}.max_size")
+        if self.min_size > self.max_size:
+            raise ScenarioError(
+                f"{path}.min_size={self.min_size} > max_size={self.max_size}; expected min <= max"
+            )
+        positive(self.density, f"{path}.density")
+
+
+@dataclass(frozen=True)
+class BinSpec:
+    """The project's bin: a floor plus four walls (metres).
+
+    inner_size: (x, y, z) inside dimensions; z is the wall height above the floor.
+    wall_thickness, floor_thickness: m.
+    """
+
+    inner_size: tuple[float, float, float] = (0.39, 0.53, 0.195)
+    wall_thickness: float = 0.05
+    floor_thickness: float = 0.015
+
+    def validate(self, path: str = "scene.bin") -> None:
+        if len(self.inner_size) != 3:
+            raise ScenarioError(f"{path}.inner_size={self.inner_size}; expected 3 numbers")
+        for i, v in enumerate(self.inner_size):
+            positive(v, f"{path}.inner_size[{i}]")
+        positive(self.wall_thickness, f"{path}.wall_thickness")
+        positive(self.floor_thickness, f"{path}.floor_thickness")
+
+
+@dataclass(frozen=True)
+class SettleSpec:
+    """When a dropped pile counts as settled.
+
+    Every object's speed (m/s, translational; rad/s times a 0.05 m lever for
+    rotation) must stay below ``speed_threshold`` for ``hold_time`` seconds.
+    The simulation also stops at ``timeout`` simulated seconds.
+    """
+
+    speed_threshold: float = 0.01
+    hold_time: float = 0.1
+    timeout: float = 4.0
+    check_period: float = 0.02
+
+    def validate(self, path: str = "scene.settle") -> None:
+        positive(self.speed_threshold, f"{path}.speed_threshold")
+        nonneg(self.hold_time, f"{path}.hold_time")
+        positive(self.timeout, f"{path}.timeout")
+        positive(self.check_period, f"{path}.check_period")
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """A random cluttered scene: what is dropped, where, and when it is at rest.
+
+    planar: objects move on PlanarJoints (x, z, theta) in the bin's xz plane.
+    bin_index: which of the station's two bins (0 or 1) receives the pile.
+    drop_gap: m, vertical clearance between consecutive objects at the start.
+    max_penetration: m, the quality report's penetration tolerance.
+    """
+
+    objects: ObjectSelection = field(default_factory=ObjectSelection)
+    primitives: PrimitiveSizes = field(default_factory=PrimitiveSizes)
+    bin: BinSpec = field(default_factory=BinSpec)
+    settle: SettleSpec = field(default_factory=SettleSpec)
+    planar: bool = False
+    bin_index: int = 0
+    drop_gap: float = 0.005
+    max_penetration: float = 0.002
+
+    def validate(self, path: str = "scene") -> None:
+        self.objects.validate(f"{path}.objects")
+        self.primitives.validate(f"{path}.primitives")
+        self.bin.validate(f"{path}.bin")
+        self.settle.validate(f"{path}.settle")
+        if self.bin_index not in (0, 1):
+            raise ScenarioError(f"{path}.bin_index={self.bin_index}; expected 0 or 1")
+        nonneg(self.drop_gap, f"{path}.drop_gap")
+        positive(self.max_penetration, f"{path}.max_penetration")
