@@ -29,8 +29,10 @@ bench: $(BIN)/binpick
 		$(BIN)/python benchmarks/bench_$$b.py || exit 1; done
 	$(BIN)/python benchmarks/update_readme.py
 
+# Style, then the layer contract (pyproject.toml's [tool.importlinter]).
 lint: $(BIN)/binpick
 	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/lint-imports
 
 clean:
 	rm -rf $(VENV) results
