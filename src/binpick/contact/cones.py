@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from binpick.contact.spatial import shift, wrench_of_force
+from binpick.contact.spatial import reexpress, shift, wrench_of_force
 from binpick.errors import ScenarioError
 
 
@@ -172,8 +172,6 @@ def minkowski_sum(*generator_sets: np.ndarray) -> np.ndarray:
 
 def bring_to(W_Bp_E, R_AE, p_BpBq_A) -> np.ndarray:
     """(K, 6) generators re-expressed in A (rotation R_AE) and shifted by p_BpBq_A (in A)."""
-    from binpick.contact.spatial import reexpress
-
     return shift(reexpress(W_Bp_E, R_AE), p_BpBq_A)
 
 

@@ -132,7 +132,7 @@ def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: 
 
 def _ray_map(round_fn: RoundFn, scenario: dict, todo: list[int], out: Path, workers: int):
     """Yield (round, summary) as Ray finishes them, at most ``workers`` at a time."""
-    try:
+    try:  # deferred: Ray is the optional [ray] extra
         import ray
     except ImportError:
         raise ScenarioError("executor='ray' needs the optional extra: pip install "

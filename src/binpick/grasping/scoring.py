@@ -18,7 +18,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from binpick.errors import ScenarioError
-from binpick.grasping.cost import CandidateCosts, GraspScene, check_poses, evaluate
+from binpick.grasping.cost import (
+    CONTACTS_NOT_ANTIPODAL,
+    CandidateCosts,
+    GraspScene,
+    check_poses,
+    evaluate,
+)
 from binpick.grasping.samplers import SAMPLER_FUNCTIONS
 from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.spec.grasp import GraspConfig
@@ -109,8 +115,6 @@ def _reject_misaligned_contacts(costs: CandidateCosts, scene: GraspScene, config
                                 gripper: WsgGeometry) -> CandidateCosts:
     """Costs with every finite candidate that fails the contact check set to inf
     (reason contacts_not_antipodal)."""
-    from binpick.grasping.cost import CONTACTS_NOT_ANTIPODAL
-
     pool = np.flatnonzero(np.isfinite(costs.total))
     if len(pool) == 0:
         return costs

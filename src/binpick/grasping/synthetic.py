@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from binpick.errors import ScenarioError
+from binpick.models.bins import station_bins
 from binpick.models.objects import Shape
 from binpick.perception.cloud import ProcessedCloud
 
@@ -184,8 +185,6 @@ def sample_scene_cloud(state, rng: np.random.Generator, n: int = 5000) -> Proces
 
     Uses the receiving bin's floor (scene.bin_index) to drop points below it.
     """
-    from binpick.models.bins import station_bins
-
     bin_ = station_bins(state.scenario.scene.bin)[state.scenario.scene.bin_index]
     return sample_shapes_cloud(scene_shapes(state), rng, n, floor_z=bin_.p_WB[2])
 

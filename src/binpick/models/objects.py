@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -139,8 +139,6 @@ class ObjectSpec:
 
 
 def _replace(spec: ObjectSpec, **changes) -> ObjectSpec:
-    from dataclasses import replace
-
     return replace(spec, **changes)
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.errors import ScenarioError
+from binpick.errors import OutputError, ScenarioError
 
 
 @dataclass(frozen=True)
@@ -58,8 +58,6 @@ class ProcessedCloud:
 
     def save(self, path) -> Path:
         """Write an ``.npz`` (xyz, normals, curvature, camera, status); OutputError on failure."""
-        from binpick.errors import OutputError
-
         path = Path(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)

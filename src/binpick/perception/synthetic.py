@@ -14,6 +14,7 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.perception.depth import pixel_rays
+from binpick.spec.perception import CameraSpec
 from binpick.station.cameras import CameraImage, Intrinsics
 
 
@@ -61,8 +62,6 @@ class SyntheticView:
 
 def look_at(p_WC, target_W) -> np.ndarray:
     """(4, 4) X_WC of a camera at ``p_WC`` looking at ``target_W`` (C: z forward, y down)."""
-    from binpick.spec.perception import CameraSpec
-
     return CameraSpec(p_BC=tuple(p_WC), target_B=tuple(target_W)).X_BC()
 
 
