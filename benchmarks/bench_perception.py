@@ -36,8 +36,9 @@ import _perception_v1 as before
 from binpick.loader import load_scenario
 from binpick.perception.crop import crop_mask
 from binpick.perception.depth import back_project, back_project_image, rotate_vectors
+from binpick.perception.image_normals import image_normals
+from binpick.perception.knn_normals import pca_normals
 from binpick.perception.noise import add_depth_noise
-from binpick.perception.normals import image_normals, pca_normals
 from binpick.perception.pipeline import bin_crop_box, process_images
 from binpick.perception.render import build_rendered_scene
 from binpick.perception.scratch import scratch

@@ -10,13 +10,8 @@ from binpick.perception.cloud import ProcessedCloud
 from binpick.perception.crop import crop_mask, crop_mask_image
 from binpick.perception.depth import back_project, back_project_image, ray_directions_W
 from binpick.perception.downsample import merge, voxel_downsample, voxel_downsample_clouds
-from binpick.perception.normals import (
-    _window_sums,
-    depth_image_normals,
-    image_normals,
-    sym3_eigen_smallest,
-    sym3_smallest,
-)
+from binpick.perception.eigen3 import sym3_eigen_smallest, sym3_smallest
+from binpick.perception.image_normals import _window_sums, depth_image_normals, image_normals
 from binpick.perception.pipeline import process_images
 from binpick.perception.scratch import release, scratch
 from binpick.perception.synthetic import Box, Plane, Sphere, intrinsics_for, look_at, render

@@ -5,7 +5,9 @@ import pytest
 
 from binpick.errors import ScenarioError
 from binpick.perception.depth import back_project, rotate_vectors
-from binpick.perception.normals import depth_image_normals, pca_normals, sym3_eigen_smallest
+from binpick.perception.eigen3 import sym3_eigen_smallest
+from binpick.perception.image_normals import depth_image_normals
+from binpick.perception.knn_normals import pca_normals
 from binpick.perception.synthetic import (
     Plane,
     Sphere,

@@ -7,9 +7,25 @@ from functools import lru_cache
 
 import numpy as np
 
-from binpick.perception.normals import PointImage
 from binpick.perception.scratch import scratch
 from binpick.station.cameras import CameraImage, Intrinsics
+
+
+@dataclass(frozen=True)
+class PointImage:
+    """An organised point cloud: one camera's depth image back-projected into a frame F.
+
+    depth: (H, W) m along the optical axis (any value where not valid);
+    valid: (H, W) bool; P_F: (3, H, W) float64, m, each pixel's point in F (finite
+    everywhere; its value where not valid is ignored); intrinsics: the camera's;
+    X_FC: (4, 4) the camera's pose in F (identity for F = C).
+    """
+
+    depth: np.ndarray
+    valid: np.ndarray
+    P_F: np.ndarray
+    intrinsics: object
+    X_FC: np.ndarray
 
 
 @dataclass(frozen=True)

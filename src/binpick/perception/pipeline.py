@@ -30,8 +30,10 @@ from binpick.perception.cloud import ProcessedCloud
 from binpick.perception.crop import crop_box_W, crop_mask_image
 from binpick.perception.depth import DepthImage, back_project, back_project_image, stride_mask
 from binpick.perception.downsample import merge, voxel_downsample_clouds
+from binpick.perception.image_normals import image_normals
+from binpick.perception.knn_normals import pca_normals
 from binpick.perception.noise import add_depth_noise
-from binpick.perception.normals import NormalEstimate, image_normals, pca_normals
+from binpick.perception.normals import NormalEstimate
 from binpick.perception.render import RenderedScene, build_rendered_scene
 from binpick.perception.scratch import scratch
 from binpick.seeds import Stream

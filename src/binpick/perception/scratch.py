@@ -13,6 +13,16 @@ import numpy as np
 
 _LOCAL = threading.local()
 
+# Points per block in per-point arithmetic. Blocks this small keep numpy's temporaries
+# in reused heap memory; whole-cloud temporaries (0.1-4 MB) are fresh pages every time,
+# and on a VM the page faults cost more than the arithmetic (3-10x measured).
+CHUNK = 8192
+
+
+def chunks(n: int, size: int = CHUNK):
+    """Slices of ``range(n)`` of at most ``size``."""
+    return (slice(i, min(i + size, n)) for i in range(0, n, size))
+
 
 def scratch(name: str, shape, dtype=np.float64) -> np.ndarray:
     """A work array ``name`` of ``shape``, this thread's own; its contents are undefined."""
