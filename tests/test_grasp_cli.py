@@ -35,11 +35,10 @@ def _run(argv):
 
 def test_grasp_command_writes_top_k(scene_file, tmp_path, capsys):
     out = tmp_path / "grasps.json"
-    rc = _run(["grasp", "--scene", str(scene_file), "--points", "2500", "--top-k", "4",
-               "--out", str(out)])
+    rc = _run(["grasp", "--scene", str(scene_file), "--top-k", "4", "--out", str(out)])
     text = capsys.readouterr().out
     assert rc == 0, text
-    assert "status: ok" in text and "antipodal" in text
+    assert "status: ok" in text and "antipodal" in text and "from the cameras" in text
     data = json.loads(out.read_text())
     assert data["status"] == "ok" and 1 <= len(data["top"]) <= 4
     totals = [row["total"] for row in data["top"]]
@@ -50,9 +49,33 @@ def test_grasp_command_writes_top_k(scene_file, tmp_path, capsys):
     assert X[2, 1] < -0.5
 
 
+def _cloud_size(text: str) -> int:
+    line = next(ln for ln in text.splitlines() if ln.startswith("cloud: "))
+    return int(line.split()[1])
+
+
+def test_grasp_command_on_a_synthetic_cloud(scene_file, tmp_path, capsys):
+    # --points sizes the synthetic cloud (sampled on the objects' shapes), and only it.
+    sizes = []
+    for points in (800, 3000):
+        out = tmp_path / f"grasps_{points}.json"
+        rc = _run(["grasp", "--scene", str(scene_file), "--cloud", "synthetic",
+                   "--points", str(points), "--out", str(out)])
+        text = capsys.readouterr().out
+        assert rc == 0, text
+        assert "synthetic, from the scene's object shapes" in text
+        sizes.append(_cloud_size(text))
+        data = json.loads(out.read_text())
+        assert data["status"] == "ok" and data["top"]
+        # The best hand holds one of the three boxes: its centre is near a box top.
+        p = np.array(data["top"][0]["X_WG"])[:3, 3]
+        assert 0.0 < p[2] < 0.2
+    assert 0 < sizes[0] <= 800 < sizes[1] <= 3000
+
+
 def test_grasp_command_record(scene_file, tmp_path, capsys):
     html = tmp_path / "grasp.html"
-    rc = _run(["grasp", "--scene", str(scene_file), "--points", "1500", "--sampler", "raycast",
+    rc = _run(["grasp", "--scene", str(scene_file), "--sampler", "raycast",
                "--record", str(html)])
     assert rc == 0
     assert html.stat().st_size > 10_000 and "meshcat" in html.read_text()[:500]

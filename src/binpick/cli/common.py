@@ -59,8 +59,6 @@ def make_meshcat_from_args(args: argparse.Namespace):
     return meshcat
 
 
-
-
 def scenario_from_args(args: argparse.Namespace, overrides: dict[str, object],
                        default: str = DEFAULT_SCENARIO) -> Scenario:
     scenario = load_scenario(args.scenario or default)

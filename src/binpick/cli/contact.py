@@ -24,7 +24,6 @@ from binpick.seeds import Stream
 # pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
 
 
-
 def _say(text: str) -> None:
     """CLI output (library modules log instead)."""
     sys.stdout.write(text + "\n")

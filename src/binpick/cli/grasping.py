@@ -27,7 +27,6 @@ from binpick.seeds import Stream, generator
 # pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
 
 
-
 def _say(text: str) -> None:
     """CLI output (this module is the command front end, not library code)."""
     sys.stdout.write(text + "\n")
@@ -58,7 +57,6 @@ def add_parsers(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-
     from binpick.grasping.scoring import plan_grasp
     from binpick.grasping.synthetic import sample_scene_cloud
     from binpick.models.bins import station_bins

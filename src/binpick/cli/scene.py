@@ -84,8 +84,6 @@ def _objects(args: argparse.Namespace) -> int:
     return 0
 
 
-
-
 def add_parsers(sub) -> None:
     _scene_parser(sub)
     _objects_parser(sub)
