@@ -85,7 +85,7 @@ class SceneGraphScorer:
         X_pre = X.multiply(RigidTransform([0.0, -cfg.pregrasp_distance, 0.0]))
         if n < cfg.min_points:
             reason = C.NO_POINTS
-        elif x.max() - x.min() > gr.tip_gap(cfg.opening):
+        elif x.max() - x.min() > gr.pad_width(cfg.opening):
             reason = C.TOO_WIDE
         elif self._query(X).HasCollisions():
             reason = C.ENV_COLLISION

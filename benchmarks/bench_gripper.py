@@ -35,7 +35,7 @@ from binpick.experiments.grasp_trial import GraspStatus, run_grasp_trial
 from binpick.experiments.stats import wilson_interval as wilson
 from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
-from binpick.models.gripper import WSG
+from binpick.models.gripper import WSG_50
 from binpick.models.objects import NAMES, ObjectSpec, Shape
 from binpick.scene.drop import build_scene_station, generate
 from binpick.scene.state import SceneState
@@ -111,13 +111,13 @@ def oracle_grasp(state: SceneState, index: int = 0) -> RigidTransform | None:
     floor_z = bin_.p_WB[2]  # B's origin is the floor's top face
     p_W = object_points_W(state.objects[index], state.X_WO[index])
     z_lo, z_hi = p_W[:, 2].min(), p_W[:, 2].max()
-    palm_to_pad = WSG.pad_center_y - WSG.palm_half_extents[1]
+    palm_to_pad = WSG_50.pad_center_y - WSG_50.palm_half_extents[1]
     z_pad = max(min(0.5 * (z_lo + z_hi), z_hi - TOP_MARGIN),
                 z_hi - palm_to_pad + TOP_MARGIN, floor_z + FLOOR_CLEARANCE)
     # The fingers span y_G from the tip (pad centre + tip offset) to their base.
-    finger_base = WSG.tip_y - 2 * 0.041  # the SDF's 0.082 m finger box
-    band = p_W[(p_W[:, 2] >= z_pad - (WSG.tip_y - WSG.pad_center_y))
-               & (p_W[:, 2] <= z_pad + (WSG.pad_center_y - finger_base))]
+    finger_base = WSG_50.fingertip_y - WSG_50.finger_size[1]
+    band = p_W[(p_W[:, 2] >= z_pad - (WSG_50.fingertip_y - WSG_50.pad_center_y))
+               & (p_W[:, 2] <= z_pad + (WSG_50.pad_center_y - finger_base))]
     if len(band) == 0:
         return None
     theta = np.linspace(0.0, math.pi, YAWS, endpoint=False)
@@ -128,20 +128,20 @@ def oracle_grasp(state: SceneState, index: int = 0) -> RigidTransform | None:
     centre = (0.5 * (pu.max(axis=0) + pu.min(axis=0)))[:, None] * u \
         + (0.5 * (pv.max(axis=0) + pv.min(axis=0)))[:, None] * v  # (T, 2)
     # The palm's footprint must stay WALL_MARGIN inside the bin's walls.
-    hx, _, hz = WSG.palm_half_extents
+    hx, _, hz = WSG_50.palm_half_extents
     signs = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], float)
     corners = (centre[:, None, :] + signs[None, :, 0, None] * hx * u[:, None, :]
                + signs[None, :, 1, None] * hz * v[:, None, :])  # (T, 4, 2)
     flat = np.c_[corners.reshape(-1, 2), np.zeros(4 * YAWS)]
     clear = bin_.contains_xy(flat, margin=WALL_MARGIN).reshape(YAWS, 4).all(axis=1)
-    ok = clear & (width <= WSG.max_width - WIDTH_MARGIN)
+    ok = clear & (width <= WSG_50.max_pad_width - WIDTH_MARGIN)
     if not ok.any():
         return None
     best = int(np.flatnonzero(ok)[np.argmin(width[ok])])
     x = np.r_[u[best], 0.0]
     y = np.array([0.0, 0.0, -1.0])
     R = RotationMatrix(np.column_stack([x, y, np.cross(x, y)]))
-    return RigidTransform(R, np.r_[centre[best], z_pad + WSG.pad_center_y])
+    return RigidTransform(R, np.r_[centre[best], z_pad + WSG_50.pad_center_y])
 
 
 # ------------------------------------------------------------------- peer

@@ -75,7 +75,7 @@ def test_point_fingers_never_close_but_soft_fingers_do_on_a_cylinder():
 def test_miss_and_too_wide_are_statuses():
     sphere = _obj("sphere", (0.05,))
     assert analyze_grasp(_pose(p=(0.0, 0.5, 0.0)), sphere, np.eye(4)).status == STATUS_MISS
-    big = analyze_grasp(_pose(), sphere, np.eye(4), FingerModel(max_opening=0.05))
+    big = analyze_grasp(_pose(), sphere, np.eye(4), FingerModel(max_separation=0.05))
     assert big.status == STATUS_TOO_WIDE
     with pytest.raises(ScenarioError, match="mu"):
         FingerModel(mu=-1.0)

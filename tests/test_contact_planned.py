@@ -71,7 +71,7 @@ def test_sampled_box_grasps_are_in_force_closure_and_random_ones_are_not():
     assert len(grasps) >= 40
     # Every contact is on the box surface, and the width fits between the fingers.
     for g in grasps:
-        assert g.analysis.status == "ok" and g.analysis.width <= WSG_50.tip_gap(0.107) + 1e-9
+        assert g.analysis.status == "ok" and g.analysis.width <= WSG_50.pad_width(0.107) + 1e-9
     summary = {s.sampler: s for s in summarise_checks(checks + randoms)}
     # Measured (seeds 0, 1): antipodal 20/20, raycast 20/20, curvature 10/19 (pooled 50/59),
     # random closing lines through the box 10/40. A threshold of 0.75 on the pooled rate

@@ -88,9 +88,9 @@ def test_nothing_between_the_fingers_is_infinite():
 
 
 def test_object_wider_than_the_opening_is_infinite():
-    tip_gap = WSG_50.tip_gap(CFG.opening)
+    pad_width = WSG_50.pad_width(CFG.opening)
     # Wider than the tip gap but inside the finger boxes' inner faces: "too wide".
-    wide = box_grid_cloud((tip_gap + 0.003, 0.04, 0.06))
+    wide = box_grid_cloud((pad_width + 0.003, 0.04, 0.06))
     c = score(top_down((0, 0, 0)), wide)
     assert np.isinf(c.total[0]) and c.reason[0] == C.TOO_WIDE
     # Wider than the fingers' spread: its x faces lie inside the finger boxes, and the
@@ -102,7 +102,7 @@ def test_object_wider_than_the_opening_is_infinite():
     c = score(top_down((0, 0, 0.03)), wider)
     assert np.isinf(c.total[0]) and c.reason[0] == C.TOO_WIDE
     # Just under the tip gap still fits.
-    fits = box_grid_cloud((tip_gap - 0.004, 0.04, 0.06))
+    fits = box_grid_cloud((pad_width - 0.004, 0.04, 0.06))
     assert np.isfinite(score(top_down((0, 0, 0)), fits).total[0])
 
 

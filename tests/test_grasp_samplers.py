@@ -39,7 +39,7 @@ def test_antipodal_sampler_puts_the_seed_on_the_finger_pad_along_its_normal():
     cfg = dataclasses.replace(CFG, antipodal_samples=30, antipodal_rotations=3)
     X = S.antipodal(SCENE, cfg, np.random.default_rng(1))
     n_rot = cfg.antipodal_rotations
-    p_GS = np.array([0.5 * WSG_50.tip_gap(cfg.opening) - cfg.contact_inset, Y_MID, 0.0])
+    p_GS = np.array([0.5 * WSG_50.pad_width(cfg.opening) - cfg.contact_inset, Y_MID, 0.0])
     # Each candidate's x axis is some cloud normal and the seed sits at p_GS in G.
     seeds_W = X[:, :3, 3] + np.einsum("mij,j->mi", X[:, :3, :3], p_GS)
     d = np.linalg.norm(seeds_W[:, None] - CUBE.xyz[None], axis=2)
@@ -89,7 +89,7 @@ def test_raycast_rejects_pairs_wider_than_the_opening():
     cfg = dataclasses.replace(CFG, raycast_samples=400)
     i, j = S.raycast_pairs(wide, cfg, np.random.default_rng(0))
     span = np.abs(np.einsum("ki,ki->k", wide.xyz[i] - wide.xyz[j], wide.normals[i]))
-    assert len(i) > 0 and np.all(span <= WSG_50.tip_gap(cfg.opening))
+    assert len(i) > 0 and np.all(span <= WSG_50.pad_width(cfg.opening))
     # No pair across the 13 cm length (x faces).
     assert not np.any(np.abs(wide.normals[i, 0]) == 1.0)
 

@@ -176,7 +176,7 @@ def test_malformed_clouds_raise():
 def test_invalid_config_raises(field, value, match):
     bad = dataclasses.replace(CFG, **{field: value})
     with pytest.raises(ScenarioError, match=match):
-        bad.validate(max_opening=WSG_50.max_command)
+        bad.validate(max_separation=WSG_50.max_separation)
     with pytest.raises(ScenarioError, match=match):
         plan_grasp(box_grid_cloud((0.06, 0.06, 0.06)), bad, np.random.default_rng(0))
 

@@ -38,7 +38,7 @@ def test_gripper_frame_is_the_sdf_body_and_pads_match_the_documented_geometry():
     pc = plant.GetMyMutableContextFromRoot(context)
     inspector = scene.scene_graph.model_inspector()
     assert rig.body.name() == "body"
-    for q in (0.0, 0.02, WSG_50.max_opening):
+    for q in (0.0, 0.02, WSG_50.finger_travel):
         rig.set_opening(pc, q)
         X_WG = rig.X_WG(pc)
         for finger, sign in ((rig.right.child_body(), 1.0), (rig.left.child_body(), -1.0)):
@@ -55,8 +55,8 @@ def test_gripper_frame_is_the_sdf_body_and_pads_match_the_documented_geometry():
             assert np.mean(p_GS[:, 1]) == pytest.approx(WSG_50.pad_center_y, abs=1e-6)
             assert np.ptp(p_GS[:, 1]) == pytest.approx(2 * WSG_50.pad_half_length, abs=1e-6)
             assert np.ptp(p_GS[:, 2]) == pytest.approx(2 * WSG_50.pad_half_depth, abs=1e-6)
-        assert rig.finger_width(pc) == pytest.approx(2 * (WSG_50.pad_inset + q))
-    assert WSG_50.max_width == pytest.approx(0.115)
+        assert rig.pad_width(pc) == pytest.approx(2 * (WSG_50.pad_inset + q))
+    assert WSG_50.max_pad_width == pytest.approx(0.115)
 
 
 def test_base_positions_reach_any_pose_including_gimbal_lock():
@@ -117,7 +117,7 @@ def test_grip_force_equals_the_closing_force_limit(force):
             f_W += info.contact_force() * (1.0 if b == right else -1.0)
     x_G = TOP_DOWN.col(0)
     assert f_W @ x_G == pytest.approx(force, rel=0.05)  # the box pushes the finger outward
-    assert rig.finger_width(pc) < size[0]
+    assert rig.pad_width(pc) < size[0]
 
 
 def test_rig_rejects_a_solver_without_pd_actuators_and_bad_forces():
@@ -159,7 +159,7 @@ def test_motion_plan_follows_the_documented_sequence():
     scenario = load_scenario({})
     execution, pregrasp = scenario.execution, scenario.grasp.pregrasp_distance
     X_WG = RigidTransform(TOP_DOWN, [0.0, -0.6, 0.15])
-    motion = plan_motion(X_WG, execution, clear_height=0.3, rig=rig, q_open=WSG_50.max_opening,
+    motion = plan_motion(X_WG, execution, clear_height=0.3, rig=rig, q_open=WSG_50.finger_travel,
                          pregrasp_distance=pregrasp)
     assert [p[0] for p in motion.phases] == ["descend", "approach", "close", "lift", "hold"]
     y_G = TOP_DOWN.col(1)
@@ -168,7 +168,7 @@ def test_motion_plan_follows_the_documented_sequence():
     # The start is straight above the pre-grasp, with the fingertips at the clear height.
     start = motion.X_WG_start.translation()
     np.testing.assert_allclose(start[:2], motion.X_WG_pre.translation()[:2])
-    assert start[2] - WSG_50.tip_y == pytest.approx(0.3)
+    assert start[2] - WSG_50.fingertip_y == pytest.approx(0.3)
     np.testing.assert_allclose(motion.X_WG_lift.translation() - X_WG.translation(),
                                [0, 0, execution.lift_height])
     # Commanded base positions pass through each pose at the phase boundaries, at rest.
@@ -184,5 +184,5 @@ def test_motion_plan_follows_the_documented_sequence():
     speed = max(np.linalg.norm(motion.base.EvalDerivative(t, 1)[:3, 0]) for t in ts)
     assert speed == pytest.approx(execution.approach_speed, rel=1e-3)
     # Fingers stay open until the close, then the command goes past fully closed.
-    assert motion.opening.value(motion.phases[2][1])[0, 0] == pytest.approx(WSG_50.max_opening)
+    assert motion.opening.value(motion.phases[2][1])[0, 0] == pytest.approx(WSG_50.finger_travel)
     assert motion.opening.value(motion.end_of("close"))[0, 0] < 0

@@ -75,7 +75,7 @@ def test_grasp_in_empty_space_is_a_miss():
     outcome = run_grasp_trial(state, _top_down(CENTRE + [0.0, 0.15, 0.0], BOX[2]))
     assert outcome.status is GraspStatus.MISS, outcome.reason
     assert outcome.lifted == () and outcome.held_at_close == ()
-    assert outcome.width_at_close == pytest.approx(WSG_50.min_width, abs=5e-4)
+    assert outcome.width_at_close == pytest.approx(WSG_50.min_pad_width, abs=5e-4)
     assert outcome.phase == "close"  # stopped once the empty close was certain
     np.testing.assert_allclose(outcome.X_WO_final, state.X_WO, atol=2e-3)  # box untouched
 

@@ -78,7 +78,7 @@ def check_against_models(scenario: Scenario) -> None:
     from binpick.models.gripper import WSG_50
     from binpick.station.cameras import check_rig_clear_of_bins
 
-    scenario.grasp.validate(max_opening=WSG_50.max_command)
+    scenario.grasp.validate(max_separation=WSG_50.max_separation)
     check_rig_clear_of_bins(scenario)
 
 

@@ -22,6 +22,7 @@ from binpick.contact.forces import ForceSolution
 from binpick.contact.raycast import first_hit
 from binpick.contact.spatial import gravity_wrench
 from binpick.errors import ScenarioError
+from binpick.models.gripper import WSG_50
 from binpick.models.objects import ObjectSpec
 
 STATUS_OK, STATUS_MISS, STATUS_TOO_WIDE = "ok", "miss", "too_wide"
@@ -30,19 +31,22 @@ STATUS_OK, STATUS_MISS, STATUS_TOO_WIDE = "ok", "miss", "too_wide"
 @dataclass(frozen=True)
 class FingerModel:
     """mu: finger-object friction. torsion: m, soft-finger torsional coefficient (0 for
-    point contacts). max_opening: m, the widest the fingers open (WSG 50: 0.11 m)."""
+    point contacts). max_separation: m, contacts farther apart than this are "too_wide";
+    the WSG 50's largest finger separation by default (0.11 m; its open pads are 5 mm
+    wider, WSG_50.max_pad_width)."""
 
     mu: float = 0.5
     torsion: float = 0.005
-    max_opening: float = 0.11
+    max_separation: float = WSG_50.max_separation
 
     def __post_init__(self):
         for name in ("mu", "torsion"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ScenarioError(f"finger {name}={v}; expected a finite value >= 0")
-        if not (np.isfinite(self.max_opening) and self.max_opening > 0):
-            raise ScenarioError(f"finger max_opening={self.max_opening}; expected > 0 (m)")
+        if not (np.isfinite(self.max_separation) and self.max_separation > 0):
+            raise ScenarioError(f"finger max_separation={self.max_separation}; "
+                                "expected > 0 (m)")
 
 
 @dataclass(frozen=True)
@@ -104,7 +108,7 @@ def analyze_grasp(X_WG, spec: ObjectSpec, X_WO, fingers: FingerModel | None = No
     width = float(np.linalg.norm(hit_W[0] - hit_W[1]))
     angles = np.arccos(np.clip(np.einsum("ij,ij->i", n_in, dirs), -1.0, 1.0))
     antipodal = bool(np.all(angles <= np.arctan(fingers.mu) + 1e-12))
-    if width > fingers.max_opening:
+    if width > fingers.max_separation:
         return GraspAnalysis(STATUS_TOO_WIDE, hit_W, n_in, width, angles, antipodal, None, None)
     X_WO = np.asarray(X_WO, float)
     p_WCm = X_WO[:3, :3] @ np.asarray(spec.p_OCm) + X_WO[:3, 3]

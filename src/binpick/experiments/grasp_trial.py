@@ -114,7 +114,7 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
     rim_z = target.p_WB[2] + target.rim_height
     pregrasp = scenario.grasp.pregrasp_distance
     clear_height = max(rim_z, pile_top(state, X_WG, pregrasp)) + execution.start_clearance
-    q_open = min(0.5 * scenario.grasp.opening, WSG_50.max_opening)
+    q_open = min(0.5 * scenario.grasp.opening, WSG_50.finger_travel)
     motion = plan_motion(X_WG, execution, clear_height, rig, q_open, pregrasp)
     commander = connect_rig(sb.builder, rig, motion.base, motion.opening)
     if meshcat is not None:
@@ -134,7 +134,7 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
         start_recording(diagram)
     monitor = AttemptJudge(plant, rig.bodies, rig.finger_bodies, scene.bodies, target, rim_z,
                            X_WO0, execution.lift_height, execution.lifted_fraction,
-                           WSG_50.min_width)
+                           WSG_50.min_pad_width)
     build_wall = time.perf_counter() - t_build
 
     t_sim = time.perf_counter()
@@ -201,7 +201,7 @@ def _simulate(simulator: Simulator, plant_context, motion: GraspMotion, commande
                                 phase, t)
         if not close_checked and t >= t_close_end - 1e-9:
             close_checked = True
-            if monitor.record_close(plant_context, rig.finger_width(plant_context)):
+            if monitor.record_close(plant_context, rig.pad_width(plant_context)):
                 # Closed on nothing and touching nothing: nothing can be lifted.
                 # The verdict belongs to the close, even if this check fell just after it.
                 return _Verdict(GraspStatus.MISS, "the fingers closed on nothing", "close", t)

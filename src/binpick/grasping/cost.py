@@ -328,7 +328,7 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
             R[c], t[c], Rt_t[c], A[c], scene.cells, geo)
     vertical = config.alpha * R[:, 2, 1]
     reason = np.zeros(M, dtype=np.int8)
-    reason[width > gripper.tip_gap(config.opening)] = TOO_WIDE
+    reason[width > gripper.pad_width(config.opening)] = TOO_WIDE
     reason[n_between < config.min_points] = NO_POINTS
 
     # 2. Environment boxes (bins, cameras) at the centred grasp and pre-grasp poses.

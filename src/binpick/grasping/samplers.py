@@ -109,7 +109,7 @@ def antipodal(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
     R0, valid = vertical_frames(scene.normals[idx])
     idx, R0 = idx[valid], R0[valid]
     lo, hi = gripper.region_G(config.opening)
-    p_GS = np.array([0.5 * gripper.tip_gap(config.opening) - config.contact_inset,
+    p_GS = np.array([0.5 * gripper.pad_width(config.opening) - config.contact_inset,
                      0.5 * (lo[1] + hi[1]), 0.0])
     spin = _axis_rotations(roll_sweep(config.antipodal_rotations, config.max_roll), 0)
     return _keep_approach(_place(R0, scene.xyz[idx], p_GS, spin), config)
@@ -161,7 +161,7 @@ def raycast_pairs(scene: GraspScene, config: GraspConfig, rng: np.random.Generat
     grid = VoxelGrid(scene.xyz, config.voxel_size)
     step = RAY_STEP_VOXELS * config.voxel_size
     start = RAY_START_VOXELS * config.voxel_size
-    max_width = gripper.tip_gap(config.opening)
+    max_width = gripper.pad_width(config.opening)
     s = start + step * np.arange(int(np.ceil((max_width - start) / step)) + 1)
     p, n = scene.xyz[idx], scene.normals[idx]
     rays = p[:, None, :] - s[None, :, None] * n[:, None, :]  # (S, K, 3)

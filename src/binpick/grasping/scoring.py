@@ -44,7 +44,7 @@ SORT_CELL = 0.05
 def score_candidates(X_WG, scene: GraspScene, config: GraspConfig,
                      gripper: WsgGeometry = WSG_50) -> CandidateCosts:
     """The cost and terms of every candidate pose X_WG (M, 4, 4), in input order."""
-    config.validate(max_opening=gripper.max_command)
+    config.validate(max_separation=gripper.max_separation)
     X = check_poses(X_WG)
     if len(X) == 0 or len(scene.xyz) == 0:
         out = CandidateCosts.empty()
@@ -187,7 +187,7 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     """
     if not isinstance(rng, np.random.Generator):
         raise ScenarioError(f"rng is a {type(rng).__name__}; expected numpy.random.Generator")
-    config.validate(max_opening=gripper.max_command)
+    config.validate(max_separation=gripper.max_separation)
     scene = GraspScene.build(cloud, bins, obstacles)
     empty = CandidateCosts.empty()
     if scene.status != "ok":

@@ -44,7 +44,7 @@ class GraspMotion:
     base: PiecewisePolynomial
     opening: PiecewisePolynomial
     R_WN: RotationMatrix
-    q_open: float = WSG_50.max_opening
+    q_open: float = WSG_50.finger_travel
 
     @property
     def duration(self) -> float:
@@ -65,7 +65,8 @@ def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: fl
     """The commanded trajectories for grasp pose ``X_WG``.
 
     clear_height: m, z in W that the gripper's lowest point must clear at the start.
-    q_open: m, per-finger opening while approaching: the planner's opening / 2;
+    q_open: m, per-finger travel while approaching: half the planner's separation
+        (grasp.opening), at most WSG_50.finger_travel;
     pregrasp_distance: m, the planner's back-off along -y_G. Both come from the
         grasp config, so the fingers move where the planner checked for collisions.
     Each move is a cubic with zero end velocities, timed so its peak speed is

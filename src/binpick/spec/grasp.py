@@ -20,7 +20,10 @@ class GraspConfig:
     """How grasp candidates are sampled and scored.
 
     alpha: weight of the hand-vertical term alpha * R_WG[2, 1] (rewards G's y pointing down).
-    opening: m, finger separation command used while approaching (<= the gripper's maximum).
+    opening: m, finger separation (2 x the per-finger travel, not the pad-to-pad width)
+        commanded while approaching; at most the gripper's max separation, which the
+        grasping layer checks (``validate(max_separation=...)``). The default, 0.107 m,
+        is 3 mm under the WSG 50's 0.11 m (tests/test_grasp_gripper.py ties the two).
     pregrasp_distance: m, back-off along -y of G for the pre-grasp pose, which must be free.
     min_points: fewest cloud points between the fingers for a finite cost.
     collision_margin: m, inflates every gripper box in the collision tests: room for the
@@ -88,7 +91,13 @@ class GraspConfig:
     dedup_rot_scale: float = 0.05
     chunk_size: int = 64
 
-    def validate(self, path: str = "grasp", max_opening: float | None = None) -> GraspConfig:
+    def validate(self, path: str = "grasp", max_separation: float | None = None) -> GraspConfig:
+        """Raise ScenarioError naming the first bad field; return self.
+
+        max_separation: m, the gripper's largest finger separation. Specs know no models,
+        so the grasping layer passes it in (``WsgGeometry.max_separation``); None skips
+        that check.
+        """
         positive(self.contact_band, f"{path}.contact_band")
         if not (math.isfinite(self.contact_angle) and 0 < self.contact_angle < math.pi / 2):
             raise ScenarioError(f"{path}.contact_angle={self.contact_angle}; expected an "
@@ -97,10 +106,9 @@ class GraspConfig:
         if self.alpha < 0:
             raise ScenarioError(f"{path}.alpha={self.alpha}; expected a weight >= 0")
         positive(self.opening, f"{path}.opening")
-        # The gripper's limit is a model fact: the grasping layer passes it in.
-        if max_opening is not None and self.opening > max_opening:
+        if max_separation is not None and self.opening > max_separation:
             raise ScenarioError(f"{path}.opening={self.opening}; expected <= the gripper's "
-                                f"maximum separation {max_opening} m")
+                                f"maximum separation {max_separation} m")
         nonneg(self.pregrasp_distance, f"{path}.pregrasp_distance")
         nonneg(self.collision_margin, f"{path}.collision_margin")
         for name in ("min_points", "antipodal_rotations", "raycast_rotations",

@@ -19,11 +19,12 @@ Each fingertip pad is four 1 mm spheres whose centres span y_G in
 [0.0981, 0.1181] m and z_G in [-0.01, 0.01] m, so the pad centre is
 p_GF = (0, 0.1081, 0) m (``WSG_50.pad_center_y``): put this point at the middle
 of what is to be grasped. The finger boxes (0.012 x 0.082 x 0.02 m, centred
-at y_G = 0.0771 m) end at y_G = 0.1181 m (``WSG_50.tip_y``); the spheres reach
+at y_G = 0.0771 m) end at y_G = 0.1181 m (``WSG_50.fingertip_y``); the spheres reach
 0.1191 m. The pads' inner faces sit at x_G = -(0.0025 + q) and
-+(0.0025 + q), where q in [0, 0.055] m is the opening of each finger joint
-(3 mm inward of the finger boxes' faces); the pad-to-pad width therefore
-ranges from 0.005 m (closed) to 0.115 m (open). Against the default
++(0.0025 + q), where q in [0, 0.055] m (``WSG_50.finger_travel``) is each
+finger joint's travel (3 mm inward of the finger boxes' faces); the pad-to-pad
+width (``WSG_50.pad_width(2 q)``) therefore ranges from 0.005 m (closed) to
+0.115 m (open). Against the default
 compliant objects the point-contact tips sink about 1 mm at 40 N, so the
 width at close reads about 2 mm under the object's width.
 
@@ -164,18 +165,18 @@ class GripperRig:
                 joint.set_angle(plant_context, q)
 
     def set_opening(self, plant_context, q_open: float) -> None:
-        """Set both fingers to opening ``q_open`` (m, per finger; see WSG_50.width)."""
+        """Set both fingers to per-finger travel ``q_open`` (m; separation 2 q_open)."""
         self.left.set_translation(plant_context, -q_open)
         self.right.set_translation(plant_context, q_open)
 
     def opening(self, plant_context) -> float:
-        """m, the mean finger-joint opening."""
+        """m, the mean per-finger travel q (half the finger separation)."""
         return 0.5 * (self.right.get_translation(plant_context)
                       - self.left.get_translation(plant_context))
 
-    def finger_width(self, plant_context) -> float:
-        """m, the pad-to-pad width between the fingertips."""
-        return float(WSG_50.width(self.opening(plant_context)))
+    def pad_width(self, plant_context) -> float:
+        """m, the pad-to-pad width between the fingertips (WSG_50.pad_width)."""
+        return float(WSG_50.pad_width(2.0 * self.opening(plant_context)))
 
     def X_WG(self, plant_context) -> RigidTransform:
         return self.plant.EvalBodyPoseInWorld(plant_context, self.body)
