@@ -17,9 +17,11 @@ from binpick.spec.perception import (
 from binpick.spec.physics import PhysicsSpec
 from binpick.spec.scenario import Scenario
 from binpick.spec.scene import BinSpec, ObjectSelection, PrimitiveSizes, SceneSpec, SettleSpec
+from binpick.spec.station import ArmSpec, PlannerSpec, StationSpec
 
 __all__ = [
-    "SAMPLERS", "BenchmarkSpec", "BinSpec", "CameraRigSpec", "CameraSpec", "CropSpec",
+    "SAMPLERS", "ArmSpec", "BenchmarkSpec", "BinSpec", "CameraRigSpec", "CameraSpec", "CropSpec",
     "ExecutionSpec", "GraspConfig", "NoiseSpec", "NormalSpec", "ObjectSelection",
-    "PerceptionSpec", "PhysicsSpec", "PrimitiveSizes", "Scenario", "SceneSpec", "SettleSpec",
+    "PerceptionSpec", "PhysicsSpec", "PlannerSpec", "PrimitiveSizes", "Scenario", "SceneSpec",
+    "SettleSpec", "StationSpec",
 ]

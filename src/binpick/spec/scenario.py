@@ -13,6 +13,7 @@ from binpick.spec.grasp import GraspConfig
 from binpick.spec.perception import PerceptionSpec
 from binpick.spec.physics import PhysicsSpec
 from binpick.spec.scene import SceneSpec
+from binpick.spec.station import StationSpec
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,7 @@ class Scenario:
     execution: ExecutionSpec = field(default_factory=ExecutionSpec)
     grasp: GraspConfig = field(default_factory=GraspConfig)
     benchmark: BenchmarkSpec = field(default_factory=BenchmarkSpec)
+    station: StationSpec = field(default_factory=StationSpec)
 
     def validate(self) -> Scenario:
         if self.seed < 0:
@@ -38,6 +40,7 @@ class Scenario:
         self.execution.validate()
         self.grasp.validate()
         self.benchmark.validate()
+        self.station.validate()
         return self
 
     def rng(self, stream: Stream, *more: int) -> np.random.Generator:

@@ -25,8 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import ApplyMultibodyPlantConfig, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, PlanarJoint, RigidBody
+from pydrake.planning import RobotDiagramBuilder
 from pydrake.systems.framework import DiagramBuilder
 
 from binpick.errors import ScenarioError
@@ -36,8 +37,9 @@ from binpick.models.register import add_bin, add_ground, add_object
 from binpick.spec import Scenario
 from binpick.station.cameras import CameraRig, add_camera_rig
 from binpick.station.floating_gripper import GripperRig, RigGains, add_floating_wsg
+from binpick.station.iiwa import Arm, add_iiwa_with_wsg
 from binpick.station.meshcat import add_contact_visualizer, add_visualizer, look_into_bin
-from binpick.station.physics import add_plant
+from binpick.station.physics import add_plant, plant_config
 
 
 @dataclass
@@ -47,7 +49,7 @@ class Station:
     bins: both station bins (registered in the plant unless built with bins=False).
     bodies: the object bodies, in the order of the objects given.
     planar_joints: one per object in a planar scene, else empty.
-    cameras, gripper: None unless added.
+    cameras, gripper, arm: None unless added.
     """
 
     diagram: object
@@ -58,6 +60,7 @@ class Station:
     planar_joints: list[PlanarJoint]
     cameras: CameraRig | None = None
     gripper: GripperRig | None = None
+    arm: Arm | None = None
 
 
 def planar_frame_pose(bin_: BinGeometry) -> RigidTransform:
@@ -68,10 +71,21 @@ def planar_frame_pose(bin_: BinGeometry) -> RigidTransform:
 class StationBuilder:
     """Composes a station diagram step by step (see the module docstring)."""
 
-    def __init__(self, scenario: Scenario, *, bins: bool = True, ground: bool = True):
+    def __init__(self, scenario: Scenario, *, bins: bool = True, ground: bool = True,
+                 robot_diagram: bool = False):
+        """robot_diagram: build a ``pydrake.planning.RobotDiagram`` (what IK and the
+        collision checker take) instead of a plain Diagram."""
         self.scenario = scenario
-        self.builder = DiagramBuilder()
-        self.plant, self.scene_graph = add_plant(self.builder, scenario.physics)
+        self._robot_builder = None
+        if robot_diagram:
+            self._robot_builder = RobotDiagramBuilder(scenario.physics.time_step)
+            self.builder = self._robot_builder.builder()
+            self.plant = self._robot_builder.plant()
+            self.scene_graph = self._robot_builder.scene_graph()
+            ApplyMultibodyPlantConfig(plant_config(scenario.physics), self.plant)
+        else:
+            self.builder = DiagramBuilder()
+            self.plant, self.scene_graph = add_plant(self.builder, scenario.physics)
         self.bins = station_bins(scenario.scene.bin)
         if ground:
             add_ground(self.plant, scenario.physics, -scenario.scene.bin.floor_thickness)
@@ -82,6 +96,7 @@ class StationBuilder:
         self.planar_joints: list[PlanarJoint] = []
         self.cameras: CameraRig | None = None
         self.gripper: GripperRig | None = None
+        self.arm: Arm | None = None
 
     @property
     def receiving_bin(self) -> BinGeometry:
@@ -116,10 +131,12 @@ class StationBuilder:
         self.plant.WeldFrames(self.plant.world_frame(), body.body_frame(), X_WO)
         return body
 
-    def add_cameras(self, bins: tuple[int, ...] | None = None) -> CameraRig:
-        """The RGB-D rig of ``bins`` (default: the scenario's rig bins), bodies included."""
+    def add_cameras(self, bins: tuple[int, ...] | None = None, *,
+                    sensors: bool = True) -> CameraRig:
+        """The RGB-D rig of ``bins`` (default: the scenario's rig bins): the camera bodies
+        and, unless ``sensors=False`` (a planning model), their RgbdSensors."""
         self.cameras = add_camera_rig(self.builder, self.plant, self.scene_graph,
-                                      self.scenario, bins)
+                                      self.scenario, bins, sensors=sensors)
         return self.cameras
 
     def add_floating_gripper(self, closing_force: float,
@@ -128,6 +145,13 @@ class StationBuilder:
         self.gripper = add_floating_wsg(self.plant, self.scene_graph, self.scenario.physics,
                                         closing_force, gains)
         return self.gripper
+
+    def add_arm(self) -> Arm:
+        """The iiwa7 at the world origin with the WSG 50 in its hand (see station.iiwa)."""
+        self.arm = add_iiwa_with_wsg(self.plant, self.scene_graph, self.scenario.physics,
+                                     self.scenario.station.arm,
+                                     self.scenario.execution.closing_force)
+        return self.arm
 
     def finalize(self) -> None:
         self.plant.Finalize()
@@ -148,5 +172,7 @@ class StationBuilder:
     def build(self) -> Station:
         if not self.plant.is_finalized():
             self.finalize()
-        return Station(self.builder.Build(), self.plant, self.scene_graph, self.bins,
-                       self.bodies, self.planar_joints, self.cameras, self.gripper)
+        diagram = (self._robot_builder.Build() if self._robot_builder is not None
+                   else self.builder.Build())
+        return Station(diagram, self.plant, self.scene_graph, self.bins,
+                       self.bodies, self.planar_joints, self.cameras, self.gripper, self.arm)

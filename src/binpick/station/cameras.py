@@ -154,17 +154,19 @@ def camera_body_boxes(scenario: Scenario) -> list[tuple[str, np.ndarray, np.ndar
 
 
 def add_camera_rig(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
-                   scenario: Scenario, bins: tuple[int, ...] | None = None) -> CameraRig:
+                   scenario: Scenario, bins: tuple[int, ...] | None = None, *,
+                   sensors: bool = True) -> CameraRig:
     """Add camera bodies (welded fixtures) and RgbdSensors for ``bins`` (default: the rig's).
 
     Call before ``plant.Finalize()``; the sensors are connected to SceneGraph's
-    query port here.
+    query port here. ``sensors=False`` adds the bodies only (a planning model).
     """
     rig_spec = scenario.perception.rig
     rig_spec.validate("perception.rig")
     check_rig_clear_of_bins(scenario)
     bins = rig_spec.bins if bins is None else tuple(bins)
-    ensure_renderer(scene_graph)
+    if sensors:
+        ensure_renderer(scene_graph)
     near, far = rig_spec.depth_range
     instance = plant.AddModelInstance("camera_rig")
     props = proximity_properties(scenario.physics, compliant=False)
@@ -176,13 +178,19 @@ def add_camera_rig(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
         rig.sensors[b], rig.X_WC[b], rig.intrinsics[b], rig.names[b] = [], [], [], []
         for i, (cam, X_WC) in enumerate(zip(rig_spec.cameras, camera_poses_W(scenario, b))):
             name = f"bin{b}_camera{i}"
-            body = plant.AddRigidBody(name, instance,
-                                      SpatialInertia.SolidBoxWithMass(CAMERA_BODY_MASS, *body_size))
+            inertia = SpatialInertia.SolidBoxWithMass(CAMERA_BODY_MASS, *body_size)
+            body = plant.AddRigidBody(name, instance, inertia)
             plant.RegisterVisualGeometry(body, X_CBox, Box(*body_size), f"{name}_visual",
                                          CAMERA_BODY_COLOR)
             plant.RegisterCollisionGeometry(body, X_CBox, Box(*body_size),
                                             f"{name}_collision", props)
             plant.WeldFrames(plant.world_frame(), body.body_frame(), RigidTransform(X_WC))
+            rig.X_WC[b].append(X_WC)
+            rig.names[b].append(name)
+            info = CameraInfo(cam.width, cam.height, cam.fov_y)
+            rig.intrinsics[b].append(Intrinsics.from_camera_info(info))
+            if not sensors:
+                continue
             info = CameraInfo(cam.width, cam.height, cam.fov_y)
             core = RenderCameraCore(RENDERER, info, ClippingRange(0.5 * near, 1.5 * far),
                                     RigidTransform())
@@ -192,9 +200,6 @@ def add_camera_rig(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph,
             sensor.set_name(name)
             builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
             rig.sensors[b].append(sensor)
-            rig.X_WC[b].append(X_WC)
-            rig.intrinsics[b].append(Intrinsics.from_camera_info(info))
-            rig.names[b].append(name)
     return rig
 
 

@@ -1,0 +1,114 @@
+"""Scenario schema for the robot station: the iiwa arm, its motion, and the task planner.
+
+SI units and radians. The joint limits are a model fact, so a home pose is
+checked against them where the arm is built (``station.iiwa``), not here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from binpick.errors import ScenarioError
+from binpick.spec.checks import finite, int_at_least, nonneg, positive
+
+N_JOINTS = 7
+PlannerKind = Literal["state_machine"]
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """The iiwa7's joint control and motion limits.
+
+    kp, kd: (7,) N m/rad and N m s/rad, the joint PD gains (SAP-integrated).
+    speed_fraction: in (0, 1], the share of each joint's SDF velocity limit that
+        joint-space moves use at their peak.
+    home: (7,) rad, the pose between the bins where no camera sees the arm; the
+        arm perceives from here.
+    cartesian_speed: m/s, peak speed of the straight-line approach, lift and push.
+    ik_min_distance: m, the smallest distance IK allows between the robot and the
+        bins, cameras and ground (below the grasp planner's collision margin).
+    edge_step: rad, the collision checker's step along a joint-space edge.
+    tracking_tolerance: rad, a joint error beyond this (about three times the
+        nominal tracking) stops the motion and sends the arm home.
+    """
+
+    kp: tuple[float, ...] = (2000.0, 2000.0, 1500.0, 1500.0, 800.0, 400.0, 300.0)
+    kd: tuple[float, ...] = (200.0, 200.0, 120.0, 120.0, 50.0, 25.0, 15.0)
+    speed_fraction: float = 0.6
+    home: tuple[float, ...] = (-0.785, 0.1, 0.0, -1.7, 0.0, 1.35, 0.0)
+    cartesian_speed: float = 0.25
+    ik_min_distance: float = 0.003
+    edge_step: float = 0.05
+    tracking_tolerance: float = 0.05
+
+    def validate(self, path: str = "station.arm") -> None:
+        for name in ("kp", "kd", "home"):
+            values = getattr(self, name)
+            if len(values) != N_JOINTS:
+                raise ScenarioError(f"{path}.{name}={list(values)}; expected {N_JOINTS} values")
+            for i, v in enumerate(values):
+                finite(v, f"{path}.{name}[{i}]")
+        for i, (kp, kd) in enumerate(zip(self.kp, self.kd)):
+            positive(kp, f"{path}.kp[{i}]")
+            nonneg(kd, f"{path}.kd[{i}]")
+        if not (math.isfinite(self.speed_fraction) and 0.0 < self.speed_fraction <= 1.0):
+            raise ScenarioError(f"{path}.speed_fraction={self.speed_fraction}; "
+                                "expected a fraction in (0, 1]")
+        for name in ("cartesian_speed", "edge_step", "tracking_tolerance"):
+            positive(getattr(self, name), f"{path}.{name}")
+        nonneg(self.ik_min_distance, f"{path}.ik_min_distance")
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """The task planner that clears one bin into the other and back.
+
+    kind: "state_machine".
+    period: s, between the planner's decisions (a periodic Drake update).
+    settle_time: s, wait at the start and after each place for the piles to rest.
+    max_failures: failed attempts in a row on a bin before it pushes.
+    max_pushes: pushes in a row on a bin (with no success between) before it
+        switches bins; with no grasp after them in both bins the run is "stuck".
+    push_min_points: a bin whose cloud holds fewer points than this counts as empty.
+    push_distance: m, how far a push sweeps toward the bin centre.
+    carry_height: m, z in W of the hand while it carries an object between the bins.
+    drop_height: m, the release height above the target bin's floor.
+    drop_grid: (nx, ny), the drop points over the target bin (least-used cell first).
+    """
+
+    kind: PlannerKind = "state_machine"
+    period: float = 0.1
+    settle_time: float = 0.5
+    max_failures: int = 3
+    max_pushes: int = 2
+    push_min_points: int = 200
+    push_distance: float = 0.09
+    carry_height: float = 0.35
+    drop_height: float = 0.22
+    drop_grid: tuple[int, int] = (2, 3)
+
+    def validate(self, path: str = "station.planner") -> None:
+        for name in ("period", "push_distance", "carry_height", "drop_height"):
+            positive(getattr(self, name), f"{path}.{name}")
+        nonneg(self.settle_time, f"{path}.settle_time")
+        int_at_least(self.max_failures, 1, f"{path}.max_failures")
+        int_at_least(self.max_pushes, 0, f"{path}.max_pushes")
+        int_at_least(self.push_min_points, 1, f"{path}.push_min_points")
+        if len(self.drop_grid) != 2:
+            raise ScenarioError(f"{path}.drop_grid={list(self.drop_grid)}; expected [nx, ny]")
+        for i, n in enumerate(self.drop_grid):
+            int_at_least(n, 1, f"{path}.drop_grid[{i}]")
+
+
+@dataclass(frozen=True)
+class StationSpec:
+    """The robot cell: arm, planner, and the bin the first pile starts in."""
+
+    arm: ArmSpec = field(default_factory=ArmSpec)
+    planner: PlannerSpec = field(default_factory=PlannerSpec)
+
+    def validate(self, path: str = "station") -> None:
+        self.arm.validate(f"{path}.arm")
+        self.planner.validate(f"{path}.planner")
