@@ -58,32 +58,11 @@ YAWS = 72  # closing directions tried, over 180 degrees
 
 
 def _shape_points_S(shape: Shape) -> np.ndarray:
-    """(P, 3) grid points inside ``shape``, in its frame S."""
-    s = shape.size
-    if shape.kind == "box":
-        ext = 0.5 * np.array(s)
-    elif shape.kind in ("sphere",):
-        ext = np.full(3, s[0])
-    elif shape.kind == "ellipsoid":
-        ext = np.array(s)
-    elif shape.kind == "cylinder":
-        ext = np.array([s[0], s[0], 0.5 * s[1]])
-    else:  # capsule
-        ext = np.array([s[0], s[0], 0.5 * s[1] + s[0]])
-    axes = [np.linspace(-e, e, max(2, int(math.ceil(2 * e / GRID)) + 1)) for e in ext]
+    """(P, 3) grid points inside ``shape`` (its surface included), in its frame S."""
+    axes = [np.linspace(-e, e, max(2, int(math.ceil(2 * e / GRID)) + 1))
+            for e in shape.half_extents]
     p = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
-    if shape.kind == "sphere":
-        keep = np.linalg.norm(p, axis=1) <= s[0]
-    elif shape.kind == "ellipsoid":
-        keep = np.sum((p / ext) ** 2, axis=1) <= 1.0
-    elif shape.kind == "cylinder":
-        keep = np.hypot(p[:, 0], p[:, 1]) <= s[0]
-    elif shape.kind == "capsule":
-        z = np.clip(p[:, 2], -0.5 * s[1], 0.5 * s[1])
-        keep = np.linalg.norm(p - np.c_[np.zeros((len(p), 2)), z], axis=1) <= s[0]
-    else:
-        keep = np.ones(len(p), bool)
-    return p[keep]
+    return p[shape.contains(p)]
 
 
 def object_points_W(spec: ObjectSpec, X_WO: np.ndarray) -> np.ndarray:

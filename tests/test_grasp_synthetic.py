@@ -5,54 +5,24 @@ import pytest
 
 from _grasp_helpers import pose
 from binpick.errors import ScenarioError
-from binpick.grasping.synthetic import (
-    sample_scene_cloud,
-    sample_shapes_cloud,
-    sample_surface,
-    surface_area,
-)
+from binpick.grasping.synthetic import sample_scene_cloud, sample_shapes_cloud
 from binpick.loader import load_scenario
-from binpick.models.objects import Shape, make_object
+from binpick.models.objects import make_object
+from binpick.models.shapes import Shape
 from binpick.scene.state import QualityReport, SceneState
 
 
-@pytest.mark.parametrize("shape", [
-    Shape("box", (0.05, 0.03, 0.02)), Shape("sphere", (0.04,)), Shape("cylinder", (0.02, 0.1)),
-    Shape("capsule", (0.02, 0.06)), Shape("ellipsoid", (0.05, 0.03, 0.02)),
-])
-def test_surface_points_and_normals_are_exact(shape):
-    p, n = sample_surface(shape, 2000, np.random.default_rng(0))
-    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
-    s = shape.size
-    if shape.kind == "box":
-        h = 0.5 * np.array(s)
-        on = np.isclose(np.abs(p), h).any(axis=1)
-        assert on.all() and np.all(np.abs(p) <= h + 1e-12)
-        np.testing.assert_allclose(np.abs(n).sum(axis=1), 1.0)  # an axis normal
-        np.testing.assert_allclose(np.abs(p[n != 0]), np.broadcast_to(h, p.shape)[n != 0])
-    elif shape.kind == "sphere":
-        np.testing.assert_allclose(np.linalg.norm(p, axis=1), s[0])
-        np.testing.assert_allclose(n, p / s[0])
-    elif shape.kind == "ellipsoid":
-        np.testing.assert_allclose(np.sum((p / np.array(s)) ** 2, axis=1), 1.0)
-        grad = p / np.array(s) ** 2
-        np.testing.assert_allclose(n, grad / np.linalg.norm(grad, axis=1, keepdims=True))
-    elif shape.kind == "cylinder":
-        side = np.abs(n[:, 2]) < 0.5
-        np.testing.assert_allclose(np.linalg.norm(p[side, :2], axis=1), s[0])
-        np.testing.assert_allclose(np.abs(p[~side, 2]), 0.5 * s[1])
-        # Side share matches the area ratio L / (L + r).
-        assert side.mean() == pytest.approx(s[1] / (s[1] + s[0]), abs=0.04)
-    else:
-        zc = np.clip(p[:, 2], -0.5 * s[1], 0.5 * s[1])
-        axis_pt = np.column_stack([np.zeros((len(p), 2)), zc])
-        np.testing.assert_allclose(np.linalg.norm(p - axis_pt, axis=1), s[0])
-
-
-def test_area():
-    assert surface_area(Shape("box", (1.0, 2.0, 3.0))) == pytest.approx(22.0)
-    assert surface_area(Shape("sphere", (1.0,))) == pytest.approx(4 * np.pi)
-    assert surface_area(Shape("ellipsoid", (1.0, 1.0, 1.0))) == pytest.approx(4 * np.pi, rel=1e-9)
+def test_points_are_shared_by_area_and_lie_on_their_shapes():
+    # Surface sampling itself is tested per kind in test_shapes; here the cloud's split.
+    big, small = Shape("box", (0.1, 0.1, 0.1)), Shape("sphere", (0.02,))
+    far = pose((1.0, 0.0, 0.0))
+    cloud = sample_shapes_cloud([(big, pose()), (small, far)], np.random.default_rng(2), 20_000,
+                                hide_downward=False)
+    on_small = np.linalg.norm(cloud.xyz - far[:3, 3], axis=1) < 0.03
+    share = small.surface_area / (small.surface_area + big.surface_area)
+    assert on_small.mean() == pytest.approx(share, abs=0.01)
+    np.testing.assert_allclose(np.linalg.norm(cloud.xyz[on_small] - far[:3, 3], axis=1), 0.02)
+    assert np.all(np.isclose(np.abs(cloud.xyz[~on_small]), 0.05).any(axis=1))
 
 
 def test_hidden_points_are_dropped_and_seed_is_reproducible():

@@ -1,15 +1,17 @@
-"""Model resolution, the object library and bins."""
-
-import math
+"""Model resolution, the object library and bins (shape geometry: test_shapes.py)."""
 
 import numpy as np
 import pytest
+from pydrake.geometry import CalcVolume
+from pydrake.math import RollPitchYaw
+from pydrake.multibody.tree import CalcSpatialInertia
 
 from binpick.errors import ModelError, ScenarioError
 from binpick.models.bins import station_bins
-from binpick.models.objects import PRIMITIVES, SETS, Shape, make_object, solid_inertia
+from binpick.models.objects import NAMES, PRIMITIVES, SETS, YCB, library, make_object
 from binpick.models.resolve import ENV_VAR, resolve_url
-from binpick.spec import BinSpec, PrimitiveSizes
+from binpick.models.shapes import Shape
+from binpick.spec import BinSpec, PhysicsSpec, PrimitiveSizes
 
 URL = "package://drake_models/ycb/meshes/003_cracker_box_textured.gltf"
 
@@ -32,31 +34,91 @@ def test_missing_file_in_good_folder_names_url():
         resolve_url("package://drake_models/ycb/meshes/999_nothing.gltf")
 
 
-def test_primitives_draw_sizes_in_range():
+def _solid_inertia_in_O(spec):
+    """(3, 3) inertia about O's origin of the collision shapes as one uniform solid of
+    spec.mass (shape overlaps counted twice), in O."""
+    total = sum(s.volume for s in spec.collision)
+    I_O = np.zeros((3, 3))
+    for s in spec.collision:
+        m = spec.mass * s.volume / total
+        R = RollPitchYaw(*s.rpy_OS).ToRotationMatrix().matrix()
+        I_S = CalcSpatialInertia(s.drake_shape(), m / s.volume).CalcRotationalInertia()
+        p = np.array(s.p_OS)
+        I_O += R @ I_S.CopyToFullMatrix3() @ R.T + m * (p @ p * np.eye(3) - np.outer(p, p))
+    return I_O
+
+
+def test_primitives_draw_their_overall_sizes_from_the_range():
+    # 2 lo > hi, so a radius drawn where a diameter is meant (or the reverse) falls outside.
+    lo, hi = 0.03, 0.05
+    sizes = PrimitiveSizes(min_size=lo, max_size=hi)
     rng = np.random.default_rng(1)
-    sizes = PrimitiveSizes(min_size=0.03, max_size=0.05)
     for kind in PRIMITIVES:
-        for _ in range(20):
+        widths = []
+        for _ in range(40):
             o = make_object(kind, rng, sizes)
-            assert o.bounding_radius < 0.05 * math.sqrt(3)
-            assert min(o.collision[0].size) >= 0.015 - 1e-12
+            (shape,) = o.collision
+            w = np.array([2 * shape.support(e) for e in np.eye(3)])  # measured, not read
+            top = max(hi, w[0] + lo / 2) if kind == "capsule" else hi  # straight part >= lo/2
+            assert np.all(w >= lo - 1e-12) and np.all(w[:2] <= hi + 1e-12) and w[2] <= top + 1e-12
+            np.testing.assert_allclose(o.inertia, CalcSpatialInertia(
+                shape.drake_shape(), sizes.density).CalcRotationalInertia()
+                .CopyToFullMatrix3()[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]], rtol=1e-12, atol=0)
+            assert o.mass == pytest.approx(sizes.density * CalcVolume(shape.drake_shape()))
+            widths.append(w[0])
+        assert min(widths) < lo + 0.3 * (hi - lo) and max(widths) > hi - 0.3 * (hi - lo)
 
 
-def test_box_inertia_matches_closed_form():
-    Ixx, Iyy, Izz, *_ = solid_inertia(Shape("box", (0.1, 0.2, 0.3)), 12.0)
-    assert (Ixx, Iyy, Izz) == pytest.approx((0.13, 0.10, 0.05))
+def test_same_seed_same_primitive_and_unknown_names_are_named():
+    a = make_object("capsule", np.random.default_rng(4))
+    assert a == make_object("capsule", np.random.default_rng(4))
+    assert a != make_object("capsule", np.random.default_rng(5))
+    with pytest.raises(ScenarioError, match=r"'toaster'.*003_cracker_box.*ellipsoid"):
+        make_object("toaster", np.random.default_rng(0))
 
 
-def test_negative_dimensions_are_refused():
+@pytest.mark.parametrize("name", YCB)
+def test_ycb_inertia_agrees_with_its_collision_geometry(name):
+    # The published inertia and the project's collision shapes come from different places;
+    # if a shape were turned (a can along the wrong axis) or misplaced, they would disagree.
+    o = make_object(name, None)
+    ratio = np.diag(_solid_inertia_in_O(o)) / np.array(o.inertia[:3])
+    assert np.all((ratio > 0.75) & (ratio < 1.1)), ratio
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_bounding_radius_contains_every_collision_shape(name):
+    o = make_object(name, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    reach = []
+    for s in o.collision:
+        p_S, _ = s.sample_surface(5000, rng)
+        R = RollPitchYaw(*s.rpy_OS).ToRotationMatrix().matrix()
+        reach.append(np.linalg.norm(p_S @ R.T + s.p_OS, axis=1).max())
+    assert max(reach) <= o.bounding_radius + 1e-12
+    assert max(reach) > 0.9 * o.bounding_radius  # and not loose
+
+
+def test_foam_brick_is_a_soft_28_gram_solid_box():
+    brick = make_object("foam_brick", None)
+    assert brick.mass == pytest.approx(0.028)
+    np.testing.assert_allclose(np.diag(_solid_inertia_in_O(brick)), brick.inertia[:3], rtol=1e-12)
+    assert brick.hydroelastic_modulus < PhysicsSpec().hydroelastic_modulus  # softer than cardboard
+
+
+def test_bad_dimensions_are_refused():
     with pytest.raises(ScenarioError, match="dimensions > 0"):
         Shape("box", (0.1, -0.1, 0.1))
     with pytest.raises(ScenarioError, match="inner_size"):
         station_bins(BinSpec(inner_size=(0.3, 0.3, -0.1)))
 
 
-def test_sets_cover_the_library():
+def test_sets_cover_the_library_and_every_name_is_documented():
     assert set(SETS["all"]) == set(SETS["ycb"]) | set(SETS["primitives"]) | {"foam_brick"}
-    assert make_object("foam_brick", None).collision[0].size == (0.075, 0.05, 0.05)
+    assert set(NAMES) == set(SETS["all"]) and len(NAMES) == len(set(NAMES))
+    entries = library()
+    assert [e.name for e in entries] == list(NAMES)
+    assert all(e.sets and e.description for e in entries)
 
 
 def test_bin_crop_box_is_inside_walls():

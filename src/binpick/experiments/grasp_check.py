@@ -58,19 +58,9 @@ class PosedObject:
 
 def lowest_z(shape: Shape, X_WS: np.ndarray) -> float:
     """m, the lowest z in W of ``shape`` posed at X_WS (its support in -z)."""
-    R, c = X_WS[:3, :3], X_WS[:3, 3]
-    s, rz = shape.size, R[2]  # rz[i]: z in W of S's axis i
-    if shape.kind == "box":
-        depth = 0.5 * float(np.abs(rz) @ np.asarray(s))
-    elif shape.kind == "sphere":
-        depth = s[0]
-    elif shape.kind == "ellipsoid":
-        depth = float(np.linalg.norm(np.asarray(s) * rz))
-    elif shape.kind == "cylinder":
-        depth = s[0] * math.sqrt(max(0.0, 1.0 - rz[2] ** 2)) + 0.5 * s[1] * abs(rz[2])
-    else:  # capsule
-        depth = s[0] + 0.5 * s[1] * abs(rz[2])
-    return float(c[2] - depth)
+    # Row 2 of R_WS is W's z axis in S; every kind is symmetric, so the support in -z
+    # equals the support in +z.
+    return float(X_WS[2, 3] - shape.support(X_WS[2, :3]))
 
 
 def rest_pose(spec: ObjectSpec, face: int, yaw: float, p_xy, floor_z: float) -> np.ndarray:

@@ -17,13 +17,15 @@ from scipy.spatial import cKDTree
 
 from binpick.errors import ScenarioError
 from binpick.models.bins import station_bins
-from binpick.models.objects import Shape
-from binpick.perception.cloud import ProcessedCloud
+from binpick.models.shapes import Shape
+from binpick.perception.cloud import CloudStatus, ProcessedCloud
 
 # Points whose outward normal has n_z below this face the bin floor: no camera sees them.
 HIDDEN_NORMAL_Z = -0.3
 # Neighbours used for the surface-variation curvature (perception's definition).
 CURVATURE_NEIGHBOURS = 16
+# m: a point counts as inside another shape only this far in, so touching shapes keep theirs.
+INSIDE_MARGIN = 1e-6
 
 
 def _rotation_rpy(rpy) -> np.ndarray:
@@ -42,87 +44,8 @@ def shape_pose(shape: Shape, X_WO: np.ndarray) -> np.ndarray:
     return np.asarray(X_WO, float) @ X_OS
 
 
-def surface_area(shape: Shape) -> float:
-    """m^2 (ellipsoids: the Knud Thomsen approximation)."""
-    s = shape.size
-    if shape.kind == "box":
-        return 2.0 * (s[0] * s[1] + s[1] * s[2] + s[0] * s[2])
-    if shape.kind == "sphere":
-        return 4.0 * np.pi * s[0] ** 2
-    if shape.kind == "cylinder":
-        return 2.0 * np.pi * s[0] * (s[0] + s[1])
-    if shape.kind == "capsule":
-        return 2.0 * np.pi * s[0] * s[1] + 4.0 * np.pi * s[0] ** 2
-    a, b, c, p = s[0], s[1], s[2], 1.6075
-    return 4.0 * np.pi * (((a * b) ** p + (a * c) ** p + (b * c) ** p) / 3.0) ** (1.0 / p)
-
-
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=1, keepdims=True)
-
-
-def sample_surface(shape: Shape, n: int, rng: np.random.Generator):
-    """(p_S, n_S): ``n`` points (n, 3) m on the surface of ``shape`` and outward unit normals, in S.
-
-    Uniform by area for boxes, spheres, cylinders and capsules; ellipsoids map a
-    uniform sphere sample through the axes (denser near the short axes).
-    """
-    s = shape.size
-    if shape.kind == "box":
-        h = 0.5 * np.array(s)
-        areas = np.array([s[1] * s[2], s[0] * s[2], s[0] * s[1]])
-        axis = rng.choice(3, size=n, p=areas / areas.sum())
-        sign = rng.choice([-1.0, 1.0], size=n)
-        p = rng.uniform(-h, h, size=(n, 3))
-        p[np.arange(n), axis] = sign * h[axis]
-        normal = np.zeros((n, 3))
-        normal[np.arange(n), axis] = sign
-        return p, normal
-    if shape.kind in ("sphere", "ellipsoid"):
-        u = _unit(rng.normal(size=(n, 3)))
-        if shape.kind == "sphere":
-            return s[0] * u, u
-        axes = np.array(s)
-        p = u * axes
-        return p, _unit(p / axes**2)
-    r, length = s  # cylinder and capsule: axis along z of S
-    theta = rng.uniform(0.0, 2.0 * np.pi, n)
-    side = np.stack([np.cos(theta), np.sin(theta), np.zeros(n)], axis=1)
-    if shape.kind == "cylinder":
-        on_side = rng.uniform(size=n) < length / (length + r)  # side area / total area
-        rho = r * np.sqrt(rng.uniform(size=n))
-        cap = rng.choice([-1.0, 1.0], size=n)
-        p = np.where(on_side[:, None],
-                     r * side + np.outer(rng.uniform(-0.5, 0.5, n) * length, [0, 0, 1]),
-                     rho[:, None] * side + np.outer(0.5 * length * cap, [0, 0, 1]))
-        normal = np.where(on_side[:, None], side, np.outer(cap, [0, 0, 1]))
-        return p, normal
-    on_side = rng.uniform(size=n) < length / (length + 2.0 * r)
-    u = _unit(rng.normal(size=(n, 3)))
-    end = np.where(u[:, 2] >= 0, 0.5 * length, -0.5 * length)
-    p = np.where(on_side[:, None], r * side + np.outer(rng.uniform(-0.5, 0.5, n) * length,
-                                                       [0, 0, 1]),
-                 r * u + np.outer(end, [0, 0, 1]))
-    normal = np.where(on_side[:, None], side, u)
-    return p, normal
-
-
-def _inside(shape: Shape, p_S: np.ndarray, shrink: float) -> np.ndarray:
-    """(n,) bool: points (in S) strictly inside ``shape`` shrunk by ``shrink`` m."""
-    s = shape.size
-    if shape.kind == "box":
-        return np.all(np.abs(p_S) < 0.5 * np.array(s) - shrink, axis=1)
-    if shape.kind == "sphere":
-        return np.linalg.norm(p_S, axis=1) < s[0] - shrink
-    if shape.kind == "ellipsoid":
-        axes = np.maximum(np.array(s) - shrink, 1e-9)
-        return np.sum((p_S / axes) ** 2, axis=1) < 1.0
-    r, length = s
-    radial = np.linalg.norm(p_S[:, :2], axis=1)
-    if shape.kind == "cylinder":
-        return (radial < r - shrink) & (np.abs(p_S[:, 2]) < 0.5 * length - shrink)
-    zc = np.clip(p_S[:, 2], -0.5 * length, 0.5 * length)
-    return np.linalg.norm(p_S - np.outer(zc, [0, 0, 1]), axis=1) < r - shrink
 
 
 def surface_variation(xyz: np.ndarray, k: int = CURVATURE_NEIGHBOURS) -> np.ndarray:
@@ -148,12 +71,12 @@ def sample_shapes_cloud(shapes_W: Sequence[tuple[Shape, np.ndarray]], rng: np.ra
     if n < 0:
         raise ScenarioError(f"n={n}; expected a number of points >= 0")
     if not shapes_W or n == 0:
-        return ProcessedCloud.empty_cloud("no_points")
-    areas = np.array([surface_area(s) for s, _ in shapes_W])
+        return ProcessedCloud.empty_cloud(CloudStatus.EMPTY)
+    areas = np.array([s.surface_area for s, _ in shapes_W])
     counts = rng.multinomial(n, areas / areas.sum())
     pts, nrm, owner = [], [], []
     for i, ((shape, X_WS), c) in enumerate(zip(shapes_W, counts)):  # loop over shapes
-        p_S, n_S = sample_surface(shape, int(c), rng)
+        p_S, n_S = shape.sample_surface(int(c), rng)
         X = np.asarray(X_WS, float)
         pts.append(p_S @ X[:3, :3].T + X[:3, 3])
         nrm.append(n_S @ X[:3, :3].T)
@@ -167,10 +90,10 @@ def sample_shapes_cloud(shapes_W: Sequence[tuple[Shape, np.ndarray]], rng: np.ra
     for i, (shape, X_WS) in enumerate(shapes_W):
         X = np.asarray(X_WS, float)
         p_S = (xyz - X[:3, 3]) @ X[:3, :3]
-        keep &= ~(_inside(shape, p_S, 1e-6) & (owner != i))
+        keep &= ~(shape.contains(p_S, INSIDE_MARGIN, strict=True) & (owner != i))
     xyz, normals = xyz[keep], _unit(normals[keep])
     if len(xyz) == 0:
-        return ProcessedCloud.empty_cloud("no_points")
+        return ProcessedCloud.empty_cloud(CloudStatus.EMPTY)
     return ProcessedCloud(xyz, normals, surface_variation(xyz))
 
 
@@ -217,12 +140,7 @@ def demo_pile(bin_, rng: np.random.Generator) -> list[tuple[Shape, np.ndarray]]:
     X_WB = bin_.X_WB.GetAsMatrix4()
     out = []
     for (shape, tilt), (cx, cy) in zip(shapes, cells):
-        if shape.kind == "box":
-            half_h = 0.5 * shape.size[2]
-        elif shape.kind == "sphere" or tilt:
-            half_h = shape.size[0]
-        else:
-            half_h = 0.5 * shape.size[1]
+        half_h = shape.half_extents[1 if tilt else 2]  # the tilt turns S's y axis up
         jitter = rng.uniform(-0.01, 0.01, 2)
         p_B = (cx * ix / 4 + jitter[0], cy * iy / 3.2 + jitter[1], half_h)
         yaw = rng.uniform(-np.pi, np.pi)

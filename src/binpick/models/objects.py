@@ -1,94 +1,37 @@
 """The object library: named, documented object specs and how to draw them.
 
 Every object is an ``ObjectSpec``: mass, inertia about the centre of mass,
-and collision geometry made of primitives (hydroelastic-friendly), plus
-an optional visual mesh from drake_models. Frame O is the object's body
-frame; all poses and sizes are in metres, in O.
+and collision geometry made of primitives (``binpick.models.shapes``,
+hydroelastic-friendly), plus an optional visual mesh from drake_models.
+Frame O is the object's body frame; all poses and sizes are in metres, in O.
 
 Library names:
-- YCB: 003_cracker_box, 004_sugar_box, 005_tomato_soup_can, 006_mustard_bottle,
-  009_gelatin_box, 010_potted_meat_can. Mass and inertia are the published YCB
-  values; collision geometry is the project's own (boxes and cylinders).
+- YCB (``binpick.models.ycb``): 003_cracker_box, 004_sugar_box, 005_tomato_soup_can,
+  006_mustard_bottle, 009_gelatin_box, 010_potted_meat_can.
 - foam_brick: 0.075 x 0.05 x 0.05 m, 0.028 kg.
-- Procedural primitives with random dimensions: box, cylinder, sphere, capsule, ellipsoid.
+- Procedural primitives with random dimensions, one per shape kind: box, cylinder,
+  sphere, capsule, ellipsoid.
 
-Sets: ``ycb``, ``primitives`` (the five procedural shapes), ``all`` (every name).
+Sets: ``ycb``, ``primitives`` (the procedural shapes), ``all`` (every name).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from binpick.errors import ScenarioError
+from binpick.models.shapes import KINDS, Shape, ShapeKind, solid_inertia
+from binpick.models.ycb import YCB, YCB_OBJECTS, YcbObject
 from binpick.spec import ObjectSelection, PrimitiveSizes
 
-ShapeKind = str  # "box" | "cylinder" | "sphere" | "capsule" | "ellipsoid"
-
-# Dimension tuples per shape kind (metres): what ``Shape.size`` holds.
-SHAPE_SIZES = {
-    "box": ("x", "y", "z"),
-    "cylinder": ("radius", "length"),
-    "sphere": ("radius",),
-    "capsule": ("radius", "length"),
-    "ellipsoid": ("a", "b", "c"),
-}
-
-
-@dataclass(frozen=True)
-class Shape:
-    """One collision primitive, posed in the object frame O.
-
-    size: per SHAPE_SIZES[kind], metres. Cylinder and capsule axes are S's z.
-    p_OS: m, position of the shape frame S in O. rpy_OS: rad, roll-pitch-yaw of S in O.
-    """
-
-    kind: ShapeKind
-    size: tuple[float, ...]
-    p_OS: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rpy_OS: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def __post_init__(self):
-        if self.kind not in SHAPE_SIZES:
-            raise ScenarioError(
-                f"shape kind {self.kind!r}; expected one of {', '.join(SHAPE_SIZES)}"
-            )
-        if len(self.size) != len(SHAPE_SIZES[self.kind]):
-            raise ScenarioError(
-                f"{self.kind} size {self.size}; expected {len(SHAPE_SIZES[self.kind])} values "
-                f"({', '.join(SHAPE_SIZES[self.kind])})"
-            )
-        if not all(math.isfinite(s) and s > 0 for s in self.size):
-            raise ScenarioError(f"{self.kind} size {self.size}; expected dimensions > 0 (metres)")
-
-    @property
-    def bounding_radius(self) -> float:
-        """m, radius of a sphere about S's origin that contains the shape."""
-        s = self.size
-        if self.kind == "box":
-            return 0.5 * math.sqrt(s[0] ** 2 + s[1] ** 2 + s[2] ** 2)
-        if self.kind == "cylinder":
-            return math.hypot(s[0], 0.5 * s[1])
-        if self.kind == "capsule":
-            return s[0] + 0.5 * s[1]
-        return max(s)  # sphere, ellipsoid
-
-    @property
-    def volume(self) -> float:
-        """m^3."""
-        s = self.size
-        if self.kind == "box":
-            return s[0] * s[1] * s[2]
-        if self.kind == "cylinder":
-            return math.pi * s[0] ** 2 * s[1]
-        if self.kind == "sphere":
-            return 4.0 / 3.0 * math.pi * s[0] ** 3
-        if self.kind == "capsule":
-            return math.pi * s[0] ** 2 * s[1] + 4.0 / 3.0 * math.pi * s[0] ** 3
-        return 4.0 / 3.0 * math.pi * s[0] * s[1] * s[2]
+__all__ = [
+    "FIXED", "FOAM_MODULUS", "NAMES", "PRIMITIVES", "SETS", "YCB", "LibraryEntry",
+    "ObjectSpec", "Shape", "ShapeKind", "VisualMesh", "draw_objects", "library",
+    "make_object", "selection_weights", "solid_inertia",
+]
 
 
 @dataclass(frozen=True)
@@ -135,43 +78,10 @@ class ObjectSpec:
     def scaled(self, mass: float) -> ObjectSpec:
         """The same object with ``mass`` kg, inertia scaled with it."""
         k = mass / self.mass
-        return _replace(self, mass=mass, inertia=tuple(k * v for v in self.inertia))
+        return replace(self, mass=mass, inertia=tuple(k * v for v in self.inertia))
 
 
-def _replace(spec: ObjectSpec, **changes) -> ObjectSpec:
-    return replace(spec, **changes)
-
-
-# ------------------------------------------------------------------ inertia
-
-
-def solid_inertia(shape: Shape, mass: float) -> tuple[float, ...]:
-    """Principal inertia (Ixx, Iyy, Izz, 0, 0, 0) of a uniform solid about its centre, in S."""
-    s = shape.size
-    if shape.kind == "box":
-        x, y, z = s
-        d = (y * y + z * z, x * x + z * z, x * x + y * y)
-        return tuple(mass * v / 12.0 for v in d) + (0.0, 0.0, 0.0)
-    if shape.kind == "sphere":
-        i = 0.4 * mass * s[0] ** 2
-        return (i, i, i, 0.0, 0.0, 0.0)
-    if shape.kind == "ellipsoid":
-        a, b, c = s
-        return (mass * (b * b + c * c) / 5, mass * (a * a + c * c) / 5, mass * (a * a + b * b) / 5,
-                0.0, 0.0, 0.0)
-    if shape.kind == "cylinder":
-        r, h = s
-        ixx = mass * (3 * r * r + h * h) / 12.0
-        return (ixx, ixx, 0.5 * mass * r * r, 0.0, 0.0, 0.0)
-    # capsule: cylinder plus two hemispheres, masses split by volume.
-    r, h = s
-    v_cyl, v_sph = math.pi * r * r * h, 4.0 / 3.0 * math.pi * r**3
-    m_cyl, m_sph = mass * v_cyl / (v_cyl + v_sph), mass * v_sph / (v_cyl + v_sph)
-    izz = 0.5 * m_cyl * r * r + 0.4 * m_sph * r * r
-    # Hemisphere centroids sit 3r/8 from the flat face; parallel-axis to the middle.
-    ixx = (m_cyl * (3 * r * r + h * h) / 12.0
-           + m_sph * (0.4 * r * r + h * h / 4 + 3 * h * r / 8))
-    return (ixx, ixx, izz, 0.0, 0.0, 0.0)
+# --------------------------------------------------------------- the library
 
 
 def _primitive(name: str, shape: Shape, density: float, color, description: str) -> ObjectSpec:
@@ -180,81 +90,36 @@ def _primitive(name: str, shape: Shape, density: float, color, description: str)
                       collision=(shape,), color=color, description=description)
 
 
-# --------------------------------------------------------------- the library
-
 FOAM_MODULUS = 5e6  # Pa; a stiff foam. At cardboard stiffness the 28 g brick gets ejected.
-_YCB_MESH = "package://drake_models/ycb/meshes/{}_textured.gltf"
-_HALF_PI = 1.57  # the SDFs' own rounding of pi/2 in their visual poses
 
 
-def _ycb(name, mass, inertia, shapes, p_OV, rpy_OV, description) -> ObjectSpec:
+def _ycb_spec(row: YcbObject) -> ObjectSpec:
     return ObjectSpec(
-        name=name, mass=mass, inertia=inertia + (0.0, 0.0, 0.0), collision=tuple(shapes),
-        visual=VisualMesh(_YCB_MESH.format(name), p_OV, rpy_OV), description=description,
+        name=row.name, mass=row.mass, inertia=row.inertia + (0.0, 0.0, 0.0),
+        collision=row.collision, visual=VisualMesh(row.mesh_url, row.p_OV, row.rpy_OV),
+        description=row.description,
     )
 
 
 def _fixed_objects() -> dict[str, ObjectSpec]:
-    """Objects with fixed geometry. YCB frames follow drake_models' SDFs (+y toward the bottom)."""
-    box = lambda x, y, z, p=(0.0, 0.0, 0.0): Shape("box", (x, y, z), p)  # noqa: E731
-    along_y = (-_HALF_PI, 0.0, 0.0)  # turns a cylinder's z axis onto O's y axis
-    return {
-        "003_cracker_box": _ycb(
-            "003_cracker_box", 0.411, (0.001736, 0.001098, 0.002481),
-            [box(0.158, 0.2074, 0.0658)], (-0.014, 0.103, 0.013), (_HALF_PI, -_HALF_PI, 0.0),
-            "YCB cracker box, 0.158 x 0.207 x 0.066 m, 0.411 kg"),
-        "004_sugar_box": _ycb(
-            "004_sugar_box", 0.514, (0.001418, 0.000455, 0.001699),
-            [box(0.0867, 0.1703, 0.0391)], (-0.018, 0.088, 0.0039), (-0.77, -1.52, 2.36),
-            "YCB sugar box, 0.087 x 0.170 x 0.039 m, 0.514 kg"),
-        "005_tomato_soup_can": _ycb(
-            "005_tomato_soup_can", 0.349, (0.000402, 0.000200, 0.000402),
-            [Shape("cylinder", (0.03185, 0.0999), rpy_OS=along_y)],
-            (-0.0018, 0.051, -0.084), (_HALF_PI, 0.13, 0.0),
-            "YCB tomato soup can, radius 0.032 m, length 0.100 m, 0.349 kg"),
-        "006_mustard_bottle": _ycb(
-            "006_mustard_bottle", 0.603, (0.002009, 0.000633, 0.002302),
-            # Body box plus a cylinder for the cap, which the body box leaves out.
-            [box(0.09, 0.1603, 0.0522, (0.0, 0.015, 0.0)),
-             Shape("cylinder", (0.014, 0.03), (0.0, -0.08, 0.0), along_y)],
-            (0.0049, 0.092, 0.027), (_HALF_PI, -0.40, 0.0),
-            "YCB mustard bottle, body 0.090 x 0.160 x 0.052 m plus cap, 0.603 kg"),
-        "009_gelatin_box": _ycb(
-            "009_gelatin_box", 0.097, (0.000050, 0.000072, 0.000108),
-            [box(0.0832, 0.0671, 0.024)], (-0.0029, 0.024, -0.015), (-0.0085, -0.002, 1.34),
-            "YCB gelatin box, 0.083 x 0.067 x 0.024 m, 0.097 kg"),
-        "010_potted_meat_can": _ycb(
-            "010_potted_meat_can", 0.370, (0.000317, 0.000421, 0.000533),
-            [box(0.0956, 0.0775, 0.0516)], (0.034, 0.039, 0.025), (_HALF_PI, 0.052, 0.0),
-            "YCB potted meat can, 0.096 x 0.078 x 0.052 m, 0.370 kg"),
-        "foam_brick": _replace(_primitive(
-            "foam_brick", Shape("box", (0.075, 0.05, 0.05)), 0.028 / (0.075 * 0.05 * 0.05),
-            (0.9, 0.3, 0.2, 1.0), "Foam brick, 0.075 x 0.05 x 0.05 m, 0.028 kg"),
-            hydroelastic_modulus=FOAM_MODULUS),
-    }
+    """Objects with fixed geometry: the YCB table and the foam brick."""
+    objects = {row.name: _ycb_spec(row) for row in YCB_OBJECTS}
+    objects["foam_brick"] = replace(_primitive(
+        "foam_brick", Shape("box", (0.075, 0.05, 0.05)), 0.028 / (0.075 * 0.05 * 0.05),
+        (0.9, 0.3, 0.2, 1.0), "Foam brick, 0.075 x 0.05 x 0.05 m, 0.028 kg"),
+        hydroelastic_modulus=FOAM_MODULUS)
+    return objects
 
 
 def _random_primitive(kind: str, sizes: PrimitiveSizes, rng: np.random.Generator) -> ObjectSpec:
-    """A primitive of ``kind`` with dimensions drawn uniformly from ``sizes``."""
-    lo, hi = sizes.min_size, sizes.max_size
-    draw = lambda n: tuple(float(v) for v in rng.uniform(lo, hi, n))  # noqa: E731
+    """A primitive of ``kind`` whose overall sizes are drawn uniformly from ``sizes``."""
     color = tuple(float(c) for c in rng.uniform(0.2, 0.95, 3)) + (1.0,)
-    if kind == "box":
-        shape = Shape("box", draw(3))
-    elif kind == "sphere":
-        shape = Shape("sphere", (0.5 * draw(1)[0],))
-    elif kind == "ellipsoid":
-        shape = Shape("ellipsoid", tuple(0.5 * d for d in draw(3)))
-    else:  # cylinder, capsule: diameter and length each in [lo, hi]
-        d, length = draw(2)
-        shape = Shape(kind, (0.5 * d, length if kind == "cylinder" else max(length - d, lo / 2)))
+    shape = Shape(kind, KINDS[kind].random_size(sizes.min_size, sizes.max_size, rng))
     dims = " x ".join(f"{v:.3f}" for v in shape.size)
     return _primitive(kind, shape, sizes.density, color, f"random {kind}, size {dims} m")
 
 
-YCB = ("003_cracker_box", "004_sugar_box", "005_tomato_soup_can", "006_mustard_bottle",
-       "009_gelatin_box", "010_potted_meat_can")
-PRIMITIVES = ("box", "cylinder", "sphere", "capsule", "ellipsoid")
+PRIMITIVES = tuple(KINDS)  # one procedural object per shape kind, named after it
 FIXED = YCB + ("foam_brick",)
 SETS: dict[str, tuple[str, ...]] = {
     "ycb": YCB,

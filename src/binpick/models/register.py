@@ -13,9 +13,6 @@ from pydrake.geometry import (
     AddContactMaterial,
     AddRigidHydroelasticProperties,
     Box,
-    Capsule,
-    Cylinder,
-    Ellipsoid,
     GeometryInstance,
     IllustrationProperties,
     Mesh,
@@ -33,40 +30,14 @@ from pydrake.multibody.tree import (
 )
 
 from binpick.models.bins import BinGeometry
-from binpick.models.objects import ObjectSpec, Shape
+from binpick.models.objects import ObjectSpec
 from binpick.models.resolve import resolve_url
 from binpick.spec import PhysicsSpec
 
 BIN_COLOR = np.array([0.55, 0.6, 0.65, 1.0])
 GROUND_SIZE = (4.0, 4.0, 0.1)  # m
-CORNER_RADIUS = 1e-4  # m, point-contact corner spheres on boxes and cylinder rims
-RIM_POINTS = 8  # per cylinder rim
-HYDRO_CHORD_TOLERANCE = 5e-4  # m, see _hydro_resolution
-
-
-def drake_shape(shape: Shape):
-    """The Drake geometry for a library Shape."""
-    s = shape.size
-    if shape.kind == "box":
-        return Box(*s)
-    if shape.kind == "cylinder":
-        return Cylinder(s[0], s[1])
-    if shape.kind == "sphere":
-        return Sphere(s[0])
-    if shape.kind == "capsule":
-        return Capsule(s[0], s[1])
-    return Ellipsoid(*s)
-
-
-def _hydro_resolution(shape: Shape) -> float:
-    """m, the tetrahedral mesh's edge length for a compliant hydroelastic shape.
-
-    Chosen so the mesh's chordal error on the tightest curvature radius r stays
-    below HYDRO_CHORD_TOLERANCE (edge ~ 2 sqrt(2 tol r)): the mesh is inscribed in
-    the true shape, which therefore penetrates by up to that error. Coarser is faster.
-    """
-    r = shape.size[0] if shape.kind in ("cylinder", "capsule") else min(shape.size)
-    return 2.0 * float(np.sqrt(2.0 * HYDRO_CHORD_TOLERANCE * r))
+CORNER_RADIUS = 1e-4  # m, point-contact spheres on a shape's corner points (boxes, rims)
+HYDRO_CHORD_TOLERANCE = 5e-4  # m, the compliant mesh's chordal error (Geometry.hydro_resolution)
 
 
 def proximity_properties(physics: PhysicsSpec, compliant: bool, resolution_hint: float = 0.02,
@@ -105,14 +76,15 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
     body = plant.AddRigidBody(spec.name, instance, M_OCm)
     for i, shape in enumerate(spec.collision):
         X_OS = RigidTransform(RollPitchYaw(*shape.rpy_OS), np.array(shape.p_OS))
-        props = proximity_properties(physics, compliant=True,
-                                     resolution_hint=_hydro_resolution(shape),
-                                     modulus=spec.hydroelastic_modulus)
-        plant.RegisterCollisionGeometry(body, X_OS, drake_shape(shape), f"collision{i}", props)
-        if shape.kind in ("box", "cylinder") and physics.contact_model == "point":
-            _add_corner_points(plant, body, X_OS, shape, physics, f"collision{i}")
+        props = proximity_properties(
+            physics, compliant=True, resolution_hint=shape.hydro_resolution(HYDRO_CHORD_TOLERANCE),
+            modulus=spec.hydroelastic_modulus)
+        plant.RegisterCollisionGeometry(body, X_OS, shape.drake_shape(), f"collision{i}", props)
+        if physics.contact_model == "point":
+            _add_corner_points(plant, body, X_OS, shape.corner_points(), physics,
+                               f"collision{i}")
         if spec.visual is None:
-            plant.RegisterVisualGeometry(body, X_OS, drake_shape(shape), f"visual{i}",
+            plant.RegisterVisualGeometry(body, X_OS, shape.drake_shape(), f"visual{i}",
                                          np.array(spec.color))
     if spec.visual is not None:
         X_OV = RigidTransform(RollPitchYaw(*spec.visual.rpy_OV), np.array(spec.visual.p_OV))
@@ -128,22 +100,13 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
     return body
 
 
-def _add_corner_points(plant, body, X_OS, shape: Shape, physics: PhysicsSpec, name: str) -> None:
-    """Tiny spheres on a box's corners or a cylinder's rims, for point contact only.
-
-    Point contact reports a single deepest point per pair, so a box or a cylinder
-    resting on a face rocks and sinks; corner points give it a support polygon.
-    """
+def _add_corner_points(plant, body, X_OS, corners_S, physics: PhysicsSpec, name: str) -> None:
+    """Tiny rigid spheres at a shape's corner points corners_S (K, 3) in S, for point
+    contact only: it reports one deepest point per pair, so a box or a cylinder resting
+    on a face would rock and sink without a support polygon."""
+    if not len(corners_S):
+        return
     props = proximity_properties(physics, compliant=False)
-    if shape.kind == "box":
-        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij")).reshape(3, -1).T
-        corners_S = 0.5 * signs * np.array(shape.size)
-    else:
-        angles = np.linspace(0.0, 2 * np.pi, RIM_POINTS, endpoint=False)
-        ring = np.column_stack([np.cos(angles), np.sin(angles)]) * shape.size[0]
-        half = 0.5 * shape.size[1]
-        corners_S = np.vstack([np.column_stack([ring, np.full(RIM_POINTS, z)])
-                               for z in (-half, half)])
     for k, p_SC in enumerate(corners_S):
         X_OC = X_OS.multiply(RigidTransform(p_SC))
         plant.RegisterCollisionGeometry(body, X_OC, Sphere(CORNER_RADIUS), f"{name}_corner{k}",

@@ -1,9 +1,10 @@
 """Analytic depth images with exact normals, for tests and the accuracy benchmark.
 
-A pinhole camera's rays are intersected in closed form with planes, spheres,
-z-axis cylinders (side and top cap) and axis-aligned boxes; each pixel keeps
-the nearest hit. Renderers tessellate curved shapes, so they cannot give
-ground-truth normals; this can.
+A pinhole camera's rays are intersected in closed form with planes and with
+posed library shapes (``binpick.models.shapes``: each kind's own ray cast),
+given directly as PosedShapes or by the conveniences Sphere, Cylinder (along
+W's z) and Box (axis-aligned); each pixel keeps the nearest hit. Renderers
+tessellate curved shapes, so they cannot give ground-truth normals; this can.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from binpick.errors import ScenarioError
+from binpick.models.shapes import Shape
 from binpick.perception.depth import pixel_rays
 from binpick.spec.perception import CameraSpec
 from binpick.station.cameras import CameraImage, Intrinsics
@@ -25,21 +27,70 @@ class Plane:
     n: tuple[float, float, float]
     offset: float
 
+    def ray_cast(self, o_W: np.ndarray, d_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) ray parameter of the hit along d_W (N, 3) from o_W (3,) (inf if none), and
+        the unit normal on the side the rays come from."""
+        n = np.asarray(self.n, float) / np.linalg.norm(self.n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (self.offset - n @ o_W) / (d_W @ n)
+        t = np.where(np.isfinite(t) & (t > 0), t, np.inf)
+        facing = np.where((d_W @ n < 0)[:, None], n, -n)  # the side the camera sees
+        return t, facing
+
+
+@dataclass(frozen=True)
+class PosedShape:
+    """A library Shape whose frame S is posed at X_WS (4, 4) in W (its p_OS, rpy_OS unused)."""
+
+    shape: Shape
+    X_WS: np.ndarray
+
+    def ray_cast(self, o_W: np.ndarray, d_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) ray parameter of the first hit along d_W (N, 3) (any length) from o_W (3,)
+        (inf if none), and (N, 3) outward unit normals in W."""
+        X = np.asarray(self.X_WS, float)
+        R, p = X[:3, :3], X[:3, 3]
+        scale = np.linalg.norm(d_W, axis=1)  # the shapes cast unit rays, in metres
+        u_S = (d_W / scale[:, None]) @ R
+        o_S = np.broadcast_to((np.asarray(o_W, float) - p) @ R, u_S.shape)
+        t, n_S = self.shape.ray_cast(o_S, u_S)
+        return t / scale, n_S @ R.T
+
+
+def _translation(p_W) -> np.ndarray:
+    X = np.eye(4)
+    X[:3, 3] = p_W
+    return X
+
 
 @dataclass(frozen=True)
 class Sphere:
     center: tuple[float, float, float]
     radius: float
 
+    def posed(self) -> PosedShape:
+        return PosedShape(Shape("sphere", (self.radius,)), _translation(self.center))
+
+    def ray_cast(self, o_W, d_W):
+        return self.posed().ray_cast(o_W, d_W)
+
 
 @dataclass(frozen=True)
 class Cylinder:
-    """Axis along W's z from z0 to z1, with a top cap at z1 (the bottom is hidden)."""
+    """Axis along W's z from z0 to z1, capped at both ends."""
 
     center_xy: tuple[float, float]
     radius: float
     z0: float
     z1: float
+
+    def posed(self) -> PosedShape:
+        cx, cy = self.center_xy
+        return PosedShape(Shape("cylinder", (self.radius, self.z1 - self.z0)),
+                          _translation((cx, cy, 0.5 * (self.z0 + self.z1))))
+
+    def ray_cast(self, o_W, d_W):
+        return self.posed().ray_cast(o_W, d_W)
 
 
 @dataclass(frozen=True)
@@ -48,6 +99,14 @@ class Box:
 
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
+
+    def posed(self) -> PosedShape:
+        lo, hi = np.asarray(self.lo, float), np.asarray(self.hi, float)
+        return PosedShape(Shape("box", tuple(float(v) for v in hi - lo)),
+                          _translation(0.5 * (lo + hi)))
+
+    def ray_cast(self, o_W, d_W):
+        return self.posed().ray_cast(o_W, d_W)
 
 
 @dataclass(frozen=True)
@@ -73,9 +132,14 @@ def intrinsics_for(width: int = 640, height: int = 480, fov_y: float = np.pi / 4
 def render(shapes, X_WC: np.ndarray, intrinsics: Intrinsics,
            depth_range: tuple[float, float] = (0.1, 3.0), name: str = "synthetic",
            camera: int = 0) -> SyntheticView:
-    """Ray-cast ``shapes`` from camera pose ``X_WC``; depth is inf where nothing is hit."""
+    """Ray-cast ``shapes`` (Planes, PosedShapes, Spheres, Cylinders, Boxes) from camera
+    pose ``X_WC``; depth is inf where nothing is hit."""
     if not shapes:
         raise ScenarioError("shapes is empty; expected at least one shape to render")
+    for shape in shapes:
+        if not isinstance(shape, Plane | PosedShape | Sphere | Cylinder | Box):
+            raise ScenarioError(f"unknown synthetic shape {type(shape).__name__}; expected a "
+                                "Plane, PosedShape, Sphere, Cylinder or Box")
     rx, ry = pixel_rays(intrinsics)
     H, W = intrinsics.height, intrinsics.width
     d_C = np.stack(np.broadcast_arrays(rx[None, :], ry[:, None], np.ones((H, 1))), axis=-1)
@@ -85,7 +149,7 @@ def render(shapes, X_WC: np.ndarray, intrinsics: Intrinsics,
     best_n = np.full((len(d), 3), np.nan)
     best_s = np.full(len(d), -1)
     for s_index, shape in enumerate(shapes):
-        t, n = _intersect(shape, o, d)
+        t, n = shape.ray_cast(o, d)
         closer = t < best_t
         best_t[closer], best_n[closer], best_s[closer] = t[closer], n[closer], s_index
     lo, hi = depth_range
@@ -95,61 +159,6 @@ def render(shapes, X_WC: np.ndarray, intrinsics: Intrinsics,
     best_n[~np.isfinite(best_t)] = np.nan
     best_s[~np.isfinite(best_t)] = -1
     return SyntheticView(image, best_n.reshape(H, W, 3), best_s.reshape(H, W))
-
-
-def _intersect(shape, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N,) ray parameter of the first hit (inf if none) and (N, 3) outward unit normals."""
-    if isinstance(shape, Plane):
-        n = np.asarray(shape.n, float) / np.linalg.norm(shape.n)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (shape.offset - n @ o) / (d @ n)
-        t = np.where(np.isfinite(t) & (t > 0), t, np.inf)
-        facing = np.where((d @ n < 0)[:, None], n, -n)  # the side the camera sees
-        return t, facing
-    if isinstance(shape, Sphere):
-        c = np.asarray(shape.center, float)
-        oc = o - c
-        a = np.einsum("ij,ij->i", d, d)
-        b = 2.0 * d @ oc
-        disc = b * b - 4.0 * a * (oc @ oc - shape.radius ** 2)
-        with np.errstate(invalid="ignore"):
-            t = (-b - np.sqrt(disc)) / (2.0 * a)
-        t = np.where((disc >= 0) & (t > 0), t, np.inf)
-        p = o + np.where(np.isfinite(t), t, 0.0)[:, None] * d
-        return t, (p - c) / shape.radius
-    if isinstance(shape, Cylinder):
-        cx, cy = shape.center_xy
-        ox, oy = o[0] - cx, o[1] - cy
-        a = d[:, 0] ** 2 + d[:, 1] ** 2
-        b = 2.0 * (ox * d[:, 0] + oy * d[:, 1])
-        disc = b * b - 4.0 * a * (ox * ox + oy * oy - shape.radius ** 2)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t_side = (-b - np.sqrt(disc)) / (2.0 * a)
-            z = o[2] + t_side * d[:, 2]
-            t_side = np.where((disc >= 0) & (t_side > 0) & (z >= shape.z0) & (z <= shape.z1),
-                              t_side, np.inf)
-            t_cap = (shape.z1 - o[2]) / d[:, 2]
-        px, py = ox + t_cap * d[:, 0], oy + t_cap * d[:, 1]
-        t_cap = np.where((t_cap > 0) & (px * px + py * py <= shape.radius ** 2), t_cap, np.inf)
-        side = t_side <= t_cap
-        t = np.minimum(t_side, t_cap)
-        p = o + np.where(np.isfinite(t), t, 0.0)[:, None] * d
-        radial = np.stack([p[:, 0] - cx, p[:, 1] - cy, np.zeros(len(p))], axis=1) / shape.radius
-        return t, np.where(side[:, None], radial, [[0.0, 0.0, 1.0]])
-    if isinstance(shape, Box):
-        lo, hi = np.asarray(shape.lo, float), np.asarray(shape.hi, float)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1, t2 = (lo - o) / d, (hi - o) / d
-        t_near = np.minimum(t1, t2)
-        t_near = np.where(np.isnan(t_near), -np.inf, t_near)
-        t_far = np.where(np.isnan(np.maximum(t1, t2)), np.inf, np.maximum(t1, t2))
-        t_in, axis = t_near.max(axis=1), t_near.argmax(axis=1)
-        t_out = t_far.min(axis=1)
-        t = np.where((t_in <= t_out) & (t_in > 0), t_in, np.inf)
-        n = np.zeros((len(d), 3))
-        n[np.arange(len(d)), axis] = -np.sign(d[np.arange(len(d)), axis])
-        return t, n
-    raise ScenarioError(f"unknown synthetic shape {type(shape).__name__}")
 
 
 def angle_error_deg(n_est: np.ndarray, n_true: np.ndarray) -> np.ndarray:

@@ -6,14 +6,15 @@ from __future__ import annotations
 from pydrake.math import RigidTransform
 
 from binpick.errors import ScenarioError
-from binpick.models.objects import ObjectSpec, Shape, solid_inertia
+from binpick.models.objects import ObjectSpec
+from binpick.models.shapes import Shape
 from binpick.spec import PhysicsSpec, Scenario
 from binpick.station.builder import StationBuilder
 
-SHAPE_CHOICES = ("box", "sphere", "cylinder", "capsule", "ellipsoid")
 # Fixed demo sizes (m) so the `contact` command's output is reproducible.
 DEMO_SIZES = {"box": (0.1, 0.1, 0.1), "sphere": (0.05,), "cylinder": (0.05, 0.1),
               "capsule": (0.04, 0.08), "ellipsoid": (0.06, 0.05, 0.04)}
+SHAPE_CHOICES = tuple(DEMO_SIZES)
 DEMO_DENSITY = 500.0  # kg/m^3
 CONTACT_ARROWS = 50.0  # N per metre of drawn contact-force arrow
 
@@ -21,18 +22,12 @@ CONTACT_ARROWS = 50.0  # N per metre of drawn contact-force arrow
 def _demo_object(kind: str):
     shape = Shape(kind, DEMO_SIZES[kind])
     mass = DEMO_DENSITY * shape.volume
-    return ObjectSpec(kind, mass, solid_inertia(shape, mass), (shape,))
+    return ObjectSpec(kind, mass, shape.inertia(mass), (shape,))
 
 
 def _half_height(kind: str) -> float:
-    s = DEMO_SIZES[kind]
-    if kind == "box":
-        return s[2] / 2
-    if kind == "cylinder":
-        return s[1] / 2
-    if kind == "capsule":
-        return s[0] + s[1] / 2
-    return s[-1]  # sphere radius, ellipsoid c
+    """m, from the shape's centre to its top (and bottom), axis-aligned."""
+    return float(Shape(kind, DEMO_SIZES[kind]).half_extents[2])
 
 
 def contact_demo(shapes, model: str = "hydroelastic", depth: float = 0.005, meshcat=None):

@@ -1,0 +1,676 @@
+"""Collision primitives: one Geometry class per shape kind, and the posed Shape.
+
+Everything that depends on a shape's kind lives in its Geometry class: the
+dimensions it takes, volume, surface area, inertia, bounding radius, extents
+and support, inside tests, surface sampling with normals, ray casts with
+normals, the Drake geometry, the hydroelastic mesh's resolution, point-contact
+corner points and how a procedural object draws its dimensions. ``KINDS``
+maps each kind's name to its class; adding a kind means adding one class here.
+
+A ``Shape`` is the posed, serialisable record (kind, size, pose of its frame S
+in the object frame O). It forwards to its kind's Geometry. All quantities
+are in S, in metres (kg m^2 for inertia), unless stated.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, fields
+from functools import cached_property
+from typing import ClassVar
+
+import numpy as np
+
+from binpick.errors import ScenarioError
+
+ShapeKind = str  # a key of KINDS: "box" | "cylinder" | "sphere" | "capsule" | "ellipsoid"
+
+KINDS: dict[str, type[Geometry]] = {}
+
+_EPS = 1e-12  # below this a ray direction component counts as parallel
+
+
+def _register(cls: type[Geometry]) -> type[Geometry]:
+    KINDS[cls.kind] = cls
+    return cls
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def _draw(rng: np.random.Generator, lo: float, hi: float, n: int) -> tuple[float, ...]:
+    return tuple(float(v) for v in rng.uniform(lo, hi, n))
+
+
+def _drake():
+    # pydrake costs ~0.3 s to import; only registering geometry needs it, not
+    # the object library (``binpick objects``) or the analytic maths.
+    import pydrake.geometry
+
+    return pydrake.geometry
+
+
+class Geometry(ABC):
+    """A shape kind's geometry in its own frame S; subclasses are frozen dataclasses whose
+    fields are the kind's dimensions (metres)."""
+
+    kind: ClassVar[str]
+
+    @classmethod
+    def dims(cls) -> tuple[str, ...]:
+        """The names of the dimensions a Shape's ``size`` holds, in order."""
+        return tuple(f.name for f in fields(cls))
+
+    @property
+    def size(self) -> tuple[float, ...]:
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+    @property
+    @abstractmethod
+    def volume(self) -> float:
+        """m^3."""
+
+    @property
+    @abstractmethod
+    def surface_area(self) -> float:
+        """m^2."""
+
+    @property
+    @abstractmethod
+    def bounding_radius(self) -> float:
+        """m, radius of a sphere about S's origin that contains the shape."""
+
+    @property
+    @abstractmethod
+    def half_extents(self) -> np.ndarray:
+        """(3,) m, half-sizes of the shape's bounding box in S (centred on S's origin)."""
+
+    @property
+    @abstractmethod
+    def feature_radius(self) -> float:
+        """m, the smallest feature the hydroelastic mesh must resolve: the tightest round
+        radius for round kinds, the smallest dimension otherwise."""
+
+    @abstractmethod
+    def inertia(self, mass: float) -> tuple[float, ...]:
+        """(Ixx, Iyy, Izz, 0, 0, 0): principal inertia of a uniform solid of ``mass`` kg
+        about its centre (S's origin), in S."""
+
+    @abstractmethod
+    def support(self, u_S: np.ndarray) -> float:
+        """m, the largest p . u over the shape for a unit vector u_S (3,) in S. Every kind is
+        symmetric about S's origin, so this is also the half-width along u."""
+
+    @abstractmethod
+    def contains(self, p_S: np.ndarray, shrink: float = 0.0, strict: bool = False) -> np.ndarray:
+        """(N,) bool: points p_S (N, 3) inside the shape with each dimension reduced by
+        ``shrink`` m (round kinds and boxes: the surface moved inward by ``shrink``).
+        Points on the surface count unless ``strict``."""
+
+    @abstractmethod
+    def sample_surface(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """(p_S, n_S): ``n`` points (n, 3) on the surface and their outward unit normals."""
+
+    @abstractmethod
+    def ray_cast(self, o_S: np.ndarray, d_S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Where rays (origins o_S (R, 3), unit directions d_S (R, 3)) enter the shape.
+
+        Returns (R,) distance t (inf for a miss, and for rays that start inside)
+        and (R, 3) outward unit normals at the entry (meaningless for a miss).
+        """
+
+    @abstractmethod
+    def drake_shape(self):
+        """The pydrake.geometry Shape with these dimensions."""
+
+    @classmethod
+    @abstractmethod
+    def random_size(cls, lo: float, hi: float, rng: np.random.Generator) -> tuple[float, ...]:
+        """Dimensions of a procedural object whose overall sizes (edges, diameters,
+        lengths; m) are drawn uniformly from [lo, hi] with ``rng``."""
+
+    def corner_points(self) -> np.ndarray:
+        """(K, 3) points on edges or corners where point contact needs support points.
+
+        Point contact reports one deepest point per pair, so a shape resting on a
+        flat face rocks and sinks unless small spheres there give it a support
+        polygon. Kinds with no flat face have none: (0, 3).
+        """
+        return np.zeros((0, 3))
+
+    def hydro_resolution(self, chord_tolerance: float) -> float:
+        """m, the tetrahedral mesh's edge length for a compliant hydroelastic shape.
+
+        Chosen so the mesh's chordal error on a radius r (``feature_radius``) stays
+        below ``chord_tolerance`` m (edge ~ 2 sqrt(2 tol r)): the mesh is inscribed in
+        the true shape, which therefore penetrates by up to that error. Coarser is faster.
+        """
+        return 2.0 * float(np.sqrt(2.0 * chord_tolerance * self.feature_radius))
+
+
+# ------------------------------------------------------------------ ray casts
+# Vectorised over rays, in S; unit directions; entries only (a ray starting
+# inside reports no hit: callers start rays outside).
+
+
+def _outside_only(t, hit, n, start_inside):
+    ok = hit & ~start_inside & (t >= 0)
+    return np.where(ok, t, np.inf), n
+
+
+def _ray_sphere(o, d, r):
+    b = np.einsum("ij,ij->i", o, d)
+    c = np.einsum("ij,ij->i", o, o) - r * r
+    disc = b * b - c
+    hit = disc >= 0
+    t = np.where(hit, -b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+    n = (o + np.where(hit, t, 0.0)[:, None] * d) / r
+    return _outside_only(t, hit, n, c <= 0)
+
+
+def _ray_box(o, d, half):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(np.abs(d) < _EPS, _EPS, d)
+        t1, t2 = (-half - o) * inv, (half - o) * inv
+    near, far = np.minimum(t1, t2), np.maximum(t1, t2)
+    axis = np.argmax(near, axis=1)
+    t_near, t_far = near.max(axis=1), far.min(axis=1)
+    hit = t_near <= t_far
+    n = np.zeros_like(o)
+    rows = np.arange(len(o))
+    n[rows, axis] = -np.sign(d[rows, axis])
+    inside = np.all(np.abs(o) <= half, axis=1)
+    return _outside_only(t_near, hit, n, inside)
+
+
+def _ray_cylinder(o, d, r, length):
+    h = 0.5 * length
+    a = d[:, 0] ** 2 + d[:, 1] ** 2
+    b = o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1]
+    c = o[:, 0] ** 2 + o[:, 1] ** 2 - r * r
+    disc = b * b - a * c
+    parallel = a < _EPS
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ts0 = np.where(parallel, np.where(c <= 0, -np.inf, np.inf), (-b - sq) / a)
+        ts1 = np.where(parallel, np.where(c <= 0, np.inf, -np.inf), (-b + sq) / a)
+        dz = np.where(np.abs(d[:, 2]) < _EPS, _EPS, d[:, 2])
+        tz1, tz2 = (-h - o[:, 2]) / dz, (h - o[:, 2]) / dz
+    ts0 = np.where(~parallel & (disc < 0), np.inf, ts0)
+    tz0, tz_1 = np.minimum(tz1, tz2), np.maximum(tz1, tz2)
+    t_near, t_far = np.maximum(ts0, tz0), np.minimum(ts1, tz_1)
+    hit = t_near <= t_far
+    p = o + np.where(np.isfinite(t_near), t_near, 0.0)[:, None] * d
+    side = ts0 >= tz0
+    n = np.where(side[:, None], np.column_stack([p[:, 0] / r, p[:, 1] / r, np.zeros(len(p))]),
+                 np.column_stack([np.zeros((len(p), 2)), -np.sign(dz)]))
+    inside = (c <= 0) & (np.abs(o[:, 2]) <= h)
+    return _outside_only(t_near, hit, n, inside)
+
+
+def _ray_ellipsoid(o, d, abc):
+    abc = np.asarray(abc)
+    os_, ds = o / abc, d / abc
+    a = np.einsum("ij,ij->i", ds, ds)
+    b = np.einsum("ij,ij->i", os_, ds)
+    c = np.einsum("ij,ij->i", os_, os_) - 1.0
+    disc = b * b - a * c
+    hit = disc >= 0
+    t = np.where(hit, (-b - np.sqrt(np.maximum(disc, 0.0))) / a, np.inf)
+    g = (o + np.where(np.isfinite(t), t, 0.0)[:, None] * d) / abc**2
+    n = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), _EPS)
+    return _outside_only(t, hit, n, c <= 0)
+
+
+def _ray_capsule(o, d, r, length):
+    # The union of a finite cylinder and two end spheres; the union's entry is the earliest.
+    cands = [_ray_cylinder(o, d, r, length)]
+    for z in (-0.5 * length, 0.5 * length):
+        cands.append(_ray_sphere(o - [0.0, 0.0, z], d, r))
+    ts = np.stack([c[0] for c in cands])
+    k = np.argmin(ts, axis=0)
+    ns = np.stack([c[1] for c in cands])
+    return ts[k, np.arange(len(o))], ns[k, np.arange(len(o))]
+
+
+def _less(strict: bool):
+    return np.less if strict else np.less_equal
+
+
+# ------------------------------------------------------------------ the kinds
+
+
+@_register
+@dataclass(frozen=True)
+class Box(Geometry):
+    """Edges x, y, z along S's axes, centred on S's origin."""
+
+    kind: ClassVar[str] = "box"
+    x: float
+    y: float
+    z: float
+
+    @property
+    def volume(self) -> float:
+        return self.x * self.y * self.z
+
+    @property
+    def surface_area(self) -> float:
+        x, y, z = self.size
+        return 2.0 * (x * y + y * z + x * z)
+
+    @property
+    def bounding_radius(self) -> float:
+        return 0.5 * math.sqrt(self.x ** 2 + self.y ** 2 + self.z ** 2)
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        return 0.5 * np.array(self.size)
+
+    @property
+    def feature_radius(self) -> float:
+        return min(self.size)
+
+    def inertia(self, mass: float) -> tuple[float, ...]:
+        x, y, z = self.size
+        d = (y * y + z * z, x * x + z * z, x * x + y * y)
+        return tuple(mass * v / 12.0 for v in d) + (0.0, 0.0, 0.0)
+
+    def support(self, u_S) -> float:
+        return 0.5 * float(np.abs(u_S) @ np.asarray(self.size))
+
+    def contains(self, p_S, shrink=0.0, strict=False):
+        return np.all(_less(strict)(np.abs(p_S), 0.5 * np.array(self.size) - shrink), axis=1)
+
+    def sample_surface(self, n, rng):
+        # Uniform by area: a face drawn by its area, then a uniform point on it.
+        s = self.size
+        h = 0.5 * np.array(s)
+        areas = np.array([s[1] * s[2], s[0] * s[2], s[0] * s[1]])
+        axis = rng.choice(3, size=n, p=areas / areas.sum())
+        sign = rng.choice([-1.0, 1.0], size=n)
+        p = rng.uniform(-h, h, size=(n, 3))
+        p[np.arange(n), axis] = sign * h[axis]
+        normal = np.zeros((n, 3))
+        normal[np.arange(n), axis] = sign
+        return p, normal
+
+    def ray_cast(self, o_S, d_S):
+        return _ray_box(o_S, d_S, 0.5 * np.asarray(self.size))
+
+    def drake_shape(self):
+        return _drake().Box(*self.size)
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        return _draw(rng, lo, hi, 3)
+
+    def corner_points(self) -> np.ndarray:
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij")).reshape(3, -1).T
+        return 0.5 * signs * np.array(self.size)
+
+
+@_register
+@dataclass(frozen=True)
+class Cylinder(Geometry):
+    """Axis along S's z, centred on S's origin; both ends capped."""
+
+    kind: ClassVar[str] = "cylinder"
+    rim_points: ClassVar[int] = 8  # point-contact support points per rim
+    radius: float
+    length: float
+
+    @property
+    def volume(self) -> float:
+        return math.pi * self.radius ** 2 * self.length
+
+    @property
+    def surface_area(self) -> float:
+        return 2.0 * np.pi * self.radius * (self.radius + self.length)
+
+    @property
+    def bounding_radius(self) -> float:
+        return math.hypot(self.radius, 0.5 * self.length)
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        return np.array([self.radius, self.radius, 0.5 * self.length])
+
+    @property
+    def feature_radius(self) -> float:
+        return self.radius
+
+    def inertia(self, mass: float) -> tuple[float, ...]:
+        r, h = self.size
+        ixx = mass * (3 * r * r + h * h) / 12.0
+        return (ixx, ixx, 0.5 * mass * r * r, 0.0, 0.0, 0.0)
+
+    def support(self, u_S) -> float:
+        uz = u_S[2]
+        return self.radius * math.sqrt(max(0.0, 1.0 - uz ** 2)) + 0.5 * self.length * abs(uz)
+
+    def contains(self, p_S, shrink=0.0, strict=False):
+        lt = _less(strict)
+        radial = np.linalg.norm(p_S[:, :2], axis=1)
+        return lt(radial, self.radius - shrink) & lt(np.abs(p_S[:, 2]),
+                                                     0.5 * self.length - shrink)
+
+    def sample_surface(self, n, rng):
+        r, length = self.size
+        theta = rng.uniform(0.0, 2.0 * np.pi, n)
+        side = np.stack([np.cos(theta), np.sin(theta), np.zeros(n)], axis=1)
+        on_side = rng.uniform(size=n) < length / (length + r)  # side area / total area
+        rho = r * np.sqrt(rng.uniform(size=n))
+        cap = rng.choice([-1.0, 1.0], size=n)
+        p = np.where(on_side[:, None],
+                     r * side + np.outer(rng.uniform(-0.5, 0.5, n) * length, [0, 0, 1]),
+                     rho[:, None] * side + np.outer(0.5 * length * cap, [0, 0, 1]))
+        normal = np.where(on_side[:, None], side, np.outer(cap, [0, 0, 1]))
+        return p, normal
+
+    def ray_cast(self, o_S, d_S):
+        return _ray_cylinder(o_S, d_S, self.radius, self.length)
+
+    def drake_shape(self):
+        return _drake().Cylinder(self.radius, self.length)
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        d, length = _draw(rng, lo, hi, 2)
+        return (0.5 * d, length)
+
+    def corner_points(self) -> np.ndarray:
+        """The two rims, ``rim_points`` evenly spaced points each."""
+        angles = np.linspace(0.0, 2 * np.pi, self.rim_points, endpoint=False)
+        ring = np.column_stack([np.cos(angles), np.sin(angles)]) * self.radius
+        half = 0.5 * self.length
+        return np.vstack([np.column_stack([ring, np.full(self.rim_points, z)])
+                          for z in (-half, half)])
+
+
+@_register
+@dataclass(frozen=True)
+class Sphere(Geometry):
+    """Centred on S's origin."""
+
+    kind: ClassVar[str] = "sphere"
+    radius: float
+
+    @property
+    def volume(self) -> float:
+        return 4.0 / 3.0 * math.pi * self.radius ** 3
+
+    @property
+    def surface_area(self) -> float:
+        return 4.0 * np.pi * self.radius ** 2
+
+    @property
+    def bounding_radius(self) -> float:
+        return self.radius
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        return np.full(3, self.radius)
+
+    @property
+    def feature_radius(self) -> float:
+        return self.radius
+
+    def inertia(self, mass: float) -> tuple[float, ...]:
+        i = 0.4 * mass * self.radius ** 2
+        return (i, i, i, 0.0, 0.0, 0.0)
+
+    def support(self, u_S) -> float:
+        return self.radius
+
+    def contains(self, p_S, shrink=0.0, strict=False):
+        return _less(strict)(np.linalg.norm(p_S, axis=1), self.radius - shrink)
+
+    def sample_surface(self, n, rng):
+        u = _unit(rng.normal(size=(n, 3)))
+        return self.radius * u, u
+
+    def ray_cast(self, o_S, d_S):
+        return _ray_sphere(o_S, d_S, self.radius)
+
+    def drake_shape(self):
+        return _drake().Sphere(self.radius)
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        return (0.5 * _draw(rng, lo, hi, 1)[0],)
+
+
+@_register
+@dataclass(frozen=True)
+class Capsule(Geometry):
+    """A cylinder of ``length`` along S's z with hemispherical ends (total length
+    length + 2 radius), centred on S's origin."""
+
+    kind: ClassVar[str] = "capsule"
+    radius: float
+    length: float
+
+    @property
+    def volume(self) -> float:
+        r = self.radius
+        return math.pi * r ** 2 * self.length + 4.0 / 3.0 * math.pi * r ** 3
+
+    @property
+    def surface_area(self) -> float:
+        r = self.radius
+        return 2.0 * np.pi * r * self.length + 4.0 * np.pi * r ** 2
+
+    @property
+    def bounding_radius(self) -> float:
+        return self.radius + 0.5 * self.length
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        return np.array([self.radius, self.radius, 0.5 * self.length + self.radius])
+
+    @property
+    def feature_radius(self) -> float:
+        return self.radius
+
+    def inertia(self, mass: float) -> tuple[float, ...]:
+        # Cylinder plus two hemispheres, masses split by volume.
+        r, h = self.size
+        v_cyl, v_sph = math.pi * r * r * h, 4.0 / 3.0 * math.pi * r**3
+        m_cyl, m_sph = mass * v_cyl / (v_cyl + v_sph), mass * v_sph / (v_cyl + v_sph)
+        izz = 0.5 * m_cyl * r * r + 0.4 * m_sph * r * r
+        # Hemisphere centroids sit 3r/8 from the flat face; parallel-axis to the middle.
+        ixx = (m_cyl * (3 * r * r + h * h) / 12.0
+               + m_sph * (0.4 * r * r + h * h / 4 + 3 * h * r / 8))
+        return (ixx, ixx, izz, 0.0, 0.0, 0.0)
+
+    def support(self, u_S) -> float:
+        return self.radius + 0.5 * self.length * abs(u_S[2])
+
+    def contains(self, p_S, shrink=0.0, strict=False):
+        half = 0.5 * self.length
+        zc = np.clip(p_S[:, 2], -half, half)
+        return _less(strict)(np.linalg.norm(p_S - np.outer(zc, [0, 0, 1]), axis=1),
+                             self.radius - shrink)
+
+    def sample_surface(self, n, rng):
+        # Uniform by area: the side's share is L / (L + 2r); a uniform sphere point on an
+        # end lands on the hemisphere its z sign picks.
+        r, length = self.size
+        theta = rng.uniform(0.0, 2.0 * np.pi, n)
+        side = np.stack([np.cos(theta), np.sin(theta), np.zeros(n)], axis=1)
+        on_side = rng.uniform(size=n) < length / (length + 2.0 * r)
+        u = _unit(rng.normal(size=(n, 3)))
+        end = np.where(u[:, 2] >= 0, 0.5 * length, -0.5 * length)
+        p = np.where(on_side[:, None], r * side + np.outer(rng.uniform(-0.5, 0.5, n) * length,
+                                                           [0, 0, 1]),
+                     r * u + np.outer(end, [0, 0, 1]))
+        normal = np.where(on_side[:, None], side, u)
+        return p, normal
+
+    def ray_cast(self, o_S, d_S):
+        return _ray_capsule(o_S, d_S, self.radius, self.length)
+
+    def drake_shape(self):
+        return _drake().Capsule(self.radius, self.length)
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        # Diameter and length drawn as a cylinder's; the straight part keeps at least lo / 2.
+        d, length = _draw(rng, lo, hi, 2)
+        return (0.5 * d, max(length - d, lo / 2))
+
+
+@_register
+@dataclass(frozen=True)
+class Ellipsoid(Geometry):
+    """Semi-axes a, b, c along S's x, y, z, centred on S's origin."""
+
+    kind: ClassVar[str] = "ellipsoid"
+    a: float
+    b: float
+    c: float
+
+    @property
+    def volume(self) -> float:
+        return 4.0 / 3.0 * math.pi * self.a * self.b * self.c
+
+    @property
+    def surface_area(self) -> float:
+        """m^2, by Knud Thomsen's approximation (within 1.1%)."""
+        a, b, c, p = self.a, self.b, self.c, 1.6075
+        return 4.0 * np.pi * (((a * b) ** p + (a * c) ** p + (b * c) ** p) / 3.0) ** (1.0 / p)
+
+    @property
+    def bounding_radius(self) -> float:
+        return max(self.size)
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        return np.array(self.size)
+
+    @property
+    def feature_radius(self) -> float:
+        return min(self.size)
+
+    def inertia(self, mass: float) -> tuple[float, ...]:
+        a, b, c = self.size
+        return (mass * (b * b + c * c) / 5, mass * (a * a + c * c) / 5, mass * (a * a + b * b) / 5,
+                0.0, 0.0, 0.0)
+
+    def support(self, u_S) -> float:
+        return float(np.linalg.norm(np.asarray(self.size) * u_S))
+
+    def contains(self, p_S, shrink=0.0, strict=False):
+        axes = np.maximum(np.array(self.size) - shrink, 1e-9)
+        return _less(strict)(np.sum((p_S / axes) ** 2, axis=1), 1.0)
+
+    def sample_surface(self, n, rng):
+        """A uniform sphere sample mapped through the axes (denser near the short axes)."""
+        axes = np.array(self.size)
+        p = _unit(rng.normal(size=(n, 3))) * axes
+        return p, _unit(p / axes**2)
+
+    def ray_cast(self, o_S, d_S):
+        return _ray_ellipsoid(o_S, d_S, self.size)
+
+    def drake_shape(self):
+        return _drake().Ellipsoid(*self.size)
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        return tuple(0.5 * d for d in _draw(rng, lo, hi, 3))
+
+
+# ------------------------------------------------------------------ posed shapes
+
+
+@dataclass(frozen=True)
+class Shape:
+    """One collision primitive, posed in the object frame O.
+
+    kind: a key of KINDS. size: that kind's dimensions (``KINDS[kind].dims()``), m.
+    Cylinder and capsule axes are S's z.
+    p_OS: m, position of the shape frame S in O. rpy_OS: rad, roll-pitch-yaw of S in O.
+    """
+
+    kind: ShapeKind
+    size: tuple[float, ...]
+    p_OS: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy_OS: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ScenarioError(f"shape kind {self.kind!r}; expected one of {', '.join(KINDS)}")
+        dims = KINDS[self.kind].dims()
+        if len(self.size) != len(dims):
+            raise ScenarioError(
+                f"{self.kind} size {self.size}; expected {len(dims)} values ({', '.join(dims)})"
+            )
+        if not all(math.isfinite(s) and s > 0 for s in self.size):
+            raise ScenarioError(f"{self.kind} size {self.size}; expected dimensions > 0 (metres)")
+
+    @cached_property
+    def geometry(self) -> Geometry:
+        """This kind's Geometry with these dimensions (in S)."""
+        return KINDS[self.kind](*self.size)
+
+    # Forwarded to the geometry; see Geometry for each one's contract.
+    @property
+    def volume(self) -> float:
+        """m^3."""
+        return self.geometry.volume
+
+    @property
+    def surface_area(self) -> float:
+        """m^2."""
+        return self.geometry.surface_area
+
+    @property
+    def bounding_radius(self) -> float:
+        """m, radius of a sphere about S's origin that contains the shape."""
+        return self.geometry.bounding_radius
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        """(3,) m, half-sizes of the shape's bounding box in S."""
+        return self.geometry.half_extents
+
+    def inertia(self, mass: float) -> tuple[float, ...]:
+        """(Ixx, Iyy, Izz, 0, 0, 0) kg m^2 of a uniform solid about its centre, in S."""
+        return self.geometry.inertia(mass)
+
+    def support(self, u_S: np.ndarray) -> float:
+        """m, the largest p . u over the shape (u_S (3,) unit, in S)."""
+        return self.geometry.support(u_S)
+
+    def contains(self, p_S: np.ndarray, shrink: float = 0.0, strict: bool = False) -> np.ndarray:
+        """(N,) bool: points p_S (N, 3) inside the shape shrunk by ``shrink`` m."""
+        return self.geometry.contains(p_S, shrink, strict)
+
+    def sample_surface(self, n: int, rng: np.random.Generator):
+        """(p_S, n_S): ``n`` surface points (n, 3) and outward unit normals, in S."""
+        return self.geometry.sample_surface(n, rng)
+
+    def ray_cast(self, o_S: np.ndarray, d_S: np.ndarray):
+        """(R,) entry distance (inf for a miss) and (R, 3) outward normals; rays in S."""
+        return self.geometry.ray_cast(o_S, d_S)
+
+    def drake_shape(self):
+        """The pydrake.geometry Shape."""
+        return self.geometry.drake_shape()
+
+    def hydro_resolution(self, chord_tolerance: float) -> float:
+        """m, the compliant hydroelastic mesh's resolution hint."""
+        return self.geometry.hydro_resolution(chord_tolerance)
+
+    def corner_points(self) -> np.ndarray:
+        """(K, 3) point-contact support points in S ((0, 3) for round kinds)."""
+        return self.geometry.corner_points()
+
+
+def solid_inertia(shape: Shape, mass: float) -> tuple[float, ...]:
+    """Principal inertia (Ixx, Iyy, Izz, 0, 0, 0) of a uniform solid about its centre, in S."""
+    return shape.inertia(mass)
