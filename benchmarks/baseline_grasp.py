@@ -20,6 +20,7 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from binpick.grasping import cost as C
+from binpick.grasping.cost import CostReason
 from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.spec.grasp import GraspConfig
 
@@ -78,26 +79,26 @@ class SceneGraphScorer:
         vertical = cfg.alpha * R[2, 1]
         antipodal = -float(np.sum((self.normals[inside] @ R[:, 0]) ** 2))
         if n == 0:
-            return np.inf, antipodal, vertical, C.NO_POINTS, X.GetAsMatrix4()
+            return np.inf, antipodal, vertical, CostReason.NO_POINTS_BETWEEN, X.GetAsMatrix4()
         x = p_G[inside, 0]
         shift = 0.5 * (x.min() + x.max())
         X = RigidTransform(X.rotation(), X.translation() + shift * R[:, 0])
         X_pre = X.multiply(RigidTransform([0.0, -cfg.pregrasp_distance, 0.0]))
         if n < cfg.min_points:
-            reason = C.NO_POINTS
+            reason = CostReason.NO_POINTS_BETWEEN
         elif x.max() - x.min() > gr.pad_width(cfg.opening):
-            reason = C.TOO_WIDE
+            reason = CostReason.TOO_WIDE
         elif self._query(X).HasCollisions():
-            reason = C.ENV_COLLISION
+            reason = CostReason.ENV_COLLISION
         elif self._query(X_pre).HasCollisions():
-            reason = C.PREGRASP_ENV_COLLISION
+            reason = CostReason.PREGRASP_ENV_COLLISION
         elif self._cloud_collides(self._query(X)):
-            reason = C.CLOUD_COLLISION
+            reason = CostReason.CLOUD_COLLISION
         elif self._cloud_collides(self._query(X_pre)):
-            reason = C.PREGRASP_CLOUD_COLLISION
+            reason = CostReason.PREGRASP_CLOUD_COLLISION
         else:
-            reason = C.OK
-        total = antipodal + vertical if reason == C.OK else np.inf
+            reason = CostReason.OK
+        total = antipodal + vertical if reason == CostReason.OK else np.inf
         return total, antipodal, vertical, reason, X.GetAsMatrix4()
 
     def score_all(self, X_WG: np.ndarray):

@@ -36,7 +36,7 @@ os.environ.setdefault("BINPICK_DRAKE_MODELS", str(HERE.parents[1] / "shared" / "
 from baseline_grasp import SceneGraphScorer  # noqa: E402
 from binpick.experiments.stats import wilson_interval as wilson  # noqa: E402
 from binpick.grasping import samplers as S  # noqa: E402
-from binpick.grasping.cost import REASONS, GraspScene  # noqa: E402
+from binpick.grasping.cost import CostReason, GraspScene  # noqa: E402
 from binpick.grasping.scoring import plan_grasp, score_candidates  # noqa: E402
 from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud  # noqa: E402
 from binpick.models.bins import station_bins  # noqa: E402
@@ -120,7 +120,7 @@ def run(quick: bool, seed: int) -> dict:
     acc = {name: {"candidates": 0, "finite": 0, "batch_s": 0.0, "sample_s": 0.0,
                   "baseline_candidates": 0, "baseline_s": 0.0, "agree_finite": True,
                   "agree_reason": True, "max_abs_cost_difference": 0.0,
-                  "reasons": np.zeros(len(REASONS), int)} for name in S.SAMPLER_FUNCTIONS}
+                  "reasons": dict.fromkeys(CostReason, 0)} for name in S.SAMPLER_FUNCTIONS}
     baseline_build = []
     plan_s, plan_runs = [], []
     for pile in range(piles):
@@ -152,7 +152,8 @@ def run(quick: bool, seed: int) -> dict:
             a["candidates"] += len(X)
             a["finite"] += int(costs.finite.sum())
             a["baseline_candidates"] += len(sub)
-            a["reasons"] += np.bincount(costs.reason, minlength=len(REASONS))
+            for reason, n in costs.reason_counts().items():
+                a["reasons"][reason] += n
         # One whole default plan (sample + score + rank), the planner's per-pick cost.
         default = GraspConfig()
         for _ in range(repeats):
@@ -167,7 +168,7 @@ def run(quick: bool, seed: int) -> dict:
         base_rate = a["baseline_candidates"] / a["baseline_s"]
         rows.append({
             "sampler": name, **{key: v for key, v in a.items() if key != "reasons"},
-            "reasons": {REASONS[i]: int(r) for i, r in enumerate(a["reasons"])},
+            "reasons": {r.value: n for r, n in a["reasons"].items()},
             "batch_per_s": batch_rate, "baseline_per_s": base_rate,
             "speedup": batch_rate / base_rate, "finite_fraction": k / n,
             "finite_wilson95": list(wilson(k, n)),

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from _grasp_helpers import CFG, HI, LO, Y_MID, box_grid_cloud, merge, pose, top_down
-from binpick.grasping import cost as C
 from binpick.grasping.boxes import OrientedBox
-from binpick.grasping.cost import GraspScene
+from binpick.grasping.cost import CostReason, GraspScene
 from binpick.grasping.scoring import score_candidates
 from binpick.models.bins import station_bins
 from binpick.models.gripper import WSG_50
@@ -35,7 +34,7 @@ def test_faces_normal_to_closing_axis_give_strongly_negative_antipodal_term():
     inside = between_count_by_hand(cloud, X)
     # Only the two x faces reach the region, and each of their normals is +-x_G: n_Gx^2 = 1.
     assert np.all(np.abs(cloud.normals[inside, 0]) == 1.0)
-    assert c.reason[0] == C.OK
+    assert c.reason[0] is CostReason.OK
     assert c.n_between[0] == inside.sum() > 20
     assert c.antipodal[0] == pytest.approx(-inside.sum())
     assert c.total[0] == pytest.approx(c.antipodal[0] + c.vertical[0])
@@ -84,7 +83,7 @@ def test_centering_moves_an_off_centre_object_to_the_middle():
 def test_nothing_between_the_fingers_is_infinite():
     cloud = box_grid_cloud((0.06, 0.06, 0.06))
     c = score(top_down((0.0, 0.0, 0.3)), cloud)  # hand 30 cm above the box
-    assert np.isinf(c.total[0]) and c.reason[0] == C.NO_POINTS
+    assert np.isinf(c.total[0]) and c.reason[0] is CostReason.NO_POINTS_BETWEEN
 
 
 def test_object_wider_than_the_opening_is_infinite():
@@ -92,15 +91,15 @@ def test_object_wider_than_the_opening_is_infinite():
     # Wider than the tip gap but inside the finger boxes' inner faces: "too wide".
     wide = box_grid_cloud((pad_width + 0.003, 0.04, 0.06))
     c = score(top_down((0, 0, 0)), wide)
-    assert np.isinf(c.total[0]) and c.reason[0] == C.TOO_WIDE
+    assert np.isinf(c.total[0]) and c.reason[0] is CostReason.TOO_WIDE
     # Wider than the fingers' spread: its x faces lie inside the finger boxes, and the
     # region between the pads sees only the (empty) inside of the object.
     wider = box_grid_cloud((0.13, 0.04, 0.06))
     c = score(top_down((0, 0, 0)), wider)
-    assert np.isinf(c.total[0]) and c.reason[0] == C.NO_POINTS
+    assert np.isinf(c.total[0]) and c.reason[0] is CostReason.NO_POINTS_BETWEEN
     # Lower the hand so the top face is between the pads: its points span the whole gap.
     c = score(top_down((0, 0, 0.03)), wider)
-    assert np.isinf(c.total[0]) and c.reason[0] == C.TOO_WIDE
+    assert np.isinf(c.total[0]) and c.reason[0] is CostReason.TOO_WIDE
     # Just under the tip gap still fits.
     fits = box_grid_cloud((pad_width - 0.004, 0.04, 0.06))
     assert np.isfinite(score(top_down((0, 0, 0)), fits).total[0])
@@ -111,7 +110,7 @@ def test_finger_through_cloud_points_is_infinite():
     # A neighbour 5 mm beside the +x face: the 12 mm finger must pass through it.
     neighbour = box_grid_cloud((0.06, 0.06, 0.06), center=(0.095, 0.0, 0.0))
     c = score(top_down((0, 0, 0)), merge(target, neighbour))
-    assert np.isinf(c.total[0]) and c.reason[0] == C.CLOUD_COLLISION
+    assert np.isinf(c.total[0]) and c.reason[0] is CostReason.CLOUD_COLLISION
     # Closing along y instead, both fingers stay clear of the neighbour.
     ok = score(top_down((0, 0, 0), yaw=np.pi / 2), merge(target, neighbour))
     assert np.isfinite(ok.total[0])
@@ -127,7 +126,7 @@ def test_finger_through_a_bin_wall_is_infinite():
     cloud = box_grid_cloud((0.06, 0.06, 0.06), center=centre_W, yaw=yaw_B)
     lift = np.array([0.0, 0.0, 0.015])  # region centre 4.5 cm above the floor, fingertips clear
     into_wall = score(top_down(centre_W + lift, yaw=yaw_B), cloud, bins=[BIN])
-    assert np.isinf(into_wall.total[0]) and into_wall.reason[0] == C.ENV_COLLISION
+    assert np.isinf(into_wall.total[0]) and into_wall.reason[0] is CostReason.ENV_COLLISION
     along_wall = score(top_down(centre_W + lift, yaw=yaw_B + np.pi / 2), cloud, bins=[BIN])
     assert np.isfinite(along_wall.total[0])
     # Without the bin, the same hand is fine: the wall caused it.
@@ -139,7 +138,7 @@ def test_fingertips_below_the_floor_are_infinite():
     centre_W = X_WB[:3, 3] + np.array([0.0, 0.0, 0.01])
     cloud = box_grid_cloud((0.06, 0.06, 0.02), center=centre_W)
     c = score(top_down(centre_W), cloud, bins=[BIN])  # fingertips 1 cm below the floor top
-    assert c.reason[0] == C.ENV_COLLISION
+    assert c.reason[0] is CostReason.ENV_COLLISION
 
 
 def test_pregrasp_collisions_are_infinite():
@@ -149,11 +148,11 @@ def test_pregrasp_collisions_are_infinite():
     # A camera-body-sized box just above the grasp pose's body, in the back-off path.
     cam = OrientedBox.from_pose("camera", pose((0, 0, body_top_z + 0.03)), (0.1, 0.1, 0.04))
     c = score(X, cloud, obstacles=[cam])
-    assert c.reason[0] == C.PREGRASP_ENV_COLLISION
+    assert c.reason[0] is CostReason.PREGRASP_ENV_COLLISION
     # Points (an overhanging object) in the same place.
     shelf = box_grid_cloud((0.1, 0.1, 0.01), center=(0, 0, body_top_z + 0.03), bottom=True)
     c = score(X, merge(cloud, shelf))
-    assert c.reason[0] == C.PREGRASP_CLOUD_COLLISION
+    assert c.reason[0] is CostReason.PREGRASP_CLOUD_COLLISION
     # With no pre-grasp back-off the grasp pose alone is free.
     free = score(X, merge(cloud, shelf), config=dataclasses.replace(CFG, pregrasp_distance=0.0))
     assert np.isfinite(free.total[0])
@@ -168,14 +167,14 @@ def test_collision_margin_inflates_the_boxes():
     thin = dataclasses.replace(CFG, collision_margin=0.0)
     assert np.isfinite(score(top_down((0, 0, 0)), both, config=thin).total[0])
     fat = dataclasses.replace(CFG, collision_margin=0.004)
-    assert score(top_down((0, 0, 0)), both, config=fat).reason[0] == C.CLOUD_COLLISION
+    assert score(top_down((0, 0, 0)), both, config=fat).reason[0] is CostReason.CLOUD_COLLISION
 
 
 def test_min_points():
     cloud = box_grid_cloud((0.06, 0.06, 0.06))
     c = score(top_down((0, 0, 0)), cloud)
     many = dataclasses.replace(CFG, min_points=int(c.n_between[0]) + 1)
-    assert score(top_down((0, 0, 0)), cloud, config=many).reason[0] == C.NO_POINTS
+    assert score(top_down((0, 0, 0)), cloud, config=many).reason[0] is CostReason.NO_POINTS_BETWEEN
 
 
 def test_region_is_where_the_pads_are():

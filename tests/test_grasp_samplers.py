@@ -115,9 +115,9 @@ def test_curvature_frames_on_a_cylinder_close_across_the_axis():
 
 
 def test_samplers_on_an_empty_scene_return_nothing():
-    from binpick.perception.cloud import ProcessedCloud
+    from binpick.perception.cloud import CloudStatus, ProcessedCloud
 
-    empty = GraspScene.build(ProcessedCloud.empty_cloud("no_points"))
+    empty = GraspScene.build(ProcessedCloud.empty_cloud(CloudStatus.NO_DEPTH))
     for f in S.SAMPLER_FUNCTIONS.values():
         assert f(empty, CFG, np.random.default_rng(0)).shape == (0, 4, 4)
 

@@ -1,6 +1,7 @@
 """Batch scoring: agreement with the SceneGraph baseline, ranking, top-K, statuses, bad input."""
 
 import dataclasses
+import json
 import sys
 from pathlib import Path
 
@@ -9,10 +10,10 @@ import pytest
 
 from _grasp_helpers import CFG, box_grid_cloud, top_down
 from binpick.errors import ScenarioError
-from binpick.grasping import cost as C
 from binpick.grasping import samplers as S
-from binpick.grasping.cost import GraspScene
+from binpick.grasping.cost import CostReason, GraspScene
 from binpick.grasping.scoring import (
+    PlanStatus,
     plan_grasp,
     pose_distance,
     score_candidates,
@@ -22,7 +23,7 @@ from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud
 from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
 from binpick.models.gripper import WSG_50
-from binpick.perception.cloud import ProcessedCloud
+from binpick.perception.cloud import CloudStatus, ProcessedCloud
 from binpick.spec import BinSpec
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -70,7 +71,7 @@ def test_chunking_does_not_change_results(pile_cloud):
 
 def test_plan_grasp_ranks_and_deduplicates(pile_cloud):
     result = plan_grasp(pile_cloud, CFG, np.random.default_rng(2), bins=BINS)
-    assert result.status == "ok" and result.ok
+    assert result.status is PlanStatus.OK and result.ok
     assert set(result.counts) == {"antipodal", "raycast", "curvature"}
     assert all(n > 0 for n, _ in result.counts.values())
     total = result.candidates.total
@@ -117,16 +118,33 @@ def test_no_feasible_candidate_is_a_status_not_an_error():
     xyz = np.column_stack([U.ravel() + floor[0], V.ravel() + floor[1], np.full(U.size, 0.002)])
     normals = np.tile([0.0, 0.0, 1.0], (len(xyz), 1))
     result = plan_grasp(ProcessedCloud(xyz, normals), CFG, np.random.default_rng(0), bins=BINS)
-    assert result.status == "no_grasp" and not result.ok
+    assert result.status is PlanStatus.NO_GRASP and not result.ok
     assert result.best_X_WG is None and len(result.top) == 0
     assert len(result.candidates) > 0 and not np.any(result.candidates.finite)
+    # Files store the plain value.
+    assert json.dumps({"status": result.status}) == '{"status": "no_grasp"}'
+    counts = result.reason_counts()
+    assert list(counts) == sorted(counts) and "ok" not in counts
+    assert sum(counts.values()) == len(result.candidates)
 
 
 def test_empty_cloud_gives_a_status():
     result = plan_grasp(ProcessedCloud.empty_cloud("ok"), CFG, np.random.default_rng(0))
-    assert result.status == "empty_cloud"
-    result = plan_grasp(ProcessedCloud.empty_cloud("empty_crop"), CFG, np.random.default_rng(0))
-    assert result.status == "empty_crop" and result.best_X_WG is None
+    assert result.status is CloudStatus.EMPTY and result.status == "empty_cloud"
+    result = plan_grasp(ProcessedCloud.empty_cloud(CloudStatus.EMPTY_CROP), CFG,
+                        np.random.default_rng(0))
+    assert result.status is CloudStatus.EMPTY_CROP and result.best_X_WG is None
+    with pytest.raises(ScenarioError, match="no_depth"):
+        ProcessedCloud.empty_cloud("no_point")
+
+
+def test_candidates_on_an_empty_cloud_have_nothing_between_the_fingers():
+    scene = GraspScene.build(ProcessedCloud.empty_cloud(CloudStatus.EMPTY_CROP))
+    X = np.stack([top_down((0, 0, 0)), top_down((0.1, 0, 0))])
+    costs = score_candidates(X, scene, CFG)
+    assert np.all(np.isinf(costs.total))
+    assert list(costs.reason) == [CostReason.NO_POINTS_BETWEEN] * 2
+    np.testing.assert_array_equal(costs.vertical, CFG.alpha * X[:, 2, 1])
 
 
 def _cloud_with(normals):
@@ -209,8 +227,29 @@ def test_bad_candidates_and_arguments_raise():
 def test_empty_candidate_batch():
     scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06)))
     out = score_candidates(np.zeros((0, 4, 4)), scene, CFG)
-    assert len(out) == 0
-    assert C.REASONS[0] == "ok"
+    assert len(out) == 0 and len(out.reason) == 0
+    assert out.reason_counts() == dict.fromkeys(CostReason, 0)
+
+
+def test_each_candidate_reports_the_first_check_it_fails():
+    cloud = box_grid_cloud((0.06, 0.06, 0.06))
+    X = np.stack([top_down((0, 0, 0)), top_down((0, 0, 0.3)), top_down((0, 0, 0.3)),
+                  top_down((0, 0, 0), yaw=0.3)])
+    costs = score_candidates(X, GraspScene.build(cloud), CFG)
+    assert list(costs.reason) == [CostReason.OK, CostReason.NO_POINTS_BETWEEN,
+                                  CostReason.NO_POINTS_BETWEEN, CostReason.OK]
+    np.testing.assert_array_equal(costs.reason == CostReason.OK, costs.finite)
+    counts = costs.reason_counts()
+    assert list(counts) == list(CostReason)  # every reason, in check order
+    assert counts[CostReason.OK] == 2 and counts[CostReason.NO_POINTS_BETWEEN] == 2
+    assert sum(counts.values()) == len(X)
+    # A rejection keeps the poses and terms, and reports its reason.
+    bad = costs.rejected([0], CostReason.CONTACTS_NOT_ANTIPODAL)
+    assert bad.reason[0] is CostReason.CONTACTS_NOT_ANTIPODAL and np.isinf(bad.total[0])
+    assert bad.reason[3] is CostReason.OK and bad.total[3] == costs.total[3]
+    np.testing.assert_array_equal(bad.X_WG, costs.X_WG)
+    # Order and selection carry the reasons along.
+    np.testing.assert_array_equal(costs.take([3, 1]).reason, costs.reason[[3, 1]])
 
 
 def test_a_cloud_spanning_kilometres_is_rejected():
@@ -221,8 +260,7 @@ def test_a_cloud_spanning_kilometres_is_rejected():
 
 
 def test_contact_check_rejects_a_hand_closing_across_a_corner():
-    from binpick.grasping.cost import GraspScene
-    from binpick.grasping.scoring import contact_alignment
+    from binpick.grasping.scoring import _reject_misaligned_contacts, contact_alignment
 
     scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06), bottom=True))
     square = top_down((0.0, 0.0, 0.02))
@@ -230,3 +268,9 @@ def test_contact_check_rejects_a_hand_closing_across_a_corner():
     a_square, a_corner = contact_alignment(np.stack([square, corner]), scene, CFG)
     assert a_square == pytest.approx(1.0)
     assert a_corner < np.cos(CFG.contact_angle) < a_square
+    # In plan_grasp, the corner grasp is rejected with its own reason.
+    on = dataclasses.replace(CFG, contact_check=True)
+    costs = score_candidates(np.stack([square, corner]), scene, on)
+    assert list(costs.reason) == [CostReason.OK, CostReason.OK]
+    checked = _reject_misaligned_contacts(costs, scene, on, WSG_50)
+    assert list(checked.reason) == [CostReason.OK, CostReason.CONTACTS_NOT_ANTIPODAL]

@@ -35,7 +35,7 @@ def test_merge_preserves_point_count_and_cameras():
     merged = merge(clouds)
     assert len(merged) == 52
     np.testing.assert_array_equal(np.bincount(merged.camera), [10, 0, 37, 5])
-    assert merge([]).status == "no_points" and merge([]).empty
+    assert merge([]).status == "no_depth" and merge([]).empty
 
 
 @pytest.mark.parametrize("voxel", [0.005, 0.02])

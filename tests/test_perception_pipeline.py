@@ -6,9 +6,11 @@ import logging
 import numpy as np
 import pytest
 
+from binpick.errors import ScenarioError
 from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
 from binpick.models.objects import ObjectSpec, Shape, solid_inertia
+from binpick.perception.cloud import CloudStatus, ProcessedCloud
 from binpick.perception.noise import add_depth_noise
 from binpick.perception.pipeline import bin_crop_box, perceive, process_images
 from binpick.perception.render import build_rendered_scene, render_scene
@@ -130,7 +132,8 @@ def test_camera_that_sees_nothing_gives_an_empty_cloud_and_a_warning(caplog):
                         "blind", 0, (0.1, 3.0))
     with caplog.at_level(logging.WARNING, logger="binpick.perception.pipeline"):
         result = process_images([image], scenario.perception, bin_crop_box(scenario, 0))
-    assert result.cloud.empty and result.status == "no_points"
+    assert result.cloud.empty and result.status is CloudStatus.NO_DEPTH
+    assert result.merged.status is CloudStatus.NO_DEPTH
     assert result.cameras[0].nonfinite == 24 * 32
     assert "sees nothing" in caplog.text
 
@@ -141,8 +144,23 @@ def test_empty_crop_is_a_status_not_an_exception(rendered, caplog):
     far = (np.array([10.0, 10.0, 10.0]), np.array([11.0, 11.0, 11.0]))
     with caplog.at_level(logging.WARNING, logger="binpick.perception.pipeline"):
         result = process_images(images, state.scenario.perception, far)
-    assert result.cloud.empty and result.status == "empty_crop"
+    assert result.cloud.empty and result.status is CloudStatus.EMPTY_CROP
     assert "no points inside the crop box" in caplog.text
+
+
+def test_statuses_are_saved_as_their_values(tmp_path):
+    path = ProcessedCloud.empty_cloud(CloudStatus.NO_DEPTH).save(tmp_path / "blind.npz")
+    with np.load(path) as data:
+        assert str(data["status"]) == "no_depth" and data["status"].dtype.kind == "U"
+    assert ProcessedCloud.load(path).status is CloudStatus.NO_DEPTH
+    # Clouds saved before "no depth" had its own name still load.
+    np.savez(tmp_path / "old.npz", xyz=np.zeros((0, 3)), normals=np.zeros((0, 3)),
+             curvature=np.zeros(0), camera=np.zeros(0, int), status=np.array("no_points"))
+    assert ProcessedCloud.load(tmp_path / "old.npz").status is CloudStatus.NO_DEPTH
+    np.savez(tmp_path / "bad.npz", xyz=np.zeros((0, 3)), normals=np.zeros((0, 3)),
+             curvature=np.zeros(0), camera=np.zeros(0, int), status=np.array("gone"))
+    with pytest.raises(ScenarioError, match="bad.npz.*'gone'; expected one of ok, no_depth"):
+        ProcessedCloud.load(tmp_path / "bad.npz")
 
 
 def test_noise_grows_with_range_and_is_seeded():

@@ -7,7 +7,7 @@ import enum
 from pydrake.solvers import SolutionResult
 
 
-class SolveStatus(enum.Enum):
+class SolveStatus(enum.StrEnum):
     """What a contact optimisation found.
 
     FEASIBLE: a solution exists and is returned. INFEASIBLE: the solver proved

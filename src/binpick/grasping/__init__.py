@@ -1,8 +1,9 @@
-"""Grasp selection on an unsegmented point cloud: gripper geometry, cost, samplers, scoring.
+"""Grasp selection on an unsegmented point cloud: cost, samplers, scoring.
 
-Modules: ``gripper`` (WSG 50 dimensions, frame G), ``spec`` (GraspConfig),
-``boxes`` (oriented boxes and exact separating-axis tests), ``cost`` (the
-vectorised antipodal cost), ``samplers`` (antipodal, ray-cast, curvature),
-``scoring`` (batch scoring, ranking, top-K), ``synthetic`` (analytic clouds
-from object geometry), ``viewer`` (Meshcat drawing) and ``commands`` (CLI).
+Modules: ``boxes`` (oriented boxes and exact separating-axis tests), ``cells``
+(the cloud's spatial hash: voxel cells with centroid and radius), ``cost`` (the
+vectorised antipodal cost and its CostReason), ``samplers`` (antipodal,
+ray-cast, curvature), ``scoring`` (batch scoring, ranking, top-K, PlanStatus)
+and ``synthetic`` (analytic clouds from object geometry). The gripper's
+dimensions are ``models.gripper``, the configuration ``spec.grasp``.
 """

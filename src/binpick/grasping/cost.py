@@ -10,16 +10,17 @@ For each candidate (see ``evaluate``):
    tested at the shifted pose.
 3. Cost = antipodal + vertical, where antipodal = -sum over those points of
    (n_Gx)^2 and vertical = alpha * R_WG[2, 1] (negative when G's y points down).
-4. The cost is infinite (with a reason code) when fewer than ``min_points``
-   points are between the fingers, the object is wider than the gap between the
-   finger tips, a cloud point lies inside the body or a finger box, a gripper box
-   overlaps an environment box (bin floor and walls, camera bodies, ...), or the
-   pre-grasp pose (backed off along -y of G) has any of those collisions.
+4. The cost is infinite (with a ``CostReason``) when fewer than ``min_points``
+   points are between the fingers, the object is wider than the pad-to-pad width
+   (``WsgGeometry.pad_width``), a cloud point lies inside the body or a finger
+   box, a gripper box overlaps an environment box (bin floor and walls, camera
+   bodies, ...), or the pre-grasp pose (backed off along -y of G) has any of
+   those collisions.
 
 Speed comes from never pairing every candidate with every point. The cloud
-is grouped into voxel cells (centroid + radius). Per chunk of spatially
-sorted candidates, only cells near the chunk are considered, their centres are
-expressed in each G (float32), and a cell is kept for a candidate only if it
+is grouped into voxel cells (centroid + radius; ``cells.CellIndex``). Per chunk of
+spatially sorted candidates, only cells near the chunk are considered, their centroids
+are expressed in each G (float32), and a cell is kept for a candidate only if it
 may reach the thin region between the pads (phase 1) or a gripper box (phase
 3). The points of the kept cells are paired with the candidate and every exact
 test runs on those pairs in float64, so the verdicts equal a brute-force
@@ -31,6 +32,8 @@ its role with fixed-size arrays.)
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import logging
 from dataclasses import dataclass, fields
 from typing import Any
@@ -39,17 +42,32 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.grasping.boxes import BoxSet, OrientedBox, bin_boxes, rigid_set_overlap
+from binpick.grasping.cells import CellIndex
 from binpick.models.gripper import WSG_50, WsgGeometry
+from binpick.perception.cloud import CloudStatus
 from binpick.spec.grasp import GraspConfig
 
 log = logging.getLogger(__name__)
 
-# Reason codes for an infinite cost, in the order they are checked (the first failing
-# check is reported).
-(OK, NO_POINTS, TOO_WIDE, ENV_COLLISION, PREGRASP_ENV_COLLISION, CLOUD_COLLISION,
- PREGRASP_CLOUD_COLLISION, CONTACTS_NOT_ANTIPODAL) = range(8)
-REASONS = ("ok", "no_points", "too_wide", "env_collision", "pregrasp_env_collision",
-           "cloud_collision", "pregrasp_cloud_collision", "contacts_not_antipodal")
+
+class CostReason(enum.StrEnum):
+    """Why a candidate's cost is infinite (or OK). Members are in the order the checks
+    run; the first failing check is reported."""
+
+    OK = "ok"
+    NO_POINTS_BETWEEN = "no_points_between"  # fewer than min_points between the pads
+    TOO_WIDE = "too_wide"  # what is between the pads is wider than the pad-to-pad width
+    ENV_COLLISION = "env_collision"
+    PREGRASP_ENV_COLLISION = "pregrasp_env_collision"
+    CLOUD_COLLISION = "cloud_collision"
+    PREGRASP_CLOUD_COLLISION = "pregrasp_cloud_collision"
+    CONTACTS_NOT_ANTIPODAL = "contacts_not_antipodal"  # scoring's optional contact check
+
+
+# The vectorised checks write int8 codes, a reason's index in CostReason; only this
+# module sees them (CandidateCosts.reason decodes).
+_CODE = {reason: code for code, reason in enumerate(CostReason)}
+_REASON_OF_CODE = np.array(list(CostReason), dtype=object)
 
 
 @dataclass(frozen=True)
@@ -76,13 +94,14 @@ class GraspScene:
     """What candidates are scored against: a validated cloud and environment boxes, in W.
 
     xyz: (N, 3) float, m. normals: (N, 3) unit. env: the obstacle boxes (bins, cameras, ...).
-    status: "ok", or why there is nothing to grasp ("empty_cloud" or the cloud's own status).
+    status: OK, or why there is nothing to grasp: the cloud's own status, or EMPTY for an
+        empty cloud whose status says OK.
     """
 
     xyz: np.ndarray
     normals: np.ndarray
     env: BoxSet
-    status: str = "ok"
+    status: CloudStatus = CloudStatus.OK
 
     @classmethod
     def build(cls, cloud: Any, bins=(), obstacles=()) -> GraspScene:
@@ -109,51 +128,11 @@ class GraspScene:
         return cached
 
 
-@dataclass(frozen=True)
-class CellIndex:
-    """The cloud's points grouped by voxel cell, for the candidate pre-filter.
-
-    order: (N,) point indices sorted by cell; start, count: (C,) each cell's slice of
-    ``order``; centers_T: (3, C) float32 centroids; radius: m, the largest distance of
-    a point from its cell's centroid; radii: (C,) float32, that distance per cell;
-    xyz, normals: (N, 3) the points in ``order``.
-    """
-
-    order: np.ndarray
-    start: np.ndarray
-    count: np.ndarray
-    centers_T: np.ndarray
-    radius: float
-    radii: np.ndarray
-    xyz: np.ndarray
-    normals: np.ndarray
-
-    @classmethod
-    def build(cls, xyz: np.ndarray, normals: np.ndarray, size: float) -> CellIndex:
-        if len(xyz) == 0:
-            z = np.zeros(0, dtype=np.int64)
-            return cls(z, z, z, np.zeros((3, 0), np.float32), 0.0, np.zeros(0, np.float32),
-                       xyz, normals)
-        ijk = np.floor((xyz - xyz.min(axis=0)) / size).astype(np.int64)
-        dims = ijk.max(axis=0) + 1
-        if float(np.prod(dims.astype(float))) >= 2.0**62:
-            raise ScenarioError(f"the cloud spans {dims.tolist()} cells of {size} m; expected a "
-                                "cloud of one workspace (metres, not kilometres)")
-        key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
-        order = np.argsort(key, kind="stable")
-        _, start, count = np.unique(key[order], return_index=True, return_counts=True)
-        centers = np.add.reduceat(xyz[order], start, axis=0) / count[:, None]
-        cell_of = np.repeat(np.arange(len(start)), count)
-        dist = np.linalg.norm(xyz[order] - centers[cell_of], axis=1)
-        radii = np.maximum.reduceat(dist, start)
-        return cls(order, start, count, np.ascontiguousarray(centers.T, dtype=np.float32),
-                   float(radii.max()), radii.astype(np.float32), xyz[order], normals[order])
-
-
-def validate_cloud(cloud: Any) -> tuple[np.ndarray, np.ndarray, str]:
+def validate_cloud(cloud: Any) -> tuple[np.ndarray, np.ndarray, CloudStatus]:
     """(xyz, normals, status) of ``cloud``; ScenarioError on malformed input.
 
-    An empty cloud (or one whose status is not "ok") is not an error: its status says why.
+    An empty cloud (or one whose status is not OK) is not an error: its status says why
+    (EMPTY when an empty cloud's own status says OK).
     """
     if cloud is None:
         raise ScenarioError("cloud is None; expected a ProcessedCloud")
@@ -165,9 +144,9 @@ def validate_cloud(cloud: Any) -> tuple[np.ndarray, np.ndarray, str]:
     if xyz.ndim != 2 or xyz.shape[1] != 3 or normals.shape != xyz.shape:
         raise ScenarioError(f"cloud xyz shape {xyz.shape} and normals shape {normals.shape}; "
                             "expected equal (N, 3)")
-    status = str(getattr(cloud, "status", "ok"))
+    status = CloudStatus.of(getattr(cloud, "status", CloudStatus.OK))
     if len(xyz) == 0:
-        return xyz, normals, status if status != "ok" else "empty_cloud"
+        return xyz, normals, CloudStatus.EMPTY if status == CloudStatus.OK else status
     bad = np.flatnonzero(~np.all(np.isfinite(xyz), axis=1))
     if bad.size:
         raise ScenarioError(f"cloud has {bad.size} non-finite points (first at index {bad[0]}); "
@@ -208,7 +187,8 @@ class CandidateCosts:
     antipodal: -sum (n_Gx)^2 over the points between the fingers (after centering).
     vertical: alpha * R_WG[2, 1].
     n_between: points between the fingers. width: m, their x extent (0 if none).
-    shift: m, the centering shift along G's x. reason: code into REASONS (0 = ok).
+    shift: m, the centering shift along G's x.
+    _code: (M,) int8, ``reason`` as the checks write it (internal to this module).
     """
 
     X_WG: np.ndarray
@@ -218,7 +198,7 @@ class CandidateCosts:
     n_between: np.ndarray
     width: np.ndarray
     shift: np.ndarray
-    reason: np.ndarray
+    _code: np.ndarray
 
     def __len__(self) -> int:
         return len(self.total)
@@ -227,8 +207,24 @@ class CandidateCosts:
     def finite(self) -> np.ndarray:
         return np.isfinite(self.total)
 
+    @property
+    def reason(self) -> np.ndarray:
+        """(M,) object array of CostReason: why each cost is infinite, or OK."""
+        return _REASON_OF_CODE[self._code]
+
+    def reason_counts(self) -> dict[CostReason, int]:
+        """How many candidates have each reason, for every CostReason in check order."""
+        counts = np.bincount(self._code, minlength=len(CostReason))
+        return {reason: int(n) for reason, n in zip(CostReason, counts)}
+
     def take(self, index) -> CandidateCosts:
         return CandidateCosts(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+    def rejected(self, index, reason: CostReason) -> CandidateCosts:
+        """A copy with candidates ``index`` made infeasible (total inf) for ``reason``."""
+        total, code = self.total.copy(), self._code.copy()
+        total[index], code[index] = np.inf, _CODE[reason]
+        return dataclasses.replace(self, total=total, _code=code)
 
     @classmethod
     def concat(cls, parts: list[CandidateCosts]) -> CandidateCosts:
@@ -242,8 +238,13 @@ class CandidateCosts:
         z = np.zeros(0)
         return cls(np.zeros((0, 4, 4)), z, z, z, np.zeros(0, int), z, z, np.zeros(0, np.int8))
 
-    def reason_names(self) -> list[str]:
-        return [REASONS[r] for r in self.reason]
+    @classmethod
+    def nothing_between(cls, X_WG: np.ndarray, config: GraspConfig) -> CandidateCosts:
+        """Candidates X_WG (M, 4, 4) scored on an empty cloud: all NO_POINTS_BETWEEN."""
+        M = len(X_WG)
+        inf, zero = np.full(M, np.inf), np.zeros(M)
+        return cls(X_WG.copy(), inf, zero, config.alpha * X_WG[:, 2, 1], np.zeros(M, int),
+                   zero, zero, np.full(M, _CODE[CostReason.NO_POINTS_BETWEEN], np.int8))
 
 
 def _segment_minmax(values: np.ndarray, seg: np.ndarray, M: int):
@@ -258,49 +259,29 @@ def _segment_minmax(values: np.ndarray, seg: np.ndarray, M: int):
     return lo, hi
 
 
-def _pairs(cells: CellIndex, mask: np.ndarray, rows: np.ndarray, cols: np.ndarray):
-    """(candidate, sorted-point) index pairs for the cells selected in ``mask`` (R, S).
-
-    rows: (R,) the candidate index of each mask row; cols: (S,) the cell of each column.
-    Pairs come sorted by candidate; point indices index the cell-sorted ``cells.xyz``, so
-    gathers read contiguous runs.
-    """
-    r, col = np.nonzero(mask)
-    cell = cols[col]
-    n_per = cells.count[cell]
-    ci = np.repeat(rows[r], n_per)
-    pi = np.repeat(cells.start[cell] - np.cumsum(n_per) + n_per, n_per) + np.arange(len(ci))
-    return ci, pi
-
-
-def _cells_near(cells: CellIndex, p_W: np.ndarray, reach: float) -> np.ndarray:
-    """Indices of cells whose centre lies in the box around points p_W (K, 3) grown by reach."""
-    lo = (p_W.min(axis=0) - reach).astype(np.float32)[:, None]
-    hi = (p_W.max(axis=0) + reach).astype(np.float32)[:, None]
-    return np.flatnonzero(np.all((cells.centers_T >= lo) & (cells.centers_T <= hi), axis=0))
-
-
-def _cell_coords(R: np.ndarray, Rt_t: np.ndarray, centers_T: np.ndarray) -> np.ndarray:
-    """(M, 3, S) float32: x, y, z in G of each cell centre (3, S), for candidates R, R^T t.
+def _cells_G(R_WG: np.ndarray, p_GW: np.ndarray, p_WK: np.ndarray) -> np.ndarray:
+    """p_GK (M, 3, S) float32: x, y, z in each candidate's G of the cell centroids p_WK
+    (3, S), for candidates R_WG (M, 3, 3) and p_GW (M, 3) (W's origin in G).
 
     Broadcasts, not a BLAS product: a 3-wide product gains nothing from BLAS threads.
     """
-    Rt = R.transpose(0, 2, 1).astype(np.float32)
-    cx, cy, cz = centers_T
-    g = Rt[:, :, 0:1] * cx
-    g += Rt[:, :, 1:2] * cy
-    g += Rt[:, :, 2:3] * cz
-    g -= Rt_t.astype(np.float32)[:, :, None]
-    return g
+    R_GW = R_WG.transpose(0, 2, 1).astype(np.float32)
+    x, y, z = p_WK
+    p_GK = R_GW[:, :, 0:1] * x
+    p_GK += R_GW[:, :, 1:2] * y
+    p_GK += R_GW[:, :, 2:3] * z
+    p_GK += p_GW.astype(np.float32)[:, :, None]
+    return p_GK
 
 
-def _coords(A: np.ndarray, ci: np.ndarray, p: np.ndarray):
-    """x, y, z in G of points p (K, 3) for pairs with candidates ci; A (M, 12) = [R^T, R^T t]."""
-    Ak = np.repeat(A, np.bincount(ci, minlength=len(A)), axis=0)  # ci is sorted
-    x = p[:, 0] * Ak[:, 0] + p[:, 1] * Ak[:, 1] + p[:, 2] * Ak[:, 2] - Ak[:, 9]
-    y = p[:, 0] * Ak[:, 3] + p[:, 1] * Ak[:, 4] + p[:, 2] * Ak[:, 5] - Ak[:, 10]
-    z = p[:, 0] * Ak[:, 6] + p[:, 1] * Ak[:, 7] + p[:, 2] * Ak[:, 8] - Ak[:, 11]
-    return x, y, z, Ak
+def _points_G(X_GW: np.ndarray, ci: np.ndarray, p_W: np.ndarray):
+    """x, y, z in G of points p_W (K, 3) for pairs with candidates ci (sorted), and each
+    pair's X_GW row; X_GW (M, 12) = [R_GW row-major, p_GW]."""
+    X_GWk = np.repeat(X_GW, np.bincount(ci, minlength=len(X_GW)), axis=0)
+    x = p_W[:, 0] * X_GWk[:, 0] + p_W[:, 1] * X_GWk[:, 1] + p_W[:, 2] * X_GWk[:, 2] + X_GWk[:, 9]
+    y = p_W[:, 0] * X_GWk[:, 3] + p_W[:, 1] * X_GWk[:, 4] + p_W[:, 2] * X_GWk[:, 5] + X_GWk[:, 10]
+    z = p_W[:, 0] * X_GWk[:, 6] + p_W[:, 1] * X_GWk[:, 7] + p_W[:, 2] * X_GWk[:, 8] + X_GWk[:, 11]
+    return x, y, z, X_GWk
 
 
 def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
@@ -308,15 +289,15 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     """The cost of each candidate in ``X_WG`` (M, 4, 4), vectorised.
 
     ``scoring.score_candidates`` validates inputs and orders candidates; call that.
-    Checks run in REASONS order and later ones only for candidates still feasible. The
+    Checks run in CostReason order and later ones only for candidates still feasible. The
     cloud phases run in chunks of ``config.chunk_size`` candidates (memory about
     chunk_size x cells); the environment test runs on the whole batch at once.
     """
     X = np.asarray(X_WG, dtype=float)
     M = len(X)
-    R, t = np.ascontiguousarray(X[:, :3, :3]), np.ascontiguousarray(X[:, :3, 3])
-    Rt_t = np.einsum("mji,mj->mi", R, t)  # R^T t: G-frame offset of each candidate
-    A = np.concatenate([R.transpose(0, 2, 1).reshape(M, 9), Rt_t], axis=1)
+    R_WG, p_WG = np.ascontiguousarray(X[:, :3, :3]), np.ascontiguousarray(X[:, :3, 3])
+    p_GW = -np.einsum("mji,mj->mi", R_WG, p_WG)  # W's origin in G: -R_WG^T p_WG
+    X_GW = np.concatenate([R_WG.transpose(0, 2, 1).reshape(M, 9), p_GW], axis=1)
     geo = _Geometry(gripper, config)
     chunks = [slice(s, min(s + config.chunk_size, M)) for s in range(0, M, config.chunk_size)]
 
@@ -325,37 +306,39 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     shift, width, antipodal = np.zeros(M), np.zeros(M), np.zeros(M)
     for c in chunks:
         n_between[c], shift[c], width[c], antipodal[c] = _between(
-            R[c], t[c], Rt_t[c], A[c], scene.cells, geo)
-    vertical = config.alpha * R[:, 2, 1]
-    reason = np.zeros(M, dtype=np.int8)
-    reason[width > gripper.pad_width(config.opening)] = TOO_WIDE
-    reason[n_between < config.min_points] = NO_POINTS
+            R_WG[c], p_WG[c], p_GW[c], X_GW[c], scene.cells, geo)
+    vertical = config.alpha * R_WG[:, 2, 1]
+    code = np.zeros(M, dtype=np.int8)
+    code[width > gripper.pad_width(config.opening)] = _CODE[CostReason.TOO_WIDE]
+    code[n_between < config.min_points] = _CODE[CostReason.NO_POINTS_BETWEEN]
 
-    # 2. Environment boxes (bins, cameras) at the centred grasp and pre-grasp poses.
-    t_c = t + shift[:, None] * R[:, :, 0]
-    t_pre = t_c - geo.d_pre * R[:, :, 1]
-    live = np.flatnonzero(reason == OK)
+    # 2. Environment boxes (bins, cameras) at the centred grasp Gc and the pre-grasp pose.
+    p_WGc = p_WG + shift[:, None] * R_WG[:, :, 0]
+    p_WGpre = p_WGc - geo.d_pre * R_WG[:, :, 1]
+    live = np.flatnonzero(code == _CODE[CostReason.OK])
     if live.size and len(scene.env):
-        box_c = np.einsum("mij,bj->mbi", R[live], geo.centres)  # (L, 3, 3) relative to G
-        cA = np.concatenate([t_c[live, None] + box_c, t_pre[live, None] + box_c], axis=1)
-        hit = rigid_set_overlap(cA, R[live], np.concatenate([geo.half, geo.half]), scene.env)
-        reason[live[hit[:, 3:].any(axis=1)]] = PREGRASP_ENV_COLLISION
-        reason[live[hit[:, :3].any(axis=1)]] = ENV_COLLISION
+        p_GBox_W = np.einsum("mij,bj->mbi", R_WG[live], geo.centres)  # (L, 3, 3)
+        p_WBox = np.concatenate([p_WGc[live, None] + p_GBox_W, p_WGpre[live, None] + p_GBox_W],
+                                axis=1)
+        hit = rigid_set_overlap(p_WBox, R_WG[live], np.concatenate([geo.half, geo.half]),
+                                scene.env)
+        code[live[hit[:, 3:].any(axis=1)]] = _CODE[CostReason.PREGRASP_ENV_COLLISION]
+        code[live[hit[:, :3].any(axis=1)]] = _CODE[CostReason.ENV_COLLISION]
 
     # 3. Cloud points strictly inside the body or a finger box at the centred grasp and
     # pre-grasp poses.
-    live = np.flatnonzero(reason == OK)
+    live = np.flatnonzero(code == _CODE[CostReason.OK])
     for s in range(0, live.size, config.chunk_size):
         rows = live[s:s + config.chunk_size]
-        grasp, pre = _cloud_hits(R[rows], t[rows], Rt_t[rows], A[rows], shift[rows],
+        grasp, pre = _cloud_hits(R_WG[rows], p_WG[rows], p_GW[rows], X_GW[rows], shift[rows],
                                  scene.cells, geo)
-        reason[rows[pre]] = PREGRASP_CLOUD_COLLISION
-        reason[rows[grasp]] = CLOUD_COLLISION
+        code[rows[pre]] = _CODE[CostReason.PREGRASP_CLOUD_COLLISION]
+        code[rows[grasp]] = _CODE[CostReason.CLOUD_COLLISION]
 
-    total = np.where(reason == OK, antipodal + vertical, np.inf)
+    total = np.where(code == _CODE[CostReason.OK], antipodal + vertical, np.inf)
     X_c = X.copy()
-    X_c[:, :3, 3] = t_c
-    return CandidateCosts(X_c, total, antipodal, vertical, n_between, width, shift, reason)
+    X_c[:, :3, 3] = p_WGc
+    return CandidateCosts(X_c, total, antipodal, vertical, n_between, width, shift, code)
 
 
 class _Geometry:
@@ -367,65 +350,65 @@ class _Geometry:
         self.d_pre = config.pregrasp_distance
 
 
-def _between(R, t, Rt_t, A, cells: CellIndex, geo: _Geometry):
+def _between(R_WG, p_WG, p_GW, X_GW, cells: CellIndex, geo: _Geometry):
     """(n_between, shift, width, antipodal) for one chunk of candidates."""
-    M = len(R)
+    M = len(R_WG)
     lo, hi = geo.lo, geo.hi
     pad = cells.radii + np.float32(TOL.prefilter_pad)  # (C,) per-cell slack
     # Cell pre-filter: only cells near this chunk's regions, then cells that may touch a region.
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     reach = float(np.linalg.norm(half)) + cells.radius + TOL.prefilter_pad
-    sub = _cells_near(cells, t + np.einsum("mij,j->mi", R, mid), reach)
-    g = _cell_coords(R, Rt_t, cells.centers_T[:, sub])
+    sub = cells.near(p_WG + np.einsum("mij,j->mi", R_WG, mid), reach)
+    p_GK = _cells_G(R_WG, p_GW, cells.p_WK[:, sub])
     p = pad[sub]
     mid32, half32 = mid.astype(np.float32), half.astype(np.float32)
-    mask = np.abs(g[:, 0] - mid32[0]) <= half32[0] + p
-    mask &= np.abs(g[:, 1] - mid32[1]) <= half32[1] + p
-    mask &= np.abs(g[:, 2] - mid32[2]) <= half32[2] + p
-    ci, pi = _pairs(cells, mask, np.arange(M), sub)
-    x, y, z, Ak = _coords(A, ci, cells.xyz[pi])
+    mask = np.abs(p_GK[:, 0] - mid32[0]) <= half32[0] + p
+    mask &= np.abs(p_GK[:, 1] - mid32[1]) <= half32[1] + p
+    mask &= np.abs(p_GK[:, 2] - mid32[2]) <= half32[2] + p
+    ci, pi = cells.pairs(mask, np.arange(M), sub)
+    x, y, z, X_GWk = _points_G(X_GW, ci, cells.xyz[pi])
     inr = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
-    ci, pi, x, Ak = ci[inr], pi[inr], x[inr], Ak[inr]
+    ci, pi, x, X_GWk = ci[inr], pi[inr], x[inr], X_GWk[inr]
     n_between = np.bincount(ci, minlength=M)
     xmin, xmax = _segment_minmax(x, ci, M)
     seen = n_between > 0
     shift, width = np.zeros(M), np.zeros(M)
     shift[seen] = 0.5 * (xmin[seen] + xmax[seen])
     width[seen] = xmax[seen] - xmin[seen]
-    n = cells.normals[pi]
-    nx = n[:, 0] * Ak[:, 0] + n[:, 1] * Ak[:, 1] + n[:, 2] * Ak[:, 2]
-    antipodal = -np.bincount(ci, weights=nx * nx, minlength=M)
+    n_W = cells.normals[pi]
+    n_Gx = n_W[:, 0] * X_GWk[:, 0] + n_W[:, 1] * X_GWk[:, 1] + n_W[:, 2] * X_GWk[:, 2]
+    antipodal = -np.bincount(ci, weights=n_Gx * n_Gx, minlength=M)
     return n_between, shift, width, antipodal
 
 
-def _cloud_hits(R, t, Rt_t, A, shift, cells: CellIndex, geo: _Geometry):
+def _cloud_hits(R_WG, p_WG, p_GW, X_GW, shift, cells: CellIndex, geo: _Geometry):
     """(grasp, pre) bool arrays: a cloud point is strictly inside the body or a finger box
     at the centred grasp pose / the pre-grasp pose, for one chunk of candidates.
 
     The fingers are mirror images in x, so |x| is tested against the right finger.
     """
-    M = len(R)
+    M = len(R_WG)
     centres_G, half_G, d_pre = geo.centres, geo.half, geo.d_pre
     pad = cells.radii + np.float32(TOL.prefilter_pad)
     corners = np.concatenate([centres_G, centres_G - [0.0, d_pre, 0.0]])
     reach = (float(np.linalg.norm(corners, axis=1).max())
              + float(np.linalg.norm(half_G, axis=1).max())
              + float(geo.hi[0]) + cells.radius + TOL.prefilter_pad)
-    sub = _cells_near(cells, t, reach)
-    gl = _cell_coords(R, Rt_t, cells.centers_T[:, sub])
+    sub = cells.near(p_WG, reach)
+    p_GK = _cells_G(R_WG, p_GW, cells.p_WK[:, sub])
     p = pad[sub]
-    gl[:, 0] -= shift[:, None].astype(np.float32)
-    ax, az = np.abs(gl[:, 0]), np.abs(gl[:, 2])
+    p_GK[:, 0] -= shift[:, None].astype(np.float32)  # x in the centred frame Gc
+    ax, az = np.abs(p_GK[:, 0]), np.abs(p_GK[:, 2])
     hb, hf = half_G[0].astype(np.float32), half_G[2].astype(np.float32)
     xf, yf = np.float32(centres_G[2, 0]), np.float32(centres_G[2, 1])
     body = (ax <= hb[0] + p) & (az <= hb[2] + p)
     finger = (np.abs(ax - xf) <= hf[0] + p) & (az <= hf[2] + p)
-    yy = gl[:, 1]
+    yy = p_GK[:, 1]
     y_pre = yy + np.float32(d_pre)
     near = body & ((np.abs(yy) <= hb[1] + p) | (np.abs(y_pre) <= hb[1] + p))
     near |= finger & ((np.abs(yy - yf) <= hf[1] + p) | (np.abs(y_pre - yf) <= hf[1] + p))
-    ci, pi = _pairs(cells, near, np.arange(M), sub)
-    x, y, z, _ = _coords(A, ci, cells.xyz[pi])
+    ci, pi = cells.pairs(near, np.arange(M), sub)
+    x, y, z, _ = _points_G(X_GW, ci, cells.xyz[pi])
     ax, az = np.abs(x - shift[ci]), np.abs(z)
     hb, hf = half_G[0], half_G[2]
     xf, yf = centres_G[2, 0], centres_G[2, 1]

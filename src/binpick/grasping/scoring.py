@@ -2,15 +2,15 @@
 
 ``score_candidates`` scores M candidates against N points in chunks (memory
 about chunk_size x N floats). ``plan_grasp`` runs the configured samplers,
-scores everything, and returns a GraspResult whose status is "ok" when a
-finite-cost grasp exists, "no_grasp" when none does, or the cloud's own
-status (e.g. "empty_cloud") when there was nothing to sample from. Bad input
-raises ScenarioError instead.
+scores everything, and returns a GraspResult whose status is PlanStatus.OK when
+a finite-cost grasp exists, PlanStatus.NO_GRASP when none does, or the cloud's
+CloudStatus (e.g. EMPTY, "empty_cloud") when there was nothing to sample from.
+Bad input raises ScenarioError instead.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import enum
 import logging
 import time
 from dataclasses import dataclass, field
@@ -19,21 +19,27 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.grasping.cost import (
-    CONTACTS_NOT_ANTIPODAL,
     CandidateCosts,
+    CostReason,
     GraspScene,
     check_poses,
     evaluate,
 )
 from binpick.grasping.samplers import SAMPLER_FUNCTIONS
 from binpick.models.gripper import WSG_50, WsgGeometry
+from binpick.perception.cloud import CloudStatus
 from binpick.spec.grasp import GraspConfig
 
 log = logging.getLogger(__name__)
 
-STATUS_OK = "ok"
-STATUS_NO_GRASP = "no_grasp"
-STATUS_EMPTY = "empty_cloud"
+
+class PlanStatus(enum.StrEnum):
+    """What ``plan_grasp`` found when the cloud had points to sample from (otherwise a
+    GraspResult carries the cloud's CloudStatus)."""
+
+    OK = "ok"  # a finite-cost grasp
+    NO_GRASP = "no_grasp"  # candidates were scored, none is feasible
+
 # The contact check reads this quantile of |n_Gx| in each band: the cameras see a
 # box's top face far better than its sides, so most band points lie on the top edge.
 CONTACT_QUANTILE = 0.9
@@ -46,14 +52,10 @@ def score_candidates(X_WG, scene: GraspScene, config: GraspConfig,
     """The cost and terms of every candidate pose X_WG (M, 4, 4), in input order."""
     config.validate(max_separation=gripper.max_separation)
     X = check_poses(X_WG)
-    if len(X) == 0 or len(scene.xyz) == 0:
-        out = CandidateCosts.empty()
-        if len(X):  # nothing to grasp: every candidate is empty-handed
-            M = len(X)
-            inf, zero = np.full(M, np.inf), np.zeros(M)
-            out = CandidateCosts(X.copy(), inf, zero, config.alpha * X[:, 2, 1],
-                                 np.zeros(M, int), zero, zero, np.ones(M, np.int8))
-        return out
+    if len(X) == 0:
+        return CandidateCosts.empty()
+    if len(scene.xyz) == 0:  # nothing to grasp: every candidate is empty-handed
+        return CandidateCosts.nothing_between(X, config)
     # Chunks of nearby candidates touch few cells of the cloud: sort by where the hands
     # grasp (on a coarse grid), score in chunks, and restore the input order.
     lo, hi = gripper.region_G(config.opening)
@@ -114,15 +116,13 @@ def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
 def _reject_misaligned_contacts(costs: CandidateCosts, scene: GraspScene, config: GraspConfig,
                                 gripper: WsgGeometry) -> CandidateCosts:
     """Costs with every finite candidate that fails the contact check set to inf
-    (reason contacts_not_antipodal)."""
+    (CostReason.CONTACTS_NOT_ANTIPODAL)."""
     pool = np.flatnonzero(np.isfinite(costs.total))
     if len(pool) == 0:
         return costs
     bad = pool[contact_alignment(costs.X_WG[pool], scene, config, gripper)
                < np.cos(config.contact_angle)]
-    total, reason = costs.total.copy(), costs.reason.copy()
-    total[bad], reason[bad] = np.inf, CONTACTS_NOT_ANTIPODAL
-    return dataclasses.replace(costs, total=total, reason=reason)
+    return costs.rejected(bad, CostReason.CONTACTS_NOT_ANTIPODAL)
 
 
 def top_k_unique(costs: CandidateCosts, k: int, distance: float, rot_scale: float) -> np.ndarray:
@@ -146,8 +146,9 @@ def top_k_unique(costs: CandidateCosts, k: int, distance: float, rot_scale: floa
 class GraspResult:
     """The outcome of ``plan_grasp``.
 
-    status: "ok" (best is a finite-cost grasp), "no_grasp" (candidates were sampled
-        and scored but none is feasible) or the cloud's status (e.g. "empty_cloud").
+    status: PlanStatus.OK (best is a finite-cost grasp), PlanStatus.NO_GRASP
+        (candidates were sampled and scored but none is feasible) or the cloud's
+        CloudStatus (e.g. CloudStatus.EMPTY) when there was nothing to sample from.
     candidates: every scored candidate, ranked by cost (infinite last).
     sampler: (M,) name of the sampler that produced each ranked candidate.
     top: the top-K after near-duplicate removal (finite only), best first.
@@ -156,7 +157,7 @@ class GraspResult:
     timings: seconds for "sample" and "score".
     """
 
-    status: str
+    status: PlanStatus | CloudStatus
     candidates: CandidateCosts
     sampler: np.ndarray
     top: CandidateCosts
@@ -166,7 +167,7 @@ class GraspResult:
 
     @property
     def ok(self) -> bool:
-        return self.status == STATUS_OK
+        return self.status == PlanStatus.OK
 
     @property
     def best_X_WG(self) -> np.ndarray | None:
@@ -174,8 +175,9 @@ class GraspResult:
         return self.top.X_WG[0] if self.ok else None
 
     def reason_counts(self) -> dict[str, int]:
-        names, counts = np.unique(self.candidates.reason_names(), return_counts=True)
-        return dict(zip(names.tolist(), counts.tolist()))
+        """Candidates per CostReason value, for the reasons that occur, sorted by name."""
+        counts = self.candidates.reason_counts()
+        return {r.value: counts[r] for r in sorted(counts) if counts[r]}
 
 
 def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
@@ -190,7 +192,7 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     config.validate(max_separation=gripper.max_separation)
     scene = GraspScene.build(cloud, bins, obstacles)
     empty = CandidateCosts.empty()
-    if scene.status != "ok":
+    if scene.status != CloudStatus.OK:
         return GraspResult(scene.status, empty, np.zeros(0, str), empty, np.zeros(0, str))
     t0 = time.perf_counter()
     batches = [(name, SAMPLER_FUNCTIONS[name](scene, config, rng, gripper))
@@ -207,7 +209,7 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     order = np.argsort(costs.total, kind="stable")
     ranked, ranked_names = costs.take(order), names[order]
     top_idx = top_k_unique(ranked, config.top_k, config.dedup_distance, config.dedup_rot_scale)
-    status = STATUS_OK if len(top_idx) else STATUS_NO_GRASP
+    status = PlanStatus.OK if len(top_idx) else PlanStatus.NO_GRASP
     log.info("grasp: %d candidates (%s), %d finite, status %s, sample %.1f ms, score %.1f ms",
              len(X), counts, int(costs.finite.sum()), status, 1e3 * (t1 - t0), 1e3 * (t2 - t1))
     return GraspResult(status, ranked, ranked_names, ranked.take(top_idx),

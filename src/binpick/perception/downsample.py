@@ -7,17 +7,18 @@ from collections.abc import Sequence
 import numpy as np
 
 from binpick.errors import ScenarioError
-from binpick.perception.cloud import ProcessedCloud
+from binpick.perception.cloud import CloudStatus, ProcessedCloud
 
 
-def merge(clouds: Sequence[ProcessedCloud], status: str = "ok") -> ProcessedCloud:
+def merge(clouds: Sequence[ProcessedCloud],
+          status: CloudStatus = CloudStatus.OK) -> ProcessedCloud:
     """Concatenate clouds; every point keeps its normal, curvature and camera index.
 
     xyz and normals are transposed (3, N) arrays: each coordinate is contiguous,
-    which is what ``voxel_downsample`` reads.
+    which is what ``voxel_downsample`` reads. No clouds (no camera): NO_DEPTH.
     """
     if not clouds:
-        return ProcessedCloud.empty_cloud("no_points")
+        return ProcessedCloud.empty_cloud(CloudStatus.NO_DEPTH)
     return ProcessedCloud(
         np.concatenate([c.xyz.T for c in clouds], axis=1).T,
         np.concatenate([c.normals.T for c in clouds], axis=1).T,
@@ -94,15 +95,17 @@ def voxel_downsample(cloud: ProcessedCloud, voxel_size: float) -> ProcessedCloud
 
 
 def voxel_downsample_clouds(clouds: Sequence[ProcessedCloud], voxel_size: float,
-                            status: str = "ok") -> ProcessedCloud:
+                            status: CloudStatus = CloudStatus.OK) -> ProcessedCloud:
     """``voxel_downsample(merge(clouds, status), voxel_size)`` without making the merged cloud.
 
     Per-voxel sums are accumulated cloud by cloud with ``bincount`` (no sort, no
-    whole-cloud concatenation).
+    whole-cloud concatenation). When every cloud is empty the result keeps ``status``,
+    or is EMPTY if ``status`` says OK.
     """
     clouds = [c for c in clouds if not c.empty]
     if not clouds:
-        return ProcessedCloud.empty_cloud(status if status != "ok" else "no_points")
+        return ProcessedCloud.empty_cloud(CloudStatus.EMPTY if status == CloudStatus.OK
+                                          else status)
     ids, n_vox = _voxel_ids([c.xyz for c in clouds], voxel_size)
     counts = np.zeros(n_vox)
     sums = np.zeros((7, n_vox))  # xyz, normals, curvature

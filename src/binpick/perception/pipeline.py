@@ -26,7 +26,7 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.models.bins import station_bins
-from binpick.perception.cloud import ProcessedCloud
+from binpick.perception.cloud import CloudStatus, ProcessedCloud
 from binpick.perception.crop import crop_box_W, crop_mask_image
 from binpick.perception.depth import DepthImage, back_project, back_project_image, stride_mask
 from binpick.perception.downsample import merge, voxel_downsample_clouds
@@ -45,11 +45,6 @@ log = logging.getLogger(__name__)
 
 # The scenario seed's stream for sensor noise (scene generation uses 0 and 1).
 STAGES = ("noise", "back_project", "crop", "normals", "merge", "downsample")
-
-STATUS_OK = "ok"
-STATUS_NO_POINTS = "no_points"  # no camera returned any valid depth
-STATUS_EMPTY_CROP = "empty_crop"  # points exist, none inside the crop box
-STATUS_NO_NORMALS = "no_normals"  # cropped points exist, none with enough neighbours
 
 
 @dataclass
@@ -95,7 +90,7 @@ class PipelineResult:
     crop_box: tuple[np.ndarray, np.ndarray]
     timings_ms: dict[str, float] = field(default_factory=dict)
     render_ms: float = 0.0
-    merge_status: str = STATUS_OK
+    merge_status: CloudStatus = CloudStatus.OK
 
     @cached_property
     def merged(self) -> ProcessedCloud:
@@ -104,7 +99,7 @@ class PipelineResult:
         return merge([s.cloud for s in self.cameras], self.merge_status)
 
     @property
-    def status(self) -> str:
+    def status(self) -> CloudStatus:
         return self.cloud.status
 
     @property
@@ -193,14 +188,14 @@ def _rows(a: np.ndarray, keep: np.ndarray) -> np.ndarray:
     return np.compress(keep, a.T, axis=1).T
 
 
-def _status(stages: list[CameraStage]) -> str:
+def _status(stages: list[CameraStage]) -> CloudStatus:
     if not stages or all(s.n_raw == 0 for s in stages):
-        return STATUS_NO_POINTS
+        return CloudStatus.NO_DEPTH
     if all(len(s.cropped) == 0 for s in stages):
-        return STATUS_EMPTY_CROP
+        return CloudStatus.EMPTY_CROP
     if all(s.cloud.empty for s in stages):
-        return STATUS_NO_NORMALS
-    return STATUS_OK
+        return CloudStatus.NO_NORMALS
+    return CloudStatus.OK
 
 
 def bin_crop_box(scenario: Scenario, bin_index: int) -> tuple[np.ndarray, np.ndarray]:
