@@ -112,6 +112,11 @@ class ArmIk:
         return IkResult(IkStatus.NO_SOLUTION, np.full(len(self.arm.joints), np.nan), False,
                         solves, time.perf_counter() - t0)
 
+    def X_WG(self, q_arm: np.ndarray) -> RigidTransform:
+        """The gripper pose at arm q (7,) (fingers closed)."""
+        self.plant.SetPositions(self._plant_context, self.full_q(q_arm, 0.0))
+        return self.arm.X_WG(self._plant_context)
+
     def clearance_ok(self, q_arm: np.ndarray, q_open: float) -> bool:
         """True if no robot geometry is within ``min_distance`` of anything at q (7,)."""
         self.plant.SetPositions(self._plant_context, self.full_q(q_arm, q_open))

@@ -34,8 +34,10 @@ class ArmSpec:
         nominal tracking) stops the motion and sends the arm home.
     """
 
-    kp: tuple[float, ...] = (2000.0, 2000.0, 1500.0, 1500.0, 800.0, 400.0, 300.0)
-    kd: tuple[float, ...] = (200.0, 200.0, 120.0, 120.0, 50.0, 25.0, 15.0)
+    # About 30 rad/s and 0.9 damping on each joint's reflected rotor inertia
+    # (rotor_inertia x 160^2 in the SDF: 1.4-4.5 kg m^2), which dominates the links'.
+    kp: tuple[float, ...] = (1700.0, 4000.0, 2900.0, 1600.0, 1300.0, 1300.0, 1300.0)
+    kd: tuple[float, ...] = (100.0, 240.0, 170.0, 100.0, 75.0, 75.0, 75.0)
     speed_fraction: float = 0.6
     home: tuple[float, ...] = (-0.785, 0.1, 0.0, -1.7, 0.0, 1.35, 0.0)
     cartesian_speed: float = 0.25

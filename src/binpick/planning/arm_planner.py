@@ -1,0 +1,200 @@
+"""Keyframes and motions of the iiwa station: picks, places, pushes, the way home.
+
+A pick of grasp X_WG from the home pose is one Motion with the phases
+
+    transit   home -> pre-grasp (back along -y_G by the planner's pregrasp_distance)
+    approach  straight line to X_WG
+    close     the fingers close past contact (the grip force saturates at the limit)
+    lift      straight up by execution.lift_height, at least to the carry height
+    carry     joint-space transit to above a drop point of the other bin
+    release   the fingers open
+    home      transit back to the home pose
+
+Every joint-space transit is collision-checked (straight, else via home);
+IK failure or no path makes the pick fail with a reason, and the task planner
+moves on to the next-best grasp. A push is the same kind of Motion: closed
+hand beside the cluster, a slow sweep toward the bin centre, up, home.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from binpick.models.bins import BinGeometry
+from binpick.models.gripper import WSG_50
+from binpick.planning.ik import ArmIk
+from binpick.planning.motion import Motion, MotionBuilder, solve_line
+from binpick.planning.transit import TransitChecker
+from binpick.spec import Scenario
+
+# m, how far past fully closed the finger command goes, so the grip force
+# saturates at the actuator limit however thin the object.
+FINGER_OVERCLOSE = 0.02
+# s, the fingers' opening ramp before a release counts as done.
+RELEASE_SETTLE = 0.3
+
+
+class PlanFailure(enum.StrEnum):
+    """Why a motion could not be planned (the attempt's outcome when nothing else works)."""
+
+    IK = "no_ik"
+    NO_PATH = "no_path"
+
+
+@dataclass(frozen=True)
+class PlannedMotion:
+    """motion, or the failure; grasp_index: which candidate it was planned for."""
+
+    motion: Motion | None
+    failure: PlanFailure | None = None
+    detail: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.motion is not None
+
+
+def top_down(p_W: np.ndarray, yaw: float) -> RigidTransform:
+    """X_WG with y_G straight down and x_G (the closing axis) at ``yaw`` in the xy plane."""
+    return RigidTransform(RollPitchYaw(-math.pi / 2, 0.0, yaw), np.asarray(p_W, float))
+
+
+class ArmPlanner:
+    """Plans the station's motions. ``ik`` and ``transit`` work on two planning models
+    of the same station (see ``StationBuilder(..., robot_diagram=True)``)."""
+
+    def __init__(self, scenario: Scenario, ik: ArmIk, transit: TransitChecker,
+                 bins: tuple[BinGeometry, BinGeometry]):
+        self.scenario = scenario
+        self.ik, self.transit, self.bins = ik, transit, bins
+        self.arm_spec = scenario.station.arm
+        self.planner_spec = scenario.station.planner
+        self.execution = scenario.execution
+        self.home = np.array(self.arm_spec.home, float)
+        self.v_limit = self.arm_spec.speed_fraction * ik.arm.v_max
+        self.q_open = min(0.5 * scenario.grasp.opening, WSG_50.finger_travel)
+
+    def builder(self, t: float, q: np.ndarray, opening: float) -> MotionBuilder:
+        return MotionBuilder(t, q, opening, self.v_limit, self.arm_spec.cartesian_speed)
+
+    # ------------------------------------------------------------------ picks
+    def pick(self, t: float, q: np.ndarray, X_WG: RigidTransform, target: BinGeometry,
+             p_drop_W: np.ndarray, rng: np.random.Generator) -> PlannedMotion:
+        """The whole pick-and-place of grasp ``X_WG`` from q (7,), ending at home."""
+        grasp = self.ik.solve(X_WG, [q, self.home], self.q_open, rng)
+        if not grasp.ok:
+            return PlannedMotion(None, PlanFailure.IK, "grasp pose")
+        R = X_WG.rotation()
+        if grasp.flipped:
+            R = R.multiply(RotationMatrix.MakeYRotation(math.pi))
+        X_grasp = RigidTransform(R, X_WG.translation())
+        y_G = R.col(1)
+        X_pre = RigidTransform(R, X_WG.translation()
+                               - self.scenario.grasp.pregrasp_distance * y_G)
+        pre = self.ik.solve(X_pre, [grasp.q], self.q_open, flips=False)
+        if not pre.ok:
+            return PlannedMotion(None, PlanFailure.IK, "pre-grasp pose")
+        approach = solve_line(self.ik, pre.q, X_pre, X_grasp, self.q_open)
+        if approach is None:
+            return PlannedMotion(None, PlanFailure.IK, "approach line")
+        z_lift = max(X_grasp.translation()[2] + self.execution.lift_height,
+                     self.planner_spec.carry_height)
+        X_lift = RigidTransform(R, np.r_[X_grasp.translation()[:2], z_lift])
+        lift = solve_line(self.ik, approach[-1], X_grasp, X_lift, 0.0)
+        if lift is None:
+            return PlannedMotion(None, PlanFailure.IK, "lift line")
+        drop = self._drop_q(lift[-1], R, target, p_drop_W, rng)
+        if drop is None:
+            return PlannedMotion(None, PlanFailure.IK, "drop pose")
+        to_pre = self.transit.path(q, pre.q, self.home, self.q_open)
+        carry = self.transit.path(lift[-1], drop, self.home, 0.0)
+        back = self.transit.path(drop, self.home, self.home, self.q_open)
+        for name, path in (("transit", to_pre), ("carry", carry), ("home", back)):
+            if path is None:
+                return PlannedMotion(None, PlanFailure.NO_PATH, name)
+        ex = self.execution
+        b = self.builder(t, q, self.q_open)
+        b.joint_move("transit", to_pre)
+        b.line("approach", approach, self.scenario.grasp.pregrasp_distance)
+        b.fingers("close", -FINGER_OVERCLOSE, ex.closing_speed, ex.close_settle_time)
+        b.line("lift", lift, z_lift - X_grasp.translation()[2])
+        b.joint_move("carry", carry)
+        b.fingers("release", self.q_open, ex.closing_speed, RELEASE_SETTLE)
+        b.joint_move("home", back)
+        return PlannedMotion(b.build())
+
+    def _drop_q(self, q_seed: np.ndarray, R_grasp: RotationMatrix, target: BinGeometry,
+                p_drop_W: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+        """q with G above the drop point at the carry height: the grasp's own orientation
+        if reachable (the object keeps its pose in the hand), else top-down."""
+        p = np.r_[np.asarray(p_drop_W, float)[:2], self.planner_spec.carry_height]
+        for X in (RigidTransform(R_grasp, p),
+                  top_down(p, target.yaw_WB)):
+            result = self.ik.solve(X, [q_seed, self.home], 0.0, rng)
+            if result.ok:
+                return result.q
+        return None
+
+    # ------------------------------------------------------------- homing
+    def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:
+        """A checked move home from q: straight, else up 10 cm first, else no path."""
+        b = self.builder(t, q, opening)
+        if self.transit.edge_free(q, self.home, max(opening, 0.0)):
+            b.joint_move("home", [self.home])
+            return PlannedMotion(b.build())
+        X_up = self.ik.X_WG(q)
+        X_up = RigidTransform(X_up.rotation(), X_up.translation() + [0.0, 0.0, 0.1])
+        up = self.ik.solve(X_up, [q], max(opening, 0.0), flips=False)
+        if up.ok and self.transit.edge_free(up.q, self.home, max(opening, 0.0)):
+            b.joint_move("home", [up.q, self.home])
+            return PlannedMotion(b.build())
+        return PlannedMotion(None, PlanFailure.NO_PATH, "home")
+
+    # ------------------------------------------------------------------ push
+    def push(self, t: float, q: np.ndarray, p_start_W: np.ndarray, direction_W: np.ndarray,
+             rng: np.random.Generator) -> PlannedMotion:
+        """Closed hand lowered at ``p_start_W`` (the fingertips' point), swept along
+        ``direction_W`` (xy) by push_distance, lifted, and home."""
+        d = np.r_[np.asarray(direction_W, float)[:2], 0.0]
+        d /= max(np.linalg.norm(d), 1e-9)
+        yaw = math.atan2(d[1], d[0]) + math.pi / 2  # the closed fingers sweep broadside
+        tip = WSG_50.fingertip_y
+        X_low = top_down(np.asarray(p_start_W, float) + [0.0, 0.0, tip], yaw)
+        X_above = RigidTransform(X_low.rotation(), X_low.translation() + [0.0, 0.0, 0.12])
+        X_end = RigidTransform(X_low.rotation(),
+                               X_low.translation() + self.planner_spec.push_distance * d)
+        X_up = RigidTransform(X_low.rotation(), X_end.translation() + [0.0, 0.0, 0.12])
+        above = self.ik.solve(X_above, [q, self.home], 0.0, rng)
+        if not above.ok:
+            return PlannedMotion(None, PlanFailure.IK, "push start")
+        R = X_above.rotation()
+        if above.flipped:
+            R = R.multiply(RotationMatrix.MakeYRotation(math.pi))
+        X_low, X_end, X_up = (RigidTransform(R, X.translation()) for X in (X_low, X_end, X_up))
+        X_above = RigidTransform(R, X_above.translation())
+        down = solve_line(self.ik, above.q, X_above, X_low, 0.0)
+        sweep = None if down is None else solve_line(self.ik, down[-1], X_low, X_end, 0.0)
+        up = None if sweep is None else solve_line(self.ik, sweep[-1], X_end, X_up, 0.0)
+        if up is None:
+            return PlannedMotion(None, PlanFailure.IK, "push lines")
+        to_start = self.transit.path(q, above.q, self.home, 0.0)
+        back = self.transit.path(up[-1], self.home, self.home, 0.0)
+        if to_start is None or back is None:
+            return PlannedMotion(None, PlanFailure.NO_PATH, "push transit")
+        b = self.builder(t, q, self.q_open)
+        b.fingers("close", -FINGER_OVERCLOSE, self.execution.closing_speed)
+        b.joint_move("transit", to_start)
+        b.line("lower", down, 0.12)
+        slow = self.arm_spec.cartesian_speed
+        b.cartesian_speed = 0.25 * slow  # sweep slowly: objects slide instead of flying
+        b.line("sweep", sweep, self.planner_spec.push_distance)
+        b.cartesian_speed = slow
+        b.line("raise", up, 0.12)
+        b.joint_move("home", back)
+        b.fingers("open", self.q_open, self.execution.closing_speed)
+        return PlannedMotion(b.build())
