@@ -7,12 +7,26 @@ import json
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from scipy.spatial import cKDTree
 
 from binpick.errors import OutputError, ScenarioError
-from binpick.experiments import dataset
-from binpick.experiments.clutter import camera_obstacles, run_round
+from binpick.experiments import dataset, metrics
+from binpick.experiments.clutter import (
+    RoundStop,
+    camera_obstacles,
+    cloud_G_box,
+    cloud_in_gripper,
+    run_round,
+)
+from binpick.experiments.judge import GraspStatus
 from binpick.experiments.runner import RunSettings, run_rounds
+from binpick.grasping.scoring import plan_grasp
+from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud
 from binpick.loader import load_scenario, replace_path, to_dict
+from binpick.models.bins import station_bins
+from binpick.models.gripper import WSG_50
+from binpick.spec import BinSpec
+from binpick.spec.grasp import GraspConfig
 
 
 def _scenario(count=2, object_set="box", seed=11):
@@ -72,8 +86,82 @@ def test_rows_have_the_documented_schema_and_round_trip(uninterrupted):
                               "blew_up")
     cloud_G = np.array(row["cloud_G"])
     assert cloud_G.ndim == 2 and cloud_G.shape[1] == 6 and len(cloud_G) > 0
-    assert np.all(np.abs(cloud_G[:, :3]) <= 0.1 + 1e-6)  # points near the gripper, in G
+    lo, hi = cloud_G_box()
+    assert np.all((cloud_G[:, :3] >= lo - 1e-6) & (cloud_G[:, :3] <= hi + 1e-6))
     assert set(dict(row["cost_terms"])) >= {"antipodal", "vertical"}
+    assert dataset.table_version(again) == dataset.SCHEMA_VERSION
+    assert json.loads((out / "run.json").read_text())["schema_version"] == dataset.SCHEMA_VERSION
+
+
+def _in_region(p_G, lo, hi, grow):
+    return np.all((p_G >= lo - grow) & (p_G <= hi + grow), axis=1)
+
+
+def test_stored_rows_hold_every_point_the_planner_scored(uninterrupted):
+    # The planner counted n_between points between the pads at the sampled pose; the row
+    # stores the centred pose (shifted by `shift` along x), so those points sit in the
+    # region shifted by -shift. Every one of them must be in cloud_G.
+    _, _, _, table = uninterrupted
+    lo, hi = WSG_50.region_G(GraspConfig().opening)
+    rows = [r for r in table.to_pylist() if r["outcome"] != dataset.PLANNER_ERROR]
+    assert rows
+    for row in rows:
+        terms = dict(row["cost_terms"])
+        p_G = np.array(row["cloud_G"])[:, :3]
+        p_G[:, 0] += terms["shift"]  # back to the sampled pose's frame
+        # float32 storage: the count is bracketed by a region grown / shrunk by 1 um
+        assert _in_region(p_G, lo, hi, -1e-6).sum() <= terms["n_between"]
+        assert _in_region(p_G, lo, hi, 1e-6).sum() >= terms["n_between"] > 0
+
+
+def test_cloud_G_holds_every_point_the_cost_scored_between_the_pads():
+    bins = station_bins(BinSpec())
+    rng = np.random.default_rng(5)
+    cloud = sample_shapes_cloud(demo_pile(bins[0], rng), rng, 3000, floor_z=0.0)
+    config = GraspConfig()
+    plan = plan_grasp(cloud, config, np.random.default_rng(0), bins=bins)
+    assert plan.ok and len(plan.top) > 3
+    lo, hi = WSG_50.region_G(config.opening)
+    beyond_old_cube = 0  # scored points the earlier 0.1 m cube in G left out
+    for k in range(len(plan.top)):
+        X_WG = plan.top.X_WG[k]  # the centred pose, as the row stores it
+        X_sampled = X_WG.copy()  # the cost finds the points between the pads before centring
+        X_sampled[:3, 3] -= plan.top.shift[k] * X_WG[:3, 0]
+        scored = _in_region((cloud.xyz - X_sampled[:3, 3]) @ X_sampled[:3, :3], lo, hi, 0.0)
+        assert scored.sum() == plan.top.n_between[k]
+        stored = cloud_in_gripper(cloud.xyz, cloud.normals, X_WG)
+        p_G = (cloud.xyz[scored] - X_WG[:3, 3]) @ X_WG[:3, :3]
+        distance, index = cKDTree(stored[:, :3]).query(p_G)
+        assert distance.max() < 1e-6  # each scored point is a stored row ...
+        n_G = cloud.normals[scored] @ X_WG[:3, :3]
+        np.testing.assert_allclose(stored[index, 3:], n_G, atol=1e-6)  # ... with its normal
+        beyond_old_cube += int(np.sum(np.abs(p_G).max(axis=1) > 0.1))
+    assert beyond_old_cube > 0
+
+
+def test_cloud_G_box_covers_the_open_gripper_with_its_margin():
+    lo, hi = cloud_G_box(margin=0.0)
+    centres, half = WSG_50.boxes_G(WSG_50.max_separation)
+    np.testing.assert_allclose(lo, (centres - half).min(axis=0))
+    np.testing.assert_allclose(hi, (centres + half).max(axis=0))
+    region_lo, region_hi = WSG_50.region_G(WSG_50.max_separation)
+    assert np.all(lo <= region_lo) and np.all(hi >= region_hi)
+    grown_lo, grown_hi = cloud_G_box(margin=0.02)
+    np.testing.assert_allclose(grown_hi - hi, 0.02)
+    np.testing.assert_allclose(lo - grown_lo, 0.02)
+
+
+def test_outcome_and_stop_names_are_the_stored_strings():
+    assert dataset.OUTCOMES == ("success", "double_pick", "miss", "slip", "collision_abort",
+                                "blew_up", "planner_error")
+    assert dataset.REMOVED_OUTCOMES == ("success", "double_pick")
+    assert [s.value for s in RoundStop] == ["empty", "consecutive_failures", "attempt_limit",
+                                            "no_grasp", "scene_blew_up", "blew_up",
+                                            "planner_error"]
+    assert json.dumps({"stop": RoundStop.EMPTY}) == '{"stop": "empty"}'
+    assert set(metrics.summarize(dataset.SCHEMA.empty_table(), [])["outcomes"]) == \
+        set(dataset.OUTCOMES)
+    assert GraspStatus.SUCCESS in dataset.OUTCOMES
 
 
 def test_a_round_is_deterministic_by_seed(uninterrupted, tmp_path):
@@ -103,9 +191,13 @@ def test_resume_after_interruption_gives_the_same_table(uninterrupted, tmp_path)
     assert dataset.consolidate(tmp_path).drop_columns(timing).equals(table.drop_columns(timing))
 
 
+def _run_file(settings, version=dataset.SCHEMA_VERSION) -> str:
+    return json.dumps({**dataclasses.asdict(settings), "schema_version": version})
+
+
 def test_corrupt_parquet_on_resume_is_reported_not_overwritten(tmp_path):
     settings = RunSettings(to_dict(_scenario()), rounds=1, sampler="all")
-    (tmp_path / "run.json").write_text(json.dumps(dataclasses.asdict(settings)))
+    (tmp_path / "run.json").write_text(_run_file(settings))
     part = tmp_path / dataset.ATTEMPTS_DIR / "r00000_a000.parquet"
     part.parent.mkdir()
     part.write_bytes(b"PAR1 this is not a parquet file")
@@ -114,9 +206,51 @@ def test_corrupt_parquet_on_resume_is_reported_not_overwritten(tmp_path):
     assert part.read_bytes() == b"PAR1 this is not a parquet file"
 
 
+def test_resume_refuses_another_schema_version(tmp_path):
+    settings = RunSettings(to_dict(_scenario()), rounds=1, sampler="all")
+    # A folder of version 1 (its run.json recorded no version).
+    (tmp_path / "run.json").write_text(json.dumps(dataclasses.asdict(settings)))
+    with pytest.raises(dataset.SchemaVersionError, match="version 1.*writes version 2"):
+        run_rounds(settings, tmp_path, run_round, resume=True)
+    (tmp_path / "run.json").write_text(_run_file(settings, version=3))
+    with pytest.raises(dataset.SchemaVersionError, match="version 3.*writes version 2"):
+        run_rounds(settings, tmp_path, run_round, resume=True)
+
+
+def test_a_part_of_another_schema_version_is_refused(tmp_path):
+    import pyarrow as pa
+
+    old = pa.schema(list(dataset.SCHEMA))  # the same columns, no version: version 1
+    row = dataset.attempt_row(
+        scene_seed=1, round=0, attempt=0, sampler="antipodal", objects_before=1,
+        X_WG=np.eye(4), cost=-1.0, cost_terms={}, outcome="miss", reason="", lifted=(),
+        lifted_names=(), finger_width=0.0, perceive_wall_s=0.0, select_wall_s=0.0,
+        execute_wall_s=0.0, sim_time_s=0.0, cloud_G=np.zeros((0, 6)))
+    path = tmp_path / dataset.ATTEMPTS_DIR / "r00000_a000.parquet"
+    path.parent.mkdir()
+    pq.write_table(pa.Table.from_pylist([row], schema=old), path)
+    with pytest.raises(dataset.SchemaVersionError, match="r00000_a000.parquet.*version 1"):
+        dataset.consolidate(tmp_path)
+    dataset.write_attempt(tmp_path, row)  # the same part in this version reads back
+    assert dataset.table_version(dataset.consolidate(tmp_path)) == dataset.SCHEMA_VERSION
+
+
+def test_resume_refuses_another_code_version(tmp_path):
+    settings = RunSettings(to_dict(_scenario()), rounds=1, sampler="all", code_version="abc")
+    (tmp_path / "run.json").write_text(_run_file(settings))
+    with pytest.raises(OutputError, match="'abc'.*'def'"):
+        run_rounds(dataclasses.replace(settings, code_version="def"), tmp_path, run_round,
+                   resume=True)
+
+
+def test_attempt_row_names_the_bad_columns():
+    with pytest.raises(ScenarioError, match="missing columns.*'cloud_G'.*unknown.*'colour'"):
+        dataset.attempt_row(colour=1)
+
+
 def test_existing_results_need_resume(tmp_path):
     settings = RunSettings(to_dict(_scenario()), rounds=1, sampler="all")
-    (tmp_path / "run.json").write_text("{}")
+    (tmp_path / "run.json").write_text(json.dumps({"schema_version": dataset.SCHEMA_VERSION}))
     with pytest.raises(OutputError, match="--resume"):
         run_rounds(settings, tmp_path, run_round)
     with pytest.raises(OutputError, match="different settings"):

@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     summary["settings"] = {"rounds": args.rounds, "objects": scenario.scene.objects.count,
                            "set": scenario.scene.objects.set, "sampler": settings.sampler,
                            "seed": scenario.seed}
+    summary["schema_version"] = dataset.SCHEMA_VERSION
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     label = (f"{settings.sampler}, {scenario.scene.objects.count} objects "
              f"({scenario.scene.objects.set})")

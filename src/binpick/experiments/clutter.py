@@ -11,6 +11,7 @@ written to the results folder as it ends (see ``dataset``).
 from __future__ import annotations
 
 import dataclasses
+import enum
 import logging
 import math
 import time
@@ -21,11 +22,13 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.experiments import dataset
+from binpick.experiments.dataset import PLANNER_ERROR, REMOVED_OUTCOMES
 from binpick.experiments.grasp_trial import GraspOutcome, GraspStatus, run_grasp_trial
 from binpick.grasping.boxes import OrientedBox
 from binpick.grasping.scoring import plan_grasp, pose_distance
 from binpick.loader import from_dict
 from binpick.models.bins import station_bins
+from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.perception.pipeline import perceive
 from binpick.perception.render import build_rendered_scene
 from binpick.runtime import keep_freed_memory
@@ -37,10 +40,22 @@ from binpick.station.cameras import camera_body_boxes
 
 log = logging.getLogger(__name__)
 
-CLOUD_G_HALF_EXTENT = 0.1  # m: cloud_G keeps points within this cube around G's origin
-PLANNER_ERROR = "planner_error"
-REMOVED_OUTCOMES = ("success", "double_pick")
+# m: cloud_G reaches this far past the open gripper on every side, so a learned metric
+# also sees what lies just outside the pads and fingers (a neighbour of a double pick).
+CLOUD_G_MARGIN = 0.02
 COST_TERMS = ("antipodal", "vertical", "n_between", "width", "shift")
+
+
+class RoundStop(enum.StrEnum):
+    """Why a round ended (the summary's ``stop``; "no_grasp" carries the plan's status)."""
+
+    EMPTY = "empty"
+    CONSECUTIVE_FAILURES = "consecutive_failures"
+    ATTEMPT_LIMIT = "attempt_limit"
+    NO_GRASP = "no_grasp"
+    SCENE_BLEW_UP = "scene_blew_up"
+    BLEW_UP = "blew_up"
+    PLANNER_ERROR = PLANNER_ERROR
 
 
 def round_seed(seed: int, round_index: int) -> int:
@@ -48,11 +63,32 @@ def round_seed(seed: int, round_index: int) -> int:
     return int(np.random.SeedSequence([seed, round_index]).generate_state(1)[0] & 0x7FFFFFFF)
 
 
-def cloud_in_gripper(xyz_W: np.ndarray, normals_W: np.ndarray, X_WG: np.ndarray) -> np.ndarray:
-    """(K, 6) points and normals in G within CLOUD_G_HALF_EXTENT of G's origin."""
+def cloud_G_box(gripper: WsgGeometry = WSG_50,
+                margin: float = CLOUD_G_MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) corners (3,) in G, m, of the box ``cloud_G`` keeps.
+
+    The box holds the palm, both fingers at their widest opening and the region
+    between the pads (so every point the cost can score at any allowed opening),
+    grown by ``margin`` on every side.
+    """
+    opening = gripper.max_separation
+    centres, half = gripper.boxes_G(opening)
+    region_lo, region_hi = gripper.region_G(opening)
+    lo = np.minimum((centres - half).min(axis=0), region_lo) - margin
+    hi = np.maximum((centres + half).max(axis=0), region_hi) + margin
+    return lo, hi
+
+
+def cloud_in_gripper(xyz_W: np.ndarray, normals_W: np.ndarray, X_WG: np.ndarray,
+                     gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """(K, 6) float32 [x, y, z, nx, ny, nz] in G of the points inside ``cloud_G_box``.
+
+    xyz_W, normals_W: (N, 3) points (m) and unit normals in W; X_WG: (4, 4) the grasp pose.
+    """
     R_WG, p_WG = X_WG[:3, :3], X_WG[:3, 3]
     p_G = (xyz_W - p_WG) @ R_WG
-    keep = np.all(np.abs(p_G) <= CLOUD_G_HALF_EXTENT, axis=1)
+    lo, hi = cloud_G_box(gripper)
+    keep = np.all((p_G >= lo) & (p_G <= hi), axis=1)
     return np.hstack([p_G[keep], normals_W[keep] @ R_WG]).astype(np.float32)
 
 
@@ -71,7 +107,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
                "removed": 0,
                "stop": "", "object_names": [o.name for o in state.objects]}
     if state.quality.blew_up:
-        summary["stop"] = "scene_blew_up"
+        summary["stop"] = RoundStop.SCENE_BLEW_UP.value
         dataset.write_round_marker(out, round_index, summary)
         return summary
     if state.quality.lost:  # objects that fell out while settling are not in the pile
@@ -89,13 +125,13 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     failures, failed = 0, []  # failed: grasps that failed since the last success
     while True:
         if len(state) == 0:
-            summary["stop"] = "empty"
+            summary["stop"] = RoundStop.EMPTY.value
             break
         if failures >= bench.max_consecutive_failures:
-            summary["stop"] = "consecutive_failures"
+            summary["stop"] = RoundStop.CONSECUTIVE_FAILURES.value
             break
         if summary["attempts"] >= max_attempts:
-            summary["stop"] = "attempt_limit"
+            summary["stop"] = RoundStop.ATTEMPT_LIMIT.value
             break
         attempt = summary["attempts"]
         t_perceive = time.perf_counter()
@@ -111,16 +147,16 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
                        time.perf_counter() - t_perceive, 0.0, 0.0, 0.0, np.zeros((0, 6)))
             dataset.write_attempt(out, row)
             summary["attempts"] += 1
-            summary["stop"] = PLANNER_ERROR
+            summary["stop"] = RoundStop.PLANNER_ERROR.value
             summary["traceback"] = traceback.format_exc(limit=5)
             break
         t_execute = time.perf_counter()
         if not plan.ok:
-            summary["stop"] = f"no_grasp ({plan.status})"
+            summary["stop"] = f"{RoundStop.NO_GRASP.value} ({plan.status})"
             break
         k = _first_untried(plan.top.X_WG, failed, scenario.grasp)
         if k is None:
-            summary["stop"] = "no_grasp (only failed grasps left)"
+            summary["stop"] = f"{RoundStop.NO_GRASP.value} (only failed grasps left)"
             break
         X_WG = plan.top.X_WG[k]
         terms = {name: float(getattr(plan.top, name)[k]) for name in COST_TERMS}
@@ -134,10 +170,11 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         row["sampler"] = str(plan.top_sampler[k])
         dataset.write_attempt(out, row)
         summary["attempts"] += 1
-        summary["successes"] = summary.get("successes", 0) + (row["outcome"] == "success")
+        succeeded = row["outcome"] == GraspStatus.SUCCESS
+        summary["successes"] = summary.get("successes", 0) + succeeded
         if row["outcome"] in REMOVED_OUTCOMES:
             summary["removed"] += len(outcome.lifted)
-        if row["outcome"] == "success":
+        if succeeded:
             failures, failed = 0, []
         else:
             failures += 1
@@ -145,8 +182,8 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         gone = set(outcome.lifted) | set(outcome.outside)
         alive = [a for i, a in enumerate(alive) if i not in gone]
         state = remove_lifted(state, outcome, drop_outside=True)
-        if outcome.status == "blew_up":
-            summary["stop"] = "blew_up"
+        if outcome.status is GraspStatus.BLEW_UP:
+            summary["stop"] = RoundStop.BLEW_UP.value
             break
     summary["wall_s"] = time.perf_counter() - t0
     summary["objects_left"] = len(state)

@@ -17,7 +17,16 @@ Columns (one row per grasp attempt):
 - finger_width (float64, m, at close; NaN when unknown).
 - perceive_wall_s, select_wall_s, execute_wall_s, sim_time_s (float64).
 - cloud_G: list of [x, y, z, nx, ny, nz] float32, the processed cloud near the
-  gripper, in the gripper frame G (metres), for learning a grasp metric.
+  gripper, in the gripper frame G (metres), for learning a grasp metric: every
+  point inside ``clutter.cloud_G_box``, the palm, the fingers at their widest and
+  the region between the pads, grown by 2 cm.
+
+Schema versions (``SCHEMA_VERSION``, stored in each Parquet file's metadata and
+in the run's ``run.json``; files without one are version 1):
+- 1: cloud_G held the points within a 0.1 m cube around G's origin, which cut
+  the finger pads (y_G up to 0.118 m) short.
+- 2: cloud_G covers the whole closing region (above). The columns are unchanged.
+Parts of different versions never share a table: a resume across versions is refused.
 """
 
 from __future__ import annotations
@@ -31,7 +40,15 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from binpick.errors import OutputError
+from binpick.errors import OutputError, ScenarioError
+from binpick.experiments.judge import GraspStatus
+
+SCHEMA_VERSION = 2
+VERSION_KEY = b"binpick.attempts.schema_version"
+PLANNER_ERROR = "planner_error"  # the outcome of an attempt whose planning raised
+# The outcome column's values, in report order: the judge's statuses, then planner errors.
+OUTCOMES = (*(status.value for status in GraspStatus), PLANNER_ERROR)
+REMOVED_OUTCOMES = (GraspStatus.SUCCESS.value, GraspStatus.DOUBLE_PICK.value)
 
 SCHEMA = pa.schema([
     ("scene_seed", pa.int64()),
@@ -52,7 +69,7 @@ SCHEMA = pa.schema([
     ("execute_wall_s", pa.float64()),
     ("sim_time_s", pa.float64()),
     ("cloud_G", pa.list_(pa.list_(pa.float32(), 6))),
-])
+], metadata={VERSION_KEY: str(SCHEMA_VERSION).encode()})
 
 ATTEMPTS_DIR, ROUNDS_DIR = "attempts", "rounds"
 TABLE_NAME = "attempts.parquet"
@@ -62,12 +79,34 @@ class CorruptResultsError(OutputError):
     """A results file is unreadable; it is reported, never silently replaced."""
 
 
+class SchemaVersionError(OutputError):
+    """Results of another attempt-table schema version; they are never mixed with these."""
+
+
+def version_mismatch(what: str, found: int) -> SchemaVersionError:
+    """The error for results ``what`` written with schema version ``found``."""
+    return SchemaVersionError(
+        f"{what} holds attempt-table schema version {found}, but this binpick writes version "
+        f"{SCHEMA_VERSION}; one table never mixes versions. Choose another --out, or finish "
+        f"that run with the binpick version that started it")
+
+
+def table_version(table: pa.Table) -> int:
+    """The schema version a Parquet table was written with (1 when it records none)."""
+    meta = table.schema.metadata or {}
+    try:
+        return int(meta.get(VERSION_KEY, b"1"))
+    except ValueError:
+        return -1  # unreadable: never equal to SCHEMA_VERSION
+
+
 def attempt_row(**values) -> dict:
     """A row with every schema column; ``cloud_G`` may be an (N, 6) array."""
     missing = set(SCHEMA.names) - set(values)
     extra = set(values) - set(SCHEMA.names)
     if missing or extra:
-        raise ValueError(f"attempt row: missing {sorted(missing)}, unknown {sorted(extra)}")
+        raise ScenarioError(f"attempt row: missing columns {sorted(missing)}, unknown columns "
+                            f"{sorted(extra)}; expected exactly {SCHEMA.names}")
     row = dict(values)
     row["X_WG"] = [float(v) for v in np.asarray(values["X_WG"], float).reshape(16)]
     row["cloud_G"] = np.asarray(values["cloud_G"], np.float32).reshape(-1, 6).tolist()
@@ -129,6 +168,9 @@ def read_part(path: Path) -> pa.Table:
             f"Parquet file {str(path)!r} has columns {table.schema.names}; "
             f"expected the binpick attempt schema"
         )
+    found = table_version(table)
+    if found != SCHEMA_VERSION:
+        raise version_mismatch(f"Parquet file {str(path)!r}", found)
     return table
 
 

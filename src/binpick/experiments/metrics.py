@@ -12,10 +12,9 @@ from dataclasses import asdict
 
 import pyarrow as pa
 
+from binpick.experiments.dataset import OUTCOMES, PLANNER_ERROR
+from binpick.experiments.judge import GraspStatus
 from binpick.experiments.stats import percentile, wilson
-
-OUTCOMES = ("success", "double_pick", "miss", "slip", "collision_abort", "blew_up",
-            "planner_error")
 
 
 def summarize(table: pa.Table, rounds: list[dict]) -> dict:
@@ -33,9 +32,9 @@ def summarize(table: pa.Table, rounds: list[dict]) -> dict:
         "rounds": len(rounds),
         "attempts": attempts,
         "objects": objects,
-        "gsr": asdict(wilson(outcomes["success"], attempts)),
+        "gsr": asdict(wilson(outcomes[GraspStatus.SUCCESS], attempts)),
         "dr": asdict(wilson(min(removed, objects), objects)),
-        "double_picks": outcomes["double_pick"],
+        "double_picks": outcomes[GraspStatus.DOUBLE_PICK],
         "outcomes": {k: outcomes.get(k, 0) for k in OUTCOMES},
         "round_stops": dict(Counter(r["stop"] for r in rounds)),
         "scene_failures": sum(r["scene_status"] == "blew_up" for r in rounds),
@@ -57,8 +56,8 @@ def _rate(d: dict) -> str:
 def markdown_row(label: str, s: dict) -> str:
     o = s["outcomes"]
     return (f"| {label} | {s['rounds']} | {_rate(s['gsr'])} | {_rate(s['dr'])} | "
-            f"{s['double_picks']} | {o['miss']} | {o['slip']} | {o['collision_abort']} | "
-            f"{o['blew_up'] + o['planner_error']} | "
+            f"{s['double_picks']} | {o[GraspStatus.MISS]} | {o[GraspStatus.SLIP]} | "
+            f"{o[GraspStatus.COLLISION_ABORT]} | {o[GraspStatus.BLEW_UP] + o[PLANNER_ERROR]} | "
             f"{1e3 * s['planning_wall_s']['median']:.0f} / {1e3 * s['planning_wall_s']['p95']:.0f}"
             f" | {s['sim_time_per_grasp_s']['median']:.2f} |")
 

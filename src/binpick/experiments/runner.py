@@ -1,10 +1,13 @@
 """Running benchmark rounds in a local process pool, resumably.
 
-The results folder holds ``run.json`` (the settings), one Parquet part per
+The results folder holds ``run.json`` (the settings and the attempt-table
+schema version), one Parquet part per
 grasp attempt, one marker per finished round, and at the end the consolidated
 ``attempts.parquet``, ``summary.json`` and ``summary.md``. ``resume=True``
 skips finished rounds and redoes unfinished ones (deterministically, so the
-final table is the same as an uninterrupted run's).
+final table is the same as an uninterrupted run's). A resume is refused unless
+the folder was made with the same settings, the same ``code_version`` and the
+same schema version (``dataset.SCHEMA_VERSION``).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from binpick.experiments import dataset
 log = logging.getLogger(__name__)
 
 RUN_FILE = "run.json"
+SCHEMA_VERSION_FIELD = "schema_version"  # in run.json, beside the settings
 
 RoundFn = Callable[[dict, int, Path], dict]
 ProgressFn = Callable[[int, int, dict], None]
@@ -34,11 +38,14 @@ class RunSettings:
 
     scenario: the scenario as plain data (see config.to_dict).
     rounds: how many rounds; sampler: the grasp sampler's name.
+    code_version: what code made the rows (e.g. a git commit); "" when the caller does
+        not track it. A resume must run the same code, so that no table mixes versions.
     """
 
     scenario: dict
     rounds: int
     sampler: str
+    code_version: str = ""
 
     def validate(self) -> None:
         if self.rounds <= 0:
@@ -64,6 +71,17 @@ def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, 
             saved = json.loads(run_file.read_text())
         except ValueError as e:
             raise dataset.CorruptResultsError(f"{str(run_file)!r} is unreadable: {e}") from None
+        if not isinstance(saved, dict):
+            raise dataset.CorruptResultsError(f"{str(run_file)!r} holds {type(saved).__name__}; "
+                                              "expected the run's settings (a JSON object)")
+        found = saved.pop(SCHEMA_VERSION_FIELD, 1)  # run.json records it since version 2
+        if found != dataset.SCHEMA_VERSION:
+            raise dataset.version_mismatch(f"results folder {str(out)!r}", found)
+        saved_code = saved.get("code_version", "")
+        if saved_code != settings.code_version:
+            raise OutputError(f"{str(out)!r} was made by code version {saved_code!r}, this run "
+                              f"is {settings.code_version!r}; a table never mixes code "
+                              f"versions: choose another --out")
         if saved != json.loads(json.dumps(asdict(settings))):
             raise OutputError(f"{str(out)!r} was made with different settings than this run; "
                               f"resume with the same arguments or choose another --out")
@@ -73,7 +91,8 @@ def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, 
         log.info("resuming: %d rounds finished, %d parts of unfinished rounds redone",
                  len(finished), len(removed))
         return finished
-    run_file.write_text(json.dumps(asdict(settings), indent=1))
+    saved = {**asdict(settings), SCHEMA_VERSION_FIELD: dataset.SCHEMA_VERSION}
+    run_file.write_text(json.dumps(saved, indent=1))
     return {}
 
 

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from binpick.errors import ScenarioError
+
 Z95 = 1.959963984540054  # two-sided 95% normal quantile
 
 
@@ -33,7 +35,8 @@ class Rate:
 def wilson(successes: int, trials: int, z: float = Z95) -> Rate:
     """The Wilson score interval for a binomial proportion (95% by default)."""
     if trials < 0 or not 0 <= successes <= trials:
-        raise ValueError(f"wilson: need 0 <= successes <= trials, got {successes}/{trials}")
+        raise ScenarioError(f"wilson: successes={successes}, trials={trials}; expected "
+                            "0 <= successes <= trials")
     if trials == 0:
         return Rate(0, 0, 0.0, 1.0)
     p = successes / trials
