@@ -7,10 +7,17 @@ against the bins and obstacles, and call ``ComputeSignedDistanceToPoint`` for
 every cloud point, one at a time. It computes the same cost as
 ``binpick.grasping.cost`` (same terms, same centering, same checks in the
 same order) so the two can be compared for agreement and speed. It is never
-imported by the library.
+imported by the library, nor by the tests: they run its agreement check as a
+script, ``python benchmarks/baseline_grasp.py --check`` (JSON on stdout, exit
+status 1 unless the two scorers agree).
 """
 
 from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
 
 import numpy as np
 from pydrake.geometry import Box, ProximityProperties
@@ -107,3 +114,56 @@ class SceneGraphScorer:
         return (np.array([r[0] for r in rows]), np.array([r[1] for r in rows]),
                 np.array([r[2] for r in rows]), np.array([r[3] for r in rows]),
                 np.array([r[4] for r in rows]).reshape(-1, 4, 4))
+
+
+def agreement_check(seed: int = 11) -> dict:
+    """Score sampled candidates on a small synthetic pile with both scorers; compare."""
+    from binpick.grasping import samplers as S
+    from binpick.grasping.scoring import score_candidates
+    from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud
+    from binpick.models.bins import station_bins
+    from binpick.perception.cloud import ProcessedCloud
+    from binpick.spec import BinSpec
+
+    bins = station_bins(BinSpec())
+    rng = np.random.default_rng(seed)
+    pile = sample_shapes_cloud(demo_pile(bins[0], rng), rng, 1500, floor_z=0.0)
+    cloud = ProcessedCloud(pile.xyz[::3], pile.normals[::3])  # small: the baseline is slow
+    scene = C.GraspScene.build(cloud, bins)
+    config = dataclasses.replace(GraspConfig(), antipodal_samples=12, raycast_samples=200,
+                                 curvature_samples=6, chunk_size=16)
+    rng = np.random.default_rng(0)
+    X = np.concatenate([f(scene, config, rng)[:30] for f in S.SAMPLER_FUNCTIONS.values()])
+    batch = score_candidates(X, scene, config)
+    total, antipodal, vertical, reason, X_c = SceneGraphScorer(cloud, config, bins).score_all(X)
+    f = batch.finite
+    report = {
+        "candidates": len(X), "finite": int(np.isfinite(total).sum()),
+        "same_finite": bool(np.array_equal(np.isfinite(total), f)),
+        "same_reason": bool(np.array_equal(reason, batch.reason)),
+        "max_total_difference": float(np.max(np.abs(batch.total[f] - total[f]), initial=0.0)),
+        "max_antipodal_difference": float(np.max(np.abs(batch.antipodal - antipodal))),
+        "max_vertical_difference": float(np.max(np.abs(batch.vertical - vertical))),
+        "max_pose_difference": float(np.max(np.abs(batch.X_WG - X_c))),
+    }
+    report["agree"] = (report["same_finite"] and report["same_reason"]
+                       and report["max_total_difference"] <= 1e-9
+                       and report["max_antipodal_difference"] <= 1e-9
+                       and report["max_vertical_difference"] <= 1e-12
+                       and report["max_pose_difference"] <= 1e-12)
+    return report
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", required=True,
+                    help="compare the batch scorer with this baseline on a small pile")
+    ap.add_argument("--seed", type=int, default=11, help="seed of the synthetic pile")
+    args = ap.parse_args()
+    report = agreement_check(args.seed)
+    print(json.dumps(report, indent=1))
+    return 0 if report["agree"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

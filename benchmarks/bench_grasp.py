@@ -4,15 +4,19 @@ For each sampler (antipodal, raycast, curvature) on a 5,000-point synthetic
 cloud of six objects on the floor of bin 0 (analytic normals), it measures:
 
 - batch: candidates scored per second by ``binpick.grasping.scoring.score_candidates``
-  (best of several repeats over all sampled candidates);
+  over all sampled candidates;
 - baseline: candidates per second of ``baseline_grasp.SceneGraphScorer`` (Drake
   HasCollisions + one ComputeSignedDistanceToPoint per cloud point) on a uniform
   random subset of the same candidates, in the same process;
+- both timed the same way: after one warm-up call each (the one that gives the
+  verdicts), the two alternate for the same number of repeats and each keeps
+  its best (fastest) repeat; the speed-up of the medians is reported beside it;
 - agreement of the two on that subset (finite/infinite verdicts, reasons, costs);
 - the fraction of sampled candidates with finite cost, with a Wilson 95% interval.
 
-Run: PYTHONPATH=src python benchmarks/bench_grasp.py [--quick]
-Writes benchmarks/results/grasp.json and benchmarks/results/grasp.md.
+Run: python benchmarks/bench_grasp.py [--quick]
+Writes benchmarks/results/grasp.json and benchmarks/results/grasp.md; both record
+the commit they ran on (see _provenance.py).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import json
 import math
 import os
 import platform
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -33,6 +38,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 os.environ.setdefault("BINPICK_DRAKE_MODELS", str(HERE.parents[1] / "shared" / "drake_models"))
 
+from _provenance import code_version, describe  # noqa: E402
 from baseline_grasp import SceneGraphScorer  # noqa: E402
 from binpick.experiments.stats import wilson_interval as wilson  # noqa: E402
 from binpick.grasping import samplers as S  # noqa: E402
@@ -45,8 +51,6 @@ from binpick.spec import BinSpec  # noqa: E402
 from binpick.spec.grasp import GraspConfig  # noqa: E402
 
 N_POINTS = 5000
-
-
 
 
 def make_cloud(seed: int) -> tuple[ProcessedCloud, tuple]:
@@ -106,19 +110,23 @@ def plot_top_k(path: Path, seed: int) -> None:
     plt.close(fig)
 
 
-def time_best(fn, repeats: int) -> float:
-    best = math.inf
+def time_alternating(fns: dict, repeats: int) -> dict[str, list[float]]:
+    """Wall seconds of each of ``fns`` per repeat, the calls alternating so that all see
+    the same machine load. Call each once before (the warm-up)."""
+    times = {name: [] for name in fns}
     for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        for name, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t)
+    return times
 
 
 def run(quick: bool, seed: int) -> dict:
     target, n_base, repeats, piles = (3000, 15, 3, 1) if quick else (10000, 100, 5, 3)
-    acc = {name: {"candidates": 0, "finite": 0, "batch_s": 0.0, "sample_s": 0.0,
-                  "baseline_candidates": 0, "baseline_s": 0.0, "agree_finite": True,
+    acc = {name: {"candidates": 0, "finite": 0, "batch_s": 0.0, "batch_median_s": 0.0,
+                  "sample_s": 0.0, "baseline_candidates": 0, "baseline_s": 0.0,
+                  "baseline_median_s": 0.0, "agree_finite": True,
                   "agree_reason": True, "max_abs_cost_difference": 0.0,
                   "reasons": dict.fromkeys(CostReason, 0)} for name in S.SAMPLER_FUNCTIONS}
     baseline_build = []
@@ -137,13 +145,16 @@ def run(quick: bool, seed: int) -> dict:
             t = time.perf_counter()
             X = sampler(scene, config, rng)
             a["sample_s"] += time.perf_counter() - t
-            costs = score_candidates(X, scene, config)  # warm-up, and the verdicts
-            a["batch_s"] += time_best(
-                lambda X=X, sc=scene, c=config: score_candidates(X, sc, c), repeats)
+            # The verdicts of both, which are also their warm-up calls.
+            costs = score_candidates(X, scene, config)
             sub = np.sort(rng.choice(len(X), size=min(n_base, len(X)), replace=False))
-            t = time.perf_counter()
             total, _, _, reason, _ = baseline.score_all(X[sub])
-            a["baseline_s"] += time.perf_counter() - t
+            times = time_alternating({
+                "batch": lambda X=X, sc=scene, c=config: score_candidates(X, sc, c),
+                "baseline": lambda X=X[sub], b=baseline: b.score_all(X)}, repeats)
+            for key in ("batch", "baseline"):
+                a[f"{key}_s"] += min(times[key])
+                a[f"{key}_median_s"] += statistics.median(times[key])
             f = costs.finite[sub]
             a["agree_finite"] &= bool(np.array_equal(np.isfinite(total), f))
             a["agree_reason"] &= bool(np.array_equal(reason, costs.reason[sub]))
@@ -166,18 +177,22 @@ def run(quick: bool, seed: int) -> dict:
         k, n = a["finite"], a["candidates"]
         batch_rate = n / a["batch_s"]
         base_rate = a["baseline_candidates"] / a["baseline_s"]
+        median_speedup = (n / a["batch_median_s"]) / (a["baseline_candidates"]
+                                                      / a["baseline_median_s"])
         rows.append({
             "sampler": name, **{key: v for key, v in a.items() if key != "reasons"},
             "reasons": {r.value: n for r, n in a["reasons"].items()},
             "batch_per_s": batch_rate, "baseline_per_s": base_rate,
-            "speedup": batch_rate / base_rate, "finite_fraction": k / n,
+            "speedup": batch_rate / base_rate, "speedup_of_medians": median_speedup,
+            "finite_fraction": k / n,
             "finite_wilson95": list(wilson(k, n)),
         })
         print(f"{name:10s} {n:6d} cand  batch {batch_rate:9.0f}/s  baseline {base_rate:7.1f}/s "
               f"({a['baseline_candidates']})  x{batch_rate / base_rate:6.0f}  finite {k / n:.3f}  "
               f"agree {a['agree_finite'] and a['agree_reason']}", flush=True)
     return {
-        "benchmark": "grasp", "quick": quick, "seed": seed, "piles": piles, "points": N_POINTS,
+        "benchmark": "grasp", "code": code_version(), "quick": quick, "seed": seed,
+        "piles": piles, "points": N_POINTS, "repeats": repeats,
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                     "load_avg_1min": os.getloadavg()[0]},
         "baseline_build_s": baseline_build, "samplers": rows,
@@ -191,9 +206,11 @@ def markdown(res: dict) -> str:
         f"Grasp scoring on {res['piles']} pile(s) of six objects on bin 0's floor, each a "
         f"{res['points']}-point synthetic cloud with analytic normals (seeds {res['seed']}.."
         f"{res['seed'] + res['piles'] - 1}){', quick run' if res['quick'] else ''}; "
-        f"2-core machine shared with other jobs (1-min load "
-        f"{res['machine']['load_avg_1min']:.1f}). Batch: best of repeats over all candidates; "
-        "baseline: a uniform random subset of the same candidates, same process.",
+        f"{describe(res['code'])}; 2-core machine shared with other jobs (1-min load "
+        f"{res['machine']['load_avg_1min']:.1f}). Batch: all candidates; baseline: a uniform "
+        "random subset of the same candidates, same process. Both: best of "
+        f"{res['repeats']} alternating repeats after a warm-up (speed-up of the medians "
+        "in brackets).",
         "",
         "| sampler | candidates | batch (cand/s) | SceneGraph baseline (cand/s, n) | speed-up "
         "| finite cost (95% CI) | batch = baseline |",
@@ -205,7 +222,8 @@ def markdown(res: dict) -> str:
         lines.append(
             f"| {r['sampler']} | {r['candidates']} | {r['batch_per_s']:,.0f} | "
             f"{r['baseline_per_s']:,.1f} (n={r['baseline_candidates']}) | "
-            f"{r['speedup']:,.0f}x | {r['finite_fraction']:.3f} ({lo:.3f}-{hi:.3f}) | {agree} |")
+            f"{r['speedup']:,.0f}x ({r['speedup_of_medians']:,.0f}x) | "
+            f"{r['finite_fraction']:.3f} ({lo:.3f}-{hi:.3f}) | {agree} |")
     p = res["plan_grasp_default"]
     cands = ", ".join(str(r["candidates"]) for r in p["per_pile"])
     status = ", ".join(r["status"] for r in p["per_pile"])
@@ -219,10 +237,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer candidates and baseline calls")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=HERE / "results",
+                    help="folder for grasp.json, grasp.md and grasp_topk.png")
     args = ap.parse_args()
     res = run(args.quick, args.seed)
-    out = HERE / "results"
-    out.mkdir(exist_ok=True)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
     (out / "grasp.json").write_text(json.dumps(res, indent=1))
     md = markdown(res)
     (out / "grasp.md").write_text(md)

@@ -1,17 +1,22 @@
 """Perception benchmark: pipeline speed by stage, normals vs Drake and Open3D, accuracy.
 
-Run: PYTHONPATH=src python benchmarks/bench_perception.py [--quick]
-Writes benchmarks/results/perception.json and perception.md.
+Run: python benchmarks/bench_perception.py [--quick]
+Writes benchmarks/results/perception.json and perception.md; both record the
+commit they ran on (see _provenance.py).
 
 Speed: the full pipeline for 3 cameras at 640x480 over a settled 10-object bin
-(scenario clutter_3d), median wall time per stage, interleaved run by run with
-the pipeline as first merged (benchmarks/_perception_v1.py, the "before" peer)
-on the same images; the normal estimators timed on the same per-camera cropped
-clouds, as ratios to Open3D (and Drake) measured in the same run; the reference
-configuration (Drake's DepthImageToPointCloud, Crop, EstimateNormals(radius 0.1,
-30 neighbours) per camera, then 5 mm voxels).
+(scenario clutter_3d), median wall time per stage; the normal estimators timed
+on the same per-camera cropped clouds, as ratios to Open3D (and Drake) measured
+in the same run; the reference configuration (Drake's DepthImageToPointCloud,
+Crop, EstimateNormals(radius 0.1, 30 neighbours) per camera, then 5 mm voxels)
+on the same images. Both pipelines are timed from depth images to the
+down-sampled cloud: their set-up (the reference's conversion systems, our
+scratch buffers) is built before timing, and both get a warm-up call.
+The pipeline as first merged (7fdfe63) is not re-run: its last figures, with
+their commit, are in results/perception_v1.json and quoted as such.
 Accuracy: median and 95th-percentile angle error against analytic normals on
-ray-cast shapes, noise-free and with range-dependent depth noise.
+ray-cast shapes, noise-free and with range-dependent depth noise, beside the
+coverage (the share of the points that got a normal; the errors are over those).
 """
 
 from __future__ import annotations
@@ -23,19 +28,21 @@ import json
 import os
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
-from pydrake.perception import BaseField, DepthImageToPointCloud, Fields, PointCloud
+from pydrake.perception import BaseField, Concatenate, DepthImageToPointCloud, Fields, PointCloud
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageDepth32F
 
-import _perception_v1 as before
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _provenance import code_version, describe  # noqa: E402
 from binpick.loader import load_scenario
 from binpick.perception.crop import crop_mask
-from binpick.perception.depth import back_project, back_project_image, rotate_vectors
+from binpick.perception.depth import back_project, back_project_image
 from binpick.perception.image_normals import image_normals
 from binpick.perception.knn_normals import pca_normals
 from binpick.perception.noise import add_depth_noise
@@ -57,6 +64,9 @@ from binpick.scene.drop import generate
 from binpick.spec.perception import NoiseSpec, NormalSpec
 
 RESULTS = Path(__file__).resolve().parent / "results"
+V1_RECORD = RESULTS / "perception_v1.json"  # the retired first version's last figures
+MAIN = "binpick depth_image (7x7 px)"
+REFERENCE = "reference: Drake Crop + EstimateNormals(r=0.1, 30) per camera + 5 mm voxels"
 RADIUS, K = 0.02, 30  # equal neighbourhoods for every estimator in the comparison
 BALL = "binpick depth_image, 3D ball (7x7 px, r = 4.2 px)"
 HAVE_O3D = importlib.util.find_spec("open3d") is not None
@@ -116,19 +126,11 @@ def ours_depth_image_ball(points, keep, image):
     return ours_depth_image(points, keep, image, NormalSpec().ball_radius)
 
 
-def before_depth_image(points, keep, image):
-    spec = NormalSpec()
-    est = before.depth_image_normals(points.depth, points.valid, points.pixels[keep],
-                                     image.intrinsics, spec.window, spec.depth_jump)
-    return rotate_vectors(image.X_WC[:3, :3], est.normals)
-
-
 def estimators():
     """name -> fn(points, keep, image) -> (N, 3) normals in W."""
     out = {
         "binpick depth_image (7x7 px)": ours_depth_image,
         BALL: ours_depth_image_ball,
-        "binpick depth_image, before (7fdfe63)": before_depth_image,
         "binpick pca (k=30, r=2 cm)": ours_pca,
         "Drake EstimateNormals (r=2 cm, 30)": lambda pts, keep, im: drake_normals(
             pts.p_W[keep], im.p_WC),
@@ -142,28 +144,41 @@ def estimators():
 # ------------------------------------------------------------ reference pipeline
 
 
-def reference_pipeline(images, crop_box, voxel=0.005):
-    """The reference material's settings with Drake built-ins; returns the down-sampled cloud."""
-    lo, hi = crop_box
-    clouds = []
-    for image in images:
-        builder = DiagramBuilder()
-        sys_ = builder.AddSystem(DepthImageToPointCloud(image.intrinsics.camera_info(),
-                                                        fields=BaseField.kXYZs))
-        diagram = builder.Build()
-        ctx = sys_.GetMyContextFromRoot(diagram.CreateDefaultContext())
-        h, w = image.depth.shape
-        depth = ImageDepth32F(w, h)
-        depth.mutable_data[:, :, 0] = image.depth
-        sys_.depth_image_input_port().FixValue(ctx, depth)
-        sys_.camera_pose_input_port().FixValue(ctx, RigidTransform(image.X_WC))
-        pc = sys_.point_cloud_output_port().Eval(ctx).Crop(lo, hi)
-        pc.EstimateNormals(0.1, 30, True)
-        pc.FlipNormalsTowardPoint(image.p_WC)
-        clouds.append(pc)
-    from pydrake.perception import Concatenate
+class ReferencePipeline:
+    """The reference material's settings with Drake built-ins.
 
-    return Concatenate(clouds).VoxelizedDownSample(voxel, True)
+    Set-up, done once as a station builds its diagram once: one
+    DepthImageToPointCloud per camera, its context and its camera pose. A call
+    does the per-frame work our pipeline does, from the depth images to the
+    down-sampled cloud: copy each depth image in, back-project, crop, estimate
+    and orient normals, concatenate, down-sample.
+    """
+
+    def __init__(self, images, crop_box, voxel=0.005):
+        self.lo, self.hi = crop_box
+        self.voxel = voxel
+        self.cameras = []
+        for image in images:
+            builder = DiagramBuilder()
+            system = builder.AddSystem(DepthImageToPointCloud(image.intrinsics.camera_info(),
+                                                              fields=BaseField.kXYZs))
+            diagram = builder.Build()
+            context = diagram.CreateDefaultContext()
+            system_context = system.GetMyContextFromRoot(context)
+            system.camera_pose_input_port().FixValue(system_context, RigidTransform(image.X_WC))
+            h, w = image.depth.shape
+            self.cameras.append((diagram, context, system, system_context, ImageDepth32F(w, h)))
+
+    def __call__(self, images):
+        clouds = []
+        for (_, _, system, context, depth), image in zip(self.cameras, images):
+            depth.mutable_data[:, :, 0] = image.depth
+            system.depth_image_input_port().FixValue(context, depth)  # a new frame
+            pc = system.point_cloud_output_port().Eval(context).Crop(self.lo, self.hi)
+            pc.EstimateNormals(0.1, 30, True)
+            pc.FlipNormalsTowardPoint(image.p_WC)
+            clouds.append(pc)
+        return Concatenate(clouds).VoxelizedDownSample(self.voxel, True)
 
 
 # ------------------------------------------------------------ benchmark parts
@@ -187,7 +202,7 @@ def speed(quick: bool) -> dict:
     render_ms, images = timed(render_once, reps)
     box = bin_crop_box(scenario, 0)
     configs = {
-        "binpick depth_image (7x7 px)": scenario.perception,
+        MAIN: scenario.perception,
         "binpick depth_image (7x7 px), pixel_stride 2": dataclasses.replace(scenario.perception,
                                                                      pixel_stride=2),
         "binpick pca (k=30, r=2 cm)": dataclasses.replace(
@@ -198,49 +213,23 @@ def speed(quick: bool) -> dict:
                                                              neighbourhood="ball")),
     }
     pipelines = {}
-    # The default pipeline and the before peer, interleaved run by run (after a warm-up
-    # each), so both see the same machine load; results are dropped as they come, as in
-    # a perceive loop.
-    main = "binpick depth_image (7x7 px)"
-    peer = "before (7fdfe63): depth_image (7x7 px)"
-    runs = {main: [], peer: []}
-    last = {}
-    process_images(images, scenario.perception, box)
-    before.process_images(images, scenario.perception, box)
-    for _ in range(max(reps, 5) if quick else 3 * reps):
-        r = process_images(images, scenario.perception, box)
-        runs[main].append(dict(r.timings_ms))
-        last[main] = (len(r.merged), len(r.cloud))
-        del r
-        final, merged, t_ms = before.process_images(images, scenario.perception, box)
-        runs[peer].append(t_ms)
-        last[peer] = (len(merged), len(final))
-        del final, merged
-    for name in (main, peer):
-        stages = {k: statistics.median(t[k] for t in runs[name]) for k in runs[name][0]}
-        pipelines[name] = {
-            "stages_ms": stages, "total_ms": statistics.median(sum(t.values())
-                                                               for t in runs[name]),
-            "runs": len(runs[name]), "cropped_points": last[name][0],
-            "output_points": last[name][1],
-        }
-    ratios = [sum(b.values()) / sum(a.values()) for a, b in zip(runs[main], runs[peer])]
-    pipelines[main]["speedup_vs_before"] = statistics.median(ratios)
-    pipelines[main]["speedup_vs_before_range"] = [min(ratios), max(ratios)]
+    # Results are dropped as they come, as in a perceive loop; the default gets more runs.
     for name, spec in configs.items():
-        if name == main:
-            continue
-        n_runs = 1 if "pca" in name and quick else reps
+        n_runs = (max(reps, 5) if quick else 3 * reps) if name == MAIN else \
+            1 if "pca" in name and quick else reps
         process_images(images, spec, box)
         runs_ = []
         for _ in range(n_runs):
+            t0 = time.perf_counter()
             r = process_images(images, spec, box)
-            runs_.append((dict(r.timings_ms), len(r.merged), len(r.cloud)))
+            wall_ms = 1e3 * (time.perf_counter() - t0)
+            runs_.append((dict(r.timings_ms), len(r.merged), len(r.cloud), wall_ms))
             del r
         stages = {k: statistics.median(t[0][k] for t in runs_) for k in runs_[0][0]}
         pipelines[name] = {
-            "stages_ms": stages, "total_ms": statistics.median(sum(t[0].values())
-                                                               for t in runs_),
+            # total: wall time of the whole call, as the reference is timed
+            "stages_ms": stages, "total_ms": statistics.median(t[3] for t in runs_),
+            "stages_sum_ms": statistics.median(sum(t[0].values()) for t in runs_),
             "runs": n_runs, "cropped_points": runs_[-1][1], "output_points": runs_[-1][2],
         }
     # Normal estimators alone, on the same per-camera cropped clouds. The two
@@ -271,11 +260,14 @@ def speed(quick: bool) -> dict:
         ms, _ = timed(lambda fn=fn: [fn(*c) for c in per_cam], n_runs)
         normals[name] = {"ms": ms, "runs": n_runs}
 
-    ref_ms, ref_cloud = timed(lambda: reference_pipeline(images, box), 1 if quick else 2)
-    pipelines["reference: Drake Crop + EstimateNormals(r=0.1, 30) per camera + 5 mm voxels"] = {
-        "stages_ms": {}, "total_ms": ref_ms, "cropped_points": None,
-        "output_points": ref_cloud.size(), "runs": 1 if quick else 2,
-    }
+    # The reference last (its normals are OpenMP-threaded, like the peers above), set up
+    # and warmed up before timing, as the pipelines above are.
+    reference = ReferencePipeline(images, box)
+    reference(images)
+    ref_runs = 1 if quick else 3
+    ref_ms, ref_cloud = timed(lambda: reference(images), ref_runs)
+    pipelines[REFERENCE] = {"stages_ms": {}, "total_ms": ref_ms, "cropped_points": None,
+                            "output_points": ref_cloud.size(), "runs": ref_runs}
     peer = "Open3D estimate_normals (r=2 cm, 30)" if HAVE_O3D else \
         "Drake EstimateNormals (r=2 cm, 30)"
     for v in normals.values():
@@ -333,12 +325,34 @@ def accuracy(quick: bool) -> dict:
 # ------------------------------------------------------------ report
 
 
+def coverage(cell: dict) -> str:
+    """The share of points with a normal: '100%' only when every point has one."""
+    if cell["with_normal"] == cell["points"]:
+        return "100%"
+    return f"{min(100 * cell['with_normal'] / cell['points'], 99.9):.1f}%"
+
+
+def v1_note(ours: dict) -> list[str]:
+    """The retired first version's last figures, quoted with their commit."""
+    if not V1_RECORD.exists():
+        return []
+    v1 = json.loads(V1_RECORD.read_text())
+    before, then = v1["pipeline"]["before"], v1["pipeline"]["default_same_run"]
+    return ["", f"The pipeline as first merged (7fdfe63) is no longer re-run. At commit "
+            f"{v1['code']['version'][:7]} ({v1['code']['date']}), on these images and "
+            f"interleaved with that commit's default pipeline ({then['total_ms']:.1f} ms), it "
+            f"took {before['total_ms']:.1f} ms ({then['speedup_vs_before']:.1f}x the default's "
+            f"time, the median of the per-run ratios; `results/perception_v1.json` holds its "
+            f"figures, accuracy included). This run's default took {ours['total_ms']:.1f} ms, "
+            f"on another day's machine load."]
+
+
 def markdown(res: dict) -> str:
     s = res["speed"]
     lines = [
         f"Perception benchmark ({'quick' if res['quick'] else 'full'} run, "
-        f"{res['machine']}). Scene: clutter_3d, 10 objects, seed 0, 3 cameras 640x480; "
-        f"{s['cropped_points']} cropped points.",
+        f"{res['machine']}; {describe(res['code'])}). Scene: clutter_3d, 10 objects, seed 0, "
+        f"3 cameras 640x480; {s['cropped_points']} cropped points.",
         "",
         f"Rendering (RenderEngineVtk, 3 depth images): **{s['render_ms_3_cameras']:.0f} ms**, "
         "reported separately from processing.",
@@ -354,55 +368,55 @@ def markdown(res: dict) -> str:
         lines.append(f"| {name} | {p['total_ms']:.1f} | " + " | ".join(cells)
                      + f" | {p['cropped_points'] or '-'} | {p['output_points']} | "
                      + f"{p.get('runs', '-')} |")
-    ref = next(v for k, v in s["pipelines"].items() if k.startswith("reference"))
-    ours = s["pipelines"]["binpick depth_image (7x7 px)"]
-    lo, hi = ours["speedup_vs_before_range"]
-    lines += ["", f"Default pipeline vs before (7fdfe63), same images, interleaved: "
-              f"**{ours['speedup_vs_before']:.1f}x** faster (median of the per-run ratios; "
-              f"range {lo:.1f}-{hi:.1f}x over {ours['runs']} run pairs). "
-              f"Vs the reference configuration: **{ref['total_ms'] / ours['total_ms']:.0f}x**.",
+    ref = s["pipelines"][REFERENCE]
+    ours = s["pipelines"][MAIN]
+    lines += ["", "total: median wall time of a whole call, depth images in, down-sampled "
+              "cloud out; every pipeline's set-up (the reference's conversion systems, our "
+              "work arrays) is built before timing, after a warm-up call. Default pipeline vs "
+              f"the reference configuration: **{ref['total_ms'] / ours['total_ms']:.0f}x**.",
               "", "merge is on demand now (the down-sample reads the per-camera clouds), so "
-              "its cost moved into downsample.", "",
-              f"| normal estimation, same cropped clouds (3 cameras) | ms | runs | speed vs "
+              "its cost moved into downsample."]
+    lines += v1_note(ours)
+    lines += ["", f"| normal estimation, same cropped clouds (3 cameras) | ms | runs | speed vs "
               f"{s['normals_peer']} |", "|---|---|---|---|"]
     for name, v in s["normals"].items():
         lines.append(f"| {name} | {v['ms']:.1f} | {v['runs']} | {v['speedup_vs_peer']:.2f}x |")
     if not s["open3d"]:
         lines += ["", "Open3D is not installed (`pip install open3d==0.20.0`): its row is "
                   "skipped and Drake is the peer."]
-    lines += ["", "Angle error of normals vs analytic ground truth, degrees, median / p95 "
-              "(camera 0.73 m away, 640x480; noise sigma = 0.5 mm + 1.5 mm z^2):", ""]
+    lines += ["", "Angle error of normals vs analytic ground truth, degrees, median / p95, and "
+              "in brackets the coverage: the share of the points that got a normal (the errors "
+              "are over those; a method that declines hard points looks better than it is "
+              "unless both are read). Camera 0.73 m away, 640x480; noise sigma = 0.5 mm + "
+              "1.5 mm z^2.", ""]
     methods = list(next(iter(res["accuracy"].values())))
     lines.append("| shape | noise | " + " | ".join(methods) + " |")
     lines.append("|---|---|" + "---|" * len(methods))
     for shape, per in res["accuracy"].items():
         for cond in ("noise-free", "noisy"):
-            cells = [f"{per[m][cond]['median_deg']:.2f} / {per[m][cond]['p95_deg']:.2f}"
-                     for m in methods]
+            cells = [f"{per[m][cond]['median_deg']:.2f} / {per[m][cond]['p95_deg']:.2f} "
+                     f"({coverage(per[m][cond])})" for m in methods]
             lines.append(f"| {shape} | {cond} | " + " | ".join(cells) + " |")
-    for m in methods:
-        cells = [c for per in res["accuracy"].values() for c in per[m].values()]
-        least = min(c["with_normal"] / c["points"] for c in cells)
-        if least < 1.0:
-            lines += ["", f"{m} gives no normal to some points (down to {100 * least:.1f}% "
-                      "with one, in the worst row); the errors are over those that have one."]
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
+    ap.add_argument("--out", type=Path, default=RESULTS,
+                    help="folder for perception.json and perception.md")
     args = ap.parse_args()
     os.environ.setdefault("BINPICK_DRAKE_MODELS",
                           str(Path(__file__).resolve().parents[2] / "shared" / "drake_models"))
     malloc_tuned = keep_freed_memory()  # as the CLI and the benchmark workers run
-    res = {"quick": args.quick, "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+    res = {"benchmark": "perception", "code": code_version(), "quick": args.quick,
+           "machine": f"{platform.machine()}, {os.cpu_count()} cores",
            "malloc_keeps_freed_memory": malloc_tuned,
            "speed": speed(args.quick), "accuracy": accuracy(args.quick)}
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "perception.json").write_text(json.dumps(res, indent=1))
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "perception.json").write_text(json.dumps(res, indent=1))
     md = markdown(res)
-    (RESULTS / "perception.md").write_text(md)
+    (args.out / "perception.md").write_text(md)
     print(md)
 
 

@@ -1,9 +1,8 @@
-"""Batch scoring: agreement with the SceneGraph baseline, ranking, top-K, statuses, bad input."""
+"""Batch scoring: ranking, top-K, statuses, bad input (the SceneGraph-baseline agreement
+runs the benchmark script: test_benchmark_scripts.py)."""
 
 import dataclasses
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,7 +25,6 @@ from binpick.models.gripper import WSG_50
 from binpick.perception.cloud import CloudStatus, ProcessedCloud
 from binpick.spec import BinSpec
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 BINS = station_bins(BinSpec())
 
 
@@ -34,30 +32,6 @@ BINS = station_bins(BinSpec())
 def pile_cloud():
     rng = np.random.default_rng(11)
     return sample_shapes_cloud(demo_pile(BINS[0], rng), rng, 1500, floor_z=0.0)
-
-
-def test_batch_and_sceneGraph_baseline_agree(pile_cloud):
-    from baseline_grasp import SceneGraphScorer
-
-    # A small cloud keeps the per-point baseline quick.
-    small = ProcessedCloud(pile_cloud.xyz[::3], pile_cloud.normals[::3])
-    scene = GraspScene.build(small, BINS)
-    cfg = dataclasses.replace(CFG, antipodal_samples=12, raycast_samples=200,
-                              curvature_samples=6, chunk_size=16)
-    rng = np.random.default_rng(0)
-    X = np.concatenate([f(scene, cfg, rng)[:30] for f in S.SAMPLER_FUNCTIONS.values()])
-    batch = score_candidates(X, scene, cfg)
-    base = SceneGraphScorer(small, cfg, BINS)
-    total, antipodal, vertical, reason, X_c = base.score_all(X)
-    # Both outcomes occur, and the verdicts and reasons match one for one.
-    assert 5 < np.isfinite(total).sum() < len(X) - 5
-    np.testing.assert_array_equal(np.isfinite(total), batch.finite)
-    np.testing.assert_array_equal(reason, batch.reason)
-    f = batch.finite
-    np.testing.assert_allclose(batch.total[f], total[f], rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(batch.antipodal, antipodal, atol=1e-9)
-    np.testing.assert_allclose(batch.vertical, vertical, atol=1e-12)
-    np.testing.assert_allclose(batch.X_WG, X_c, atol=1e-12)
 
 
 def test_chunking_does_not_change_results(pile_cloud):

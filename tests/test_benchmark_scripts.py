@@ -1,0 +1,29 @@
+"""Benchmark code the tests rely on, run as the scripts it is (never imported by tests)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(script: str, *args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *args],
+                          capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
+
+
+def test_batch_scorer_agrees_with_the_sceneGraph_baseline():
+    done = _run("baseline_grasp.py", "--check")
+    assert done.returncode == 0, done.stdout + done.stderr
+    report = json.loads(done.stdout)
+    # Both verdicts occur, and the verdicts, reasons, costs and centred poses match.
+    assert 5 < report["finite"] < report["candidates"] - 5
+    assert report["same_finite"] and report["same_reason"] and report["agree"]
+    assert report["max_total_difference"] <= 1e-9
+
+
+def test_the_baseline_check_fails_loudly_without_its_flag():
+    done = _run("baseline_grasp.py")
+    assert done.returncode == 2 and "--check" in done.stderr
