@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from pydrake.math import RotationMatrix
+from pydrake.math import RollPitchYaw, RotationMatrix
 
 from binpick.contact.antipodal_analytic import (
     cloud_antipodal_pairs,
@@ -131,3 +131,40 @@ def test_boxy_superellipsoid_diameter_is_its_farthest_boundary_point_pair():
     assert np.isclose(widest.width, 2 * np.linalg.norm(xyz, axis=1).max(), atol=1e-3)
     with pytest.raises(ScenarioError, match="n="):
         superellipsoid(0.05, 0.035, 0.025, 0)
+
+
+def test_raycast_enters_a_union_of_posed_shapes_at_its_first_surface():
+    # The mustard bottle: a body box and a cap cylinder turned onto O's y, at offsets.
+    from binpick.models.objects import make_object
+    from test_shapes import SDF
+
+    spec = make_object("006_mustard_bottle", None)
+    rng = np.random.default_rng(0)
+    X_WO = np.eye(4)
+    X_WO[:3, :3] = RotationMatrix.MakeXRotation(0.3).matrix() @ RotationMatrix.MakeZRotation(
+        1.1).matrix()
+    X_WO[:3, 3] = (0.1, -0.2, 0.3)
+    u = rng.normal(size=(3000, 3))
+    o = X_WO[:3, 3] + 2 * spec.bounding_radius * u / np.linalg.norm(u, axis=1, keepdims=True)
+    d = X_WO[:3, 3] + rng.uniform(-0.08, 0.08, (3000, 3)) - o
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+
+    def union_sdf(p_W):
+        out = []
+        for s in spec.collision:
+            R = RollPitchYaw(*s.rpy_OS).ToRotationMatrix().matrix()
+            X_WS = X_WO @ np.block([[R, np.array(s.p_OS)[:, None]], [np.zeros((1, 3)), 1.0]])
+            out.append(SDF[s.kind]((p_W - X_WS[:3, 3]) @ X_WS[:3, :3], s.size))
+        return np.min(out, axis=0)
+
+    t, p, n = first_hit(spec, X_WO, o, d)
+    hit = np.isfinite(t)
+    assert 0.2 < hit.mean() < 0.9
+    np.testing.assert_allclose(union_sdf(p[hit]), 0.0, atol=1e-12)
+    # The outward normal points out of the union: a step along it leaves, one against enters.
+    assert np.all(union_sdf(p[hit] + 1e-5 * n[hit]) > 0)
+    assert np.mean(union_sdf(p[hit] - 1e-5 * n[hit]) < 0) > 0.99  # all but grazing edges
+    s = np.linspace(0.0, 1.0, 300)
+    span = np.where(hit, t, 4 * spec.bounding_radius)
+    along = o[:, None] + (s[None, :, None] * span[:, None, None] - 1e-9) * d[:, None]
+    assert union_sdf(along.reshape(-1, 3)).min() > -1e-9  # nothing before the entry
