@@ -52,16 +52,16 @@ class AttemptJudge:
     X_WO0: (N, 4, 4) the objects' poses at the start.
     lift_height, lifted_fraction: an object counts as lifted once it has risen
         lifted_fraction * lift_height (m) and its origin is above the rim.
-    closed_width: m, the pad-to-pad width of the closed fingers.
+    closed_pad_width: m, the pad-to-pad width of the closed fingers (WSG_50.min_pad_width).
     """
 
     def __init__(self, plant, gripper_bodies, fingers, objects, target: BinGeometry,
                  rim_z: float, X_WO0: np.ndarray, lift_height: float, lifted_fraction: float,
-                 closed_width: float):
+                 closed_pad_width: float):
         self.plant, self.bodies = plant, list(objects)
         self.target, self.rim_z = target, rim_z
         self.rise = lifted_fraction * lift_height
-        self.closed_width = closed_width
+        self.closed_pad_width = closed_pad_width
         self.z0 = X_WO0[:, 2, 3].copy()
         self.floor_z = target.p_WB[2]
         self.object_of = {b.index(): i for i, b in enumerate(self.bodies)}
@@ -130,7 +130,7 @@ class AttemptJudge:
         self.held_at_close = tuple(sorted(self._between_fingers(pairs)))
         touching = any((a in self.gripper and b in self.object_of)
                        or (b in self.gripper and a in self.object_of) for a, b in pairs)
-        return width < self.closed_width + EMPTY_WIDTH_TOLERANCE and not touching
+        return width < self.closed_pad_width + EMPTY_WIDTH_TOLERANCE and not touching
 
     def track_lift(self, plant_context) -> None:
         self.ever_lifted |= set(self.lifted(self.object_poses(plant_context)))

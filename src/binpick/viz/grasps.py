@@ -32,7 +32,8 @@ def draw_cloud(meshcat, path: str, xyz: np.ndarray, rgba: Rgba = CLOUD_RGBA,
 
 
 def gripper_edges_W(X_WG: np.ndarray, gripper: WsgGeometry, opening: float):
-    """(3, 36) start and end points in W of the body's and fingers' box edges."""
+    """(3, 36) start and end points in W of the body's and fingers' box edges, with the
+    fingers at separation ``opening`` (m)."""
     centres, half = gripper.boxes_G(opening)
     corners_G = centres[:, None, :] + _SIGNS[None] * half[:, None, :]  # (3, 8, 3)
     corners_W = corners_G @ X_WG[:3, :3].T + X_WG[:3, 3]
