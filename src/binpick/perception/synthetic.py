@@ -38,7 +38,7 @@ class Plane:
         return t, facing
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # X_WS is an array: no elementwise ==
 class PosedShape:
     """A library Shape whose frame S is posed at X_WS (4, 4) in W (its p_OS, rpy_OS unused)."""
 
