@@ -27,6 +27,9 @@ class Stream(enum.IntEnum):
     # CLUTTER_GRASP (an alias), kept so that published figures repeat: the two
     # never meet in one run (a sphere pile has no grasps).
     EQUILIBRIUM_START = 7
+    STATION_NOISE = 40  # the station's depth noise, per bin and attempt
+    STATION_GRASP = 41  # the station's grasp sampling, per bin and attempt
+    STATION_PLAN = 42  # the station's IK restarts and push choices, per attempt
 
 
 def generator(seed: int, stream: Stream, *more: int) -> np.random.Generator:

@@ -5,7 +5,8 @@ A pick of grasp X_WG from the home pose is one Motion with the phases
     transit   home -> pre-grasp (back along -y_G by the planner's pregrasp_distance)
     approach  straight line to X_WG
     close     the fingers close past contact (the grip force saturates at the limit)
-    lift      straight up by execution.lift_height, at least to the carry height
+    lift      straight up by the rim height plus RIM_CLEARANCE (at least to the carry
+              height), so the object's lowest possible point (the floor) clears the rims
     carry     joint-space transit to above a drop point of the other bin
     release   the fingers open
     home      transit back to the home pose
@@ -37,6 +38,9 @@ from binpick.spec import Scenario
 FINGER_OVERCLOSE = 0.02
 # s, the fingers' opening ramp before a release counts as done.
 RELEASE_SETTLE = 0.3
+# m: the lift raises the grasp by the source bin's rim height plus this, so that even
+# an object that reached down to the floor clears the rim while it is carried.
+RIM_CLEARANCE = 0.05
 
 
 class PlanFailure(enum.StrEnum):
@@ -102,13 +106,15 @@ class ArmPlanner:
         approach = solve_line(self.ik, pre.q, X_pre, X_grasp, self.q_open)
         if approach is None:
             return PlannedMotion(None, PlanFailure.IK, "approach line")
-        z_lift = max(X_grasp.translation()[2] + self.execution.lift_height,
+        source = min(self.bins, key=lambda b: np.linalg.norm(
+            np.subtract(b.p_WB[:2], X_WG.translation()[:2])))
+        z_lift = max(X_grasp.translation()[2] + source.rim_height + RIM_CLEARANCE,
                      self.planner_spec.carry_height)
         X_lift = RigidTransform(R, np.r_[X_grasp.translation()[:2], z_lift])
         lift = solve_line(self.ik, approach[-1], X_grasp, X_lift, 0.0)
         if lift is None:
             return PlannedMotion(None, PlanFailure.IK, "lift line")
-        drop = self._drop_q(lift[-1], R, target, p_drop_W, rng)
+        drop = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift], rng)
         if drop is None:
             return PlannedMotion(None, PlanFailure.IK, "drop pose")
         to_pre = self.transit.path(q, pre.q, self.home, self.q_open)
@@ -130,28 +136,32 @@ class ArmPlanner:
 
     def _drop_q(self, q_seed: np.ndarray, R_grasp: RotationMatrix, target: BinGeometry,
                 p_drop_W: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
-        """q with G above the drop point at the carry height: the grasp's own orientation
-        if reachable (the object keeps its pose in the hand), else top-down."""
-        p = np.r_[np.asarray(p_drop_W, float)[:2], self.planner_spec.carry_height]
+        """q with G at ``p_drop_W`` (above the drop point, at the lift's height): the grasp's
+        own orientation if reachable (the object keeps its pose in the hand), else
+        top-down."""
+        p = np.asarray(p_drop_W, float)
         for X in (RigidTransform(R_grasp, p),
                   top_down(p, target.yaw_WB)):
-            result = self.ik.solve(X, [q_seed, self.home], 0.0, rng)
+            result = self.ik.solve(X, [q_seed, self.home], 0.0)
             if result.ok:
                 return result.q
         return None
 
     # ------------------------------------------------------------- homing
     def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:
-        """A checked move home from q: straight, else up 10 cm first, else no path."""
+        """A checked move home from q: straight, else up 10 cm first, else no path. The
+        fingers keep ``opening`` on the way (what is held stays held) and open at home."""
         b = self.builder(t, q, opening)
         if self.transit.edge_free(q, self.home, max(opening, 0.0)):
             b.joint_move("home", [self.home])
+            b.fingers("open", self.q_open, self.execution.closing_speed)
             return PlannedMotion(b.build())
         X_up = self.ik.X_WG(q)
         X_up = RigidTransform(X_up.rotation(), X_up.translation() + [0.0, 0.0, 0.1])
         up = self.ik.solve(X_up, [q], max(opening, 0.0), flips=False)
         if up.ok and self.transit.edge_free(up.q, self.home, max(opening, 0.0)):
             b.joint_move("home", [up.q, self.home])
+            b.fingers("open", self.q_open, self.execution.closing_speed)
             return PlannedMotion(b.build())
         return PlannedMotion(None, PlanFailure.NO_PATH, "home")
 

@@ -61,7 +61,7 @@ class ArmIk:
     """IK on a planning model built with ``StationBuilder(..., robot_diagram=True)``."""
 
     def __init__(self, planning: Station, min_distance: float,
-                 tolerances: IkTolerances | None = None, restarts: int = 3):
+                 tolerances: IkTolerances | None = None, restarts: int = 1):
         self.station = planning
         self.plant, self.arm = planning.plant, planning.arm
         self.min_distance = min_distance

@@ -1,0 +1,323 @@
+"""Clearing runs: the iiwa station moves a pile from one bin to the other and back.
+
+``build_clearing_station`` composes the robot cell (bins, pile, cameras, the
+iiwa with the WSG 50, one grasp-selection System per bin, the task-planner
+state machine, gravity compensation). ``run_clearing`` simulates it for a
+span of simulated time and judges every attempt from the ground truth (the
+objects' poses, which the planner never reads):
+
+- success: exactly one object moved from the source bin into the target bin;
+- double_pick: two or more did;
+- miss, slip (``reason`` notes a drop during transport), collision_abort
+  (the arm touched a bin or camera body, or the tracking error tripped),
+  no_path (no candidate could be planned), push (a push, not a pick);
+- blew_up: the simulation failed or the state became non-finite; the run
+  stops there with everything so far kept.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.primitives import ConstantVectorSource
+
+from binpick.grasping.boxes import OrientedBox
+from binpick.planning.arm_planner import ArmPlanner
+from binpick.planning.grasp_selector import GraspSelector
+from binpick.planning.ik import ArmIk
+from binpick.planning.state_machine import Event, EventLog, RobotView, TaskPlanner
+from binpick.planning.transit import TransitChecker
+from binpick.scene.state import SceneState
+from binpick.spec import Scenario
+from binpick.station.builder import Station, StationBuilder
+from binpick.station.cameras import camera_body_boxes
+from binpick.station.iiwa import GravityCompensation
+from binpick.station.meshcat import save_recording, start_recording
+
+log = logging.getLogger(__name__)
+
+# A body farther than this from the origin (m) has left the world.
+WORLD_RADIUS = 5.0
+# m: an object resting this far above a bin's rim is not "in" it (it is in the hand).
+IN_BIN_ABOVE_RIM = 0.05
+
+
+class ClearOutcome(enum.StrEnum):
+    """How one attempt of a clearing run ended (the ground truth)."""
+
+    SUCCESS = "success"
+    DOUBLE_PICK = "double_pick"
+    MISS = "miss"
+    SLIP = "slip"
+    COLLISION_ABORT = "collision_abort"
+    NO_PATH = "no_path"
+    PUSH = "push"
+    BLEW_UP = "blew_up"
+
+
+@dataclass
+class ClearingStation:
+    station: Station
+    planner: TaskPlanner
+    arm_planner: ArmPlanner
+
+
+@dataclass(frozen=True)
+class JudgedAttempt:
+    """One attempt: the planner's event and the ground truth."""
+
+    event: Event
+    outcome: ClearOutcome
+    reason: str
+    moved: tuple[int, ...]  # objects that went from the source into the target bin
+    lost: tuple[int, ...]  # objects in neither bin at the end of the attempt
+    objects_before: int  # objects in the source bin at the start
+
+
+@dataclass
+class ClearingResult:
+    attempts: list[JudgedAttempt] = field(default_factory=list)
+    stop: str = ""
+    sim_time: float = 0.0
+    wall_s: float = 0.0
+    bins_at_end: tuple[int, int] = (0, 0)
+    lost_at_end: int = 0
+    direction_starts: tuple = ()
+    empty_times: tuple = ()
+
+
+def planning_station(scenario: Scenario) -> Station:
+    """The planning model: arm, hand, bins, camera bodies and ground; no objects."""
+    sb = StationBuilder(scenario, robot_diagram=True)
+    sb.add_cameras(sensors=False)
+    sb.add_arm()
+    return sb.build()
+
+
+def build_clearing_station(scenario: Scenario, state: SceneState, *,
+                           meshcat=None) -> ClearingStation:
+    """The robot cell with ``state``'s objects (poses are set by ``run_clearing``)."""
+    sb = StationBuilder(scenario)
+    sb.add_objects(state.objects)
+    rig = sb.add_cameras()
+    arm = sb.add_arm()
+    sb.finalize()
+    builder, plant = sb.builder, sb.plant
+    ik = ArmIk(planning_station(scenario), scenario.station.arm.ik_min_distance)
+    transit = TransitChecker(planning_station(scenario), scenario.station.arm.edge_step)
+    arm_planner = ArmPlanner(scenario, ik, transit, sb.bins)
+    obstacles = [OrientedBox.from_pose(name, X, size)
+                 for name, X, size in camera_body_boxes(scenario)]
+    planner = builder.AddSystem(TaskPlanner(scenario, arm_planner, sb.bins,
+                                            source=scenario.scene.bin_index))
+    planner.set_name("task_planner")
+    for b in (0, 1):
+        selector = builder.AddSystem(GraspSelector(scenario, b, rig, sb.bins, obstacles))
+        selector.set_name(f"grasp_selector_{b}")
+        for i, sensor in enumerate(rig.sensors[b]):
+            builder.Connect(sensor.depth_image_32F_output_port(),
+                            selector.GetInputPort(f"depth_{i}"))
+        builder.Connect(planner.GetOutputPort("attempt"), selector.GetInputPort("attempt"))
+        builder.Connect(selector.GetOutputPort("grasps"), planner.GetInputPort(f"grasps_{b}"))
+    builder.Connect(plant.get_state_output_port(arm.iiwa), planner.GetInputPort("iiwa_state"))
+    builder.Connect(plant.get_state_output_port(arm.wsg.instance),
+                    planner.GetInputPort("wsg_state"))
+    builder.Connect(planner.GetOutputPort("iiwa_desired_state"),
+                    plant.get_desired_state_input_port(arm.iiwa))
+    builder.Connect(planner.GetOutputPort("wsg_desired_state"),
+                    plant.get_desired_state_input_port(arm.wsg.instance))
+    gravity = builder.AddSystem(GravityCompensation(arm))
+    builder.Connect(plant.get_state_output_port(arm.iiwa), gravity.get_input_port(0))
+    builder.Connect(gravity.get_output_port(0), plant.get_actuation_input_port(arm.iiwa))
+    no_push = builder.AddSystem(ConstantVectorSource(np.zeros(2)))  # fingers: PD only
+    builder.Connect(no_push.get_output_port(), plant.get_actuation_input_port(arm.wsg.instance))
+    if meshcat is not None:
+        sb.add_meshcat(meshcat)
+    return ClearingStation(sb.build(), planner, arm_planner)
+
+
+ProgressFn = Callable[[float, float, dict], None]
+
+
+def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, meshcat=None,
+                 record: str | None = None, progress: ProgressFn | None = None,
+                 on_attempt: Callable[[JudgedAttempt], None] | None = None) -> ClearingResult:
+    """Simulate the station clearing ``state``'s pile for ``sim_time`` simulated seconds.
+
+    progress(t, sim_time, tally) is called about once per planner period; on_attempt
+    gets every judged attempt as it ends (for writing results as they come).
+    """
+    t_wall = time.perf_counter()
+    cell = build_clearing_station(scenario, state, meshcat=meshcat)
+    station, planner = cell.station, cell.planner
+    plant = station.plant
+    simulator = Simulator(station.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    planner_context = planner.GetMyContextFromRoot(context)
+    for body, X in zip(station.bodies, np.asarray(state.X_WO, float)):
+        plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
+    station.arm.set_q(plant_context, cell.arm_planner.home)
+    station.arm.wsg.set_opening(plant_context, cell.arm_planner.q_open)
+    simulator.Initialize()
+    if meshcat is not None:
+        start_recording(station.diagram)
+    judge = _GroundTruth(station, state)
+    events = EventLog(planner)
+    result = ClearingResult()
+    period = scenario.station.planner.period
+    pending_index, snapshot = -1, None
+    t = 0.0
+    while t < sim_time - 1e-9:
+        t = min(t + period, sim_time)
+        try:
+            simulator.AdvanceTo(t)
+        except RuntimeError as e:  # e.g. the contact solver failed to converge
+            result.stop = ClearOutcome.BLEW_UP
+            log.warning("clearing: simulator failed at t=%.2f: %s", t, str(e)[:200])
+            break
+        if judge.blew_up(plant_context):
+            result.stop = ClearOutcome.BLEW_UP
+            break
+        task = planner.task_state(planner_context)
+        judge.watch_contacts(plant_context)
+        if task.pending is not None and task.pending.index != pending_index:
+            pending_index = task.pending.index
+            snapshot = judge.bins_of(plant_context)
+            judge.start_attempt()
+        for event in events.poll(planner_context):
+            judged = judge.judge(event, snapshot if event.index == pending_index else
+                                 judge.bins_of(plant_context), plant_context)
+            result.attempts.append(judged)
+            if on_attempt is not None:
+                on_attempt(judged)
+        if progress is not None:
+            progress(t, sim_time, _tally(result))
+        if task.done:
+            result.stop = str(task.done)
+            break
+    result.sim_time = t
+    if not result.stop:
+        result.stop = "time"
+    task = planner.task_state(planner_context)
+    result.direction_starts = task.direction_starts
+    if result.stop != ClearOutcome.BLEW_UP:
+        where = judge.bins_of(plant_context)
+        result.bins_at_end = (int(np.sum(where == 0)), int(np.sum(where == 1)))
+        result.lost_at_end = int(np.sum(where < 0))
+    if meshcat is not None and record:
+        save_recording(station.diagram, meshcat, record)
+    result.wall_s = time.perf_counter() - t_wall
+    return result
+
+
+def _tally(result: ClearingResult) -> dict:
+    outcomes = [a.outcome for a in result.attempts]
+    return {"attempts": sum(o is not ClearOutcome.PUSH for o in outcomes),
+            "moved": sum(len(a.moved) for a in result.attempts),
+            "pushes": outcomes.count(ClearOutcome.PUSH),
+            "successes": outcomes.count(ClearOutcome.SUCCESS)}
+
+
+class _GroundTruth:
+    """Where the objects are, and whether the robot touched a bin or a camera."""
+
+    def __init__(self, station: Station, state: SceneState):
+        self.station, self.plant = station, station.plant
+        self.bodies = list(station.bodies)
+        self.bins = station.bins
+        self.names = [o.name for o in state.objects]
+        arm = station.arm
+        plant = self.plant
+        self.robot = {plant.get_body(i).index() for inst in (arm.iiwa, arm.wsg.instance)
+                      for i in plant.GetBodyIndices(inst)}
+        fixtures = [plant.GetBodyByName(f"bin{b}_body") for b in (0, 1)]
+        if station.cameras is not None:
+            fixtures += [plant.GetBodyByName(n) for names in station.cameras.names.values()
+                         for n in names]
+        self.fixtures = {b.index() for b in fixtures}
+        self.touched = False
+        self._inspector = None
+
+    def start_attempt(self) -> None:
+        self.touched = False
+
+    def bins_of(self, plant_context) -> np.ndarray:
+        """(N,) the bin each object rests in (0 or 1), or -1."""
+        p = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).translation()
+                      for b in self.bodies]).reshape(-1, 3)
+        where = np.full(len(p), -1)
+        for k, bin_ in enumerate(self.bins):
+            z = p[:, 2] - bin_.p_WB[2]
+            inside = bin_.contains_xy(p) & (z > -0.01) & (z < bin_.rim_height + IN_BIN_ABOVE_RIM)
+            where[inside] = k
+        return where
+
+    def blew_up(self, plant_context) -> bool:
+        x = self.plant.GetPositionsAndVelocities(plant_context)
+        if not np.all(np.isfinite(x)):
+            return True
+        p = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).translation()
+                      for b in self.bodies]).reshape(-1, 3)
+        return bool(np.any(np.linalg.norm(p, axis=1) > WORLD_RADIUS))
+
+    def watch_contacts(self, plant_context) -> None:
+        results = self.plant.get_contact_results_output_port().Eval(plant_context)
+        pairs = [(results.point_pair_contact_info(i).bodyA_index(),
+                  results.point_pair_contact_info(i).bodyB_index())
+                 for i in range(results.num_point_pair_contacts())]
+        if results.num_hydroelastic_contacts():
+            if self._inspector is None:
+                query = self.plant.get_geometry_query_input_port().Eval(plant_context)
+                self._inspector = query.inspector()
+            for i in range(results.num_hydroelastic_contacts()):
+                s = results.hydroelastic_contact_info(i).contact_surface()
+                pairs.append(tuple(
+                    self.plant.GetBodyFromFrameId(self._inspector.GetFrameId(g)).index()
+                    for g in (s.id_M(), s.id_N())))
+        for a, b in pairs:
+            if (a in self.robot and b in self.fixtures) or (b in self.robot and a in self.fixtures):
+                self.touched = True
+
+    def judge(self, event: Event, before: np.ndarray, plant_context) -> JudgedAttempt:
+        after = self.bins_of(plant_context)
+        moved = tuple(int(i) for i in np.flatnonzero((before == event.source)
+                                                     & (after == event.target)))
+        lost = tuple(int(i) for i in np.flatnonzero(after < 0))
+        n_before = int(np.sum(before == event.source))
+        if event.kind == "push":
+            outcome, reason = ClearOutcome.PUSH, "push"
+        elif event.view is RobotView.NO_PATH:
+            outcome, reason = ClearOutcome.NO_PATH, "no candidate could be planned"
+        elif len(moved) >= 2:
+            outcome, reason = ClearOutcome.DOUBLE_PICK, f"{len(moved)} objects moved"
+        elif len(moved) == 1:
+            outcome, reason = ClearOutcome.SUCCESS, "one object moved to the target bin"
+        elif self.touched or event.view is RobotView.TRACKING:
+            outcome = ClearOutcome.COLLISION_ABORT
+            reason = ("the arm touched a bin or camera" if self.touched
+                      else f"tracking error during {event.phase}")
+        elif event.view is RobotView.MISS:
+            outcome, reason = ClearOutcome.MISS, "the fingers closed on nothing"
+        elif event.view is RobotView.DROP:
+            outcome = ClearOutcome.SLIP
+            reason = ("dropped during transport" if event.phase == "carry"
+                      else f"dropped during {event.phase}")
+        else:
+            outcome, reason = ClearOutcome.SLIP, "placed, but nothing arrived in the target bin"
+        if self.touched and outcome is ClearOutcome.SUCCESS:
+            reason += " (the arm touched a bin or camera)"
+        return JudgedAttempt(event, outcome, reason, moved, lost, n_before)
+
+
+def moved_per_hour(result: ClearingResult) -> float:
+    moved = sum(len(a.moved) for a in result.attempts)
+    return 3600.0 * moved / result.sim_time if result.sim_time > 0 else math.nan

@@ -1,0 +1,103 @@
+"""Grasp selection as a Drake System, one per bin (pull architecture).
+
+The system reads its bin's depth images and outputs the ranked grasps, and
+computes them only when the task planner evaluates the output port (then the
+cameras render). Its random draws come from a Generator seeded from the
+scenario seed, the stream, the bin and the attempt number (an input from the
+planner), so the output is a pure function of the Context.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.sensors import ImageDepth32F
+
+from binpick.grasping.boxes import OrientedBox
+from binpick.grasping.scoring import plan_grasp
+from binpick.models.bins import BinGeometry
+from binpick.perception.pipeline import bin_crop_box, process_images
+from binpick.seeds import Stream, generator
+from binpick.spec import Scenario
+from binpick.station.cameras import CameraImage, CameraRig
+
+COST_TERMS = ("antipodal", "vertical", "n_between", "width", "shift")
+
+
+@dataclass(frozen=True)
+class GraspSelection:
+    """One bin's ranked grasps.
+
+    status: the grasp planner's status (or the cloud's, when it is empty).
+    X_WG: (K, 4, 4) top-K grasp poses, best first; cost: (K,); terms: per cost term (K,).
+    n_points: points in the processed cloud. xyz, normals: (N, 3) the cloud, in W.
+    plan_s: wall seconds of perception plus grasp selection.
+    """
+
+    bin_index: int
+    status: str
+    X_WG: np.ndarray
+    cost: np.ndarray
+    terms: dict
+    n_points: int
+    xyz: np.ndarray
+    normals: np.ndarray
+    plan_s: float
+
+    @property
+    def ok(self) -> bool:
+        return len(self.X_WG) > 0
+
+    @staticmethod
+    def empty(bin_index: int = 0) -> GraspSelection:
+        return GraspSelection(bin_index, "not_evaluated", np.zeros((0, 4, 4)), np.zeros(0), {},
+                              0, np.zeros((0, 3)), np.zeros((0, 3)), 0.0)
+
+
+class GraspSelector(LeafSystem):
+    """Inputs: ``depth_<i>`` (ImageDepth32F) for each camera of the bin, ``attempt`` (1,).
+    Output: ``grasps`` (GraspSelection)."""
+
+    def __init__(self, scenario: Scenario, bin_index: int, rig: CameraRig,
+                 bins: tuple[BinGeometry, BinGeometry], obstacles: list[OrientedBox]):
+        super().__init__()
+        self.scenario, self.bin_index = scenario, bin_index
+        self._bins, self._obstacles = bins, obstacles
+        self._X_WC = [np.asarray(X, float) for X in rig.X_WC[bin_index]]
+        self._intrinsics = rig.intrinsics[bin_index]
+        self._names = rig.names[bin_index]
+        self._crop = bin_crop_box(scenario, bin_index)
+        self._depth_ports = [
+            self.DeclareAbstractInputPort(f"depth_{i}", AbstractValue.Make(ImageDepth32F()))
+            for i in range(len(self._X_WC))]
+        self._attempt = self.DeclareVectorInputPort("attempt", BasicVector(1))
+        self.DeclareAbstractOutputPort(
+            "grasps", lambda: AbstractValue.Make(GraspSelection.empty(bin_index)), self._calc)
+
+    def _calc(self, context, output) -> None:
+        t0 = time.perf_counter()
+        attempt = int(round(self._attempt.Eval(context)[0]))
+        depth_range = self.scenario.perception.rig.depth_range
+        images = []
+        for i, port in enumerate(self._depth_ports):
+            depth = np.array(port.Eval(context).data, dtype=np.float32, copy=True)[:, :, 0]
+            images.append(CameraImage(depth, self._X_WC[i].copy(), self._intrinsics[i],
+                                      self._names[i], i, depth_range))
+        seed = self.scenario.seed
+        perception = process_images(
+            images, self.scenario.perception, self._crop,
+            generator(seed, Stream.STATION_NOISE, self.bin_index, attempt))
+        cloud = perception.cloud
+        plan = plan_grasp(cloud, self.scenario.grasp,
+                          generator(seed, Stream.STATION_GRASP, self.bin_index, attempt),
+                          bins=self._bins, obstacles=self._obstacles)
+        top = plan.top
+        terms = {name: np.asarray(getattr(top, name), float) for name in COST_TERMS}
+        output.set_value(GraspSelection(
+            self.bin_index, str(plan.status), np.asarray(top.X_WG, float).reshape(-1, 4, 4),
+            np.asarray(top.total, float), terms, len(cloud), np.asarray(cloud.xyz),
+            np.asarray(cloud.normals), time.perf_counter() - t0))

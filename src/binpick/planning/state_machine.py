@@ -1,0 +1,388 @@
+"""The task planner: a LeafSystem state machine that clears one bin into the other
+and back, pushing when nothing can be grasped.
+
+All task state lives in the Context (abstract state), updated by a periodic
+unrestricted update and an initialization event, so a simulation can be
+saved, cloned and replayed. pydrake deep-copies Python abstract values on
+every update, so the state is a small frozen dataclass and the current
+``Motion`` is its own abstract value.
+
+The planner knows only the robot's own sensors: the arm's joint positions
+(tracking) and the finger opening (a miss is a closed width after the
+close; a drop is the width collapsing during the lift or the carry). It never
+reads object poses; the ground-truth judge of the clearing run does that.
+
+Modes::
+
+    SETTLE --(settle_time)--> PERCEIVE --grasp planned--> PICK --done--> SETTLE
+       ^                          |  \\--no grasp / K failures--> PUSH --done--> SETTLE
+       |                          |--source empty--> switch source (other bin)
+       |                          |--both empty--> DONE(empty); no grasp in both--> DONE(stuck)
+       +---- HOME <-- miss, drop, tracking error (a checked move home)
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from binpick.grasping.scoring import pose_distance
+from binpick.models.bins import BinGeometry
+from binpick.models.gripper import WSG_50
+from binpick.planning.arm_planner import ArmPlanner, PlannedMotion
+from binpick.planning.grasp_selector import GraspSelection
+from binpick.planning.motion import Motion
+from binpick.seeds import Stream, generator
+from binpick.spec import Scenario
+
+# m: a pad-to-pad width within this of fully closed means the fingers hold nothing.
+EMPTY_WIDTH_TOLERANCE = 2e-3
+# m: how far beside the cluster a push starts, and its clearance from the walls.
+PUSH_OFFSET, PUSH_WALL_CLEARANCE = 0.06, 0.05
+# m: the fingertips' height above the floor during a push.
+PUSH_HEIGHT = 0.015
+# Candidates planned per perception before the bin counts as having no reachable grasp.
+MAX_CANDIDATES = 4
+
+
+class Mode(enum.StrEnum):
+    SETTLE = "settle"
+    PERCEIVE = "perceive"
+    PICK = "pick"
+    PUSH = "push"
+    HOME = "home"
+    DONE = "done"
+
+
+class Done(enum.StrEnum):
+    """Why the planner stopped."""
+
+    EMPTY = "empty"  # both bins empty
+    STUCK = "stuck"  # no grasp after the allowed pushes, in both bins
+    NO_PATH_HOME = "no_path_home"  # the arm cannot get home by a checked move
+
+
+class RobotView(enum.StrEnum):
+    """How an attempt ended, as the robot's own sensors tell it."""
+
+    PLACED = "placed"  # the motion ran to the end with something held until release
+    MISS = "miss"  # closed on nothing
+    DROP = "drop"  # the width collapsed during the lift or carry
+    TRACKING = "tracking"  # the joint error exceeded the tolerance
+    NO_PATH = "no_path"  # no candidate could be planned (IK or checked transits)
+    PUSHED = "pushed"  # a push ran to the end
+
+
+@dataclass(frozen=True)
+class Event:
+    """One attempt (a pick or a push) as the planner saw it; ``index`` counts events."""
+
+    index: int
+    kind: str  # "pick" or "push"
+    source: int
+    target: int
+    t_start: float
+    t_end: float
+    view: RobotView
+    phase: str = ""  # the motion phase the attempt ended in
+    X_WG: tuple = ()  # (16,) the grasp pose, row-major (picks)
+    cost: float = float("nan")
+    terms: tuple = ()  # (name, value) pairs of the cost breakdown
+    candidates_tried: int = 0
+    plan_wall_s: float = 0.0  # capture + perception + grasp selection + motion planning
+    width_at_close: float = float("nan")
+    n_points: int = 0
+
+
+@dataclass(frozen=True)
+class TaskState:
+    """Everything the planner decides from (held as abstract state)."""
+
+    mode: Mode = Mode.SETTLE
+    t_mode: float = 0.0
+    source: int = 0
+    events: int = 0  # attempts (picks and pushes) started
+    failures: int = 0  # failed picks in a row on the source
+    pushes: int = 0  # pushes on the source since its last success
+    stuck: tuple[int, ...] = ()  # bins with no grasp after the allowed pushes
+    failed: tuple = ()  # (16,) X_WG of picks that failed on the source since a success
+    drops: tuple = ((), ())  # per bin: drop-grid cell counts
+    closed_checked: bool = False
+    width_at_close: float = float("nan")
+    pending: Event | None = None  # the attempt in progress
+    last: Event | None = None  # the last finished attempt
+    done: str = ""
+    direction_starts: tuple = (0.0,)  # sim time each direction (source bin) began
+
+
+class TaskPlanner(LeafSystem):
+    """Inputs: ``iiwa_state`` (14,), ``wsg_state`` (4,), ``grasps_<b>`` (GraspSelection)
+    for each bin. Outputs: ``iiwa_desired_state`` (14,), ``wsg_desired_state`` (4,),
+    ``attempt`` (1,), the next attempt's number, which seeds the grasp selectors."""
+
+    def __init__(self, scenario: Scenario, planner: ArmPlanner,
+                 bins: tuple[BinGeometry, BinGeometry], source: int = 0):
+        super().__init__()
+        self.scenario, self.planner, self.bins = scenario, planner, bins
+        self.spec = scenario.station.planner
+        self.arm_spec = scenario.station.arm
+        self.home = planner.home
+        self.q_open = planner.q_open
+        nx, ny = self.spec.drop_grid
+        self._source0 = source
+        self._iiwa = self.DeclareVectorInputPort("iiwa_state", BasicVector(14))
+        self._wsg = self.DeclareVectorInputPort("wsg_state", BasicVector(4))
+        self._grasps = [self.DeclareAbstractInputPort(
+            f"grasps_{b}", AbstractValue.Make(GraspSelection.empty(b))) for b in (0, 1)]
+        initial = TaskState(source=source, drops=(tuple([0] * nx * ny),) * 2)
+        self._task = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self._motion = self.DeclareAbstractState(
+            AbstractValue.Make(Motion.hold(0.0, self.home, self.q_open, 1e6)))
+        state_only = {self.abstract_state_ticket(self._task),
+                      self.abstract_state_ticket(self._motion), self.time_ticket()}
+        self.DeclareVectorOutputPort("iiwa_desired_state", BasicVector(14), self._desired_q,
+                                     prerequisites_of_calc=state_only)
+        self.DeclareVectorOutputPort("wsg_desired_state", BasicVector(4), self._desired_wsg,
+                                     prerequisites_of_calc=state_only)
+        self.DeclareVectorOutputPort("attempt", BasicVector(1), self._attempt_out,
+                                     prerequisites_of_calc={
+                                         self.abstract_state_ticket(self._task)})
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.spec.period, 0.0, self._update)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+
+    # ------------------------------------------------------------------ ports
+    def task_state(self, context) -> TaskState:
+        return context.get_abstract_state(int(self._task)).get_value()
+
+    def motion(self, context) -> Motion:
+        return context.get_abstract_state(int(self._motion)).get_value()
+
+    def _desired_q(self, context, output) -> None:
+        m, t = self.motion(context), context.get_time()
+        output.SetFromVector(np.r_[m.q_at(t), m.v_at(t)])
+
+    def _desired_wsg(self, context, output) -> None:
+        q = self.motion(context).opening_at(context.get_time())
+        output.SetFromVector([-q, q, 0.0, 0.0])
+
+    def _attempt_out(self, context, output) -> None:
+        output.SetFromVector([self.task_state(context).events])
+
+    # ---------------------------------------------------------------- events
+    def _initialize(self, context, state) -> None:
+        t = context.get_time()
+        q = self._iiwa.Eval(context)[:7]
+        task = replace(self.task_state(context), t_mode=t, direction_starts=(t,))
+        self._set(state, task, Motion.hold(t, q, self._opening(context), 1e6))
+
+    def _set(self, state, task: TaskState, motion: Motion | None = None) -> None:
+        state.get_mutable_abstract_state(int(self._task)).set_value(task)
+        if motion is not None:
+            state.get_mutable_abstract_state(int(self._motion)).set_value(motion)
+
+    def _opening(self, context) -> float:
+        x = self._wsg.Eval(context)
+        return 0.5 * float(x[1] - x[0])
+
+    def _width(self, context) -> float:
+        return float(WSG_50.pad_width(2.0 * self._opening(context)))
+
+    def _update(self, context, state) -> None:
+        task, t = self.task_state(context), context.get_time()
+        if task.mode is Mode.DONE:
+            return
+        if task.mode in (Mode.PICK, Mode.PUSH, Mode.HOME):
+            self._follow(context, state, task, t)
+        elif task.mode is Mode.SETTLE:
+            if t - task.t_mode >= self.spec.settle_time - 1e-9:
+                self._set(state, replace(task, mode=Mode.PERCEIVE, t_mode=t))
+        elif task.mode is Mode.PERCEIVE:
+            self._perceive(context, state, task, t)
+
+    # ------------------------------------------------------------ following
+    def _follow(self, context, state, task: TaskState, t: float) -> None:
+        motion = self.motion(context)
+        q = self._iiwa.Eval(context)[:7]
+        error = float(np.max(np.abs(q - motion.q_at(t))))
+        phase = motion.phase_at(t)
+        if error > self.arm_spec.tracking_tolerance and task.mode is not Mode.HOME:
+            self._abort(context, state, task, t, RobotView.TRACKING, phase)
+            return
+        if task.mode is Mode.PICK:
+            width = self._width(context)
+            closed = width < WSG_50.min_pad_width + EMPTY_WIDTH_TOLERANCE
+            if not task.closed_checked and t >= motion.end_of("close") - 1e-9:
+                task = replace(task, closed_checked=True, width_at_close=width)
+                if closed:
+                    self._abort(context, state, task, t, RobotView.MISS, "close")
+                    return
+                self._set(state, task)
+            if task.closed_checked and phase in ("lift", "carry") and closed:
+                self._abort(context, state, task, t, RobotView.DROP, phase)
+                return
+        if t < motion.end_time - 1e-9:
+            return
+        view = {Mode.PICK: RobotView.PLACED, Mode.PUSH: RobotView.PUSHED}.get(task.mode)
+        if view is None:  # home after an abort
+            self._set(state, replace(task, mode=Mode.SETTLE, t_mode=t))
+            return
+        task = self._finish(task, t, view, motion.phases[-1][0])
+        if view is RobotView.PLACED:
+            task = replace(task, failures=0, pushes=0, failed=(), stuck=())
+        self._set(state, replace(task, mode=Mode.SETTLE, t_mode=t))
+
+    def _abort(self, context, state, task: TaskState, t: float, view: RobotView,
+               phase: str) -> None:
+        """End the attempt as ``view`` and go home by a checked move."""
+        task = self._finish(task, t, view, phase)
+        if task.last is not None and task.last.kind == "pick":
+            failed = task.failed + (task.last.X_WG,)
+            task = replace(task, failures=task.failures + 1, failed=failed)
+        q = self._iiwa.Eval(context)[:7]
+        home = self.planner.go_home(t, q, self.motion(context).opening_at(t))
+        if not home.ok:
+            self._set(state, replace(task, mode=Mode.DONE, t_mode=t, done=Done.NO_PATH_HOME),
+                      Motion.hold(t, q, self._opening(context), 1e6))
+            return
+        self._set(state, replace(task, mode=Mode.HOME, t_mode=t), home.motion)
+
+    def _finish(self, task: TaskState, t: float, view: RobotView, phase: str) -> TaskState:
+        if task.pending is None:
+            return task
+        event = replace(task.pending, t_end=t, view=view, phase=phase,
+                        width_at_close=task.width_at_close)
+        return replace(task, pending=None, last=event, closed_checked=False,
+                       width_at_close=float("nan"))
+
+    # ------------------------------------------------------------ perceiving
+    def _perceive(self, context, state, task: TaskState, t: float) -> None:
+        t0 = time.perf_counter()
+        source, target = task.source, 1 - task.source
+        grasps: GraspSelection = self._grasps[source].Eval(context)
+        if grasps.n_points < self.spec.push_min_points:
+            other: GraspSelection = self._grasps[target].Eval(context)
+            if other.n_points < self.spec.push_min_points:
+                self._set(state, replace(task, mode=Mode.DONE, t_mode=t, done=Done.EMPTY))
+                return
+            self._switch(state, task, t)
+            return
+        rng = generator(self.scenario.seed, Stream.STATION_PLAN, task.events)
+        q = self._iiwa.Eval(context)[:7]
+        if task.failures < self.spec.max_failures:
+            planned, k, tried = self._plan_pick(task, grasps, q, t, rng)
+            if planned is not None and planned.ok:
+                cell, p_drop = self._drop_point(task, target)
+                drops = list(task.drops)
+                counts = list(drops[target])
+                counts[cell] += 1
+                drops[target] = tuple(counts)
+                event = Event(task.events, "pick", source, target, t, t, RobotView.PLACED,
+                              X_WG=tuple(grasps.X_WG[k].reshape(-1)),
+                              cost=float(grasps.cost[k]),
+                              terms=tuple((n, float(v[k])) for n, v in grasps.terms.items()),
+                              candidates_tried=tried,
+                              plan_wall_s=grasps.plan_s + time.perf_counter() - t0,
+                              n_points=grasps.n_points)
+                self._set(state, replace(task, mode=Mode.PICK, t_mode=t, pending=event,
+                                         events=task.events + 1, drops=tuple(drops)),
+                          planned.motion)
+                return
+            if grasps.ok:  # grasps exist but none can be reached: a failed attempt
+                event = Event(task.events, "pick", source, target, t, t, RobotView.NO_PATH,
+                              candidates_tried=tried, n_points=grasps.n_points,
+                              plan_wall_s=grasps.plan_s + time.perf_counter() - t0)
+                task = replace(task, events=task.events + 1, last=event,
+                               failures=task.failures + 1)
+        if task.pushes < self.spec.max_pushes:
+            pushed = self._plan_push(grasps, source, q, t, rng)
+            if pushed.ok:
+                event = Event(task.events, "push", source, source, t, t, RobotView.PUSHED,
+                              n_points=grasps.n_points,
+                              plan_wall_s=grasps.plan_s + time.perf_counter() - t0)
+                self._set(state, replace(task, mode=Mode.PUSH, t_mode=t, pending=event,
+                                         events=task.events + 1, pushes=task.pushes + 1,
+                                         failures=0, failed=()), pushed.motion)
+                return
+        stuck = tuple(sorted(set(task.stuck) | {source}))
+        if set(stuck) >= {0, 1}:
+            self._set(state, replace(task, mode=Mode.DONE, t_mode=t, stuck=stuck,
+                                     done=Done.STUCK))
+            return
+        self._switch(state, replace(task, stuck=stuck), t)
+
+    def _switch(self, state, task: TaskState, t: float) -> None:
+        """Clear the other bin next (the direction reverses)."""
+        self._set(state, replace(task, source=1 - task.source, failures=0, pushes=0,
+                                 failed=(), mode=Mode.PERCEIVE, t_mode=t,
+                                 direction_starts=task.direction_starts + (t,)))
+
+    def _plan_pick(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
+                   rng: np.random.Generator) -> tuple[PlannedMotion | None, int, int]:
+        """The best untried grasp that plans, its index, and the candidates tried."""
+        config = self.scenario.grasp
+        failed = [np.asarray(X, float).reshape(4, 4) for X in task.failed]
+        target = self.bins[1 - task.source]
+        tried, last = 0, None
+        for k in range(len(grasps.X_WG)):
+            X = grasps.X_WG[k]
+            if any(pose_distance(X[None], X_f, config.dedup_rot_scale)[0]
+                   < config.dedup_distance for X_f in failed):
+                continue
+            if tried >= MAX_CANDIDATES:
+                break
+            tried += 1
+            _, p_drop = self._drop_point(task, 1 - task.source)
+            last = self.planner.pick(t, q, RigidTransform(X), target, p_drop, rng)
+            if last.ok:
+                return last, k, tried
+        return last, -1, tried
+
+    def _drop_point(self, task: TaskState, target: int) -> tuple[int, np.ndarray]:
+        """The least-used cell of the drop grid over bin ``target``, and its centre in W."""
+        nx, ny = self.spec.drop_grid
+        counts = np.asarray(task.drops[target])
+        cell = int(np.argmin(counts))
+        bin_ = self.bins[target]
+        half = bin_.inner_half[:2] - PUSH_WALL_CLEARANCE
+        ix, iy = divmod(cell, ny)
+        p_B = np.array([(-half[0] + (2 * ix + 1) * half[0] / nx),
+                        (-half[1] + (2 * iy + 1) * half[1] / ny), 0.0])
+        return cell, bin_.X_WB.multiply(p_B)
+
+    def _plan_push(self, grasps: GraspSelection, source: int, q: np.ndarray, t: float,
+                   rng: np.random.Generator) -> PlannedMotion:
+        """A push toward the bin centre, from beside the cluster on the side away from it."""
+        bin_ = self.bins[source]
+        p_B = bin_.to_bin_frame(grasps.xyz) if len(grasps.xyz) else np.zeros((1, 3))
+        c = np.median(p_B[:, :2], axis=0)
+        away = c if np.linalg.norm(c) > 0.02 else rng.normal(size=2)
+        away = away / np.linalg.norm(away)
+        half = bin_.inner_half[:2] - PUSH_WALL_CLEARANCE
+        start = np.clip(c + PUSH_OFFSET * away, -half, half)
+        p_W = bin_.X_WB.multiply(np.r_[start, PUSH_HEIGHT])
+        d_W = bin_.X_WB.rotation().multiply(np.r_[-away, 0.0])
+        return self.planner.push(t, q, p_W, d_W, rng)
+
+
+@dataclass
+class EventLog:
+    """Collects the planner's finished events from a running simulation, in order."""
+
+    planner: TaskPlanner
+    events: list[Event] = field(default_factory=list)
+
+    def poll(self, planner_context) -> list[Event]:
+        """New events since the last poll."""
+        task = self.planner.task_state(planner_context)
+        new = []
+        if task.last is not None and (not self.events
+                                      or task.last.index > self.events[-1].index):
+            new.append(task.last)
+        self.events += new
+        return new
