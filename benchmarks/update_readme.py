@@ -3,12 +3,13 @@
 The README marks each quoted table with ``<!-- NAME-table -->`` and
 ``<!-- /NAME-table -->``; everything between is replaced by results/NAME.md.
 
-    python benchmarks/update_readme.py
+    python benchmarks/update_readme.py [NAME ...]   (only those tables, e.g. grasp perception)
 """
 
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -17,7 +18,10 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     readme = ROOT / "README.md"
     text = readme.read_text()
+    only = set(sys.argv[1:])
     for name in re.findall(r"<!-- ([a-z_]+)-table -->", text):
+        if only and name not in only:
+            continue
         source = ROOT / "benchmarks" / "results" / f"{name}.md"
         if not source.exists():
             print(f"{name}: no {source.relative_to(ROOT)} yet; left as is")
