@@ -11,12 +11,12 @@ import argparse
 import logging
 import sys
 
-from binpick.cli import bench, contact, grasping, perception, scene
+from binpick.cli import bench, clear, contact, grasping, perception, scene
 from binpick.errors import BinPickError
 from binpick.runtime import keep_freed_memory
 
 # One module per area; each adds its subparsers and binds them with set_defaults(func=...).
-AREAS = (scene, perception, grasping, bench, contact)
+AREAS = (scene, perception, grasping, bench, clear, contact)
 
 
 def build_parser() -> argparse.ArgumentParser:

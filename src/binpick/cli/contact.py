@@ -14,6 +14,7 @@ from binpick.cli.common import (
     add_scenario_options,
     add_viewer_options,
     make_meshcat_from_args,
+    nonneg_float,
     positive_int,
 )
 from binpick.io import write_text
@@ -29,23 +30,13 @@ def _say(text: str) -> None:
     sys.stdout.write(text + "\n")
 
 
-def _nonneg_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (np.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"{v}; expected a number >= 0")
-    return v
-
-
 def add_parsers(sub) -> None:
 
     p = sub.add_parser("wrench", help="friction cones and wrench-cone projections, 1 and 2 "
                                       "contacts, at the contact and at the body frame")
-    p.add_argument("--mu", type=_nonneg_float, default=0.5, help="friction coefficient")
+    p.add_argument("--mu", type=nonneg_float, default=0.5, help="friction coefficient")
     p.add_argument("--edges", type=positive_int, default=8, help="friction-cone edges")
-    p.add_argument("--torsion", type=_nonneg_float, default=0.005,
+    p.add_argument("--torsion", type=nonneg_float, default=0.005,
                    help="soft-finger torsional coefficient, m (for the two-contact grasp)")
     add_viewer_options(p)
     p.set_defaults(func=_wrench)
@@ -54,12 +45,12 @@ def add_parsers(sub) -> None:
                                            "Drake's StaticEquilibriumProblem")
     add_scenario_options(p)
     p.add_argument("--spheres", type=positive_int, default=3, help="number of spheres")
-    p.add_argument("--mu", type=_nonneg_float, default=0.5, help="friction coefficient")
+    p.add_argument("--mu", type=nonneg_float, default=0.5, help="friction coefficient")
     p.add_argument("--container", choices=("bin", "ground"), default="bin")
     p.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt")
-    p.add_argument("--tol", type=_nonneg_float, default=1e-6,
+    p.add_argument("--tol", type=nonneg_float, default=1e-6,
                    help="complementarity tolerance on phi * f_n (N m)")
-    p.add_argument("--drift-time", type=_nonneg_float, default=1.0,
+    p.add_argument("--drift-time", type=nonneg_float, default=1.0,
                    help="simulate this long (s) from the solution and report drift; 0 skips")
     add_viewer_options(p)
     p.set_defaults(func=_equilibrium)
@@ -68,7 +59,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--shapes", nargs=2, choices=SHAPE_CHOICES, default=["box", "sphere"],
                    metavar="SHAPE", help=f"two of {', '.join(SHAPE_CHOICES)}")
     p.add_argument("--model", choices=("hydroelastic", "point"), default="hydroelastic")
-    p.add_argument("--depth", type=_nonneg_float, default=0.005, help="penetration, m")
+    p.add_argument("--depth", type=nonneg_float, default=0.005, help="penetration, m")
     add_viewer_options(p)
     p.set_defaults(func=_contact)
 

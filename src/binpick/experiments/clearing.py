@@ -17,24 +17,32 @@ objects' poses, which the planner never reads):
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import logging
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import ConstantVectorSource
 
+from binpick.experiments import dataset
+from binpick.experiments.clutter import round_seed
+from binpick.experiments.stats import percentile, wilson
 from binpick.grasping.boxes import OrientedBox
+from binpick.loader import from_dict
 from binpick.planning.arm_planner import ArmPlanner
 from binpick.planning.grasp_selector import GraspSelector
 from binpick.planning.ik import ArmIk
 from binpick.planning.state_machine import Event, EventLog, RobotView, TaskPlanner
 from binpick.planning.transit import TransitChecker
+from binpick.runtime import keep_freed_memory
+from binpick.scene.drop import generate
 from binpick.scene.state import SceneState
 from binpick.spec import Scenario
 from binpick.station.builder import Station, StationBuilder
@@ -82,6 +90,18 @@ class JudgedAttempt:
     objects_before: int  # objects in the source bin at the start
 
 
+@dataclass(frozen=True)
+class Direction:
+    """One direction of the run: clearing ``source`` into the other bin.
+    emptied: the source held no object when the planner switched (else it gave up)."""
+
+    source: int
+    t_start: float
+    t_end: float
+    attempts: int
+    emptied: bool
+
+
 @dataclass
 class ClearingResult:
     attempts: list[JudgedAttempt] = field(default_factory=list)
@@ -90,8 +110,7 @@ class ClearingResult:
     wall_s: float = 0.0
     bins_at_end: tuple[int, int] = (0, 0)
     lost_at_end: int = 0
-    direction_starts: tuple = ()
-    empty_times: tuple = ()
+    directions: list[Direction] = field(default_factory=list)
 
 
 def planning_station(scenario: Scenario) -> Station:
@@ -175,6 +194,7 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
     result = ClearingResult()
     period = scenario.station.planner.period
     pending_index, snapshot = -1, None
+    source, t_source, picks_in_direction = planner.task_state(planner_context).source, 0.0, 0
     t = 0.0
     while t < sim_time - 1e-9:
         t = min(t + period, sim_time)
@@ -197,8 +217,14 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
             judged = judge.judge(event, snapshot if event.index == pending_index else
                                  judge.bins_of(plant_context), plant_context)
             result.attempts.append(judged)
+            picks_in_direction += event.kind == "pick"
             if on_attempt is not None:
                 on_attempt(judged)
+        if task.source != source:
+            emptied = not np.any(judge.bins_of(plant_context) == source)
+            result.directions.append(Direction(source, t_source, t, picks_in_direction,
+                                               bool(emptied)))
+            source, t_source, picks_in_direction = task.source, t, 0
         if progress is not None:
             progress(t, sim_time, _tally(result))
         if task.done:
@@ -207,8 +233,10 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
     result.sim_time = t
     if not result.stop:
         result.stop = "time"
-    task = planner.task_state(planner_context)
-    result.direction_starts = task.direction_starts
+    if result.stop != ClearOutcome.BLEW_UP:
+        emptied = not np.any(judge.bins_of(plant_context) == source)
+        result.directions.append(Direction(source, t_source, t, picks_in_direction,
+                                           bool(emptied)))
     if result.stop != ClearOutcome.BLEW_UP:
         where = judge.bins_of(plant_context)
         result.bins_at_end = (int(np.sum(where == 0)), int(np.sum(where == 1)))
@@ -289,8 +317,8 @@ class _GroundTruth:
 
     def judge(self, event: Event, before: np.ndarray, plant_context) -> JudgedAttempt:
         after = self.bins_of(plant_context)
-        moved = tuple(int(i) for i in np.flatnonzero((before == event.source)
-                                                     & (after == event.target)))
+        moved = () if event.kind == "push" else tuple(
+            int(i) for i in np.flatnonzero((before == event.source) & (after == event.target)))
         lost = tuple(int(i) for i in np.flatnonzero(after < 0))
         n_before = int(np.sum(before == event.source))
         if event.kind == "push":
@@ -321,3 +349,110 @@ class _GroundTruth:
 def moved_per_hour(result: ClearingResult) -> float:
     moved = sum(len(a.moved) for a in result.attempts)
     return 3600.0 * moved / result.sim_time if result.sim_time > 0 else math.nan
+
+
+# ------------------------------------------------------------- rounds and records
+
+
+def clear_round(scenario: Scenario, round_index: int, out: Path, *, meshcat=None,
+                record: str | None = None, progress: ProgressFn | None = None) -> dict:
+    """One clearing episode (a round): drop a pile into ``scene.bin_index``, clear it back
+    and forth for ``station.sim_time``; each attempt is written to ``out`` as it ends.
+    Returns the round's summary (also written as its marker)."""
+    seed = round_seed(scenario.seed, round_index)
+    scenario = dataclasses.replace(scenario, seed=seed)
+    t0 = time.perf_counter()
+    state = generate(scenario)
+    summary = {"round": round_index, "scene_seed": seed, "scene_status": state.quality.status,
+               "objects": len(state), "objects_lost_at_drop": len(state.quality.lost),
+               "scene_wall_s": time.perf_counter() - t0, "attempts": 0, "successes": 0,
+               "removed": 0, "stop": "", "object_names": [o.name for o in state.objects]}
+    if state.quality.blew_up:
+        summary["stop"] = ClearOutcome.BLEW_UP
+        dataset.write_round_marker(out, round_index, summary)
+        return summary
+    if state.quality.lost:  # objects that fell out while settling are not in the pile
+        keep = [i for i in range(len(state)) if i not in set(state.quality.lost)]
+        state = dataclasses.replace(state, objects=[state.objects[i] for i in keep],
+                                    X_WO=state.X_WO[keep].copy())
+    names = [o.name for o in state.objects]
+    summary.update(objects=len(state), object_names=names)
+    sampler = ",".join(scenario.grasp.samplers)
+    counter = {"attempt": 0}
+
+    def write(a: JudgedAttempt) -> None:
+        e = a.event
+        X_WG = np.asarray(e.X_WG, float).reshape(4, 4) if e.X_WG else np.full((4, 4), np.nan)
+        dataset.write_attempt(out, dataset.attempt_row(
+            scene_seed=seed, round=round_index, attempt=counter["attempt"],
+            sampler=sampler if e.kind == "pick" else "push",
+            objects_before=a.objects_before, X_WG=X_WG, cost=e.cost,
+            cost_terms=dict(e.terms), outcome=str(a.outcome), reason=a.reason,
+            lifted=a.moved, lifted_names=[names[i] for i in a.moved],
+            finger_width=e.width_at_close, perceive_wall_s=e.plan_wall_s, select_wall_s=0.0,
+            execute_wall_s=0.0, sim_time_s=e.t_end - e.t_start, cloud_G=e.cloud_G))
+        counter["attempt"] += 1
+
+    result = run_clearing(scenario, state, scenario.station.sim_time, meshcat=meshcat,
+                          record=record, progress=progress, on_attempt=write)
+    summary.update(round_summary(result))
+    summary["wall_s"] = time.perf_counter() - t0
+    dataset.write_round_marker(out, round_index, summary)
+    return summary
+
+
+def run_clear_round(scenario_data: dict, round_index: int, out: Path) -> dict:
+    """``clear_round`` for the runner's worker processes (plain-data scenario)."""
+    keep_freed_memory()  # this may be a fresh worker process
+    return clear_round(from_dict(Scenario, scenario_data).validate(), round_index, out)
+
+
+def round_summary(result: ClearingResult) -> dict:
+    """The figures of one round, as plain data."""
+    picks = [a for a in result.attempts if a.outcome is not ClearOutcome.PUSH]
+    outcomes = [a.outcome for a in picks]
+    plan = [a.event.plan_wall_s for a in picks if a.event.X_WG]
+    return {
+        "attempts": len(picks), "successes": outcomes.count(ClearOutcome.SUCCESS),
+        "removed": sum(len(a.moved) for a in result.attempts),
+        "moved": sum(len(a.moved) for a in result.attempts),
+        "pushes": len(result.attempts) - len(picks),
+        "drops": sum(a.outcome is ClearOutcome.SLIP and "drop" in a.reason for a in picks),
+        "double_picks": outcomes.count(ClearOutcome.DOUBLE_PICK),
+        "outcomes": {o.value: outcomes.count(o) for o in ClearOutcome if o in outcomes},
+        "lost": result.lost_at_end, "bins_at_end": list(result.bins_at_end),
+        "sim_time_s": result.sim_time, "sim_wall_s": result.wall_s,
+        "rtf": result.sim_time / result.wall_s if result.wall_s > 0 else math.nan,
+        "plan_wall_s": plan,
+        "directions": [dataclasses.asdict(d) for d in result.directions],
+        "stop": result.stop,
+    }
+
+
+def summarize_clearing(rounds: list[dict]) -> dict:
+    """The run's summary.json figures over its rounds (``round_summary`` dicts)."""
+    picks = sum(r.get("attempts", 0) for r in rounds)
+    successes = sum(r.get("successes", 0) for r in rounds)
+    sim = sum(r.get("sim_time_s", 0.0) for r in rounds)
+    wall = sum(r.get("sim_wall_s", 0.0) for r in rounds)
+    moved = sum(r.get("moved", 0) for r in rounds)
+    plan = [s for r in rounds for s in r.get("plan_wall_s", [])]
+    directions = [d for r in rounds for d in r.get("directions", [])]
+    emptied = [d for d in directions if d["emptied"]]
+    rate = wilson(successes, picks)
+    return {
+        "rounds": len(rounds), "moved": moved, "attempts": picks,
+        "pick_success": {"successes": successes, "trials": picks, "rate": rate.value,
+                         "ci95": [rate.low, rate.high]},
+        "pushes": sum(r.get("pushes", 0) for r in rounds),
+        "drops": sum(r.get("drops", 0) for r in rounds),
+        "double_picks": sum(r.get("double_picks", 0) for r in rounds),
+        "lost": sum(r.get("lost", 0) for r in rounds),
+        "moved_per_sim_hour": 3600.0 * moved / sim if sim > 0 else math.nan,
+        "time_to_empty_s": [d["t_end"] - d["t_start"] for d in emptied],
+        "attempts_to_empty": [d["attempts"] for d in emptied],
+        "directions_emptied": len(emptied), "directions": len(directions),
+        "planning_wall_s": {"median": percentile(plan, 50), "p95": percentile(plan, 95)},
+        "sim_time_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.nan,
+        "stop": [r.get("stop", "") for r in rounds],
+    }

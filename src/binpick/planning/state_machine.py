@@ -32,6 +32,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from binpick.grasping.grasp_cloud import cloud_in_gripper
 from binpick.grasping.scoring import pose_distance
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50
@@ -81,7 +82,8 @@ class RobotView(enum.StrEnum):
 
 @dataclass(frozen=True)
 class Event:
-    """One attempt (a pick or a push) as the planner saw it; ``index`` counts events."""
+    """One attempt (a pick or a push) as the planner saw it; ``index`` counts events.
+    cloud_G: (K, 6) float32, the cloud near the chosen grasp, in G (for the dataset)."""
 
     index: int
     kind: str  # "pick" or "push"
@@ -98,6 +100,7 @@ class Event:
     plan_wall_s: float = 0.0  # capture + perception + grasp selection + motion planning
     width_at_close: float = float("nan")
     n_points: int = 0
+    cloud_G: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.float32))
 
 
 @dataclass(frozen=True)
@@ -118,7 +121,6 @@ class TaskState:
     pending: Event | None = None  # the attempt in progress
     last: Event | None = None  # the last finished attempt
     done: str = ""
-    direction_starts: tuple = (0.0,)  # sim time each direction (source bin) began
 
 
 class TaskPlanner(LeafSystem):
@@ -178,7 +180,7 @@ class TaskPlanner(LeafSystem):
     def _initialize(self, context, state) -> None:
         t = context.get_time()
         q = self._iiwa.Eval(context)[:7]
-        task = replace(self.task_state(context), t_mode=t, direction_starts=(t,))
+        task = replace(self.task_state(context), t_mode=t)
         self._set(state, task, Motion.hold(t, q, self._opening(context), 1e6))
 
     def _set(self, state, task: TaskState, motion: Motion | None = None) -> None:
@@ -288,7 +290,9 @@ class TaskPlanner(LeafSystem):
                               terms=tuple((n, float(v[k])) for n, v in grasps.terms.items()),
                               candidates_tried=tried,
                               plan_wall_s=grasps.plan_s + time.perf_counter() - t0,
-                              n_points=grasps.n_points)
+                              n_points=grasps.n_points,
+                              cloud_G=cloud_in_gripper(grasps.xyz, grasps.normals,
+                                                       grasps.X_WG[k]))
                 self._set(state, replace(task, mode=Mode.PICK, t_mode=t, pending=event,
                                          events=task.events + 1, drops=tuple(drops)),
                           planned.motion)
@@ -319,8 +323,7 @@ class TaskPlanner(LeafSystem):
     def _switch(self, state, task: TaskState, t: float) -> None:
         """Clear the other bin next (the direction reverses)."""
         self._set(state, replace(task, source=1 - task.source, failures=0, pushes=0,
-                                 failed=(), mode=Mode.PERCEIVE, t_mode=t,
-                                 direction_starts=task.direction_starts + (t,)))
+                                 failed=(), mode=Mode.PERCEIVE, t_mode=t))
 
     def _plan_pick(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
                    rng: np.random.Generator) -> tuple[PlannedMotion | None, int, int]:

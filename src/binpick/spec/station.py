@@ -106,11 +106,16 @@ class PlannerSpec:
 
 @dataclass(frozen=True)
 class StationSpec:
-    """The robot cell: arm, planner, and the bin the first pile starts in."""
+    """The robot cell: arm and planner. The pile starts in ``scene.bin_index``.
+
+    sim_time: s, how long a clearing run (one round) simulates.
+    """
 
     arm: ArmSpec = field(default_factory=ArmSpec)
     planner: PlannerSpec = field(default_factory=PlannerSpec)
+    sim_time: float = 600.0
 
     def validate(self, path: str = "station") -> None:
         self.arm.validate(f"{path}.arm")
         self.planner.validate(f"{path}.planner")
+        positive(self.sim_time, f"{path}.sim_time")

@@ -1,0 +1,113 @@
+"""``binpick clear``: the iiwa station clears a pile from one bin to the other and back."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from binpick.cli.common import (
+    Progress,
+    add_scenario_options,
+    add_viewer_options,
+    make_meshcat_from_args,
+    positive_float,
+    positive_int,
+    scenario_from_args,
+)
+from binpick.io import check_writable, write_text
+from binpick.loader import to_dict
+
+# Library modules are imported inside each command: loading them all (pydrake, scipy,
+# pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
+
+
+def _say(text: str) -> None:
+    sys.stdout.write(text + "\n")
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("clear", help="the iiwa station clears a pile into the other bin and "
+                                     "back, pushing when nothing can be grasped")
+    add_scenario_options(p)
+    p.add_argument("--objects", type=positive_int, default=None, help="objects in the pile")
+    p.add_argument("--set", dest="object_set", default=None,
+                   help="object set (ycb, primitives, all) or one object name")
+    p.add_argument("--sim-time", type=positive_float, default=None,
+                   help="simulated seconds per round (default: the scenario's station.sim_time)")
+    p.add_argument("--rounds", type=positive_int, default=1, help="piles (episodes) to run")
+    p.add_argument("--workers", type=positive_int, default=1,
+                   help="rounds run at once in local processes (live progress needs 1)")
+    add_viewer_options(p)
+    p.add_argument("--out", default="results/clear", help="results folder")
+    p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from binpick.experiments import dataset
+    from binpick.experiments.clearing import clear_round, run_clear_round, summarize_clearing
+    from binpick.experiments.runner import RunSettings, run_rounds
+
+    check_writable(args.record, "--record")
+    overrides: dict[str, object] = {"scene.objects.count": args.objects,
+                                    "station.sim_time": args.sim_time}
+    if args.object_set is not None:
+        overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
+                          "scene.objects.mix": {}})
+    scenario = scenario_from_args(args, overrides, default="station")
+    out = Path(args.out)
+    settings = RunSettings(to_dict(scenario), args.rounds, "station")
+    meshcat = make_meshcat_from_args(args)
+    live = args.workers == 1 or args.rounds == 1
+    if meshcat is not None and not live:
+        _say("--meshcat and --record show one process: running the rounds one at a time")
+        live = True
+    t_wall = time.perf_counter()
+    if live:
+        bar = Progress("simulated", unit="s sim")
+
+        def live_progress(t: float, total: float, tally: dict) -> None:
+            bar(t, total)
+            rtf = t / max(time.perf_counter() - t_wall, 1e-9)
+            bar.bar.set_postfix_str(f"moved {tally['moved']}, attempts {tally['attempts']}, "
+                                    f"pushes {tally['pushes']}, RTF {rtf:.2f}")
+
+        def round_fn(_data: dict, r: int, folder: Path) -> dict:
+            return clear_round(scenario, r, folder, meshcat=meshcat, record=args.record,
+                               progress=live_progress)
+        try:
+            rounds = run_rounds(settings, out, round_fn, workers=1, resume=args.resume)
+        finally:
+            bar.close()
+    else:
+        bar = Progress("rounds", unit="rounds")
+        try:
+            rounds = run_rounds(settings, out, run_clear_round, workers=args.workers,
+                                resume=args.resume, progress=lambda d, n, s: bar(d, n))
+        finally:
+            bar.close()
+    table = dataset.consolidate(out)
+    summary = summarize_clearing(rounds)
+    summary["settings"] = {"rounds": args.rounds, "objects": scenario.scene.objects.count,
+                           "set": scenario.scene.objects.set, "seed": scenario.seed,
+                           "sim_time_s": scenario.station.sim_time}
+    summary["schema_version"] = dataset.SCHEMA_VERSION
+    write_text(out / "summary.json", json.dumps(summary, indent=1))
+    rate = summary["pick_success"]
+    lo, hi = rate["ci95"]
+    pct = f"{100 * rate['rate']:.0f}%" if rate["trials"] else "n/a"
+    _say(f"moved {summary['moved']} objects in {summary['sim_time_s']:.0f} s simulated "
+         f"({summary['moved_per_sim_hour']:.0f}/h), pick success {pct} "
+         f"[{100 * lo:.0f}, {100 * hi:.0f}] ({rate['successes']}/{rate['trials']}), "
+         f"{summary['pushes']} pushes, {summary['lost']} lost, RTF {summary['rtf']:.2f}, "
+         f"stop: {', '.join(summary['stop'])}")
+    _say(f"{len(table)} attempts -> {out / dataset.TABLE_NAME}; summary -> "
+         f"{out / 'summary.json'}")
+    if args.record:
+        _say(f"replay: {args.record}")
+    if args.meshcat and sys.stdin.isatty():
+        input("Meshcat is serving; press Enter to exit. ")
+    return 0
