@@ -15,11 +15,14 @@ import dataclasses
 import json
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _provenance import code_version, describe  # noqa: E402
 from binpick.experiments.stats import wilson
 from binpick.loader import load_scenario, replace_path
 from binpick.scene.drop import generate
@@ -79,7 +82,7 @@ def run(counts, seeds, contacts) -> dict:
                 "runs": runs,
             })
     return {
-        "benchmark": "scene settle", "scenario": "clutter_3d",
+        "benchmark": "scene settle", "code": code_version(), "scenario": "clutter_3d",
         "time_step_s": base.physics.time_step,
         "approximation": base.physics.discrete_contact_approximation,
         "machine": f"{platform.processor() or platform.machine()}, "
@@ -95,7 +98,8 @@ def _rate(d) -> str:
 def markdown(result: dict) -> str:
     lines = [
         f"Settle benchmark: `clutter_3d`, SAP ({result['approximation']}), time step "
-        f"{1e3 * result['time_step_s']:.0f} ms, {result['machine']}, {result['date']}. "
+        f"{1e3 * result['time_step_s']:.0f} ms, {result['machine']}, "
+        f"{describe(result['code']) if 'code' in result else result['date']}. "
         "Rates are counts with Wilson 95% intervals.",
         "",
         "| contact | objects | set | median wall (s) | max wall (s) | median sim (s) | ms/step "
