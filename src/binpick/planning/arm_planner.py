@@ -11,7 +11,8 @@ A pick of grasp X_WG from the home pose is one Motion with the phases
     release   the fingers open
     home      transit back to the home pose
 
-Every joint-space transit is collision-checked (straight, else via home);
+Every joint-space transit is collision-checked (straight, else via home, else via
+the pose ABOVE its goal);
 IK failure or no path makes the pick fail with a reason, and the task planner
 moves on to the next-best grasp. A push is the same kind of Motion: closed
 hand beside the cluster, a slow sweep toward the bin centre, up, home.
@@ -38,6 +39,9 @@ from binpick.spec import Scenario
 FINGER_OVERCLOSE = 0.02
 # s, the fingers' opening ramp before a release counts as done.
 RELEASE_SETTLE = 0.3
+# m: a transit that is not free straight or via home goes through the pose this far
+# above its goal (the way a hand drops into a bin from above).
+ABOVE = 0.15
 # m: the lift raises the grasp by the source bin's rim height plus this, so that even
 # an object that reached down to the floor clears the rim while it is carried.
 RIM_CLEARANCE = 0.05
@@ -117,7 +121,7 @@ class ArmPlanner:
         drop = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift], rng)
         if drop is None:
             return PlannedMotion(None, PlanFailure.IK, "drop pose")
-        to_pre = self.transit.path(q, pre.q, self.home, self.q_open)
+        to_pre = self.transit_to(q, pre.q, X_pre, self.q_open)
         carry = self.transit.path(lift[-1], drop, self.home, 0.0)
         back = self.transit.path(drop, self.home, self.home, self.q_open)
         for name, path in (("transit", to_pre), ("carry", carry), ("home", back)):
@@ -133,6 +137,20 @@ class ArmPlanner:
         b.fingers("release", self.q_open, ex.closing_speed, RELEASE_SETTLE)
         b.joint_move("home", back)
         return PlannedMotion(b.build())
+
+    def transit_to(self, q_from: np.ndarray, q_to: np.ndarray, X_to: RigidTransform,
+                   q_open: float) -> list[np.ndarray] | None:
+        """Checked waypoints from q_from to q_to (whose gripper pose is X_to): straight,
+        via home, or via the pose ABOVE X_to (then straight down); None if none is free."""
+        path = self.transit.path(q_from, q_to, self.home, q_open)
+        if path is not None:
+            return path
+        X_above = RigidTransform(X_to.rotation(), X_to.translation() + [0.0, 0.0, ABOVE])
+        above = self.ik.solve(X_above, [q_to], q_open, flips=False)
+        if not above.ok or not self.transit.edge_free(above.q, q_to, q_open):
+            return None
+        head = self.transit.path(q_from, above.q, self.home, q_open)
+        return None if head is None else head + [q_to]
 
     def _drop_q(self, q_seed: np.ndarray, R_grasp: RotationMatrix, target: BinGeometry,
                 p_drop_W: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:

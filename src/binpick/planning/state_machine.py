@@ -100,7 +100,8 @@ class Event:
     plan_wall_s: float = 0.0  # capture + perception + grasp selection + motion planning
     width_at_close: float = float("nan")
     n_points: int = 0
-    cloud_G: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.float32))
+    cloud_G: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.float32),
+                                compare=False)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,153 @@
+"""The iiwa station in physics: IK over the bins, checked transits, a real pick and place,
+determinism, and a planner that never raises."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+
+from binpick.experiments.clearing import (
+    ClearOutcome,
+    build_clearing_station,
+    planning_station,
+    run_clearing,
+)
+from binpick.grasping.boxes import BoxSet, bin_boxes, rigid_set_overlap
+from binpick.loader import load_scenario, replace_path
+from binpick.models.gripper import WSG_50
+from binpick.models.objects import make_object
+from binpick.planning.arm_planner import ArmPlanner, top_down
+from binpick.planning.ik import ArmIk
+from binpick.planning.transit import TransitChecker
+from binpick.scene.drop import generate
+from binpick.scene.state import QualityReport, SceneState
+
+HAND_MARGIN = 0.005  # m, a hand-feasible pose keeps its boxes this far from the bin
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario("station")
+
+
+@pytest.fixture(scope="module")
+def ik(scenario):
+    return ArmIk(planning_station(scenario), scenario.station.arm.ik_min_distance)
+
+
+@pytest.fixture(scope="module")
+def transit(scenario):
+    return TransitChecker(planning_station(scenario), scenario.station.arm.edge_step)
+
+
+def _hand_feasible(X_WG: np.ndarray, bins) -> np.ndarray:
+    """(M,) the open hand's boxes clear every bin box by HAND_MARGIN."""
+    centres_G, half = WSG_50.boxes_G(WSG_50.max_separation, HAND_MARGIN)
+    c = np.einsum("mij,bj->mbi", X_WG[:, :3, :3], centres_G) + X_WG[:, None, :3, 3]
+    hit = rigid_set_overlap(c, X_WG[:, :3, :3], half, BoxSet.of(bin_boxes(bins)))
+    return ~hit.any(axis=1)
+
+
+def _grid(bin_, heights=(0.03, 0.1)):
+    poses = []
+    for x in np.linspace(-0.15, 0.15, 4):
+        for y in np.linspace(-0.22, 0.22, 4):
+            for yaw in (0.0, math.pi / 4, math.pi / 2, 3 * math.pi / 4):
+                for h in heights:
+                    p_W = bin_.X_WB.multiply(np.array([x, y, h + WSG_50.pad_center_y]))
+                    poses.append(top_down(p_W, bin_.yaw_WB + yaw).GetAsMatrix4())
+    return np.array(poses)
+
+
+def test_every_hand_feasible_top_down_pose_solves_and_transits_are_checked(
+        scenario, ik, transit):
+    bins = ik.station.bins
+    planner = ArmPlanner(scenario, ik, transit, bins)
+    home = np.array(scenario.station.arm.home)
+    rng = np.random.default_rng(0)
+    for bin_ in bins:
+        X = _grid(bin_)
+        feasible = X[_hand_feasible(X, bins)]
+        assert len(feasible) >= 40  # the grid is not trivially culled
+        solved = [ik.solve(RigidTransform(Xk), [home], 0.05, rng) for Xk in feasible]
+        failed = [k for k, r in enumerate(solved) if not r.ok]
+        assert not failed, f"{bin_.name}: {len(failed)} of {len(feasible)} poses unsolved"
+        pregrasp = scenario.grasp.pregrasp_distance
+        no_path = []
+        for Xk, r in zip(feasible, solved):
+            assert ik.clearance_ok(r.q, 0.05)
+            # The pick's transit goes to the pre-grasp pose, backed off along -y_G.
+            X_pre = Xk.copy()
+            X_pre[:3, 3] -= pregrasp * Xk[:3, 1]
+            pre = ik.solve(RigidTransform(X_pre), [r.q], 0.05, flips=False)
+            if not pre.ok or planner.transit_to(home, pre.q, RigidTransform(X_pre),
+                                                0.05) is None:
+                no_path.append(Xk[:3, 3].round(3))
+        assert not no_path, f"{bin_.name}: no checked transit to {len(no_path)} pre-grasps"
+        # Straight between the bins is not always free, but via home always is.
+        q_other = solved[0].q
+        for r in solved[:8]:
+            assert transit.path(r.q, q_other, home, 0.05) is not None
+
+
+def _one_object_state(scenario, name="004_sugar_box"):
+    """A sugar box lying in the middle of bin 0 (placed, not dropped)."""
+    obj = make_object(name, np.random.default_rng(0))
+    bin0 = load_scenario("station").scene.bin
+    from binpick.models.bins import station_bins
+
+    b = station_bins(bin0)[0]
+    half_z = 0.5 * obj.collision[0].size[2]
+    X = RigidTransform(b.X_WB.rotation(), b.X_WB.multiply(np.array([0.0, 0.05, half_z])))
+    return SceneState(scenario, [obj], X.GetAsMatrix4()[None], QualityReport(True, True, 0.0))
+
+
+def test_one_box_moves_from_bin_0_to_bin_1(scenario):
+    state = _one_object_state(scenario)
+    result = run_clearing(scenario, state, 12.0)
+    outcomes = [a.outcome for a in result.attempts]
+    assert ClearOutcome.SUCCESS in outcomes, [(a.outcome, a.reason) for a in result.attempts]
+    first = next(a for a in result.attempts if a.outcome is ClearOutcome.SUCCESS)
+    assert first.moved == (0,) and first.event.source == 0 and first.event.target == 1
+    assert first.event.plan_wall_s < 5.0  # a sanity bound, not a timing test
+    assert result.lost_at_end == 0
+
+
+def test_same_seed_same_attempts(scenario):
+    short = replace_path(scenario, "station.sim_time", 9.0).validate()
+    state = _one_object_state(short)
+    runs = [run_clearing(short, state, 9.0) for _ in range(2)]
+    keys = [[(a.event.t_start, a.event.t_end, a.event.X_WG, a.outcome, a.moved)
+             for a in r.attempts] for r in runs]
+    assert keys[0] and keys[0] == keys[1]
+
+
+def test_the_planner_never_raises_on_an_empty_scene(scenario):
+    empty = SceneState(scenario, [], np.zeros((0, 4, 4)), QualityReport(True, True, 0.0))
+    result = run_clearing(scenario, empty, 3.0)
+    assert result.stop == "empty" and result.attempts == []
+
+
+def test_the_cell_has_the_arm_cameras_and_two_grasp_selectors(scenario):
+    state = _one_object_state(scenario)
+    cell = build_clearing_station(scenario, state)
+    names = {s.get_name() for s in cell.station.diagram.GetSystems()}
+    assert {"task_planner", "grasp_selector_0", "grasp_selector_1"} <= names
+    assert len(cell.station.cameras.sensors[0]) == len(cell.station.cameras.sensors[1]) == 3
+    home = np.array(scenario.station.arm.home)
+    cell.station.arm.check_q(home, "station.arm.home")
+    from binpick.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"station\.arm\.home\[1\]"):
+        cell.station.arm.check_q(home + [0, 3.0, 0, 0, 0, 0, 0], "station.arm.home")
+
+
+@pytest.mark.slow
+def test_three_objects_are_cleared_within_a_minute(scenario):
+    three = replace_path(scenario, "scene.objects.count", 3)
+    three = replace_path(three, "scene.objects.set", "primitives").validate()
+    state = generate(three)
+    result = run_clearing(three, state, 60.0)
+    moved = {i for a in result.attempts for i in a.moved}
+    assert len(moved) == 3, [(a.outcome, a.reason) for a in result.attempts]
