@@ -36,6 +36,7 @@ from binpick.experiments.clutter import round_seed
 from binpick.experiments.stats import percentile, wilson
 from binpick.grasping.boxes import OrientedBox
 from binpick.loader import from_dict
+from binpick.models.gripper import WSG_50
 from binpick.planning.arm_planner import ArmPlanner
 from binpick.planning.grasp_selector import GraspSelector
 from binpick.planning.ik import ArmIk
@@ -88,6 +89,7 @@ class JudgedAttempt:
     moved: tuple[int, ...]  # objects that went from the source into the target bin
     lost: tuple[int, ...]  # objects in neither bin at the end of the attempt
     objects_before: int  # objects in the source bin at the start
+    aimed: int = -1  # the object nearest the grasp's pad centre at the start (picks)
 
 
 @dataclass(frozen=True)
@@ -212,7 +214,7 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
         if task.pending is not None and task.pending.index != pending_index:
             pending_index = task.pending.index
             snapshot = judge.bins_of(plant_context)
-            judge.start_attempt()
+            judge.start_attempt(plant_context)
         for event in events.poll(planner_context):
             judged = judge.judge(event, snapshot if event.index == pending_index else
                                  judge.bins_of(plant_context), plant_context)
@@ -273,15 +275,28 @@ class _GroundTruth:
                          for n in names]
         self.fixtures = {b.index() for b in fixtures}
         self.touched = False
+        self.p_start = None
         self._inspector = None
 
-    def start_attempt(self) -> None:
+    def start_attempt(self, plant_context) -> None:
         self.touched = False
+        self.p_start = self.positions(plant_context)
+
+    def positions(self, plant_context) -> np.ndarray:
+        return np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).translation()
+                         for b in self.bodies]).reshape(-1, 3)
+
+    def aimed_at(self, X_WG: tuple) -> int:
+        """The object whose origin was nearest the grasp's pad centre at the start."""
+        if not X_WG or self.p_start is None or not len(self.p_start):
+            return -1
+        X = np.asarray(X_WG, float).reshape(4, 4)
+        p_pad = X[:3, 3] + WSG_50.pad_center_y * X[:3, 1]
+        return int(np.argmin(np.linalg.norm(self.p_start - p_pad, axis=1)))
 
     def bins_of(self, plant_context) -> np.ndarray:
         """(N,) the bin each object rests in (0 or 1), or -1."""
-        p = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).translation()
-                      for b in self.bodies]).reshape(-1, 3)
+        p = self.positions(plant_context)
         where = np.full(len(p), -1)
         for k, bin_ in enumerate(self.bins):
             z = p[:, 2] - bin_.p_WB[2]
@@ -343,7 +358,8 @@ class _GroundTruth:
             outcome, reason = ClearOutcome.SLIP, "placed, but nothing arrived in the target bin"
         if self.touched and outcome is ClearOutcome.SUCCESS:
             reason += " (the arm touched a bin or camera)"
-        return JudgedAttempt(event, outcome, reason, moved, lost, n_before)
+        return JudgedAttempt(event, outcome, reason, moved, lost, n_before,
+                             self.aimed_at(event.X_WG) if event.kind == "pick" else -1)
 
 
 def moved_per_hour(result: ClearingResult) -> float:
@@ -395,7 +411,7 @@ def clear_round(scenario: Scenario, round_index: int, out: Path, *, meshcat=None
 
     result = run_clearing(scenario, state, scenario.station.sim_time, meshcat=meshcat,
                           record=record, progress=progress, on_attempt=write)
-    summary.update(round_summary(result))
+    summary.update(round_summary(result, names))
     summary["wall_s"] = time.perf_counter() - t0
     dataset.write_round_marker(out, round_index, summary)
     return summary
@@ -407,9 +423,14 @@ def run_clear_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     return clear_round(from_dict(Scenario, scenario_data).validate(), round_index, out)
 
 
-def round_summary(result: ClearingResult) -> dict:
-    """The figures of one round, as plain data."""
+def round_summary(result: ClearingResult, names: list[str]) -> dict:
+    """The figures of one round, as plain data (``names``: the objects' names)."""
     picks = [a for a in result.attempts if a.outcome is not ClearOutcome.PUSH]
+    by_object: dict[str, dict[str, int]] = {}
+    for a in picks:
+        name = names[a.aimed] if a.aimed >= 0 else "(none)"
+        counts = by_object.setdefault(name, {})
+        counts[a.outcome.value] = counts.get(a.outcome.value, 0) + 1
     outcomes = [a.outcome for a in picks]
     plan = [a.event.plan_wall_s for a in picks if a.event.X_WG]
     return {
@@ -425,6 +446,7 @@ def round_summary(result: ClearingResult) -> dict:
         "rtf": result.sim_time / result.wall_s if result.wall_s > 0 else math.nan,
         "plan_wall_s": plan,
         "directions": [dataclasses.asdict(d) for d in result.directions],
+        "by_object": by_object,
         "stop": result.stop,
     }
 
@@ -454,5 +476,16 @@ def summarize_clearing(rounds: list[dict]) -> dict:
         "directions_emptied": len(emptied), "directions": len(directions),
         "planning_wall_s": {"median": percentile(plan, 50), "p95": percentile(plan, 95)},
         "sim_time_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.nan,
+        "by_object": _merge_counts(r.get("by_object", {}) for r in rounds),
         "stop": [r.get("stop", "") for r in rounds],
     }
+
+
+def _merge_counts(dicts) -> dict[str, dict[str, int]]:
+    out: dict[str, dict[str, int]] = {}
+    for d in dicts:
+        for name, counts in d.items():
+            mine = out.setdefault(name, {})
+            for k, v in counts.items():
+                mine[k] = mine.get(k, 0) + v
+    return dict(sorted(out.items()))

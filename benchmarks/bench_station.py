@@ -1,0 +1,107 @@
+"""iiwa station benchmark: clearing runs of the `station` scenario, with their figures.
+
+Each round drops a pile into bin 0 and lets the station clear it into bin 1
+and back for ``--sim-time`` simulated seconds (binpick.experiments.clearing).
+The summary (pick success with its Wilson interval, moved per simulated hour,
+attempts and time to empty each direction, planning wall time, real-time
+factor, outcomes by object) goes to benchmarks/results/station.{json,md}, each
+row with the code version it ran on; attempt tables go to
+results/station/<code version>/<run>/ and a killed run resumes there.
+
+    python benchmarks/bench_station.py [--rounds 4] [--objects 10] [--sim-time 300]
+                                       [--workers 2] [--set all]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _provenance import code_version, describe  # noqa: E402
+from binpick.experiments import dataset
+from binpick.experiments.clearing import run_clear_round, summarize_clearing
+from binpick.experiments.runner import RunSettings, run_rounds
+from binpick.experiments.stats import wilson
+from binpick.loader import load_scenario, replace_path, to_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+RUNS = ROOT / "results" / "station"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--objects", type=int, default=10)
+    ap.add_argument("--set", dest="object_set", default="all")
+    ap.add_argument("--sim-time", type=float, default=300.0)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    code = code_version()
+    scenario = replace_path(load_scenario("station"), "scene.objects.count", args.objects)
+    scenario = replace_path(scenario, "scene.objects.set", args.object_set)
+    scenario = replace_path(scenario, "station.sim_time", args.sim_time).validate()
+    folder = RUNS / code["version"] / (f"{args.object_set}_{args.objects}obj_{args.rounds}r_"
+                                       f"{int(args.sim_time)}s_seed{scenario.seed}")
+    settings = RunSettings(to_dict(scenario), args.rounds, "station",
+                           code_version=code["version"])
+    t0 = time.perf_counter()
+    rounds = run_rounds(settings, folder, run_clear_round, workers=args.workers,
+                        resume=(folder / "run.json").exists(),
+                        progress=lambda d, n, s: print(f"  round {d}/{n}: moved "
+                                                       f"{s.get('moved', 0)}, stop "
+                                                       f"{s.get('stop')}", flush=True))
+    table = dataset.consolidate(folder)
+    summary = summarize_clearing(rounds)
+    summary.update(code=code, date=time.strftime("%Y-%m-%d"), wall_total_s=time.perf_counter() - t0,
+                   folder=str(folder.relative_to(ROOT)),
+                   settings={"rounds": args.rounds, "objects": args.objects,
+                             "set": args.object_set, "sim_time_s": args.sim_time,
+                             "seed": scenario.seed},
+                   attempt_rows=len(table))
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "station.json").write_text(json.dumps(summary, indent=1))
+    md = markdown(summary)
+    (RESULTS / "station.md").write_text(md)
+    print(md)
+    return 0
+
+
+def markdown(s: dict) -> str:
+    ps = s["pick_success"]
+    rate = wilson(ps["successes"], ps["trials"])
+    st = s["settings"]
+    lines = [
+        f"Station runs: {st['rounds']} rounds of {st['objects']} objects ({st['set']}), "
+        f"{st['sim_time_s']:.0f} s simulated each; {describe(s['code'])}.",
+        "",
+        "| pick success (95% CI) | moved | moved / sim h | directions emptied | "
+        "attempts to empty | time to empty (s) | pushes | drops | double | lost | "
+        "planning s (median / p95) | RTF |",
+        "|---|---:|---:|---:|---|---|---:|---:|---:|---:|---|---:|",
+        f"| {rate} | {s['moved']} | {s['moved_per_sim_hour']:.0f} | "
+        f"{s['directions_emptied']}/{s['directions']} | "
+        f"{', '.join(map(str, s['attempts_to_empty'])) or '-'} | "
+        f"{', '.join(f'{t:.0f}' for t in s['time_to_empty_s']) or '-'} | {s['pushes']} | "
+        f"{s['drops']} | {s['double_picks']} | {s['lost']} | "
+        f"{s['planning_wall_s']['median']:.2f} / {s['planning_wall_s']['p95']:.2f} | "
+        f"{s['rtf']:.2f} |",
+        "",
+        "Picks by the object they aimed at (the object nearest the pads at the start):",
+        "",
+        "| object | success / picks | outcomes |",
+        "|---|---|---|",
+    ]
+    for name, counts in s["by_object"].items():
+        outcomes = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        lines.append(f"| {name} | {counts.get('success', 0)}/{sum(counts.values())} | "
+                     f"{outcomes} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
