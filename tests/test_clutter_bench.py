@@ -11,15 +11,10 @@ from scipy.spatial import cKDTree
 
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments import dataset, metrics
-from binpick.experiments.clutter import (
-    RoundStop,
-    camera_obstacles,
-    cloud_G_box,
-    cloud_in_gripper,
-    run_round,
-)
+from binpick.experiments.clutter import RoundStop, camera_obstacles, run_round
 from binpick.experiments.judge import GraspStatus
 from binpick.experiments.runner import RunSettings, run_rounds
+from binpick.grasping.grasp_cloud import cloud_G_box, cloud_in_gripper
 from binpick.grasping.scoring import plan_grasp
 from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud
 from binpick.loader import load_scenario, replace_path, to_dict

@@ -25,10 +25,10 @@ from binpick.experiments import dataset
 from binpick.experiments.dataset import PLANNER_ERROR, REMOVED_OUTCOMES
 from binpick.experiments.grasp_trial import GraspOutcome, GraspStatus, run_grasp_trial
 from binpick.grasping.boxes import OrientedBox
+from binpick.grasping.grasp_cloud import cloud_in_gripper
 from binpick.grasping.scoring import plan_grasp, pose_distance
 from binpick.loader import from_dict
 from binpick.models.bins import station_bins
-from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.perception.pipeline import perceive
 from binpick.perception.render import build_rendered_scene
 from binpick.runtime import keep_freed_memory
@@ -40,9 +40,6 @@ from binpick.station.cameras import camera_body_boxes
 
 log = logging.getLogger(__name__)
 
-# m: cloud_G reaches this far past the open gripper on every side, so a learned metric
-# also sees what lies just outside the pads and fingers (a neighbour of a double pick).
-CLOUD_G_MARGIN = 0.02
 COST_TERMS = ("antipodal", "vertical", "n_between", "width", "shift")
 
 
@@ -61,35 +58,6 @@ class RoundStop(enum.StrEnum):
 def round_seed(seed: int, round_index: int) -> int:
     """The scene seed of a round, derived from the scenario seed."""
     return int(np.random.SeedSequence([seed, round_index]).generate_state(1)[0] & 0x7FFFFFFF)
-
-
-def cloud_G_box(gripper: WsgGeometry = WSG_50,
-                margin: float = CLOUD_G_MARGIN) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) corners (3,) in G, m, of the box ``cloud_G`` keeps.
-
-    The box holds the palm, both fingers at their widest opening and the region
-    between the pads (so every point the cost can score at any allowed opening),
-    grown by ``margin`` on every side.
-    """
-    opening = gripper.max_separation
-    centres, half = gripper.boxes_G(opening)
-    region_lo, region_hi = gripper.region_G(opening)
-    lo = np.minimum((centres - half).min(axis=0), region_lo) - margin
-    hi = np.maximum((centres + half).max(axis=0), region_hi) + margin
-    return lo, hi
-
-
-def cloud_in_gripper(xyz_W: np.ndarray, normals_W: np.ndarray, X_WG: np.ndarray,
-                     gripper: WsgGeometry = WSG_50) -> np.ndarray:
-    """(K, 6) float32 [x, y, z, nx, ny, nz] in G of the points inside ``cloud_G_box``.
-
-    xyz_W, normals_W: (N, 3) points (m) and unit normals in W; X_WG: (4, 4) the grasp pose.
-    """
-    R_WG, p_WG = X_WG[:3, :3], X_WG[:3, 3]
-    p_G = (xyz_W - p_WG) @ R_WG
-    lo, hi = cloud_G_box(gripper)
-    keep = np.all((p_G >= lo) & (p_G <= hi), axis=1)
-    return np.hstack([p_G[keep], normals_W[keep] @ R_WG]).astype(np.float32)
 
 
 def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:

@@ -18,7 +18,7 @@ Columns (one row per grasp attempt):
 - perceive_wall_s, select_wall_s, execute_wall_s, sim_time_s (float64).
 - cloud_G: list of [x, y, z, nx, ny, nz] float32, the processed cloud near the
   gripper, in the gripper frame G (metres), for learning a grasp metric: every
-  point inside ``clutter.cloud_G_box``, the palm, the fingers at their widest and
+  point inside ``grasping.grasp_cloud.cloud_G_box``, the palm, the fingers at their widest and
   the region between the pads, grown by 2 cm.
 
 Schema versions (``SCHEMA_VERSION``, stored in each Parquet file's metadata and

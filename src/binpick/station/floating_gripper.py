@@ -5,7 +5,7 @@ collision geometry (palm box, finger boxes and the four 1 mm fingertip
 contact spheres per finger). Its proximity properties are replaced by the
 scene's (friction, dissipation and stiffness from the scenario's
 PhysicsSpec): rigid hydroelastic boxes and point-contact tip spheres (see
-``_assign_contact_properties``).
+``station.wsg.assign_contact_properties``).
 
 Gripper frame G (shared with the grasp planner: the planner's X_WG goes to
 this rig unchanged) is exactly the SDF's ``body`` link frame:
@@ -41,16 +41,14 @@ the grasp orientation keeps the rotation joints far from gimbal lock.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import RoleAssign, SceneGraph, Sphere
+from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
-    JointActuator,
-    JointActuatorIndex,
     ModelInstanceIndex,
     PdControllerGains,
     PrismaticJoint,
@@ -61,15 +59,9 @@ from pydrake.multibody.tree import (
 from pydrake.systems.framework import LeafSystem
 from pydrake.trajectories import Trajectory
 
-from binpick.errors import ScenarioError
-from binpick.models.gripper import SDF_URL, WSG_50
-from binpick.models.register import proximity_properties
-from binpick.models.resolve import make_parser, resolve_url
+from binpick.models.gripper import WSG_50
 from binpick.spec import PhysicsSpec
-
-WSG_URL = SDF_URL
-SAP_APPROXIMATIONS = ("sap", "lagged", "similar")
-
+from binpick.station.wsg import FingerGains, add_wsg, require_sap
 
 
 @dataclass(frozen=True)
@@ -199,22 +191,10 @@ def add_floating_wsg(plant: MultibodyPlant, scene_graph: SceneGraph, physics: Ph
     actuators and coupler constraints (only the SAP family can).
     """
     gains = gains or RigGains()
-    if physics.discrete_contact_approximation not in SAP_APPROXIMATIONS:
-        raise ScenarioError(
-            f"physics.discrete_contact_approximation={physics.discrete_contact_approximation!r}:"
-            f" the floating gripper needs one of {', '.join(SAP_APPROXIMATIONS)} (SAP runs its "
-            f"PD-controlled actuators and finger coupler)")
-    if not (np.isfinite(closing_force) and closing_force > 0):
-        raise ScenarioError(f"closing_force={closing_force}; expected a force > 0 (N)")
-    resolve_url(WSG_URL)  # a missing drake_models is a ModelError naming the variable
-    parser = make_parser(plant)
-    parser.SetAutoRenaming(True)
-    wsg = parser.AddModels(url=WSG_URL)[0]
-    plant.RenameModelInstance(wsg, name)
-    body = plant.GetBodyByName("body", wsg)
-    left = plant.GetJointByName("left_finger_sliding_joint", wsg)
-    right = plant.GetJointByName("right_finger_sliding_joint", wsg)
-    _assign_contact_properties(plant, scene_graph, physics, wsg)
+    require_sap(physics, "the floating gripper")
+    hand = add_wsg(plant, scene_graph, physics, closing_force,
+                   FingerGains(gains.kp_finger, gains.kd_finger), name)
+    wsg, body, left, right = hand.instance, hand.body, hand.left, hand.right
 
     base = plant.AddModelInstance(f"{name}_base")
     link_inertia = SpatialInertia.SolidBoxWithMass(gains.link_mass, 0.01, 0.01, 0.01)
@@ -239,48 +219,7 @@ def add_floating_wsg(plant: MultibodyPlant, scene_graph: SceneGraph, physics: Ph
         actuator.set_controller_gains(PdControllerGains(
             p=gains.kp_translation if trans else gains.kp_rotation,
             d=gains.kd_translation if trans else gains.kd_rotation))
-    for joint in (left, right):
-        actuator = _actuator_of(plant, joint)
-        actuator.set_effort_limit(closing_force)
-        actuator.set_controller_gains(PdControllerGains(p=gains.kp_finger, d=gains.kd_finger))
-    plant.AddCouplerConstraint(joint0=left, joint1=right, gear_ratio=-1.0)
     return GripperRig(plant, wsg, base, body, left, right, tuple(joints), nominal, gains)
-
-
-def _actuator_of(plant: MultibodyPlant, joint) -> JointActuator:
-    for i in range(plant.num_actuators()):
-        actuator = plant.get_joint_actuator(JointActuatorIndex(i))
-        if actuator.joint().index() == joint.index():
-            return actuator
-    raise ScenarioError(f"the WSG SDF has no actuator on {joint.name()}")  # a model change
-
-
-def _assign_contact_properties(plant: MultibodyPlant, scene_graph: SceneGraph,
-                               physics: PhysicsSpec, instance: ModelInstanceIndex) -> None:
-    """Give every WSG collision geometry the scene's contact material (friction,
-    dissipation, point stiffness from ``physics``).
-
-    The palm and finger boxes are rigid hydroelastic (aluminium), touching the
-    compliant objects through hydroelastic patches and the rigid bins through
-    the point-contact fallback. The 1 mm fingertip spheres are what the SDF
-    grips with: they stay point contacts, four per pad, which also makes a
-    grasp about 3x cheaper to simulate than hydroelastic tip spheres. Under the
-    strict "hydroelastic" model, which allows neither point contact nor
-    rigid-rigid pairs, every gripper geometry is compliant instead.
-    """
-    strict = physics.contact_model == "hydroelastic"
-    point_only = replace(physics, contact_model="point")
-    inspector = scene_graph.model_inspector()
-    for index in plant.GetBodyIndices(instance):
-        for geometry_id in plant.GetCollisionGeometriesForBody(plant.get_body(index)):
-            shape = inspector.GetShape(geometry_id)
-            if isinstance(shape, Sphere):
-                props = proximity_properties(physics if strict else point_only, compliant=True,
-                                             resolution_hint=shape.radius())
-            else:
-                props = proximity_properties(physics, compliant=strict)
-            scene_graph.AssignRole(plant.get_source_id(), geometry_id, props,
-                                   RoleAssign.kReplace)
 
 
 class RigCommander(LeafSystem):
