@@ -14,8 +14,12 @@ $(BIN)/binpick: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $@
 
+# The main job: the iiwa station clears a 5-object pile for 120 s simulated (about two
+# minutes), then prints one line of results and the path of the HTML replay.
 demo: $(BIN)/binpick
-	$(BIN)/binpick scene --objects 10 --seed 0 --out results/scene.yaml
+	rm -rf results/demo
+	$(BIN)/binpick clear --objects 5 --sim-time 120 --seed 0 --out results/demo \
+		--record results/demo/clear.html
 
 test: $(BIN)/binpick
 	$(BIN)/python -m pytest -n 2 -q

@@ -99,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
     rate = summary["pick_success"]
     lo, hi = rate["ci95"]
     pct = f"{100 * rate['rate']:.0f}%" if rate["trials"] else "n/a"
-    _say(f"moved {summary['moved']} objects in {summary['sim_time_s']:.0f} s simulated "
+    n = summary['moved']
+    _say(f"moved {n} object{'' if n == 1 else 's'} in {summary['sim_time_s']:.0f} s simulated "
          f"({summary['moved_per_sim_hour']:.0f}/h), pick success {pct} "
          f"[{100 * lo:.0f}, {100 * hi:.0f}] ({rate['successes']}/{rate['trials']}), "
          f"{summary['pushes']} pushes, {summary['lost']} lost, RTF {summary['rtf']:.2f}, "

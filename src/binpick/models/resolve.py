@@ -21,7 +21,7 @@ PACKAGE = "drake_models"
 REQUIRED_FILES = (
     "package.xml",
     "wsg_50_description/sdf/schunk_wsg_50_with_tip.sdf",
-    "iiwa_description/sdf/iiwa7_no_collision.sdf",
+    "iiwa_description/sdf/iiwa7_with_box_collision.sdf",
     "ycb/meshes/003_cracker_box_textured.gltf",
 )
 
