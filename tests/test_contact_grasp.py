@@ -13,9 +13,7 @@ from binpick.contact.antipodal_analytic import (
     superellipsoid,
 )
 from binpick.contact.model_grasp import (
-    STATUS_MISS,
-    STATUS_OK,
-    STATUS_TOO_WIDE,
+    ContactStatus,
     FingerModel,
     analyze_grasp,
 )
@@ -51,7 +49,7 @@ def test_raycast_hits_match_analytic_surfaces():
 def test_box_grasp_is_antipodal_and_in_force_closure():
     box = _obj("box", (0.06, 0.04, 0.1))
     a = analyze_grasp(_pose(), box, _pose(p=(0.0, 0.0, 0.0)))
-    assert a.status == STATUS_OK and a.antipodal and a.force_closure and a.epsilon > 0
+    assert a.status == ContactStatus.OK and a.antipodal and a.force_closure and a.epsilon > 0
     np.testing.assert_allclose(a.p_WC, [[0.03, 0, 0], [-0.03, 0, 0]], atol=1e-12)
     assert np.isclose(a.width, 0.06)
     # The gravity-holding forces balance the weight exactly.
@@ -74,9 +72,9 @@ def test_point_fingers_never_close_but_soft_fingers_do_on_a_cylinder():
 
 def test_miss_and_too_wide_are_statuses():
     sphere = _obj("sphere", (0.05,))
-    assert analyze_grasp(_pose(p=(0.0, 0.5, 0.0)), sphere, np.eye(4)).status == STATUS_MISS
+    assert analyze_grasp(_pose(p=(0.0, 0.5, 0.0)), sphere, np.eye(4)).status == ContactStatus.MISS
     big = analyze_grasp(_pose(), sphere, np.eye(4), FingerModel(max_separation=0.05))
-    assert big.status == STATUS_TOO_WIDE
+    assert big.status == ContactStatus.TOO_WIDE
     with pytest.raises(ScenarioError, match="mu"):
         FingerModel(mu=-1.0)
     with pytest.raises(ScenarioError, match="X_WG"):

@@ -12,6 +12,7 @@ whether both normals lie within the friction cone of the closing line, and
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,15 @@ from binpick.errors import ScenarioError
 from binpick.models.gripper import WSG_50
 from binpick.models.objects import ObjectSpec
 
-STATUS_OK, STATUS_MISS, STATUS_TOO_WIDE = "ok", "miss", "too_wide"
+
+class ContactStatus(enum.StrEnum):
+    """What the fingers' closing rays found on the object model."""
+
+    OK = "ok"
+    MISS = "miss"  # a ray missed the object
+    TOO_WIDE = "too_wide"  # the contacts are farther apart than the fingers open
+
+
 
 
 @dataclass(frozen=True)
@@ -103,16 +112,18 @@ def analyze_grasp(X_WG, spec: ObjectSpec, X_WO, fingers: FingerModel | None = No
     hit_W, n_out, dirs = finger_contacts(X_WG, spec, X_WO)
     nan2 = np.full(2, np.nan)
     if not np.all(np.isfinite(hit_W)):
-        return GraspAnalysis(STATUS_MISS, hit_W, -n_out, float("nan"), nan2, False, None, None)
+        return GraspAnalysis(ContactStatus.MISS, hit_W, -n_out, float("nan"), nan2, False,
+                             None, None)
     n_in = -n_out
     width = float(np.linalg.norm(hit_W[0] - hit_W[1]))
     angles = np.arccos(np.clip(np.einsum("ij,ij->i", n_in, dirs), -1.0, 1.0))
     antipodal = bool(np.all(angles <= np.arctan(fingers.mu) + 1e-12))
     if width > fingers.max_separation:
-        return GraspAnalysis(STATUS_TOO_WIDE, hit_W, n_in, width, angles, antipodal, None, None)
+        return GraspAnalysis(ContactStatus.TOO_WIDE, hit_W, n_in, width, angles, antipodal,
+                             None, None)
     X_WO = np.asarray(X_WO, float)
     p_WCm = X_WO[:3, :3] @ np.asarray(spec.p_OCm) + X_WO[:3, 3]
     contacts = ContactSet(hit_W, n_in, fingers.mu, fingers.torsion)
     closure = force_closure(contacts, edges=edges, p_FP=p_WCm, torque_scale=spec.bounding_radius)
     gravity = resist_wrench(contacts, gravity_wrench(spec.mass), p_FP=p_WCm)
-    return GraspAnalysis(STATUS_OK, hit_W, n_in, width, angles, antipodal, closure, gravity)
+    return GraspAnalysis(ContactStatus.OK, hit_W, n_in, width, angles, antipodal, closure, gravity)

@@ -7,6 +7,7 @@ bit-identical poses.
 
 from __future__ import annotations
 
+import enum
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,11 +21,17 @@ from binpick.loader import from_dict, to_dict
 from binpick.models.objects import ObjectSpec
 from binpick.spec import Scenario
 
-STATUS_OK = "ok"
-STATUS_NOT_SETTLED = "not_settled"
-STATUS_OUTSIDE = "outside_bin"
-STATUS_PENETRATION = "penetration"
-STATUS_BLEW_UP = "blew_up"
+
+class SceneStatus(enum.StrEnum):
+    """A scene's quality verdict (the first failing check, in this order)."""
+
+    BLEW_UP = "blew_up"
+    OUTSIDE = "outside_bin"
+    NOT_SETTLED = "not_settled"
+    PENETRATION = "penetration"
+    OK = "ok"
+
+
 
 
 @dataclass(frozen=True)
@@ -51,20 +58,20 @@ class QualityReport:
     max_penetration_allowed: float = 0.002
 
     @property
-    def status(self) -> str:
+    def status(self) -> SceneStatus:
         if self.blew_up:
-            return STATUS_BLEW_UP
+            return SceneStatus.BLEW_UP
         if not self.inside_bin or self.lost:
-            return STATUS_OUTSIDE
+            return SceneStatus.OUTSIDE
         if not self.at_rest:
-            return STATUS_NOT_SETTLED
+            return SceneStatus.NOT_SETTLED
         if self.max_penetration > self.max_penetration_allowed:
-            return STATUS_PENETRATION
-        return STATUS_OK
+            return SceneStatus.PENETRATION
+        return SceneStatus.OK
 
     @property
     def passed(self) -> bool:
-        return self.status == STATUS_OK
+        return self.status == SceneStatus.OK
 
 
 @dataclass(frozen=True)
@@ -114,7 +121,7 @@ class SceneState:
             "objects": [to_dict(o) for o in self.objects],
             "X_WO": [[[float(v) for v in row] for row in X] for X in self.X_WO],
             "q_planar": None if self.q_planar is None else self.q_planar.tolist(),
-            "quality": {**to_dict(self.quality), "status": self.quality.status},
+            "quality": {**to_dict(self.quality), "status": self.quality.status.value},
             "timings": to_dict(self.timings),
         }
 
