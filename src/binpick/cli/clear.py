@@ -16,6 +16,7 @@ from binpick.cli.common import (
     positive_float,
     positive_int,
     scenario_from_args,
+    wait_for_viewer,
 )
 from binpick.io import check_writable, write_text
 from binpick.loader import to_dict
@@ -109,6 +110,5 @@ def run(args: argparse.Namespace) -> int:
          f"{out / 'summary.json'}")
     if args.record:
         _say(f"replay: {args.record}")
-    if args.meshcat and sys.stdin.isatty():
-        input("Meshcat is serving; press Enter to exit. ")
+    wait_for_viewer(args)
     return 0

@@ -15,44 +15,31 @@ DEFAULT_PLANAR_SCENARIO = "clutter_planar"
 # -------------------------------------------------------------- shared options
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{value}; expected a positive integer")
-    return value
+def _number(parse, what: str, ok, expected: str):
+    """An argparse type: ``parse`` the text, then require ``ok(value)``."""
+    def convert(text: str):
+        try:
+            value = parse(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"{value}; expected {expected}")
+        return value
+    return convert
 
 
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{value}; expected a finite number > 0")
-    return value
+positive_int = _number(int, "an integer", lambda v: v > 0, "a positive integer")
+nonneg_int = _number(int, "an integer", lambda v: v >= 0, "an integer >= 0")
+positive_float = _number(float, "a number", lambda v: math.isfinite(v) and v > 0,
+                         "a finite number > 0")
+nonneg_float = _number(float, "a number", lambda v: math.isfinite(v) and v >= 0,
+                       "a number >= 0")
 
 
-def nonneg_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{value}; expected a number >= 0")
-    return value
-
-
-def nonneg_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value}; expected an integer >= 0")
-    return value
+def wait_for_viewer(args: argparse.Namespace) -> None:
+    """With --meshcat on a terminal, keep the server up until the user is done."""
+    if args.meshcat and sys.stdin.isatty():
+        input("Meshcat is serving; press Enter to exit. ")
 
 
 def add_scenario_options(p: argparse.ArgumentParser) -> None:

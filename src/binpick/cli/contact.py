@@ -16,6 +16,7 @@ from binpick.cli.common import (
     make_meshcat_from_args,
     nonneg_float,
     positive_int,
+    wait_for_viewer,
 )
 from binpick.io import write_text
 from binpick.scene.contact_pair import SHAPE_CHOICES
@@ -71,8 +72,7 @@ def _finish_viewer(args, meshcat) -> None:
 
         write_text(args.record, meshcat.StaticHtml())
         _say(f"replay: {args.record}")
-    if args.meshcat and sys.stdin.isatty():
-        input("Meshcat is serving; press Enter to exit. ")
+    wait_for_viewer(args)
 
 
 # ----------------------------------------------------------------------- wrench

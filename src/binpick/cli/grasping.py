@@ -18,6 +18,7 @@ from binpick.cli.common import (
     add_viewer_options,
     make_meshcat_from_args,
     positive_int,
+    wait_for_viewer,
 )
 from binpick.io import check_writable, write_text
 from binpick.loader import load_scenario
@@ -117,6 +118,5 @@ def run(args: argparse.Namespace) -> int:
         if args.record:
             write_text(args.record, meshcat.StaticHtml())
             _say(f"replay: {args.record}")
-        if args.meshcat and sys.stdin.isatty():
-            input("Meshcat is serving; press Enter to exit. ")
+        wait_for_viewer(args)
     return 0 if result.ok else 1

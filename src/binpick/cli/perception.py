@@ -12,6 +12,7 @@ from binpick.cli.common import (
     add_viewer_options,
     make_meshcat_from_args,
     scenario_from_args,
+    wait_for_viewer,
 )
 from binpick.io import check_writable, write_text
 from binpick.loader import replace_path
@@ -99,6 +100,5 @@ def _perceive(args: argparse.Namespace) -> int:
         _say(f"Meshcat layers (toggle in the scene tree): {', '.join(layers)}", file=sys.stderr)
         if args.record:
             _say(f"snapshot -> {write_text(args.record, meshcat.StaticHtml())}")
-        if args.meshcat and sys.stdin.isatty():
-            input("Meshcat is serving; press Enter to exit. ")
+        wait_for_viewer(args)
     return 0 if result.status == "ok" else 1

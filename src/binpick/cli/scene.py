@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from binpick.cli.common import (
     DEFAULT_PLANAR_SCENARIO,
@@ -14,6 +13,7 @@ from binpick.cli.common import (
     make_meshcat_from_args,
     positive_int,
     scenario_from_args,
+    wait_for_viewer,
 )
 from binpick.io import check_writable
 
@@ -66,8 +66,7 @@ def _scene(args: argparse.Namespace) -> int:
           f"in {t.total_wall:.2f} s wall, {t.sim_time:.2f} s simulated -> {path}")
     if args.record:
         print(f"replay: {args.record}")
-    if args.meshcat and sys.stdin.isatty():
-        input("Meshcat is serving; press Enter to exit. ")
+    wait_for_viewer(args)
     return 0
 
 
