@@ -97,7 +97,7 @@ class Event:
     cost: float = float("nan")
     terms: tuple = ()  # (name, value) pairs of the cost breakdown
     candidates_tried: int = 0
-    plan_wall_s: float = 0.0  # capture + perception + grasp selection + motion planning
+    plan_wall_s: float = 0.0  # s wall: capture + perception + grasp selection + motion planning
     width_at_close: float = float("nan")
     n_points: int = 0
     cloud_G: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.float32),
@@ -290,7 +290,7 @@ class TaskPlanner(LeafSystem):
                               cost=float(grasps.cost[k]),
                               terms=tuple((n, float(v[k])) for n, v in grasps.terms.items()),
                               candidates_tried=tried,
-                              plan_wall_s=grasps.plan_s + time.perf_counter() - t0,
+                              plan_wall_s=time.perf_counter() - t0,
                               n_points=grasps.n_points,
                               cloud_G=cloud_in_gripper(grasps.xyz, grasps.normals,
                                                        grasps.X_WG[k]))
@@ -301,7 +301,7 @@ class TaskPlanner(LeafSystem):
             if grasps.ok:  # grasps exist but none can be reached: a failed attempt
                 event = Event(task.events, "pick", source, target, t, t, RobotView.NO_PATH,
                               candidates_tried=tried, n_points=grasps.n_points,
-                              plan_wall_s=grasps.plan_s + time.perf_counter() - t0)
+                              plan_wall_s=time.perf_counter() - t0)
                 task = replace(task, events=task.events + 1, last=event,
                                failures=task.failures + 1)
         if task.pushes < self.spec.max_pushes:
@@ -309,7 +309,7 @@ class TaskPlanner(LeafSystem):
             if pushed.ok:
                 event = Event(task.events, "push", source, source, t, t, RobotView.PUSHED,
                               n_points=grasps.n_points,
-                              plan_wall_s=grasps.plan_s + time.perf_counter() - t0)
+                              plan_wall_s=time.perf_counter() - t0)
                 self._set(state, replace(task, mode=Mode.PUSH, t_mode=t, pending=event,
                                          events=task.events + 1, pushes=task.pushes + 1,
                                          failures=0, failed=()), pushed.motion)
