@@ -9,7 +9,10 @@ row with the code version it ran on; attempt tables go to
 results/station/<code version>/<run>/ and a killed run resumes there.
 
     python benchmarks/bench_station.py [--rounds 4] [--objects 10] [--sim-time 300]
-                                       [--workers 2] [--set all]
+                                       [--workers 2] [--set all] [--contact-check]
+
+A run replaces the saved row of the same settings and keeps the others, each
+with its own code version.
 """
 
 from __future__ import annotations
@@ -40,13 +43,19 @@ def main() -> int:
     ap.add_argument("--set", dest="object_set", default="all")
     ap.add_argument("--sim-time", type=float, default=300.0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--contact-check", action="store_true",
+                    help="reject grasps whose pad contacts are not antipodal (grasp.contact_check)")
     args = ap.parse_args()
     code = code_version()
     scenario = replace_path(load_scenario("station"), "scene.objects.count", args.objects)
     scenario = replace_path(scenario, "scene.objects.set", args.object_set)
-    scenario = replace_path(scenario, "station.sim_time", args.sim_time).validate()
+    scenario = replace_path(scenario, "station.sim_time", args.sim_time)
+    scenario = replace_path(scenario, "grasp.contact_check", args.contact_check).validate()
+    label = (f"{args.objects} objects ({args.object_set}), {int(args.sim_time)} s"
+             + (", contact check" if args.contact_check else ""))
     folder = RUNS / code["version"] / (f"{args.object_set}_{args.objects}obj_{args.rounds}r_"
-                                       f"{int(args.sim_time)}s_seed{scenario.seed}")
+                                       f"{int(args.sim_time)}s_seed{scenario.seed}"
+                                       + ("_checked" if args.contact_check else ""))
     settings = RunSettings(to_dict(scenario), args.rounds, "station",
                            code_version=code["version"])
     t0 = time.perf_counter()
@@ -57,49 +66,52 @@ def main() -> int:
                                                        f"{s.get('stop')}", flush=True))
     table = dataset.consolidate(folder)
     summary = summarize_clearing(rounds)
-    summary.update(code=code, date=time.strftime("%Y-%m-%d"), wall_total_s=time.perf_counter() - t0,
+    summary.update(label=label, code=code, date=time.strftime("%Y-%m-%d"),
+                   wall_total_s=time.perf_counter() - t0,
                    folder=str(folder.relative_to(ROOT)),
                    settings={"rounds": args.rounds, "objects": args.objects,
                              "set": args.object_set, "sim_time_s": args.sim_time,
-                             "seed": scenario.seed},
+                             "seed": scenario.seed, "contact_check": args.contact_check},
                    attempt_rows=len(table))
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "station.json").write_text(json.dumps(summary, indent=1))
-    md = markdown(summary)
+    saved_file = RESULTS / "station.json"
+    saved = json.loads(saved_file.read_text())["runs"] if saved_file.exists() else []
+    runs = [r for r in saved if r.get("label") != label] + [summary]
+    saved_file.write_text(json.dumps({"runs": runs}, indent=1))
+    md = markdown(runs)
     (RESULTS / "station.md").write_text(md)
     print(md)
     return 0
 
 
-def markdown(s: dict) -> str:
-    ps = s["pick_success"]
-    rate = wilson(ps["successes"], ps["trials"])
-    st = s["settings"]
+def markdown(runs: list[dict]) -> str:
     lines = [
-        f"Station runs: {st['rounds']} rounds of {st['objects']} objects ({st['set']}), "
-        f"{st['sim_time_s']:.0f} s simulated each; {describe(s['code'])}.",
+        "Station runs of the `station` scenario (piles dropped into bin 0, cleared into bin 1 "
+        "and back); Wilson 95% intervals. Each row is one run, of the code it names.",
         "",
-        "| pick success (95% CI) | moved | moved / sim h | directions emptied | "
-        "attempts to empty | time to empty (s) | pushes | drops | double | lost | "
-        "planning s (median / p95) | RTF |",
-        "|---|---:|---:|---:|---|---|---:|---:|---:|---:|---|---:|",
-        f"| {rate} | {s['moved']} | {s['moved_per_sim_hour']:.0f} | "
-        f"{s['directions_emptied']}/{s['directions']} | "
-        f"{', '.join(map(str, s['attempts_to_empty'])) or '-'} | "
-        f"{', '.join(f'{t:.0f}' for t in s['time_to_empty_s']) or '-'} | {s['pushes']} | "
-        f"{s['drops']} | {s['double_picks']} | {s['lost']} | "
-        f"{s['planning_wall_s']['median']:.2f} / {s['planning_wall_s']['p95']:.2f} | "
-        f"{s['rtf']:.2f} |",
-        "",
-        "Picks by the object they aimed at (the object nearest the pads at the start):",
-        "",
-        "| object | success / picks | outcomes |",
-        "|---|---|---|",
+        "| run | rounds | pick success (95% CI) | moved | moved / sim h | directions emptied | "
+        "attempts to empty | pushes | drops | double | lost | planning s (median / p95) | "
+        "RTF | code |",
+        "|---|---:|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|---|",
     ]
-    for name, counts in s["by_object"].items():
-        outcomes = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
-        lines.append(f"| {name} | {counts.get('success', 0)}/{sum(counts.values())} | "
-                     f"{outcomes} |")
+    for s in runs:
+        ps = s["pick_success"]
+        lines.append(
+            f"| {s['label']} | {s['settings']['rounds']} | "
+            f"{wilson(ps['successes'], ps['trials'])} | {s['moved']} | "
+            f"{s['moved_per_sim_hour']:.0f} | {s['directions_emptied']}/{s['directions']} | "
+            f"{', '.join(map(str, s['attempts_to_empty'])) or '-'} | {s['pushes']} | "
+            f"{s['drops']} | {s['double_picks']} | {s['lost']} | "
+            f"{s['planning_wall_s']['median']:.2f} / {s['planning_wall_s']['p95']:.2f} | "
+            f"{s['rtf']:.2f} | {describe(s['code'])} |")
+    for s in runs:
+        lines += ["", f"Picks of \"{s['label']}\" by the object they aimed at (nearest the "
+                  "pads at the start):", "", "| object | success / picks | outcomes |",
+                  "|---|---|---|"]
+        for name, counts in s["by_object"].items():
+            outcomes = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+            lines.append(f"| {name} | {counts.get('success', 0)}/{sum(counts.values())} | "
+                         f"{outcomes} |")
     return "\n".join(lines) + "\n"
 
 
