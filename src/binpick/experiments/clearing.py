@@ -33,6 +33,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from binpick.experiments import dataset
 from binpick.experiments.clutter import round_seed
+from binpick.experiments.judge import AttemptJudge
 from binpick.experiments.stats import percentile, wilson
 from binpick.grasping.boxes import OrientedBox
 from binpick.loader import from_dict
@@ -53,8 +54,6 @@ from binpick.station.meshcat import save_recording, start_recording
 
 log = logging.getLogger(__name__)
 
-# A body farther than this from the origin (m) has left the world.
-WORLD_RADIUS = 5.0
 # m: an object resting this far above a bin's rim is not "in" it (it is in the hand).
 IN_BIN_ABOVE_RIM = 0.05
 
@@ -258,17 +257,22 @@ def _tally(result: ClearingResult) -> dict:
 
 
 class _GroundTruth:
-    """Where the objects are, and whether the robot touched a bin or a camera."""
+    """Where the objects are, and whether the robot touched a bin or a camera: the shared
+    attempt judge reads the contacts and blow-ups, with the whole robot as its gripper."""
 
     def __init__(self, station: Station, state: SceneState):
         self.station, self.plant = station, station.plant
         self.bodies = list(station.bodies)
         self.bins = station.bins
-        self.names = [o.name for o in state.objects]
-        arm = station.arm
-        plant = self.plant
-        self.robot = {plant.get_body(i).index() for inst in (arm.iiwa, arm.wsg.instance)
-                      for i in plant.GetBodyIndices(inst)}
+        arm, plant = station.arm, self.plant
+        robot = [plant.get_body(i) for inst in (arm.iiwa, arm.wsg.instance)
+                 for i in plant.GetBodyIndices(inst)]
+        source = self.bins[state.scenario.scene.bin_index]
+        ex = state.scenario.execution
+        self.contacts = AttemptJudge(plant, robot, arm.wsg.finger_bodies, self.bodies, source,
+                                     source.p_WB[2] + source.rim_height,
+                                     np.asarray(state.X_WO, float).reshape(-1, 4, 4),
+                                     ex.lift_height, ex.lifted_fraction, WSG_50.min_pad_width)
         fixtures = [plant.GetBodyByName(f"bin{b}_body") for b in (0, 1)]
         if station.cameras is not None:
             fixtures += [plant.GetBodyByName(n) for names in station.cameras.names.values()
@@ -276,7 +280,6 @@ class _GroundTruth:
         self.fixtures = {b.index() for b in fixtures}
         self.touched = False
         self.p_start = None
-        self._inspector = None
 
     def start_attempt(self, plant_context) -> None:
         self.touched = False
@@ -305,30 +308,10 @@ class _GroundTruth:
         return where
 
     def blew_up(self, plant_context) -> bool:
-        x = self.plant.GetPositionsAndVelocities(plant_context)
-        if not np.all(np.isfinite(x)):
-            return True
-        p = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).translation()
-                      for b in self.bodies]).reshape(-1, 3)
-        return bool(np.any(np.linalg.norm(p, axis=1) > WORLD_RADIUS))
+        return bool(self.contacts.blow_up(plant_context))
 
     def watch_contacts(self, plant_context) -> None:
-        results = self.plant.get_contact_results_output_port().Eval(plant_context)
-        pairs = [(results.point_pair_contact_info(i).bodyA_index(),
-                  results.point_pair_contact_info(i).bodyB_index())
-                 for i in range(results.num_point_pair_contacts())]
-        if results.num_hydroelastic_contacts():
-            if self._inspector is None:
-                query = self.plant.get_geometry_query_input_port().Eval(plant_context)
-                self._inspector = query.inspector()
-            for i in range(results.num_hydroelastic_contacts()):
-                s = results.hydroelastic_contact_info(i).contact_surface()
-                pairs.append(tuple(
-                    self.plant.GetBodyFromFrameId(self._inspector.GetFrameId(g)).index()
-                    for g in (s.id_M(), s.id_N())))
-        for a, b in pairs:
-            if (a in self.robot and b in self.fixtures) or (b in self.robot and a in self.fixtures):
-                self.touched = True
+        self.touched |= self.contacts.touches(plant_context, self.fixtures)
 
     def judge(self, event: Event, before: np.ndarray, plant_context) -> JudgedAttempt:
         after = self.bins_of(plant_context)

@@ -77,7 +77,7 @@ class AttemptJudge:
         self.ever_lifted: set[int] = set()
 
     # ------------------------------------------------------------- contacts
-    def _body_pairs(self, plant_context) -> set[tuple[int, int]]:
+    def body_pairs(self, plant_context) -> set[tuple[int, int]]:
         """Unordered (BodyIndex, BodyIndex) pairs in contact now."""
         results = self.plant.get_contact_results_output_port().Eval(plant_context)
         pairs = set()
@@ -117,16 +117,19 @@ class AttemptJudge:
             return "a body left the world"
         return ""
 
+    def touches(self, plant_context, bodies: set) -> bool:
+        """Does any gripper body touch one of ``bodies`` (BodyIndex set) now?"""
+        return any((a in self.gripper and b in bodies) or (b in self.gripper and a in bodies)
+                   for a, b in self.body_pairs(plant_context))
+
     def gripper_touches_bin(self, plant_context) -> bool:
-        return any((a in self.gripper and b in self.bin_bodies)
-                   or (b in self.gripper and a in self.bin_bodies)
-                   for a, b in self._body_pairs(plant_context))
+        return self.touches(plant_context, self.bin_bodies)
 
     def record_close(self, plant_context, width: float) -> bool:
         """Record the pad-to-pad ``width`` (m) and what is held; True if the gripper
         closed empty and touches no object."""
         self.width_at_close = width
-        pairs = self._body_pairs(plant_context)
+        pairs = self.body_pairs(plant_context)
         self.held_at_close = tuple(sorted(self._between_fingers(pairs)))
         touching = any((a in self.gripper and b in self.object_of)
                        or (b in self.gripper and a in self.object_of) for a, b in pairs)
@@ -176,7 +179,7 @@ class AttemptJudge:
         if len(lifted) >= 2:
             return GraspStatus.DOUBLE_PICK, f"{len(lifted)} objects lifted"
         if len(lifted) == 1:
-            if lifted[0] in self._between_fingers(self._body_pairs(plant_context)):
+            if lifted[0] in self._between_fingers(self.body_pairs(plant_context)):
                 return GraspStatus.SUCCESS, "one object held between the fingers"
             return GraspStatus.MISS, "one object lifted but not held between the fingers"
         if self.ever_lifted:
