@@ -141,6 +141,9 @@ def test_the_cell_has_the_arm_cameras_and_two_grasp_selectors(scenario):
 
     with pytest.raises(ScenarioError, match=r"station\.arm\.home\[1\]"):
         cell.station.arm.check_q(home + [0, 3.0, 0, 0, 0, 0, 0], "station.arm.home")
+    outside = replace_path(scenario, "station.arm.home", tuple(home + [0, 3.0, 0, 0, 0, 0, 0]))
+    with pytest.raises(ScenarioError, match=r"station\.arm\.home\[1\]=.*iiwa_joint_2"):
+        run_clearing(outside.validate(), state, 1.0)
 
 
 @pytest.mark.slow

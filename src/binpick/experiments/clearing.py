@@ -129,6 +129,7 @@ def build_clearing_station(scenario: Scenario, state: SceneState, *,
     sb.add_objects(state.objects)
     rig = sb.add_cameras()
     arm = sb.add_arm()
+    arm.check_q(np.array(scenario.station.arm.home), "station.arm.home")
     sb.finalize()
     builder, plant = sb.builder, sb.plant
     ik = ArmIk(planning_station(scenario), scenario.station.arm.ik_min_distance)
