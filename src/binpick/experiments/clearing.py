@@ -50,7 +50,7 @@ from binpick.spec import Scenario
 from binpick.station.builder import Station, StationBuilder
 from binpick.station.cameras import camera_body_boxes
 from binpick.station.iiwa import GravityCompensation
-from binpick.station.meshcat import save_recording, start_recording
+from binpick.station.meshcat import look_at_station, save_recording, start_recording
 
 log = logging.getLogger(__name__)
 
@@ -162,6 +162,7 @@ def build_clearing_station(scenario: Scenario, state: SceneState, *,
     builder.Connect(no_push.get_output_port(), plant.get_actuation_input_port(arm.wsg.instance))
     if meshcat is not None:
         sb.add_meshcat(meshcat)
+        look_at_station(meshcat)
     return ClearingStation(sb.build(), planner, arm_planner)
 
 

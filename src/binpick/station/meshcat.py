@@ -26,6 +26,12 @@ def look_into_bin(meshcat: Meshcat, bin_) -> None:
     meshcat.SetCameraPose(target + np.array([0.55, 0.45, 0.6]), target)
 
 
+def look_at_station(meshcat: Meshcat) -> None:
+    """Point the Meshcat camera at the two-bin cell from outside its corner between the bins."""
+    target = np.array([0.3, -0.3, 0.15])
+    meshcat.SetCameraPose(np.array([1.45, -1.45, 1.1]), target)
+
+
 def add_visualizer(builder, scene_graph, meshcat: Meshcat) -> MeshcatVisualizer:
     """Illustration-role visualizer on ``meshcat``; recordable."""
     return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
