@@ -40,7 +40,10 @@ def add_parsers(sub) -> None:
                    help="simulated seconds per round (default: the scenario's station.sim_time)")
     p.add_argument("--rounds", type=positive_int, default=1, help="piles (episodes) to run")
     p.add_argument("--workers", type=positive_int, default=1,
-                   help="rounds run at once in local processes (live progress needs 1)")
+                   help="rounds run at once (local processes or Ray tasks; live progress "
+                        "needs 1)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local process pool (default) or a Ray cluster (the [ray] extra)")
     add_viewer_options(p)
     p.add_argument("--out", default="results/clear", help="results folder")
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
@@ -62,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     settings = RunSettings(to_dict(scenario), args.rounds, "station")
     meshcat = make_meshcat_from_args(args)
-    live = args.workers == 1 or args.rounds == 1
+    live = args.executor == "local" and (args.workers == 1 or args.rounds == 1)
     if meshcat is not None and not live:
         _say("--meshcat and --record show one process: running the rounds one at a time")
         live = True
@@ -87,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
         bar = Progress("rounds", unit="rounds")
         try:
             rounds = run_rounds(settings, out, run_clear_round, workers=args.workers,
-                                resume=args.resume, progress=lambda d, n, s: bar(d, n))
+                                resume=args.resume, progress=lambda d, n, s: bar(d, n),
+                                executor=args.executor)
         finally:
             bar.close()
     table = dataset.consolidate(out)
