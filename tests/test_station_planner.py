@@ -190,3 +190,17 @@ def test_task_state_is_a_small_frozen_value():
     # The context can be cloned and the clone goes on alone.
     clone = context.Clone()
     assert planner.task_state(clone) == task
+
+
+def test_after_a_failure_the_same_spot_waits_and_another_object_is_tried():
+    arm = FakeArm()
+    grasps = _grasps(0, 5000, 3)
+    X = grasps.X_WG.copy()
+    X[1] = X[0] @ np.diag([-1.0, 1.0, -1.0, 1.0])  # the same spot, the hand turned
+    X[1, 0, 3] = X[0, 0, 3] + 0.02
+    X[2, 0, 3] = X[0, 0, 3] + 0.3  # another object
+    grasps = dataclasses.replace(grasps, X_WG=X)
+    planner, sim, context = _planner(arm, grasps=(grasps, _grasps(1, 0, 0)), width_open=False)
+    sim.AdvanceTo(1.6)  # a miss on grasp 0, the way home, a new plan
+    second = _state(planner, context).pending
+    assert second is not None and np.allclose(np.reshape(second.X_WG, (4, 4)), X[2])

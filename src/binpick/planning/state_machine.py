@@ -50,6 +50,9 @@ PUSH_OFFSET, PUSH_WALL_CLEARANCE = 0.06, 0.05
 PUSH_HEIGHT = 0.015
 # Candidates planned per perception before the bin counts as having no reachable grasp.
 MAX_CANDIDATES = 4
+# m: a grasp whose pad centre lies this close to a failed grasp's aims at the same spot
+# of the same object; like a person, the planner tries elsewhere first.
+FAILED_SPOT_RADIUS = 0.04
 
 
 class Mode(enum.StrEnum):
@@ -298,7 +301,7 @@ class TaskPlanner(LeafSystem):
                                          events=task.events + 1, drops=tuple(drops)),
                           planned.motion)
                 return
-            if grasps.ok:  # grasps exist but none can be reached: a failed attempt
+            if grasps.ok and tried:  # untried grasps exist but none can be reached
                 event = Event(task.events, "pick", source, target, t, t, RobotView.NO_PATH,
                               candidates_tried=tried, n_points=grasps.n_points,
                               plan_wall_s=time.perf_counter() - t0)
@@ -331,12 +334,16 @@ class TaskPlanner(LeafSystem):
         """The best untried grasp that plans, its index, and the candidates tried."""
         config = self.scenario.grasp
         failed = [np.asarray(X, float).reshape(4, 4) for X in task.failed]
+        failed_spots = np.array([_pad_centre(X) for X in failed]).reshape(-1, 3)
         target = self.bins[1 - task.source]
         tried, last = 0, None
         for k in range(len(grasps.X_WG)):
             X = grasps.X_WG[k]
             if any(pose_distance(X[None], X_f, config.dedup_rot_scale)[0]
                    < config.dedup_distance for X_f in failed):
+                continue
+            if len(failed_spots) and np.min(np.linalg.norm(
+                    failed_spots - _pad_centre(X), axis=1)) < FAILED_SPOT_RADIUS:
                 continue
             if tried >= MAX_CANDIDATES:
                 break
@@ -372,6 +379,11 @@ class TaskPlanner(LeafSystem):
         p_W = bin_.X_WB.multiply(np.r_[start, PUSH_HEIGHT])
         d_W = bin_.X_WB.rotation().multiply(np.r_[-away, 0.0])
         return self.planner.push(t, q, p_W, d_W, rng)
+
+
+def _pad_centre(X_WG: np.ndarray) -> np.ndarray:
+    """p_W of the pads' centre for grasp pose X_WG (4, 4)."""
+    return X_WG[:3, 3] + WSG_50.pad_center_y * X_WG[:3, 1]
 
 
 @dataclass
