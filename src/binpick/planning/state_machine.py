@@ -50,6 +50,9 @@ PUSH_OFFSET, PUSH_WALL_CLEARANCE = 0.06, 0.05
 PUSH_HEIGHT = 0.015
 # Candidates planned per perception before the bin counts as having no reachable grasp.
 MAX_CANDIDATES = 4
+# A push's hand meets the pile by design: its tracking tolerance is this many times the
+# arm's while it lowers and sweeps.
+PUSH_TRACKING_FACTOR = 3.0
 # m: a grasp whose pad centre lies this close to a failed grasp's aims at the same spot
 # of the same object; like a person, the planner tries elsewhere first.
 FAILED_SPOT_RADIUS = 0.04
@@ -217,7 +220,10 @@ class TaskPlanner(LeafSystem):
         q = self._iiwa.Eval(context)[:7]
         error = float(np.max(np.abs(q - motion.q_at(t))))
         phase = motion.phase_at(t)
-        if error > self.arm_spec.tracking_tolerance and task.mode is not Mode.HOME:
+        tolerance = self.arm_spec.tracking_tolerance
+        if task.mode is Mode.PUSH and phase in ("lower", "sweep"):
+            tolerance *= PUSH_TRACKING_FACTOR
+        if error > tolerance and task.mode is not Mode.HOME:
             self._abort(context, state, task, t, RobotView.TRACKING, phase)
             return
         if task.mode is Mode.PICK:
