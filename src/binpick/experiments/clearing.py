@@ -107,6 +107,7 @@ class Direction:
 class ClearingResult:
     attempts: list[JudgedAttempt] = field(default_factory=list)
     stop: str = ""
+    stop_reason: str = ""  # what went wrong, for blew_up
     sim_time: float = 0.0
     wall_s: float = 0.0
     bins_at_end: tuple[int, int] = (0, 0)
@@ -205,10 +206,14 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
             simulator.AdvanceTo(t)
         except RuntimeError as e:  # e.g. the contact solver failed to converge
             result.stop = ClearOutcome.BLEW_UP
-            log.warning("clearing: simulator failed at t=%.2f: %s", t, str(e)[:200])
+            result.stop_reason = f"simulator failed at t={t:.2f} s: {str(e)[:200]}"
+            log.warning("clearing: %s", result.stop_reason)
             break
-        if judge.blew_up(plant_context):
+        problem = judge.blew_up(plant_context)
+        if problem:
             result.stop = ClearOutcome.BLEW_UP
+            result.stop_reason = f"{problem} at t={t:.2f} s"
+            log.warning("clearing: %s", result.stop_reason)
             break
         task = planner.task_state(planner_context)
         judge.watch_contacts(plant_context)
@@ -309,8 +314,9 @@ class _GroundTruth:
             where[inside] = k
         return where
 
-    def blew_up(self, plant_context) -> bool:
-        return bool(self.contacts.blow_up(plant_context))
+    def blew_up(self, plant_context) -> str:
+        """Why the simulation is no longer usable ("" while it is)."""
+        return self.contacts.blow_up(plant_context)
 
     def watch_contacts(self, plant_context) -> None:
         self.touched |= self.contacts.touches(plant_context, self.fixtures)
@@ -433,6 +439,7 @@ def round_summary(result: ClearingResult, names: list[str]) -> dict:
         "directions": [dataclasses.asdict(d) for d in result.directions],
         "by_object": by_object,
         "stop": result.stop,
+        "stop_reason": result.stop_reason,
     }
 
 

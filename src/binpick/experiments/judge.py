@@ -112,9 +112,10 @@ class AttemptJudge:
             return "non-finite state"
         p = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).translation()
                       for b in self.bodies + self.gripper_bodies[:1]])
-        if np.any(np.linalg.norm(p[:, :2], axis=1) > WORLD_RADIUS) or np.any(
-                p[:, 2] > WORLD_RADIUS):
-            return "a body left the world"
+        far = (np.linalg.norm(p[:, :2], axis=1) > WORLD_RADIUS) | (p[:, 2] > WORLD_RADIUS)
+        if np.any(far):
+            k = int(np.flatnonzero(far)[0])
+            return f"a body left the world (body {k} at {p[k].round(2).tolist()} m)"
         return ""
 
     def touches(self, plant_context, bodies: set) -> bool:
