@@ -121,7 +121,7 @@ class TaskState:
     failures: int = 0  # failed picks in a row on the source
     pushes: int = 0  # pushes on the source since its last success
     stuck: tuple[int, ...] = ()  # bins with no grasp after the allowed pushes
-    failed: tuple = ()  # (16,) X_WG of picks that failed on the source since a success
+    failed: tuple = ()  # (16,) X_WG of picks that failed on the source since a push or switch
     drops: tuple = ((), ())  # per bin: drop-grid cell counts
     closed_checked: bool = False
     width_at_close: float = float("nan")
@@ -246,7 +246,8 @@ class TaskPlanner(LeafSystem):
             return
         task = self._finish(task, t, view, motion.phases[-1][0])
         if view is RobotView.PLACED:
-            task = replace(task, failures=0, pushes=0, failed=(), stuck=())
+            # Failed spots stay: the other objects did not move (a push or a switch clears them).
+            task = replace(task, failures=0, pushes=0, stuck=())
         self._set(state, replace(task, mode=Mode.SETTLE, t_mode=t))
 
     def _abort(self, context, state, task: TaskState, t: float, view: RobotView,
