@@ -12,7 +12,8 @@ objects' poses, which the planner never reads):
   (the arm touched a bin or camera body, or the tracking error tripped),
   no_path (no candidate could be planned), push (a push, not a pick);
 - blew_up: the simulation failed or the state became non-finite; the run
-  stops there with everything so far kept.
+  stops there with everything so far kept. An object flung out of the cell
+  is lost (counted), not a blow-up.
 """
 
 from __future__ import annotations
@@ -315,8 +316,10 @@ class _GroundTruth:
         return where
 
     def blew_up(self, plant_context) -> str:
-        """Why the simulation is no longer usable ("" while it is)."""
-        return self.contacts.blow_up(plant_context)
+        """Why the simulation is no longer usable ("" while it is). An object flung out of
+        the cell is not a blow-up here: it is lost (in neither bin), and the run goes on."""
+        x = self.plant.GetPositionsAndVelocities(plant_context)
+        return "" if np.all(np.isfinite(x)) else "non-finite state"
 
     def watch_contacts(self, plant_context) -> None:
         self.touched |= self.contacts.touches(plant_context, self.fixtures)
