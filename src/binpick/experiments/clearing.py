@@ -356,11 +356,6 @@ class _GroundTruth:
                              self.aimed_at(event.X_WG) if event.kind == "pick" else -1)
 
 
-def moved_per_hour(result: ClearingResult) -> float:
-    moved = sum(len(a.moved) for a in result.attempts)
-    return 3600.0 * moved / result.sim_time if result.sim_time > 0 else math.nan
-
-
 # ------------------------------------------------------------- rounds and records
 
 
@@ -399,7 +394,8 @@ def clear_round(scenario: Scenario, round_index: int, out: Path, *, meshcat=None
             objects_before=a.objects_before, X_WG=X_WG, cost=e.cost,
             cost_terms=dict(e.terms), outcome=str(a.outcome), reason=a.reason,
             lifted=a.moved, lifted_names=[names[i] for i in a.moved],
-            finger_width=e.width_at_close, perceive_wall_s=e.plan_wall_s, select_wall_s=0.0,
+            finger_width=e.width_at_close, perceive_wall_s=e.selection_wall_s,
+            select_wall_s=e.plan_wall_s - e.selection_wall_s,
             execute_wall_s=0.0, sim_time_s=e.t_end - e.t_start, cloud_G=e.cloud_G))
         counter["attempt"] += 1
 

@@ -118,7 +118,7 @@ class ArmPlanner:
         lift = solve_line(self.ik, approach[-1], X_grasp, X_lift, 0.0)
         if lift is None:
             return PlannedMotion(None, PlanFailure.IK, "lift line")
-        drop = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift], rng)
+        drop = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift])
         if drop is None:
             return PlannedMotion(None, PlanFailure.IK, "drop pose")
         to_pre = self.transit_to(q, pre.q, X_pre, self.q_open)
@@ -153,7 +153,7 @@ class ArmPlanner:
         return None if head is None else head + [q_to]
 
     def _drop_q(self, q_seed: np.ndarray, R_grasp: RotationMatrix, target: BinGeometry,
-                p_drop_W: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+                p_drop_W: np.ndarray) -> np.ndarray | None:
         """q with G at ``p_drop_W`` (above the drop point, at the lift's height): the grasp's
         own orientation if reachable (the object keeps its pose in the hand), else
         top-down."""

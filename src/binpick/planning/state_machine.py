@@ -104,6 +104,7 @@ class Event:
     terms: tuple = ()  # (name, value) pairs of the cost breakdown
     candidates_tried: int = 0
     plan_wall_s: float = 0.0  # s wall: capture + perception + grasp selection + motion planning
+    selection_wall_s: float = 0.0  # s wall: the capture, perception and grasp selection part
     width_at_close: float = float("nan")
     n_points: int = 0
     cloud_G: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.float32),
@@ -144,7 +145,6 @@ class TaskPlanner(LeafSystem):
         self.home = planner.home
         self.q_open = planner.q_open
         nx, ny = self.spec.drop_grid
-        self._source0 = source
         self._iiwa = self.DeclareVectorInputPort("iiwa_state", BasicVector(14))
         self._wsg = self.DeclareVectorInputPort("wsg_state", BasicVector(4))
         self._grasps = [self.DeclareAbstractInputPort(
@@ -301,7 +301,7 @@ class TaskPlanner(LeafSystem):
                               terms=tuple((n, float(v[k])) for n, v in grasps.terms.items()),
                               candidates_tried=tried,
                               plan_wall_s=time.perf_counter() - t0,
-                              n_points=grasps.n_points,
+                              selection_wall_s=grasps.plan_s, n_points=grasps.n_points,
                               cloud_G=cloud_in_gripper(grasps.xyz, grasps.normals,
                                                        grasps.X_WG[k]))
                 self._set(state, replace(task, mode=Mode.PICK, t_mode=t, pending=event,

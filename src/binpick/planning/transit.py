@@ -37,9 +37,6 @@ class TransitChecker:
         q[self._finger_q] = (-q_open, q_open)
         return q
 
-    def free(self, q_arm: np.ndarray, q_open: float) -> bool:
-        return bool(self.checker.CheckConfigCollisionFree(self._full(q_arm, q_open)))
-
     def edge_free(self, q_a: np.ndarray, q_b: np.ndarray, q_open: float) -> bool:
         return bool(self.checker.CheckEdgeCollisionFree(self._full(q_a, q_open),
                                                         self._full(q_b, q_open)))
