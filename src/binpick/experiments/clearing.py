@@ -371,15 +371,13 @@ def clear_round(scenario: Scenario, round_index: int, out: Path, *, meshcat=None
     summary = {"round": round_index, "scene_seed": seed, "scene_status": state.quality.status,
                "objects": len(state), "objects_lost_at_drop": len(state.quality.lost),
                "scene_wall_s": time.perf_counter() - t0, "attempts": 0, "successes": 0,
-               "removed": 0, "stop": "", "object_names": [o.name for o in state.objects]}
+               "moved": 0, "stop": "", "object_names": [o.name for o in state.objects]}
     if state.quality.blew_up:
         summary["stop"] = ClearOutcome.BLEW_UP
         dataset.write_round_marker(out, round_index, summary)
         return summary
     if state.quality.lost:  # objects that fell out while settling are not in the pile
-        keep = [i for i in range(len(state)) if i not in set(state.quality.lost)]
-        state = dataclasses.replace(state, objects=[state.objects[i] for i in keep],
-                                    X_WO=state.X_WO[keep].copy())
+        state = state.without(state.quality.lost)
     names = [o.name for o in state.objects]
     summary.update(objects=len(state), object_names=names)
     sampler = ",".join(scenario.grasp.samplers)
@@ -425,7 +423,6 @@ def round_summary(result: ClearingResult, names: list[str]) -> dict:
     plan = [a.event.plan_wall_s for a in picks if a.event.X_WG]
     return {
         "attempts": len(picks), "successes": outcomes.count(ClearOutcome.SUCCESS),
-        "removed": sum(len(a.moved) for a in result.attempts),
         "moved": sum(len(a.moved) for a in result.attempts),
         "pushes": len(result.attempts) - len(picks),
         "drops": sum(a.outcome is ClearOutcome.SLIP and "drop" in a.reason for a in picks),

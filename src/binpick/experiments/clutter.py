@@ -79,7 +79,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         dataset.write_round_marker(out, round_index, summary)
         return summary
     if state.quality.lost:  # objects that fell out while settling are not in the pile
-        state = _without(state, state.quality.lost)
+        state = state.without(state.quality.lost)
     summary["objects"] = len(state)
     summary["object_names"] = [o.name for o in state.objects]
 
@@ -179,12 +179,6 @@ def camera_obstacles(scenario: Scenario):
 
 def _bins(scenario: Scenario):
     return station_bins(scenario.scene.bin)
-
-
-def _without(state, indices):
-    keep = [i for i in range(len(state)) if i not in set(indices)]
-    return dataclasses.replace(state, objects=[state.objects[i] for i in keep],
-                               X_WO=state.X_WO[keep].copy())
 
 
 def _row(scenario, round_index, attempt, state, X_WG, cost, terms, outcome, reason, lifted,

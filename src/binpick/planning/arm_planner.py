@@ -29,7 +29,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50
-from binpick.planning.ik import ArmIk
+from binpick.planning.ik import R_FLIP, ArmIk
 from binpick.planning.motion import Motion, MotionBuilder, solve_line
 from binpick.planning.transit import TransitChecker
 from binpick.spec import Scenario
@@ -99,7 +99,7 @@ class ArmPlanner:
             return PlannedMotion(None, PlanFailure.IK, "grasp pose")
         R = X_WG.rotation()
         if grasp.flipped:
-            R = R.multiply(RotationMatrix.MakeYRotation(math.pi))
+            R = R.multiply(R_FLIP)
         X_grasp = RigidTransform(R, X_WG.translation())
         y_G = R.col(1)
         X_pre = RigidTransform(R, X_WG.translation()
@@ -202,7 +202,7 @@ class ArmPlanner:
             return PlannedMotion(None, PlanFailure.IK, "push start")
         R = X_above.rotation()
         if above.flipped:
-            R = R.multiply(RotationMatrix.MakeYRotation(math.pi))
+            R = R.multiply(R_FLIP)
         X_low, X_end, X_up = (RigidTransform(R, X.translation()) for X in (X_low, X_end, X_up))
         X_above = RigidTransform(R, X_above.translation())
         down = solve_line(self.ik, above.q, X_above, X_low, 0.0)

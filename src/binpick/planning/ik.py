@@ -73,13 +73,6 @@ class ArmIk:
         self._finger_q = np.array([self.arm.wsg.left.position_start(),
                                    self.arm.wsg.right.position_start()])
 
-    def full_q(self, q_arm: np.ndarray, q_open: float) -> np.ndarray:
-        """The planning plant's positions for arm q (7,) and per-finger opening ``q_open``."""
-        q = np.zeros(self.plant.num_positions())
-        q[self._iiwa_q] = q_arm
-        q[self._finger_q] = (-q_open, q_open)
-        return q
-
     def solve(self, X_WG: RigidTransform, seeds: list[np.ndarray], q_open: float,
               rng: np.random.Generator | None = None, flips: bool = True) -> IkResult:
         """q for pose ``X_WG`` (or its flip) with the fingers at ``q_open`` (m per finger).
@@ -114,12 +107,12 @@ class ArmIk:
 
     def X_WG(self, q_arm: np.ndarray) -> RigidTransform:
         """The gripper pose at arm q (7,) (fingers closed)."""
-        self.plant.SetPositions(self._plant_context, self.full_q(q_arm, 0.0))
+        self.plant.SetPositions(self._plant_context, self.arm.full_q(q_arm, 0.0))
         return self.arm.X_WG(self._plant_context)
 
     def clearance_ok(self, q_arm: np.ndarray, q_open: float) -> bool:
         """True if no robot geometry is within ``min_distance`` of anything at q (7,)."""
-        self.plant.SetPositions(self._plant_context, self.full_q(q_arm, q_open))
+        self.plant.SetPositions(self._plant_context, self.arm.full_q(q_arm, q_open))
         sg = self.station.scene_graph
         query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(self._context))
         return not query.ComputeSignedDistancePairwiseClosestPoints(self.min_distance)
@@ -150,7 +143,7 @@ class ArmIk:
         fingers = np.array([-q_open, q_open])
         prog.AddBoundingBoxConstraint(fingers, fingers, q[self._finger_q])
         prog.AddQuadraticErrorCost(np.eye(len(self._iiwa_q)), q_cost, q[self._iiwa_q])
-        prog.SetInitialGuess(q, self.full_q(q_seed, q_open))
+        prog.SetInitialGuess(q, self.arm.full_q(q_seed, q_open))
         result = Solve(prog)
         if not result.is_success():
             return None

@@ -288,9 +288,9 @@ class TaskPlanner(LeafSystem):
         rng = generator(self.scenario.seed, Stream.STATION_PLAN, task.events)
         q = self._iiwa.Eval(context)[:7]
         if task.failures < self.spec.max_failures:
-            planned, k, tried = self._plan_pick(task, grasps, q, t, rng)
+            cell, p_drop = self._drop_point(task, target)
+            planned, k, tried = self._plan_pick(task, grasps, q, t, p_drop, rng)
             if planned is not None and planned.ok:
-                cell, p_drop = self._drop_point(task, target)
                 drops = list(task.drops)
                 counts = list(drops[target])
                 counts[cell] += 1
@@ -337,8 +337,10 @@ class TaskPlanner(LeafSystem):
                                  failed=(), mode=Mode.PERCEIVE, t_mode=t))
 
     def _plan_pick(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
-                   rng: np.random.Generator) -> tuple[PlannedMotion | None, int, int]:
-        """The best untried grasp that plans, its index, and the candidates tried."""
+                   p_drop: np.ndarray, rng: np.random.Generator
+                   ) -> tuple[PlannedMotion | None, int, int]:
+        """The best untried grasp that plans (releasing over ``p_drop``), its index, and the
+        candidates tried."""
         config = self.scenario.grasp
         failed = [np.asarray(X, float).reshape(4, 4) for X in task.failed]
         failed_spots = np.array([_pad_centre(X) for X in failed]).reshape(-1, 3)
@@ -355,7 +357,6 @@ class TaskPlanner(LeafSystem):
             if tried >= MAX_CANDIDATES:
                 break
             tried += 1
-            _, p_drop = self._drop_point(task, 1 - task.source)
             last = self.planner.pick(t, q, RigidTransform(X), target, p_drop, rng)
             if last.ok:
                 return last, k, tried

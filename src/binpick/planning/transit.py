@@ -21,25 +21,14 @@ class TransitChecker:
 
     def __init__(self, planning: Station, edge_step: float):
         self.arm = planning.arm
-        plant = planning.plant
-        self._iiwa_q = np.array([j.position_start() for j in self.arm.joints])
-        self._finger_q = np.array([self.arm.wsg.left.position_start(),
-                                   self.arm.wsg.right.position_start()])
-        self._nq = plant.num_positions()
         self.checker = SceneGraphCollisionChecker(
             model=planning.diagram,
             robot_model_instances=[self.arm.iiwa, self.arm.wsg.instance],
             edge_step_size=edge_step, env_collision_padding=0.0, self_collision_padding=0.0)
 
-    def _full(self, q_arm: np.ndarray, q_open: float) -> np.ndarray:
-        q = np.zeros(self._nq)
-        q[self._iiwa_q] = q_arm
-        q[self._finger_q] = (-q_open, q_open)
-        return q
-
     def edge_free(self, q_a: np.ndarray, q_b: np.ndarray, q_open: float) -> bool:
-        return bool(self.checker.CheckEdgeCollisionFree(self._full(q_a, q_open),
-                                                        self._full(q_b, q_open)))
+        return bool(self.checker.CheckEdgeCollisionFree(self.arm.full_q(q_a, q_open),
+                                                        self.arm.full_q(q_b, q_open)))
 
     def path(self, q_a: np.ndarray, q_b: np.ndarray, q_home: np.ndarray,
              q_open: float) -> list[np.ndarray] | None:

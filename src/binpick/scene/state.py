@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -112,6 +112,13 @@ class SceneState:
 
     def __len__(self) -> int:
         return len(self.objects)
+
+    def without(self, indices) -> SceneState:
+        """The same scene without the objects ``indices`` (poses of the rest unchanged)."""
+        drop = set(indices)
+        keep = [i for i in range(len(self)) if i not in drop]
+        return replace(self, objects=[self.objects[i] for i in keep],
+                       X_WO=np.asarray(self.X_WO)[keep].copy())
 
     def to_dict(self) -> dict:
         return {

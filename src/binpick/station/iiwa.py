@@ -69,6 +69,14 @@ class Arm:
     def X_WG(self, plant_context) -> RigidTransform:
         return self.plant.EvalBodyPoseInWorld(plant_context, self.wsg.body)
 
+    def full_q(self, q_arm: np.ndarray, q_open: float) -> np.ndarray:
+        """The plant's positions with the arm at q (7,) and each finger at ``q_open`` (m);
+        every other position 0 (a planning model holds only the arm and the hand)."""
+        q = np.zeros(self.plant.num_positions())
+        q[[j.position_start() for j in self.joints]] = q_arm
+        q[[self.wsg.left.position_start(), self.wsg.right.position_start()]] = (-q_open, q_open)
+        return q
+
     def check_q(self, q: np.ndarray, path: str) -> None:
         """ScenarioError naming ``path`` unless ``q`` (7,) is finite and within the limits."""
         q = np.asarray(q, float)
