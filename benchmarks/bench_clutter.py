@@ -1,18 +1,20 @@
 """Clutter-removal benchmark: grasp success and declutter rates per sampler.
 
 Runs the `clutter_bench` protocol (piles dropped into bin 0, cleared with the
-floating WSG 50) for each sampler on 5-object piles of the `all` set, and on
-10-object piles. Attempt tables go to results/clutter/<code version>/<run>/;
-the summary goes to benchmarks/results/clutter.{json,md}.
+floating WSG 50, pushing when stuck) on 5-object piles of the `all` set, with and
+without the contact check and double-pick guard, and on 10-object piles of each
+set, at friction 0.5 and with depth noise on (``RUNS``). Attempt tables go to
+results/clutter/<code version>/<run>/; the summary goes to
+benchmarks/results/clutter.{json,md}.
 
 Every row records the code it ran on (the commit, see _provenance.py), its date
 and its settings. A killed run resumes only in the folder of the same code
 version and the same settings (the runner refuses anything else), so no row
-mixes commits. A run replaces the saved rows of the same sampler and pile size
-and keeps the others, each with its own commit and date.
+mixes commits. A run replaces the saved row of the same label and keeps the others, each
+with its own commit and date.
 
-    python benchmarks/bench_clutter.py [--rounds 40] [--rounds-10 20] [--workers 2] [--quick]
-                                       [--out DIR]
+    python benchmarks/bench_clutter.py [--rounds 20] [--rounds-5 40] [--runs LABEL ...]
+                                       [--workers 2] [--quick] [--out DIR]
 """
 
 from __future__ import annotations
@@ -26,29 +28,42 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _provenance import code_version  # noqa: E402
 from binpick.experiments import dataset, metrics
-from binpick.experiments.clutter import run_round
+from binpick.experiments.clutter import run_round, stop_rule
 from binpick.experiments.runner import RunSettings, run_rounds
 from binpick.loader import load_scenario, replace_path, to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-RUNS = ROOT / "results" / "clutter"
-SAMPLERS = {"antipodal": ("antipodal",), "raycast": ("raycast",),
-            "curvature": ("curvature",), "all three": ("antipodal", "raycast", "curvature"),
-            "all three + contact check": ("antipodal", "raycast", "curvature")}
-# Runs whose label asks for it turn on grasp.contact_check (see GraspConfig).
-CONTACT_CHECK_SUFFIX = "+ contact check"
+RUNS_DIR = ROOT / "results" / "clutter"
+ALL = ("antipodal", "raycast", "curvature")
+# Each run: label -> (objects per pile, object set, samplers, scenario overrides).
+# Every run uses the scenario's defaults otherwise (contact check and double-pick guard
+# on, pushes when stuck); the "no checks" run turns both checks off, as before them.
+RUNS = {
+    "all three, all set": (5, "all", ALL, {}),
+    "no checks, all set": (5, "all", ALL, {"grasp.contact_check": False,
+                                           "grasp.double_pick_guard": False}),
+    "all three, ycb set": (10, "ycb", ALL, {}),
+    "all three, primitives set": (10, "primitives", ALL, {}),
+    "all three, all set (10)": (10, "all", ALL, {}),
+    "friction 0.5, all set": (10, "all", ALL, {"physics.static_friction": 0.5,
+                                               "physics.dynamic_friction": 0.4}),
+    "depth noise on, all set": (10, "all", ALL, {"perception.noise.enabled": True}),
+}
+QUICK = ("all three, all set", "all three, ycb set")
 
 
-def run_one(label: str, samplers: tuple[str, ...], objects: int, rounds: int,
-            workers: int, code: dict) -> dict:
+def run_one(label: str, rounds: int, workers: int, code: dict) -> dict:
+    objects, object_set, samplers, overrides = RUNS[label]
     scenario = replace_path(load_scenario("clutter_bench"), "scene.objects.count", objects)
+    scenario = replace_path(scenario, "scene.objects.set", object_set)
     scenario = replace_path(scenario, "grasp.samplers", samplers)
-    checked = label.endswith(CONTACT_CHECK_SUFFIX)
-    scenario = replace_path(scenario, "grasp.contact_check", checked).validate()
+    for path, value in overrides.items():
+        scenario = replace_path(scenario, path, value)
+    scenario = scenario.validate()
     # One folder per code version: a resume continues only a run of the same code.
-    folder = RUNS / code["version"] / (f"{'+'.join(samplers)}{'_checked' if checked else ''}_"
-                                       f"{objects}obj_{rounds}r_seed{scenario.seed}")
+    slug = "".join(c if c.isalnum() else "_" for c in label)
+    folder = RUNS_DIR / code["version"] / f"{slug}_{objects}obj_{rounds}r_seed{scenario.seed}"
     settings = RunSettings(to_dict(scenario), rounds, ",".join(samplers),
                            code_version=code["version"])
     t0 = time.perf_counter()
@@ -62,8 +77,8 @@ def run_one(label: str, samplers: tuple[str, ...], objects: int, rounds: int,
                    wall_s=time.perf_counter() - t0, folder=str(folder.relative_to(ROOT)),
                    code=code, date=time.strftime("%Y-%m-%d"),
                    settings={"rounds": rounds, "objects": objects, "samplers": list(samplers),
-                             "contact_check": checked, "seed": scenario.seed,
-                             "set": scenario.scene.objects.set},
+                             "set": object_set, "overrides": overrides, "seed": scenario.seed,
+                             "stop_rule": stop_rule(scenario.benchmark)},
                    schema_version=dataset.SCHEMA_VERSION)
     print(metrics.markdown(f"{label}, {objects} objects", summary), flush=True)
     return summary
@@ -74,17 +89,19 @@ def _merge_with_saved(results: list[dict], out: Path) -> list[dict]:
     each with its own commit and date (a row never mixes runs)."""
     saved_file = out / "clutter.json"
     saved = json.loads(saved_file.read_text())["runs"] if saved_file.exists() else []
-    key = lambda r: (r["objects_per_pile"], list(SAMPLERS).index(r["label"]))  # noqa: E731
-    fresh = {key(r) for r in results}
-    return sorted([r for r in saved if key(r) not in fresh] + results, key=key)
+    saved = [r for r in saved if r["label"] in RUNS]  # rows of retired runs are dropped
+    order = list(RUNS)
+    fresh = {r["label"] for r in results}
+    return sorted([r for r in saved if r["label"] not in fresh] + results,
+                  key=lambda r: order.index(r["label"]))
 
 
 def markdown(results: list[dict], meta: dict) -> str:
     header, rule = metrics.MARKDOWN_HEADER.split("\n")
-    lines = [f"Clutter removal, `clutter_bench` ({meta['set']} set, bin 0, floating WSG 50), "
+    lines = [f"Clutter removal, `clutter_bench` (bin 0, floating WSG 50, all three samplers), "
              f"seed {meta['seed']}. GSR = successful grasps / attempts; DR = objects removed "
-             "/ objects in the piles; Wilson 95% intervals. Each row is one run, of the "
-             "commit and on the date it names.", "",
+             "/ objects in the piles; Wilson 95% intervals; pushes are not grasp attempts. "
+             "Each row is one run, of the commit and on the date it names.", "",
              header + " commit | date |", rule + "---|---|"]
     for r in results:
         code = r["code"]["version"]
@@ -128,38 +145,39 @@ def plot(results: list[dict], path: Path) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--rounds", type=int, default=40, help="rounds of 5-object piles")
-    p.add_argument("--rounds-10", type=int, default=20, help="rounds of 10-object piles")
+    p.add_argument("--rounds", type=int, default=20, help="rounds of each run")
+    p.add_argument("--rounds-5", type=int, default=40, help="rounds of the 5-object runs")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--samplers", nargs="+", default=list(SAMPLERS), choices=list(SAMPLERS))
-    p.add_argument("--samplers-10", nargs="+", default=["all three"], choices=list(SAMPLERS),
-                   help="samplers run on 10-object piles")
-    p.add_argument("--quick", action="store_true", help="4 and 2 rounds")
-    p.add_argument("--plot-only", action="store_true",
-                   help="redraw clutter.png from the saved clutter.json")
+    p.add_argument("--runs", nargs="+", default=list(RUNS), choices=list(RUNS))
+    p.add_argument("--quick", action="store_true", help="4 rounds of two runs")
+    p.add_argument("--report-only", action="store_true",
+                   help="rewrite clutter.md and clutter.png from the saved clutter.json")
     p.add_argument("--out", type=Path, default=RESULTS,
                    help="folder of clutter.json, clutter.md and clutter.png")
     args = p.parse_args()
     out = args.out
-    if args.plot_only:
-        plot(json.loads((out / "clutter.json").read_text())["runs"], out / "clutter.png")
+    if args.report_only:
+        saved = json.loads((out / "clutter.json").read_text())
+        (out / "clutter.md").write_text(markdown(saved["runs"], saved["meta"]))
+        plot(saved["runs"], out / "clutter.png")
         return
     if args.quick:
-        args.rounds, args.rounds_10 = 4, 2
+        args.rounds = args.rounds_5 = 4
+        args.runs = list(QUICK)
     code = code_version()  # once: every row of this run names the same code
-    results = [run_one(name, SAMPLERS[name], 5, args.rounds, args.workers, code)
-               for name in args.samplers]
-    if args.rounds_10:
-        results += [run_one(name, SAMPLERS[name], 10, args.rounds_10, args.workers, code)
-                    for name in args.samplers_10]
-    base = load_scenario("clutter_bench")
-    meta = {"set": base.scene.objects.set, "seed": base.seed}
-    results = _merge_with_saved(results, out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "clutter.json").write_text(json.dumps({"meta": meta, "runs": results}, indent=1))
-    (out / "clutter.md").write_text(markdown(results, meta))
-    plot(results, out / "clutter.png")
-    print(markdown(results, meta))
+    results = []
+    for label in args.runs:
+        rounds = args.rounds_5 if RUNS[label][0] == 5 else args.rounds
+        results.append(run_one(label, rounds, args.workers, code))
+        # Written after every run: a long benchmark keeps what it measured so far.
+        base = load_scenario("clutter_bench")
+        meta = {"seed": base.seed}
+        merged = _merge_with_saved(results, out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "clutter.json").write_text(json.dumps({"meta": meta, "runs": merged}, indent=1))
+        (out / "clutter.md").write_text(markdown(merged, meta))
+    plot(merged, out / "clutter.png")
+    print(markdown(merged, meta))
 
 
 if __name__ == "__main__":

@@ -8,5 +8,3 @@ scene:
     count: 5
     set: all
   bin_index: 0
-benchmark:
-  max_consecutive_failures: 2

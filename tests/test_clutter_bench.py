@@ -205,10 +205,14 @@ def test_resume_refuses_another_schema_version(tmp_path):
     settings = RunSettings(to_dict(_scenario()), rounds=1, sampler="all")
     # A folder of version 1 (its run.json recorded no version).
     (tmp_path / "run.json").write_text(json.dumps(dataclasses.asdict(settings)))
-    with pytest.raises(dataset.SchemaVersionError, match="version 1.*writes version 2"):
+    with pytest.raises(dataset.SchemaVersionError, match="version 1.*writes version 3"):
         run_rounds(settings, tmp_path, run_round, resume=True)
-    (tmp_path / "run.json").write_text(_run_file(settings, version=3))
-    with pytest.raises(dataset.SchemaVersionError, match="version 3.*writes version 2"):
+    # A folder of version 2, written before the target columns and push rows.
+    (tmp_path / "run.json").write_text(_run_file(settings, version=2))
+    with pytest.raises(dataset.SchemaVersionError, match="version 2.*writes version 3"):
+        run_rounds(settings, tmp_path, run_round, resume=True)
+    (tmp_path / "run.json").write_text(_run_file(settings, version=4))
+    with pytest.raises(dataset.SchemaVersionError, match="version 4.*writes version 3"):
         run_rounds(settings, tmp_path, run_round, resume=True)
 
 
@@ -218,7 +222,8 @@ def test_a_part_of_another_schema_version_is_refused(tmp_path):
     old = pa.schema(list(dataset.SCHEMA))  # the same columns, no version: version 1
     row = dataset.attempt_row(
         scene_seed=1, round=0, attempt=0, sampler="antipodal", objects_before=1,
-        X_WG=np.eye(4), cost=-1.0, cost_terms={}, outcome="miss", reason="", lifted=(),
+        X_WG=np.eye(4), cost=-1.0, cost_terms={}, outcome="miss", reason="", target="box",
+        target_size=0.05, X_OG=np.eye(4), lifted=(),
         lifted_names=(), finger_width=0.0, perceive_wall_s=0.0, select_wall_s=0.0,
         execute_wall_s=0.0, sim_time_s=0.0, cloud_G=np.zeros((0, 6)))
     path = tmp_path / dataset.ATTEMPTS_DIR / "r00000_a000.parquet"

@@ -234,7 +234,7 @@ def test_a_cloud_spanning_kilometres_is_rejected():
 
 
 def test_contact_check_rejects_a_hand_closing_across_a_corner():
-    from binpick.grasping.scoring import _reject_misaligned_contacts, contact_alignment
+    from binpick.grasping.scoring import _post_check, contact_alignment
 
     scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06), bottom=True))
     square = top_down((0.0, 0.0, 0.02))
@@ -243,8 +243,8 @@ def test_contact_check_rejects_a_hand_closing_across_a_corner():
     assert a_square == pytest.approx(1.0)
     assert a_corner < np.cos(CFG.contact_angle) < a_square
     # In plan_grasp, the corner grasp is rejected with its own reason.
-    on = dataclasses.replace(CFG, contact_check=True)
+    on = dataclasses.replace(CFG, contact_check=True, double_pick_guard=False)
     costs = score_candidates(np.stack([square, corner]), scene, on)
     assert list(costs.reason) == [CostReason.OK, CostReason.OK]
-    checked = _reject_misaligned_contacts(costs, scene, on, WSG_50)
+    checked = _post_check(costs, np.arange(2), scene, on, WSG_50)
     assert list(checked.reason) == [CostReason.OK, CostReason.CONTACTS_NOT_ANTIPODAL]

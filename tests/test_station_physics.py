@@ -17,8 +17,9 @@ from binpick.grasping.boxes import BoxSet, bin_boxes, rigid_set_overlap
 from binpick.loader import load_scenario, replace_path
 from binpick.models.gripper import WSG_50
 from binpick.models.objects import make_object
-from binpick.planning.arm_planner import ArmPlanner, top_down
+from binpick.planning.arm_planner import ArmPlanner
 from binpick.planning.ik import ArmIk
+from binpick.planning.push import top_down
 from binpick.planning.transit import TransitChecker
 from binpick.scene.drop import generate
 from binpick.scene.state import QualityReport, SceneState

@@ -49,7 +49,7 @@ class FakeArm:
         b.hold("home", 0.2)
         return PlannedMotion(b.build())
 
-    def push(self, t, q, p_W, d_W, rng):
+    def push(self, t, q, stroke, rng):
         self.calls.append("push")
         if not self.pushable:
             return PlannedMotion(None, PlanFailure.NO_PATH, "scripted")

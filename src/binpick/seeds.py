@@ -20,6 +20,7 @@ class Stream(enum.IntEnum):
     OBJECTS = 0  # which objects a scene holds (and their random sizes)
     DROP_POSES = 1  # where and how each object starts its fall
     CLUTTER_GRASP = 7  # a clutter round's grasp sampling, per attempt
+    CLUTTER_PUSH = 8  # a clutter round's push side, when the cloud is centred
     PERCEPTION_NOISE = 10  # depth noise and dropout
     SYNTHETIC_CLOUD = 20  # `binpick grasp --cloud synthetic`: the sampled cloud
     GRASP_SAMPLING = 21  # `binpick grasp`: the samplers' draws

@@ -36,6 +36,7 @@ from binpick.experiments import dataset
 from binpick.experiments.clutter import round_seed
 from binpick.experiments.judge import AttemptJudge
 from binpick.experiments.stats import percentile, wilson
+from binpick.experiments.target import NO_TARGET, GraspTarget, grasp_target
 from binpick.grasping.boxes import OrientedBox
 from binpick.loader import from_dict
 from binpick.models.gripper import WSG_50
@@ -89,7 +90,7 @@ class JudgedAttempt:
     moved: tuple[int, ...]  # objects that went from the source into the target bin
     lost: tuple[int, ...]  # objects in neither bin at the end of the attempt
     objects_before: int  # objects in the source bin at the start
-    aimed: int = -1  # the object nearest the grasp's pad centre at the start (picks)
+    target: GraspTarget = NO_TARGET  # what a pick aimed at, at its start
 
 
 @dataclass(frozen=True)
@@ -286,24 +287,27 @@ class _GroundTruth:
             fixtures += [plant.GetBodyByName(n) for names in station.cameras.names.values()
                          for n in names]
         self.fixtures = {b.index() for b in fixtures}
+        self.objects, self.opening = state.objects, state.scenario.grasp.opening
         self.touched = False
-        self.p_start = None
+        self.X_start = None
 
     def start_attempt(self, plant_context) -> None:
         self.touched = False
-        self.p_start = self.positions(plant_context)
+        self.X_start = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
+                                 for b in self.bodies]).reshape(-1, 4, 4)
 
     def positions(self, plant_context) -> np.ndarray:
         return np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).translation()
                          for b in self.bodies]).reshape(-1, 3)
 
-    def aimed_at(self, X_WG: tuple) -> int:
-        """The object whose origin was nearest the grasp's pad centre at the start."""
-        if not X_WG or self.p_start is None or not len(self.p_start):
-            return -1
-        X = np.asarray(X_WG, float).reshape(4, 4)
-        p_pad = X[:3, 3] + WSG_50.pad_center_y * X[:3, 1]
-        return int(np.argmin(np.linalg.norm(self.p_start - p_pad, axis=1)))
+    def target_of(self, event: Event) -> GraspTarget:
+        """The object a pick aimed at: the one owning most of its cloud between the pads."""
+        if event.kind != "pick" or not event.X_WG or self.X_start is None:
+            return NO_TARGET
+        X_WG = np.asarray(event.X_WG, float).reshape(4, 4)
+        p_W = np.asarray(event.cloud_G, float).reshape(-1, 6)[:, :3] @ X_WG[:3, :3].T \
+            + X_WG[:3, 3]
+        return grasp_target(self.objects, self.X_start, X_WG, p_W, self.opening)
 
     def bins_of(self, plant_context) -> np.ndarray:
         """(N,) the bin each object rests in (0 or 1), or -1."""
@@ -353,7 +357,7 @@ class _GroundTruth:
         if self.touched and outcome is ClearOutcome.SUCCESS:
             reason += " (the arm touched a bin or camera)"
         return JudgedAttempt(event, outcome, reason, moved, lost, n_before,
-                             self.aimed_at(event.X_WG) if event.kind == "pick" else -1)
+                             self.target_of(event))
 
 
 # ------------------------------------------------------------- rounds and records
@@ -391,6 +395,7 @@ def clear_round(scenario: Scenario, round_index: int, out: Path, *, meshcat=None
             sampler=sampler if e.kind == "pick" else "push",
             objects_before=a.objects_before, X_WG=X_WG, cost=e.cost,
             cost_terms=dict(e.terms), outcome=str(a.outcome), reason=a.reason,
+            target=a.target.name, target_size=a.target.size, X_OG=a.target.X_OG,
             lifted=a.moved, lifted_names=[names[i] for i in a.moved],
             finger_width=e.width_at_close, perceive_wall_s=e.selection_wall_s,
             select_wall_s=e.plan_wall_s - e.selection_wall_s,
@@ -416,7 +421,7 @@ def round_summary(result: ClearingResult, names: list[str]) -> dict:
     picks = [a for a in result.attempts if a.outcome is not ClearOutcome.PUSH]
     by_object: dict[str, dict[str, int]] = {}
     for a in picks:
-        name = names[a.aimed] if a.aimed >= 0 else "(none)"
+        name = a.target.name or "(none)"
         counts = by_object.setdefault(name, {})
         counts[a.outcome.value] = counts.get(a.outcome.value, 0) + 1
     outcomes = [a.outcome for a in picks]

@@ -2,10 +2,13 @@
 
 A round drops a pile of ``scene.objects.count`` objects, then loops:
 perceive, select a grasp, execute it in physics, remove whatever was lifted.
-It stops when the bin is empty, when no grasp is found, after
-``benchmark.max_consecutive_failures`` failed attempts in a row, or at
-``benchmark.max_attempts_per_object`` attempts per object. Every attempt is
-written to the results folder as it ends (see ``dataset``).
+When no untried grasp is found, or after ``benchmark.max_consecutive_failures``
+failed attempts in a row, the floating gripper pushes the pile toward the bin
+centre and perceives again (``benchmark.max_pushes`` pushes since the last
+success); with no push left the round stops. It also stops when the bin is
+empty, or at ``benchmark.max_attempts_per_object`` grasp attempts per object.
+Every attempt and every push is written to the results folder as it ends (see
+``dataset``).
 """
 
 from __future__ import annotations
@@ -22,8 +25,10 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.experiments import dataset
-from binpick.experiments.dataset import PLANNER_ERROR, REMOVED_OUTCOMES
+from binpick.experiments.dataset import PLANNER_ERROR, PUSH, REMOVED_OUTCOMES
 from binpick.experiments.grasp_trial import GraspOutcome, GraspStatus, run_grasp_trial
+from binpick.experiments.push_trial import PushOutcome, PushStatus, run_push_trial
+from binpick.experiments.target import NO_TARGET, GraspTarget, grasp_target
 from binpick.grasping.boxes import OrientedBox
 from binpick.grasping.grasp_cloud import cloud_in_gripper
 from binpick.grasping.scoring import plan_grasp, pose_distance
@@ -31,6 +36,7 @@ from binpick.loader import from_dict
 from binpick.models.bins import station_bins
 from binpick.perception.pipeline import perceive
 from binpick.perception.render import build_rendered_scene
+from binpick.planning.push import push_stroke
 from binpick.runtime import keep_freed_memory
 from binpick.scene.drop import generate
 from binpick.scene.state import QualityReport, SceneState, SceneTimings
@@ -84,24 +90,25 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     summary["object_names"] = [o.name for o in state.objects]
 
     rng = scenario.rng(Stream.CLUTTER_GRASP)
+    push_rng = scenario.rng(Stream.CLUTTER_PUSH)
     bins = _bins(scenario)
+    source = bins[scenario.scene.bin_index]
     obstacles = camera_obstacles(scenario)
     max_attempts = math.ceil(bench.max_attempts_per_object * max(len(state), 1))
     # One camera diagram per round: objects that leave the pile are parked out of view.
     rendered = build_rendered_scene(state, scenario=scenario) if len(state) else None
     alive = list(range(len(state)))  # indices into the rendered scene's objects
-    failures, failed = 0, []  # failed: grasps that failed since the last success
+    failures, failed = 0, []  # failed: grasps that failed since the last success or push
+    pushes, after_push = 0, False  # pushes since the last success; the last event a push?
+    summary.update(pushes=0, pushes_then_grasp=0, stop_rule=stop_rule(bench))
+    row_index = 0
     while True:
         if len(state) == 0:
             summary["stop"] = RoundStop.EMPTY.value
             break
-        if failures >= bench.max_consecutive_failures:
-            summary["stop"] = RoundStop.CONSECUTIVE_FAILURES.value
-            break
         if summary["attempts"] >= max_attempts:
             summary["stop"] = RoundStop.ATTEMPT_LIMIT.value
             break
-        attempt = summary["attempts"]
         t_perceive = time.perf_counter()
         try:
             rendered.show_only(alive, state.X_WO)
@@ -109,41 +116,74 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
             t_select = time.perf_counter()
             plan = plan_grasp(cloud, scenario.grasp, rng, bins=bins, obstacles=obstacles)
         except Exception as e:  # a planner bug must not end the whole run
-            log.error("round %d attempt %d: planner failed: %s", round_index, attempt, e)
-            row = _row(scenario, round_index, attempt, state, np.full((4, 4), np.nan), math.nan,
-                       {}, PLANNER_ERROR, f"{type(e).__name__}: {e}"[:500], (), math.nan,
-                       time.perf_counter() - t_perceive, 0.0, 0.0, 0.0, np.zeros((0, 6)))
+            log.error("round %d attempt %d: planner failed: %s", round_index, row_index, e)
+            row = _row(scenario, round_index, row_index, state, np.full((4, 4), np.nan),
+                       math.nan, {}, PLANNER_ERROR, f"{type(e).__name__}: {e}"[:500], (),
+                       math.nan, time.perf_counter() - t_perceive, 0.0, 0.0, 0.0,
+                       np.zeros((0, 6)), NO_TARGET)
             dataset.write_attempt(out, row)
             summary["attempts"] += 1
             summary["stop"] = RoundStop.PLANNER_ERROR.value
             summary["traceback"] = traceback.format_exc(limit=5)
             break
         t_execute = time.perf_counter()
+        k = _first_untried(plan.top.X_WG, failed, scenario.grasp) if plan.ok else None
+        if after_push and k is not None:
+            summary["pushes_then_grasp"] += 1
+        after_push = False
+        stall = ""
         if not plan.ok:
-            summary["stop"] = f"{RoundStop.NO_GRASP.value} ({plan.status})"
-            break
-        k = _first_untried(plan.top.X_WG, failed, scenario.grasp)
-        if k is None:
-            summary["stop"] = f"{RoundStop.NO_GRASP.value} (only failed grasps left)"
-            break
+            stall = f"{RoundStop.NO_GRASP.value} ({plan.status})"
+        elif k is None:
+            stall = f"{RoundStop.NO_GRASP.value} (only failed grasps left)"
+        elif failures >= bench.max_consecutive_failures:
+            stall = RoundStop.CONSECUTIVE_FAILURES.value
+        if stall:
+            if pushes >= bench.max_pushes or len(cloud.xyz) < bench.push_min_points:
+                summary["stop"] = stall
+                break
+            stroke = push_stroke(cloud.xyz, source, bench.push_distance, push_rng)
+            pushed = run_push_trial(state, stroke, scenario=scenario)
+            X_push = stroke.X_WG(stroke.p_start_W).GetAsMatrix4()
+            row = _row(scenario, round_index, row_index, state, X_push, math.nan, {}, PUSH,
+                       f"{pushed.status}: {stall}" + (f"; {pushed.reason}" if pushed.reason
+                                                       else ""), (), math.nan,
+                       t_select - t_perceive, t_execute - t_select,
+                       time.perf_counter() - t_execute, pushed.timings.sim_time,
+                       np.zeros((0, 6)), NO_TARGET)
+            row["sampler"] = PUSH
+            dataset.write_attempt(out, row)
+            row_index += 1
+            pushes, after_push, failures, failed = pushes + 1, True, 0, []
+            summary["pushes"] += 1
+            gone = set(pushed.outside)
+            alive = [a for i, a in enumerate(alive) if i not in gone]
+            state = after_push_state(state, pushed)
+            if pushed.status is PushStatus.BLEW_UP:
+                summary["stop"] = RoundStop.BLEW_UP.value
+                break
+            continue
         X_WG = plan.top.X_WG[k]
         terms = {name: float(getattr(plan.top, name)[k]) for name in COST_TERMS}
+        target = grasp_target(state.objects, state.X_WO, X_WG, cloud.xyz,
+                              scenario.grasp.opening)
         outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms)
         t_done = time.perf_counter()
-        row = _row(scenario, round_index, attempt, state, X_WG, float(plan.top.total[k]), terms,
-                   str(outcome.status), outcome.reason, outcome.lifted, outcome.width_at_close,
-                   t_select - t_perceive, t_execute - t_select, t_done - t_execute,
-                   outcome.timings.sim_time,
-                   cloud_in_gripper(cloud.xyz, cloud.normals, X_WG))
+        row = _row(scenario, round_index, row_index, state, X_WG, float(plan.top.total[k]),
+                   terms, str(outcome.status), outcome.reason, outcome.lifted,
+                   outcome.width_at_close, t_select - t_perceive, t_execute - t_select,
+                   t_done - t_execute, outcome.timings.sim_time,
+                   cloud_in_gripper(cloud.xyz, cloud.normals, X_WG), target)
         row["sampler"] = str(plan.top_sampler[k])
         dataset.write_attempt(out, row)
+        row_index += 1
         summary["attempts"] += 1
         succeeded = row["outcome"] == GraspStatus.SUCCESS
         summary["successes"] = summary.get("successes", 0) + succeeded
         if row["outcome"] in REMOVED_OUTCOMES:
             summary["removed"] += len(outcome.lifted)
         if succeeded:
-            failures, failed = 0, []
+            failures, failed, pushes = 0, [], 0
         else:
             failures += 1
             failed.append(X_WG)
@@ -157,6 +197,14 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     summary["objects_left"] = len(state)
     dataset.write_round_marker(out, round_index, summary)
     return summary
+
+
+def stop_rule(bench) -> str:
+    """The round's recovery and stopping rule in words, for the summary."""
+    return (f"push after {bench.max_consecutive_failures} failures in a row or when no "
+            f"untried grasp is found, at most {bench.max_pushes} pushes since the last "
+            f"success; then stop. At most {bench.max_attempts_per_object:g} grasp attempts "
+            "per object")
 
 
 def _first_untried(X_top: np.ndarray, failed: list[np.ndarray], config) -> int | None:
@@ -182,15 +230,24 @@ def _bins(scenario: Scenario):
 
 
 def _row(scenario, round_index, attempt, state, X_WG, cost, terms, outcome, reason, lifted,
-         width, perceive_s, select_s, execute_s, sim_s, cloud_G) -> dict:
+         width, perceive_s, select_s, execute_s, sim_s, cloud_G, target: GraspTarget) -> dict:
     return dataset.attempt_row(
         scene_seed=scenario.seed, round=round_index, attempt=attempt,
         sampler=",".join(scenario.grasp.samplers), objects_before=len(state), X_WG=X_WG,
-        cost=cost, cost_terms=terms, outcome=outcome, reason=reason, lifted=lifted,
+        cost=cost, cost_terms=terms, outcome=outcome, reason=reason, target=target.name,
+        target_size=target.size, X_OG=target.X_OG, lifted=lifted,
         lifted_names=[state.objects[i].name for i in lifted], finger_width=width,
         perceive_wall_s=perceive_s, select_wall_s=select_s, execute_wall_s=execute_s,
         sim_time_s=sim_s, cloud_G=cloud_G,
     )
+
+
+def after_push_state(state: SceneState, pushed: PushOutcome) -> SceneState:
+    """The pile after a push: objects at their new poses, those pushed out removed."""
+    keep = [i for i in range(len(state.objects)) if i not in set(pushed.outside)]
+    return dataclasses.replace(
+        state, objects=[state.objects[i] for i in keep],
+        X_WO=pushed.X_WO_final[keep].copy().reshape(len(keep), 4, 4), q_planar=None)
 
 
 def remove_lifted(state: SceneState, outcome: GraspOutcome,

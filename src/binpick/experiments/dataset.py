@@ -11,7 +11,11 @@ Columns (one row per grasp attempt):
 - X_WG: 16 float64, the row-major 4x4 grasp pose in W (metres).
 - cost (float64) and cost_terms (map string -> float64): the planner's score.
 - outcome (string: success, double_pick, miss, slip, collision_abort, blew_up,
-  planner_error), reason (string).
+  planner_error; clearing runs add no_path; a push's row says push), reason (string).
+- target (string): the object the grasp aimed at (the one owning most cloud points
+  between the pads, ``experiments.target``; empty for pushes); target_size (float64,
+  m, its bounding radius); X_OG: 16 float64, the grasp pose in that object's frame
+  at the attempt's start (NaN when unknown).
 - lifted (list int32): indices of lifted objects in the scene before the attempt;
   lifted_names (list string).
 - finger_width (float64, m, at close; NaN when unknown).
@@ -26,6 +30,8 @@ in the run's ``run.json``; files without one are version 1):
 - 1: cloud_G held the points within a 0.1 m cube around G's origin, which cut
   the finger pads (y_G up to 0.118 m) short.
 - 2: cloud_G covers the whole closing region (above). The columns are unchanged.
+- 3: target, target_size and X_OG added (the failure analysis); pushes of the floating
+  rig's rounds are rows too.
 Parts of different versions never share a table: a resume across versions is refused.
 """
 
@@ -43,9 +49,10 @@ import pyarrow.parquet as pq
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments.judge import GraspStatus
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 VERSION_KEY = b"binpick.attempts.schema_version"
 PLANNER_ERROR = "planner_error"  # the outcome of an attempt whose planning raised
+PUSH = "push"  # the outcome (and sampler) of a push's row: no grasp attempt
 # The outcome column's values, in report order: the judge's statuses, then planner errors.
 OUTCOMES = (*(status.value for status in GraspStatus), PLANNER_ERROR)
 REMOVED_OUTCOMES = (GraspStatus.SUCCESS.value, GraspStatus.DOUBLE_PICK.value)
@@ -61,6 +68,9 @@ SCHEMA = pa.schema([
     ("cost_terms", pa.map_(pa.string(), pa.float64())),
     ("outcome", pa.string()),
     ("reason", pa.string()),
+    ("target", pa.string()),
+    ("target_size", pa.float64()),
+    ("X_OG", pa.list_(pa.float64(), 16)),
     ("lifted", pa.list_(pa.int32())),
     ("lifted_names", pa.list_(pa.string())),
     ("finger_width", pa.float64()),
@@ -109,6 +119,7 @@ def attempt_row(**values) -> dict:
                             f"{sorted(extra)}; expected exactly {SCHEMA.names}")
     row = dict(values)
     row["X_WG"] = [float(v) for v in np.asarray(values["X_WG"], float).reshape(16)]
+    row["X_OG"] = [float(v) for v in np.asarray(values["X_OG"], float).reshape(16)]
     row["cloud_G"] = np.asarray(values["cloud_G"], np.float32).reshape(-1, 6).tolist()
     row["cost_terms"] = [(str(k), float(v)) for k, v in dict(values["cost_terms"]).items()]
     row["lifted"] = [int(i) for i in values["lifted"]]

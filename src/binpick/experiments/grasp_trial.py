@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +30,7 @@ from binpick.planning.floating_motion import (
     LIFT_PHASES,
     PRE_GRASP_PHASES,
     GraspMotion,
+    RigMotion,
     pile_top,
     plan_motion,
 )
@@ -98,43 +100,16 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
     execution = execution or scenario.execution
     execution.validate()
     X_WG = as_rigid_transform(X_WG, "X_WG")
-    if scenario.scene.planar:
-        raise ScenarioError("scene.planar=True: the floating-gripper trial needs a 3D scene")
-    X_WO0 = np.asarray(state.X_WO, float)
-    if X_WO0.shape != (len(state.objects), 4, 4):
-        raise ScenarioError(f"state.X_WO has shape {X_WO0.shape}; expected "
-                            f"({len(state.objects)}, 4, 4)")
-
-    sb = StationBuilder(scenario)
-    sb.add_objects(state.objects)
-    rig = sb.add_floating_gripper(execution.closing_force)
-    sb.finalize()
-    plant = sb.plant
-    target = sb.receiving_bin
-    rim_z = target.p_WB[2] + target.rim_height
     pregrasp = scenario.grasp.pregrasp_distance
-    clear_height = max(rim_z, pile_top(state, X_WG, pregrasp)) + execution.start_clearance
     q_open = min(0.5 * scenario.grasp.opening, WSG_50.finger_travel)
-    motion = plan_motion(X_WG, execution, clear_height, rig, q_open, pregrasp)
-    commander = connect_rig(sb.builder, rig, motion.base, motion.opening)
-    if meshcat is not None:
-        sb.add_meshcat(meshcat)
-    scene = sb.build()
-    diagram = scene.diagram
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    for body, X in zip(scene.bodies, X_WO0):
-        plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
-    rig.set_nominal_orientation(plant_context, motion.R_WN)
-    rig.set_base_positions(plant_context, motion.base.value(0.0)[:, 0])
-    rig.set_opening(plant_context, motion.q_open)
-    simulator.Initialize()
-    if meshcat is not None:
-        start_recording(diagram)
-    monitor = AttemptJudge(plant, rig.bodies, rig.finger_bodies, scene.bodies, target, rim_z,
-                           X_WO0, execution.lift_height, execution.lifted_fraction,
-                           WSG_50.min_pad_width)
+
+    def plan(rig: GripperRig, rim_z: float) -> GraspMotion:
+        clear_height = max(rim_z, pile_top(state, X_WG, pregrasp)) + execution.start_clearance
+        return plan_motion(X_WG, execution, clear_height, rig, q_open, pregrasp)
+
+    sim = build_rig_simulation(state, scenario, execution, plan, meshcat)
+    simulator, plant_context, motion = sim.simulator, sim.plant_context, sim.motion
+    monitor, rig, commander, diagram = sim.judge, sim.rig, sim.commander, sim.diagram
     build_wall = time.perf_counter() - t_build
 
     t_sim = time.perf_counter()
@@ -167,6 +142,58 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
              status.value, reason, lifted, monitor.width_at_close, outcome.timings.total_wall,
              verdict.t)
     return outcome
+
+
+@dataclass
+class RigSimulation:
+    """A floating-gripper trial, built and initialised, ready to advance."""
+
+    simulator: Simulator
+    diagram: object
+    plant_context: object
+    rig: GripperRig
+    commander: object
+    motion: RigMotion
+    judge: AttemptJudge
+
+
+def build_rig_simulation(state: SceneState, scenario: Scenario, execution: ExecutionSpec,
+                         plan: Callable[[GripperRig, float], RigMotion],
+                         meshcat=None) -> RigSimulation:
+    """The station of ``state`` with the floating gripper, driven by ``plan(rig, rim_z)``
+    (rim_z: m, the receiving bin's rim height in W), its objects at ``state.X_WO``."""
+    if scenario.scene.planar:
+        raise ScenarioError("scene.planar=True: the floating-gripper trial needs a 3D scene")
+    X_WO0 = np.asarray(state.X_WO, float)
+    if X_WO0.shape != (len(state.objects), 4, 4):
+        raise ScenarioError(f"state.X_WO has shape {X_WO0.shape}; expected "
+                            f"({len(state.objects)}, 4, 4)")
+    sb = StationBuilder(scenario)
+    sb.add_objects(state.objects)
+    rig = sb.add_floating_gripper(execution.closing_force)
+    sb.finalize()
+    plant = sb.plant
+    target = sb.receiving_bin
+    rim_z = target.p_WB[2] + target.rim_height
+    motion = plan(rig, rim_z)
+    commander = connect_rig(sb.builder, rig, motion.base, motion.opening)
+    if meshcat is not None:
+        sb.add_meshcat(meshcat)
+    scene = sb.build()
+    simulator = Simulator(scene.diagram)
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    for body, X in zip(scene.bodies, X_WO0):
+        plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
+    rig.set_nominal_orientation(plant_context, motion.R_WN)
+    rig.set_base_positions(plant_context, motion.base.value(0.0)[:, 0])
+    rig.set_opening(plant_context, motion.q_open)
+    simulator.Initialize()
+    if meshcat is not None:
+        start_recording(scene.diagram)
+    judge = AttemptJudge(plant, rig.bodies, rig.finger_bodies, scene.bodies, target, rim_z,
+                         X_WO0, execution.lift_height, execution.lifted_fraction,
+                         WSG_50.min_pad_width)
+    return RigSimulation(simulator, scene.diagram, plant_context, rig, commander, motion, judge)
 
 
 @dataclass

@@ -12,13 +12,14 @@ from dataclasses import asdict
 
 import pyarrow as pa
 
-from binpick.experiments.dataset import OUTCOMES, PLANNER_ERROR
+from binpick.experiments.dataset import OUTCOMES, PLANNER_ERROR, PUSH
 from binpick.experiments.judge import GraspStatus
 from binpick.experiments.stats import percentile, wilson
 
 
 def summarize(table: pa.Table, rounds: list[dict]) -> dict:
-    rows = table.to_pylist()
+    everything = table.to_pylist()
+    rows = [r for r in everything if r["outcome"] != PUSH]  # grasp attempts
     outcomes = Counter(r["outcome"] for r in rows)
     attempts = len(rows)
     objects = sum(r["objects"] for r in rounds)
@@ -28,6 +29,8 @@ def summarize(table: pa.Table, rounds: list[dict]) -> dict:
     for r in rows:
         for name in r["lifted_names"] or ["(nothing)"]:
             by_object.setdefault(name, Counter())[r["outcome"]] += 1
+    by_target, by_pile = _group(rows, lambda r: r.get("target") or "(unknown)"), _group(
+        rows, lambda r: r["objects_before"])
     return {
         "rounds": len(rounds),
         "attempts": attempts,
@@ -37,13 +40,25 @@ def summarize(table: pa.Table, rounds: list[dict]) -> dict:
         "double_picks": outcomes[GraspStatus.DOUBLE_PICK],
         "outcomes": {k: outcomes.get(k, 0) for k in OUTCOMES},
         "round_stops": dict(Counter(r["stop"] for r in rounds)),
+        "pushes": len(everything) - len(rows),
+        "pushes_then_grasp": sum(r.get("pushes_then_grasp", 0) for r in rounds),
         "scene_failures": sum(r["scene_status"] == "blew_up" for r in rounds),
         "objects_lost_at_drop": sum(r["objects_lost_at_drop"] for r in rounds),
         "planning_wall_s": {"median": percentile(planning, 50), "p95": percentile(planning, 95)},
         "execute_wall_s": {"median": percentile((r["execute_wall_s"] for r in rows), 50)},
         "sim_time_per_grasp_s": {"median": percentile((r["sim_time_s"] for r in rows), 50)},
         "outcomes_by_lifted_object": {k: dict(v) for k, v in sorted(by_object.items())},
+        "outcomes_by_target": by_target,
+        "outcomes_by_objects_before": {str(k): v for k, v in by_pile.items()},
     }
+
+
+def _group(rows: list[dict], key) -> dict:
+    """Outcome counts of ``rows`` per ``key(row)``, keys sorted."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(key(r), Counter())[r["outcome"]] += 1
+    return {k: dict(groups[k]) for k in sorted(groups)}
 
 
 def _rate(d: dict) -> str:

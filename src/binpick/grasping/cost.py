@@ -39,6 +39,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from binpick.errors import ScenarioError
 from binpick.grasping.boxes import BoxSet, OrientedBox, bin_boxes, rigid_set_overlap
@@ -61,7 +62,8 @@ class CostReason(enum.StrEnum):
     PREGRASP_ENV_COLLISION = "pregrasp_env_collision"
     CLOUD_COLLISION = "cloud_collision"
     PREGRASP_CLOUD_COLLISION = "pregrasp_cloud_collision"
-    CONTACTS_NOT_ANTIPODAL = "contacts_not_antipodal"  # scoring's optional contact check
+    CONTACTS_NOT_ANTIPODAL = "contacts_not_antipodal"  # scoring's contact check
+    SECOND_OBJECT = "second_object"  # scoring's double-pick guard
 
 
 # The vectorised checks write int8 codes, a reason's index in CostReason; only this
@@ -118,6 +120,15 @@ class GraspScene:
                                     "OrientedBox (OrientedBox.from_pose(name, X_W, size))")
         env = BoxSet.of(bin_boxes(bins) + list(obstacles))
         return cls(xyz, normals, env, status)
+
+    @property
+    def tree(self) -> cKDTree:
+        """A k-d tree of xyz, for the post-checks' neighbourhood queries (built once)."""
+        cached = self.__dict__.get("_tree")
+        if cached is None:
+            cached = cKDTree(self.xyz)
+            object.__setattr__(self, "_tree", cached)
+        return cached
 
     @property
     def cells(self) -> CellIndex:

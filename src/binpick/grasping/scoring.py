@@ -22,6 +22,7 @@ from binpick.grasping.cost import (
     CandidateCosts,
     CostReason,
     GraspScene,
+    _segment_minmax,
     check_poses,
     evaluate,
 )
@@ -43,6 +44,8 @@ class PlanStatus(enum.StrEnum):
 # The contact check reads this quantile of |n_Gx| in each band: the cameras see a
 # box's top face far better than its sides, so most band points lie on the top edge.
 CONTACT_QUANTILE = 0.9
+# m: the closing axis is cut into slices this wide (``column_profile``).
+VALLEY_BIN = 0.005
 # m, grid used to sort candidates into spatially coherent chunks (a speed knob only).
 SORT_CELL = 0.05
 
@@ -86,43 +89,130 @@ def pose_distance(X_a: np.ndarray, X_b: np.ndarray, rot_scale: float) -> np.ndar
     return dp + rot_scale * angle
 
 
-def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
-                      gripper: WsgGeometry = WSG_50) -> np.ndarray:
-    """(K,) the lower of the two contact bands' median |n_Gx| for poses X_WG (K, 4, 4).
+def _pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray):
+    """(ci, pi, p_G): every (candidate, point) pair with the point inside the box [lo, hi]
+    of the candidate's G, candidates X_WG (K, 4, 4); ci sorted, p_G (P, 3) in G."""
+    R, p = X_WG[:, :3, :3], X_WG[:, :3, 3]
+    centre = p + R @ (0.5 * (lo + hi))
+    lists = scene.tree.query_ball_point(centre, float(np.linalg.norm(0.5 * (hi - lo))))
+    ci = np.repeat(np.arange(len(X_WG)), [len(v) for v in lists])
+    pi = (np.concatenate([np.asarray(v, dtype=np.int64) for v in lists]) if len(ci)
+          else np.zeros(0, np.int64))
+    p_G = np.einsum("kji,kj->ki", R[ci], scene.xyz[pi] - p[ci])
+    inside = np.all((p_G >= lo) & (p_G <= hi), axis=1)
+    return ci[inside], pi[inside], p_G[inside]
 
-    A band is the enclosed points (between the pads, see WsgGeometry.region_G)
-    within config.contact_band of the outermost enclosed point on that side;
-    0 where a side has no point. Vectorised over candidates and points, in chunks.
-    """
-    lo, hi = gripper.region_G(config.opening)
-    out = np.zeros(len(X_WG))
-    for c0 in range(0, len(X_WG), config.chunk_size):
-        X = X_WG[c0:c0 + config.chunk_size]
-        R, p = X[:, :3, :3], X[:, :3, 3]
-        p_G = np.einsum("kji,knj->kni", R, scene.xyz[None] - p[:, None])  # (K, N, 3)
-        inside = np.all((p_G > lo) & (p_G < hi), axis=2)
-        n_x = np.abs(np.einsum("kj,nj->kn", R[:, :, 0], scene.normals))
-        x = np.where(inside, p_G[:, :, 0], np.nan)
-        with np.errstate(all="ignore"):  # candidates with no enclosed point give NaN
-            x_min, x_max = np.nanmin(x, axis=1), np.nanmax(x, axis=1)
-            left = inside & (p_G[:, :, 0] < x_min[:, None] + config.contact_band)
-            right = inside & (p_G[:, :, 0] > x_max[:, None] - config.contact_band)
-            med_l = np.nanquantile(np.where(left, n_x, np.nan), CONTACT_QUANTILE, axis=1)
-            med_r = np.nanquantile(np.where(right, n_x, np.nan), CONTACT_QUANTILE, axis=1)
-        out[c0:c0 + len(X)] = np.nan_to_num(np.minimum(med_l, med_r), nan=0.0)
+
+def _group_quantile(values: np.ndarray, group: np.ndarray, n: int, q: float) -> np.ndarray:
+    """(n,) the q-quantile (nearest rank) of ``values`` per ``group`` id; NaN for none."""
+    out = np.full(n, np.nan)
+    if not len(values):
+        return out
+    order = np.lexsort((values, group))
+    g = group[order]
+    starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    counts = np.diff(np.r_[starts, len(g)])
+    out[g[starts]] = values[order][starts + np.round(q * (counts - 1)).astype(int)]
     return out
 
 
-def _reject_misaligned_contacts(costs: CandidateCosts, scene: GraspScene, config: GraspConfig,
-                                gripper: WsgGeometry) -> CandidateCosts:
-    """Costs with every finite candidate that fails the contact check set to inf
-    (CostReason.CONTACTS_NOT_ANTIPODAL)."""
-    pool = np.flatnonzero(np.isfinite(costs.total))
-    if len(pool) == 0:
-        return costs
-    bad = pool[contact_alignment(costs.X_WG[pool], scene, config, gripper)
-               < np.cos(config.contact_angle)]
-    return costs.rejected(bad, CostReason.CONTACTS_NOT_ANTIPODAL)
+def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
+                      gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """(K,) the lower of the two contact bands' |n_Gx| (CONTACT_QUANTILE) for poses X_WG.
+
+    A band is the enclosed points (between the pads, see WsgGeometry.region_G)
+    within config.contact_band of the outermost enclosed point on that side;
+    0 where a side has no point.
+    """
+    K = len(X_WG)
+    ci, pi, p_G = _pairs_in_box(X_WG, scene, *gripper.region_G(config.opening))
+    n_x = np.abs(np.einsum("kj,kj->k", X_WG[ci, :3, 0], scene.normals[pi]))
+    x_min, x_max = _segment_minmax(p_G[:, 0], ci, K)
+    left = p_G[:, 0] < x_min[ci] + config.contact_band
+    right = p_G[:, 0] > x_max[ci] - config.contact_band
+    q_l = _group_quantile(n_x[left], ci[left], K, CONTACT_QUANTILE)
+    q_r = _group_quantile(n_x[right], ci[right], K, CONTACT_QUANTILE)
+    return np.nan_to_num(np.minimum(q_l, q_r), nan=0.0)
+
+
+def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
+                   gripper: WsgGeometry = WSG_50) -> tuple[np.ndarray, np.ndarray]:
+    """(valley, crease), each (K,), for poses X_WG (K, 4, 4): the signs of two objects
+    side by side between the fingers, both of which the closing fingers would squeeze.
+
+    The column between the fingers (palm to fingertips, grown by
+    config.double_pick_margin across the pads) is cut into VALLEY_BIN slices along the
+    closing axis x_G; each slice's top is its point nearest the palm. Over one convex
+    object the tops rise then fall, and their normals' x_G component only grows.
+    valley: m, how far a slice lies below the highest top on each side of it (an
+        empty slice is as deep as the fingertips): a gap between two objects.
+    crease: how far the tops' n_x drops below its largest value to the left: where two
+        objects touch, the normals of their facing sides point at each other.
+    """
+    K = len(X_WG)
+    lo, hi = gripper.region_G(config.opening)
+    lo = np.array([lo[0], gripper.palm_half_extents[1], lo[2] - config.double_pick_margin])
+    hi = np.array([hi[0], hi[1], hi[2] + config.double_pick_margin])
+    n_bins = int(np.ceil((hi[0] - lo[0]) / VALLEY_BIN))
+    ci, pi, p_G = _pairs_in_box(X_WG, scene, lo, hi)
+    if n_bins < 3 or not len(ci):
+        return np.zeros(K), np.zeros(K)
+    slot = ci * n_bins + np.minimum(((p_G[:, 0] - lo[0]) / VALLEY_BIN).astype(int), n_bins - 1)
+    order = np.lexsort((p_G[:, 1], slot))  # per slice, the top (smallest y) first
+    first = order[np.r_[True, slot[order][1:] != slot[order][:-1]]]
+    top = np.full(K * n_bins, hi[1])  # y in G grows from the palm to the fingertips
+    n_x = np.full(K * n_bins, np.nan)
+    top[slot[first]] = p_G[first, 1]
+    n_x[slot[first]] = np.einsum("kj,kj->k", X_WG[ci[first], :3, 0], scene.normals[pi[first]])
+    top, n_x = top.reshape(K, n_bins), n_x.reshape(K, n_bins)
+    left = np.minimum.accumulate(top, axis=1)
+    right = np.minimum.accumulate(top[:, ::-1], axis=1)[:, ::-1]
+    sides = np.maximum(left[:, :-2], right[:, 2:])  # the lower of the two sides' highest tops
+    valley = np.maximum((top[:, 1:-1] - sides).max(axis=1), 0.0)
+    rising = np.fmax.accumulate(np.where(np.isnan(n_x), -np.inf, n_x), axis=1)
+    with np.errstate(invalid="ignore"):
+        crease = np.nan_to_num(rising[:, :-1] - n_x[:, 1:], nan=0.0, posinf=0.0, neginf=0.0)
+    return valley, np.maximum(crease.max(axis=1), 0.0)
+
+
+def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
+                config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
+    """Costs with the finite candidates ``index`` that fail the contact check or the
+    double-pick guard set to inf (CostReason.CONTACTS_NOT_ANTIPODAL, SECOND_OBJECT)."""
+    if config.contact_check and len(index):
+        bad = (contact_alignment(costs.X_WG[index], scene, config, gripper)
+               < np.cos(config.contact_angle))
+        costs = costs.rejected(index[bad], CostReason.CONTACTS_NOT_ANTIPODAL)
+        index = index[~bad]
+    if config.double_pick_guard and len(index):
+        valley, crease = column_profile(costs.X_WG[index], scene, config, gripper)
+        bad = (valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
+        costs = costs.rejected(index[bad], CostReason.SECOND_OBJECT)
+    return costs
+
+
+def _checked_top(ranked: CandidateCosts, scene: GraspScene, config: GraspConfig,
+                 gripper: WsgGeometry) -> tuple[CandidateCosts, np.ndarray]:
+    """(ranked with the post-checks applied, top-K indices into it).
+
+    The checks cost a neighbourhood query per candidate, so they run on the best
+    finite candidates, a chunk at a time, until top_k distinct ones survive. Greedy
+    de-duplication picks in rank order, so the top-K is the one a check of every
+    candidate would give; the unchecked rest keep their scores.
+    """
+    finite = np.flatnonzero(np.isfinite(ranked.total))
+    if not (config.contact_check or config.double_pick_guard):
+        return ranked, top_k_unique(ranked, config.top_k, config.dedup_distance,
+                                    config.dedup_rot_scale)
+    step = max(4 * config.top_k, config.chunk_size)
+    top = np.zeros(0, dtype=int)
+    for c0 in range(0, len(finite), step):
+        ranked = _post_check(ranked, finite[c0:c0 + step], scene, config, gripper)
+        prefix = ranked.take(np.arange(finite[min(c0 + step, len(finite)) - 1] + 1))
+        top = top_k_unique(prefix, config.top_k, config.dedup_distance, config.dedup_rot_scale)
+        if len(top) >= config.top_k:
+            break
+    return ranked, top
 
 
 def top_k_unique(costs: CandidateCosts, k: int, distance: float, rot_scale: float) -> np.ndarray:
@@ -204,11 +294,13 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     t2 = time.perf_counter()
     counts = {name: (int(np.sum(names == name)), int(np.sum(costs.finite[names == name])))
               for name, _ in batches}
-    if config.contact_check:
-        costs = _reject_misaligned_contacts(costs, scene, config, gripper)
     order = np.argsort(costs.total, kind="stable")
     ranked, ranked_names = costs.take(order), names[order]
-    top_idx = top_k_unique(ranked, config.top_k, config.dedup_distance, config.dedup_rot_scale)
+    checked, top_idx = _checked_top(ranked, scene, config, gripper)
+    # Re-rank: the post-checks made some of the best candidates infeasible.
+    order = np.argsort(checked.total, kind="stable")
+    ranked, ranked_names = checked.take(order), ranked_names[order]
+    top_idx = np.argsort(order)[top_idx]
     status = PlanStatus.OK if len(top_idx) else PlanStatus.NO_GRASP
     log.info("grasp: %d candidates (%s), %d finite, status %s, sample %.1f ms, score %.1f ms",
              len(X), counts, int(costs.finite.sum()), status, 1e3 * (t1 - t0), 1e3 * (t2 - t1))

@@ -21,16 +21,16 @@ hand beside the cluster, a slow sweep toward the bin centre, up, home.
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50
 from binpick.planning.ik import R_FLIP, ArmIk
 from binpick.planning.motion import Motion, MotionBuilder, solve_line
+from binpick.planning.push import PushStroke, top_down
 from binpick.planning.transit import TransitChecker
 from binpick.spec import Scenario
 
@@ -65,11 +65,6 @@ class PlannedMotion:
     @property
     def ok(self) -> bool:
         return self.motion is not None
-
-
-def top_down(p_W: np.ndarray, yaw: float) -> RigidTransform:
-    """X_WG with y_G straight down and x_G (the closing axis) at ``yaw`` in the xy plane."""
-    return RigidTransform(RollPitchYaw(-math.pi / 2, 0.0, yaw), np.asarray(p_W, float))
 
 
 class ArmPlanner:
@@ -184,18 +179,12 @@ class ArmPlanner:
         return PlannedMotion(None, PlanFailure.NO_PATH, "home")
 
     # ------------------------------------------------------------------ push
-    def push(self, t: float, q: np.ndarray, p_start_W: np.ndarray, direction_W: np.ndarray,
+    def push(self, t: float, q: np.ndarray, stroke: PushStroke,
              rng: np.random.Generator) -> PlannedMotion:
-        """Closed hand lowered at ``p_start_W`` (the fingertips' point), swept along
-        ``direction_W`` (xy) by push_distance, lifted, and home."""
-        d = np.r_[np.asarray(direction_W, float)[:2], 0.0]
-        d /= max(np.linalg.norm(d), 1e-9)
-        yaw = math.atan2(d[1], d[0]) + math.pi / 2  # the closed fingers sweep broadside
-        tip = WSG_50.fingertip_y
-        X_low = top_down(np.asarray(p_start_W, float) + [0.0, 0.0, tip], yaw)
+        """The closed hand lowered at the stroke's start, swept along it, lifted, and home."""
+        X_low = stroke.X_WG(stroke.p_start_W)
         X_above = RigidTransform(X_low.rotation(), X_low.translation() + [0.0, 0.0, 0.12])
-        X_end = RigidTransform(X_low.rotation(),
-                               X_low.translation() + self.planner_spec.push_distance * d)
+        X_end = stroke.X_WG(stroke.p_end_W)
         X_up = RigidTransform(X_low.rotation(), X_end.translation() + [0.0, 0.0, 0.12])
         above = self.ik.solve(X_above, [q, self.home], 0.0, rng)
         if not above.ok:
@@ -220,7 +209,7 @@ class ArmPlanner:
         b.line("lower", down, 0.12)
         slow = self.arm_spec.cartesian_speed
         b.cartesian_speed = 0.25 * slow  # sweep slowly: objects slide instead of flying
-        b.line("sweep", sweep, self.planner_spec.push_distance)
+        b.line("sweep", sweep, stroke.distance)
         b.cartesian_speed = slow
         b.line("raise", up, 0.12)
         b.joint_move("home", back)

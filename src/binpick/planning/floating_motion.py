@@ -16,6 +16,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.trajectories import PiecewisePolynomial
 
 from binpick.models.gripper import WSG_50
+from binpick.planning.push import PushStroke
 from binpick.scene.state import SceneState
 from binpick.spec import ExecutionSpec
 from binpick.station.floating_gripper import GripperRig
@@ -26,20 +27,16 @@ LIFT_PHASES = ("lift", "hold", "shake", "hold_after_shake")
 
 
 
-@dataclass(frozen=True)
-class GraspMotion:
-    """The time-scheduled commands of one trial.
+@dataclass(frozen=True, kw_only=True)
+class RigMotion:
+    """The time-scheduled commands of one trial (a grasp or a push).
 
-    poses: X_WG at start, pre-grasp, grasp and after the lift.
     phases: (name, t_start, t_end) in order, s.
     base: q_base(t) (6,), opening: per-finger opening q(t) (1,), m.
-    R_WN: the rig's nominal orientation (the grasp's).
+    R_WN: the rig's nominal orientation (the hand's).
+    q_open: m, per-finger opening at the start.
     """
 
-    X_WG_start: RigidTransform
-    X_WG_pre: RigidTransform
-    X_WG: RigidTransform
-    X_WG_lift: RigidTransform
     phases: tuple[tuple[str, float, float], ...]
     base: PiecewisePolynomial
     opening: PiecewisePolynomial
@@ -58,6 +55,17 @@ class GraspMotion:
 
     def end_of(self, name: str) -> float:
         return next(t1 for n, _, t1 in self.phases if n == name)
+
+
+@dataclass(frozen=True, kw_only=True)
+class GraspMotion(RigMotion):
+    """A grasp's commands, with its keyframes: X_WG at start, pre-grasp, grasp and after
+    the lift."""
+
+    X_WG_start: RigidTransform
+    X_WG_pre: RigidTransform
+    X_WG: RigidTransform
+    X_WG_lift: RigidTransform
 
 
 def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: float,
@@ -81,9 +89,6 @@ def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: fl
     X_start = RigidTransform(R, np.r_[X_pre.translation()[:2], z_start])
     X_lift = RigidTransform(R, X_WG.translation() + np.array([0.0, 0.0, ex.lift_height]))
 
-    def move_time(distance: float, speed: float) -> float:
-        return max(1.5 * distance / speed, ex.check_period)
-
     knots_t, knots_X = [0.0], [X_start]
     phases = []
 
@@ -93,12 +98,12 @@ def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: fl
         knots_X.append(X_end)
         phases.append((name, t0, t0 + duration))
 
-    add("descend", X_pre, move_time(z_start - X_pre.translation()[2], ex.move_speed))
-    add("approach", X_WG, move_time(pregrasp_distance, ex.approach_speed))
+    add("descend", X_pre, _move_time(z_start - X_pre.translation()[2], ex.move_speed, ex))
+    add("approach", X_WG, _move_time(pregrasp_distance, ex.approach_speed, ex))
     overclose = rig.gains.finger_overclose
     close_ramp = (q_open + overclose) / ex.closing_speed
     add("close", X_WG, close_ramp + ex.close_settle_time)
-    add("lift", X_lift, move_time(ex.lift_height, ex.lift_speed))
+    add("lift", X_lift, _move_time(ex.lift_height, ex.lift_speed, ex))
     add("hold", X_lift, max(ex.hold_time, ex.check_period))
     q_knots = [rig.base_positions(X, R) for X in knots_X]
     v_knots = [np.zeros(6) for _ in knots_X]
@@ -118,7 +123,41 @@ def plan_motion(X_WG: RigidTransform, execution: ExecutionSpec, clear_height: fl
     opening = PiecewisePolynomial.FirstOrderHold(
         [0.0, t_close, t_close + close_ramp, knots_t[-1] + 1.0],
         np.array([[q_open, q_open, -overclose, -overclose]]))
-    return GraspMotion(X_start, X_pre, X_WG, X_lift, tuple(phases), base, opening, R, q_open)
+    return GraspMotion(X_WG_start=X_start, X_WG_pre=X_pre, X_WG=X_WG, X_WG_lift=X_lift,
+                       phases=tuple(phases), base=base, opening=opening, R_WN=R, q_open=q_open)
+
+
+def _move_time(distance: float, speed: float, ex: ExecutionSpec) -> float:
+    """s, a cubic move's duration: its peak speed (1.5x the mean) is ``speed``."""
+    return max(1.5 * abs(distance) / speed, ex.check_period)
+
+
+def plan_push_motion(stroke: PushStroke, execution: ExecutionSpec, clear_height: float,
+                     rig: GripperRig) -> RigMotion:
+    """The commands of a push: closed fingers lowered straight down at the stroke's start
+    from ``clear_height`` (m, z in W the gripper's lowest point clears), swept along the
+    stroke at the approach speed (slowly: objects slide instead of flying), raised."""
+    ex = execution
+    X_low, X_end = stroke.X_WG(stroke.p_start_W), stroke.X_WG(stroke.p_end_W)
+    R = X_low.rotation()
+    z_start = max(X_low.translation()[2], clear_height - WSG_50.lowest_point_offset(R))
+    rise = z_start - X_low.translation()[2]
+    X_above = RigidTransform(R, np.r_[X_low.translation()[:2], z_start])
+    X_raised = RigidTransform(R, np.r_[X_end.translation()[:2], z_start])
+    knots = [(0.0, X_above)]
+    phases = []
+    for name, X, d, v in (("lower", X_low, rise, ex.move_speed),
+                          ("sweep", X_end, stroke.distance, ex.approach_speed),
+                          ("raise", X_raised, rise, ex.move_speed)):
+        t0 = knots[-1][0]
+        knots.append((t0 + _move_time(d, v, ex), X))
+        phases.append((name, t0, knots[-1][0]))
+    t = np.array([k[0] for k in knots])
+    q = np.array([rig.base_positions(X, R) for _, X in knots]).T
+    base = PiecewisePolynomial.CubicHermite(t, q, np.zeros_like(q))
+    closed = -rig.gains.finger_overclose
+    opening = PiecewisePolynomial.ZeroOrderHold([0.0, t[-1] + 1.0], np.array([[closed, closed]]))
+    return RigMotion(phases=tuple(phases), base=base, opening=opening, R_WN=R, q_open=0.0)
 
 
 def shake_samples(q_hold: np.ndarray, t0: float, ex: ExecutionSpec):

@@ -39,15 +39,12 @@ from binpick.models.gripper import WSG_50
 from binpick.planning.arm_planner import ArmPlanner, PlannedMotion
 from binpick.planning.grasp_selector import GraspSelection
 from binpick.planning.motion import Motion
+from binpick.planning.push import PUSH_WALL_CLEARANCE, push_stroke
 from binpick.seeds import Stream, generator
 from binpick.spec import Scenario
 
 # m: a pad-to-pad width within this of fully closed means the fingers hold nothing.
 EMPTY_WIDTH_TOLERANCE = 2e-3
-# m: how far beside the cluster a push starts, and its clearance from the walls.
-PUSH_OFFSET, PUSH_WALL_CLEARANCE = 0.06, 0.05
-# m: the fingertips' height above the floor during a push.
-PUSH_HEIGHT = 0.015
 # Candidates planned per perception before the bin counts as having no reachable grasp.
 MAX_CANDIDATES = 4
 # A push's hand meets the pile by design: its tracking tolerance is this many times the
@@ -377,16 +374,8 @@ class TaskPlanner(LeafSystem):
     def _plan_push(self, grasps: GraspSelection, source: int, q: np.ndarray, t: float,
                    rng: np.random.Generator) -> PlannedMotion:
         """A push toward the bin centre, from beside the cluster on the side away from it."""
-        bin_ = self.bins[source]
-        p_B = bin_.to_bin_frame(grasps.xyz) if len(grasps.xyz) else np.zeros((1, 3))
-        c = np.median(p_B[:, :2], axis=0)
-        away = c if np.linalg.norm(c) > 0.02 else rng.normal(size=2)
-        away = away / np.linalg.norm(away)
-        half = bin_.inner_half[:2] - PUSH_WALL_CLEARANCE
-        start = np.clip(c + PUSH_OFFSET * away, -half, half)
-        p_W = bin_.X_WB.multiply(np.r_[start, PUSH_HEIGHT])
-        d_W = bin_.X_WB.rotation().multiply(np.r_[-away, 0.0])
-        return self.planner.push(t, q, p_W, d_W, rng)
+        stroke = push_stroke(grasps.xyz, self.bins[source], self.spec.push_distance, rng)
+        return self.planner.push(t, q, stroke, rng)
 
 
 def _pad_centre(X_WG: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from binpick.errors import ScenarioError
-from binpick.spec.checks import nonneg, positive
+from binpick.spec.checks import int_at_least, nonneg, positive
 
 
 @dataclass(frozen=True)
@@ -76,19 +76,30 @@ class ExecutionSpec:
 
 @dataclass(frozen=True)
 class BenchmarkSpec:
-    """Stopping rules of the clutter-removal protocol.
+    """Recovery and stopping rules of the clutter-removal protocol.
 
-    max_consecutive_failures: K, failed attempts in a row that end a round.
-    max_attempts_per_object: a cap on attempts, per object of the pile.
+    After ``max_consecutive_failures`` failed attempts in a row, or when no untried
+    grasp is found, the floating gripper pushes the pile toward the bin centre and
+    re-perceives, as long as the crop holds ``push_min_points`` points and fewer than
+    ``max_pushes`` pushes ran since the last success (a push also clears the memory of
+    failed grasps, and the failure count). With no push left, the round ends.
+    max_attempts_per_object: a cap on grasp attempts, per object of the pile.
+    push_distance: m, the length of a push's sweep.
     """
 
-    max_consecutive_failures: int = 2
+    max_consecutive_failures: int = 3
     max_attempts_per_object: float = 2.0
+    max_pushes: int = 2
+    push_min_points: int = 200
+    push_distance: float = 0.09
 
     def validate(self, path: str = "benchmark") -> None:
         if self.max_consecutive_failures <= 0:
             raise ScenarioError(f"{path}.max_consecutive_failures="
                                 f"{self.max_consecutive_failures}; expected >= 1")
+        for name in ("max_pushes", "push_min_points"):
+            int_at_least(getattr(self, name), 0, f"{path}.{name}")
+        positive(self.push_distance, f"{path}.push_distance")
         if not self.max_attempts_per_object >= 1:
             raise ScenarioError(f"{path}.max_attempts_per_object="
                                 f"{self.max_attempts_per_object}; expected >= 1")

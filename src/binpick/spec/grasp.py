@@ -51,10 +51,17 @@ class GraspConfig:
         |n_Gx| (its 90th percentile) on either side below cos(contact_angle). The
         antipodal term sums over every enclosed point, so a hand closing diagonally
         across a box's corner can outscore a square grasp; such grasps slip in physics.
-        Off by default: on the clutter benchmark it trades declutter rate for grasp
-        success (README, "Clutter removal").
+        On by default since rounds push instead of stopping when no grasp is left
+        (README, "Clutter removal").
     contact_band: m, depth of each contact band along G's x.
     contact_angle: rad, how far a band's median normal may tilt from G's x.
+    double_pick_guard: after scoring, reject every feasible candidate whose column
+        between the fingers (palm to fingertips, grown by double_pick_margin across the
+        pads) shows two tops: a valley at least double_pick_valley (m) deep between them,
+        or a crease where the surface normals' x_G component drops by at least
+        double_pick_crease (``scoring.column_profile``). Two objects side by side would
+        both be squeezed.
+    The contact check and the guard run on the best candidates until top_k survive.
     top_k: candidates kept after removing near-duplicates.
     dedup_distance: m, two poses closer than this (position + dedup_rot_scale * angle) are
         duplicates; the WSG's symmetry (a half turn about y) is taken into account.
@@ -83,9 +90,13 @@ class GraspConfig:
     curvature_depths: int = 2
     curvature_depth_min: float = 0.02
     curvature_depth_max: float = 0.04
-    contact_check: bool = False
+    contact_check: bool = True
     contact_band: float = 0.005
     contact_angle: float = math.radians(25.0)
+    double_pick_guard: bool = True
+    double_pick_margin: float = 0.005
+    double_pick_valley: float = 0.015
+    double_pick_crease: float = 1.0
     top_k: int = 10
     dedup_distance: float = 0.02
     dedup_rot_scale: float = 0.05
@@ -99,6 +110,9 @@ class GraspConfig:
         that check.
         """
         positive(self.contact_band, f"{path}.contact_band")
+        nonneg(self.double_pick_margin, f"{path}.double_pick_margin")
+        positive(self.double_pick_valley, f"{path}.double_pick_valley")
+        positive(self.double_pick_crease, f"{path}.double_pick_crease")
         if not (math.isfinite(self.contact_angle) and 0 < self.contact_angle < math.pi / 2):
             raise ScenarioError(f"{path}.contact_angle={self.contact_angle}; expected an "
                                 "angle in (0, pi/2) rad")

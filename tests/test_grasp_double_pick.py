@@ -1,0 +1,64 @@
+"""The double-pick guard: grasps whose fingers would close on two objects side by side."""
+
+import dataclasses
+
+import numpy as np
+
+from _grasp_helpers import CFG, box_grid_cloud, top_down
+from binpick.grasping.cost import CostReason, GraspScene
+from binpick.grasping.scoring import _post_check, column_profile, plan_grasp, score_candidates
+from binpick.models.gripper import WSG_50
+from binpick.perception.cloud import ProcessedCloud
+
+R = 0.02  # m, sphere radius
+
+
+def sphere_cloud(centre, n=1500, seed=0):
+    """The upper hemisphere of a sphere of radius R (the part cameras above see)."""
+    v = np.random.default_rng(seed).normal(size=(n, 3))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    v[:, 2] = np.abs(v[:, 2])
+    return np.asarray(centre) + R * v, v
+
+
+def two_spheres():
+    """Two spheres side by side on the floor, touching at x = 0."""
+    (a, na), (b, nb) = sphere_cloud((-R, 0.0, R)), sphere_cloud((R, 0.0, R), seed=1)
+    return ProcessedCloud(np.vstack([a, b]), np.vstack([na, nb]))
+
+
+def profile(X, cloud):
+    valley, crease = column_profile(X[None], GraspScene.build(cloud), CFG)
+    return valley[0], crease[0]
+
+
+def test_touching_spheres_show_a_crease_apart_a_valley_and_one_object_neither():
+    X = top_down((0.0, 0.0, R))  # closes along x across both spheres
+    assert profile(X, two_spheres())[1] > 1.5  # facing normals: n_x from about +1 to -1
+    (a, na), (b, nb) = sphere_cloud((-2 * R, 0.0, R)), sphere_cloud((2 * R, 0.0, R), seed=1)
+    apart = ProcessedCloud(np.vstack([a, b]), np.vstack([na, nb]))  # 4 cm apart
+    assert profile(X, apart)[0] > R
+    a, na = sphere_cloud((0.0, 0.0, R))
+    valley, crease = profile(X, ProcessedCloud(a, na))
+    assert valley == 0.0 and crease < 0.5
+    valley, crease = profile(X, box_grid_cloud((0.06, 0.04, 0.05)))
+    assert valley == 0.0 and crease < 0.5
+
+
+def test_the_guard_rejects_the_grasp_taking_both_spheres_and_keeps_one_taking_one():
+    cloud = two_spheres()
+    scene = GraspScene.build(cloud)
+    both = top_down((0.0, 0.0, R))  # closes along x across both spheres
+    one = top_down((R, 0.0, R), yaw=np.pi / 2)  # closes along y on the right sphere
+    config = dataclasses.replace(CFG, contact_check=False)
+    costs = score_candidates(np.stack([both, one]), scene, config)
+    assert list(costs.reason) == [CostReason.OK, CostReason.OK]  # the cost alone takes both
+    checked = _post_check(costs, np.arange(2), scene, config, WSG_50)
+    assert list(checked.reason) == [CostReason.SECOND_OBJECT, CostReason.OK]
+    # plan_grasp's choices never span the two.
+    plan = plan_grasp(cloud, config, np.random.default_rng(3))
+    assert plan.ok
+    p_pad = plan.top.X_WG[:, :3, 3] + WSG_50.pad_center_y * plan.top.X_WG[:, :3, 1]
+    x_G = plan.top.X_WG[:, :3, 0]
+    spans = (np.abs(p_pad[:, 0]) < 0.5 * R) & (np.abs(x_G[:, 0]) > 0.7)
+    assert not spans.any()
