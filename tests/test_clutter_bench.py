@@ -11,16 +11,16 @@ from scipy.spatial import cKDTree
 
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments import dataset, metrics
-from binpick.experiments.clutter import RoundStop, camera_obstacles, run_round
+from binpick.experiments.clutter import RoundStop, camera_obstacles, run_round, stop_rule
 from binpick.experiments.judge import GraspStatus
 from binpick.experiments.runner import RunSettings, run_rounds
 from binpick.grasping.grasp_cloud import cloud_G_box, cloud_in_gripper
 from binpick.grasping.scoring import plan_grasp
 from binpick.grasping.synthetic import demo_pile, sample_shapes_cloud
-from binpick.loader import load_scenario, replace_path, to_dict
+from binpick.loader import from_dict, load_scenario, replace_path, to_dict
 from binpick.models.bins import station_bins
 from binpick.models.gripper import WSG_50
-from binpick.spec import BinSpec
+from binpick.spec import BinSpec, Scenario
 from binpick.spec.grasp import GraspConfig
 
 
@@ -86,6 +86,25 @@ def test_rows_have_the_documented_schema_and_round_trip(uninterrupted):
     assert set(dict(row["cost_terms"])) >= {"antipodal", "vertical"}
     assert dataset.table_version(again) == dataset.SCHEMA_VERSION
     assert json.loads((out / "run.json").read_text())["schema_version"] == dataset.SCHEMA_VERSION
+
+
+def test_round_summaries_name_the_rule_and_count_pushes_and_rows_the_target(uninterrupted):
+    _, settings, summaries, table = uninterrupted
+    rule = stop_rule(from_dict(Scenario, settings.scenario).benchmark)
+    for s in summaries:
+        assert s["stop_rule"] == rule and "push after 3 failures" in rule
+        assert 0 <= s["pushes_then_grasp"] <= s["pushes"]
+    rows = table.to_pylist()
+    pushes = [r for r in rows if r["outcome"] == dataset.PUSH]
+    assert len(pushes) == sum(s["pushes"] for s in summaries)
+    picks = [r for r in rows if r["outcome"] != dataset.PUSH]
+    assert picks and all(r["target"] == "box" and r["target_size"] > 0 for r in picks)
+    for r in picks:  # X_OG is the grasp in the box's frame: the pads are near its centre
+        X_OG = np.array(r["X_OG"]).reshape(4, 4)
+        assert np.linalg.norm(X_OG[:3, 3] + WSG_50.pad_center_y * X_OG[:3, 1]) < 0.08
+    summary = metrics.summarize(table, summaries)
+    assert summary["attempts"] == len(picks) and summary["pushes"] == len(pushes)
+    assert set(summary["outcomes_by_target"]) == {"box"}
 
 
 def _in_region(p_G, lo, hi, grow):

@@ -139,10 +139,12 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         elif failures >= bench.max_consecutive_failures:
             stall = RoundStop.CONSECUTIVE_FAILURES.value
         if stall:
-            if pushes >= bench.max_pushes or len(cloud.xyz) < bench.push_min_points:
+            stroke = (push_stroke(cloud.xyz, source, bench.push_distance, push_rng)
+                      if pushes < bench.max_pushes and len(cloud.xyz) >= bench.push_min_points
+                      else None)
+            if stroke is None:  # no push left, too few points, or none clear of the walls
                 summary["stop"] = stall
                 break
-            stroke = push_stroke(cloud.xyz, source, bench.push_distance, push_rng)
             pushed = run_push_trial(state, stroke, scenario=scenario)
             X_push = stroke.X_WG(stroke.p_start_W).GetAsMatrix4()
             row = _row(scenario, round_index, row_index, state, X_push, math.nan, {}, PUSH,

@@ -36,15 +36,17 @@ from binpick.grasping.grasp_cloud import cloud_in_gripper
 from binpick.grasping.scoring import pose_distance
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50
-from binpick.planning.arm_planner import ArmPlanner, PlannedMotion
+from binpick.planning.arm_planner import ArmPlanner, PlanFailure, PlannedMotion
 from binpick.planning.grasp_selector import GraspSelection
 from binpick.planning.motion import Motion
-from binpick.planning.push import PUSH_WALL_CLEARANCE, push_stroke
+from binpick.planning.push import push_stroke
 from binpick.seeds import Stream, generator
 from binpick.spec import Scenario
 
 # m: a pad-to-pad width within this of fully closed means the fingers hold nothing.
 EMPTY_WIDTH_TOLERANCE = 2e-3
+# m: drop points keep this far from the target bin's walls.
+DROP_WALL_CLEARANCE = 0.05
 # Candidates planned per perception before the bin counts as having no reachable grasp.
 MAX_CANDIDATES = 4
 # A push's hand meets the pile by design: its tracking tolerance is this many times the
@@ -365,7 +367,7 @@ class TaskPlanner(LeafSystem):
         counts = np.asarray(task.drops[target])
         cell = int(np.argmin(counts))
         bin_ = self.bins[target]
-        half = bin_.inner_half[:2] - PUSH_WALL_CLEARANCE
+        half = bin_.inner_half[:2] - DROP_WALL_CLEARANCE
         ix, iy = divmod(cell, ny)
         p_B = np.array([(-half[0] + (2 * ix + 1) * half[0] / nx),
                         (-half[1] + (2 * iy + 1) * half[1] / ny), 0.0])
@@ -375,6 +377,8 @@ class TaskPlanner(LeafSystem):
                    rng: np.random.Generator) -> PlannedMotion:
         """A push toward the bin centre, from beside the cluster on the side away from it."""
         stroke = push_stroke(grasps.xyz, self.bins[source], self.spec.push_distance, rng)
+        if stroke is None:
+            return PlannedMotion(None, PlanFailure.NO_PATH, "no push clear of the walls")
         return self.planner.push(t, q, stroke, rng)
 
 
