@@ -64,6 +64,7 @@ class CostReason(enum.StrEnum):
     PREGRASP_CLOUD_COLLISION = "pregrasp_cloud_collision"
     CONTACTS_NOT_ANTIPODAL = "contacts_not_antipodal"  # scoring's contact check
     SECOND_OBJECT = "second_object"  # scoring's double-pick guard
+    OFF_CENTRE = "off_centre"  # scoring's torque check: held far from the object's middle
 
 
 # The vectorised checks write int8 codes, a reason's index in CostReason; only this

@@ -36,6 +36,8 @@ MIN_HORIZONTAL = 1e-3
 RAY_STEP_VOXELS = 0.5
 RAY_START_VOXELS = 2.0
 DOWN_W = np.array([0.0, 0.0, -1.0])
+# rad: antipodal seeds have normals at most this far from horizontal (|n_z| <= sin).
+SEED_MAX_TILT = np.radians(50.0)
 
 
 def roll_sweep(n: int, max_roll: float) -> np.ndarray:
@@ -96,7 +98,11 @@ def _keep_approach(X_WG: np.ndarray, config: GraspConfig) -> np.ndarray:
 
 
 def _seeds(scene: GraspScene, count: int, rng: np.random.Generator) -> np.ndarray:
-    n = len(scene.xyz)
+    return _seeds_of(len(scene.xyz), count, rng)
+
+
+def _seeds_of(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` indices drawn uniformly from range(n) (with replacement if count > n)."""
     if n == 0 or count == 0:
         return np.zeros(0, dtype=int)
     return rng.choice(n, size=count, replace=count > n)
@@ -104,13 +110,21 @@ def _seeds(scene: GraspScene, count: int, rng: np.random.Generator) -> np.ndarra
 
 def antipodal(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
               gripper: WsgGeometry = WSG_50) -> np.ndarray:
-    """Seed point on the +x finger pad, G's x along its normal, rolls about x; (M, 4, 4)."""
-    idx = _seeds(scene, config.antipodal_samples, rng)
+    """Seed point on the +x finger pad, G's x along its normal, rolls about x; (M, 4, 4).
+
+    Seeds are drawn from the points a pad can press on: normals within
+    SEED_MAX_TILT of horizontal (the cameras see mostly tops, whose vertical normals
+    would put the closing axis upright and the hand on its side).
+    """
+    eligible = np.flatnonzero(np.abs(scene.normals[:, 2]) <= np.sin(SEED_MAX_TILT))
+    if len(eligible) == 0:
+        return np.zeros((0, 4, 4))
+    idx = eligible[_seeds_of(len(eligible), config.antipodal_samples, rng)]
     R0, valid = vertical_frames(scene.normals[idx])
     idx, R0 = idx[valid], R0[valid]
     lo, hi = gripper.region_G(config.opening)
     p_GS = np.array([0.5 * gripper.pad_width(config.opening) - config.contact_inset,
-                     0.5 * (lo[1] + hi[1]), 0.0])
+                     hi[1] - 0.003, 0.0])
     spin = _axis_rotations(roll_sweep(config.antipodal_rotations, config.max_roll), 0)
     return _keep_approach(_place(R0, scene.xyz[idx], p_GS, spin), config)
 

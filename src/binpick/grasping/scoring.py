@@ -46,6 +46,10 @@ class PlanStatus(enum.StrEnum):
 CONTACT_QUANTILE = 0.9
 # m: the closing axis is cut into slices this wide (``column_profile``).
 VALLEY_BIN = 0.005
+# m: the torque check looks this far along the pads' width axis for the object's ends.
+ARM_REACH = 0.16
+# m: points this far outside the enclosed width still count as the held object's.
+TOL_SPAN = 0.003
 # m, grid used to sort candidates into spatially coherent chunks (a speed knob only).
 SORT_CELL = 0.05
 
@@ -175,10 +179,43 @@ def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     return valley, np.maximum(crease.max(axis=1), 0.0)
 
 
+def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
+               gripper: WsgGeometry = WSG_50) -> tuple[np.ndarray, np.ndarray]:
+    """(arm, half_length), each (K,) m: where the held object's middle lies along the pads'
+    width axis z_G, and its half-length there, for centred poses X_WG (K, 4, 4).
+
+    The object is the surface within the closing span (|x_G| <= width / 2) and the
+    fingers' height (palm to fingertips), found slice by slice (VALLEY_BIN) along z_G
+    out to +-ARM_REACH from the pads, as far as the slices stay occupied (one empty
+    slice is bridged). Gravity pulls at the middle, so a grasp ``arm`` off it must hold
+    a torque about x_G by friction alone: long objects held near an end turn and slip.
+    """
+    K = len(X_WG)
+    lo, hi = gripper.region_G(config.opening)
+    n_half = int(round(ARM_REACH / VALLEY_BIN))
+    lo = np.array([lo[0], gripper.palm_half_extents[1], -(n_half + 0.5) * VALLEY_BIN])
+    hi = np.array([hi[0], hi[1], (n_half + 0.5) * VALLEY_BIN])
+    ci, _, p_G = _pairs_in_box(X_WG, scene, lo, hi)
+    inside = np.abs(p_G[:, 0]) <= 0.5 * widths[ci] + TOL_SPAN
+    ci, p_G = ci[inside], p_G[inside]
+    n = 2 * n_half + 1
+    occupied = np.zeros((K, n), dtype=bool)
+    occupied[ci, np.clip(np.round(p_G[:, 2] / VALLEY_BIN).astype(int) + n_half, 0, n - 1)] = True
+    bridged = occupied.copy()  # one empty slice between two occupied ones is bridged
+    bridged[:, 1:-1] |= occupied[:, :-2] & occupied[:, 2:]
+    # The run of occupied slices through the pads' centre slice, each way.
+    up = np.cumprod(bridged[:, n_half:], axis=1).sum(axis=1)
+    down = np.cumprod(bridged[:, n_half::-1], axis=1).sum(axis=1)
+    z_hi, z_lo = (up - 0.5) * VALLEY_BIN, -(down - 0.5) * VALLEY_BIN
+    arm = np.where(up > 0, np.abs(0.5 * (z_hi + z_lo)), 0.0)
+    return arm, np.where(up > 0, 0.5 * (z_hi - z_lo), 0.0)
+
+
 def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
                 config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
     """Costs with the finite candidates ``index`` that fail the contact check or the
-    double-pick guard set to inf (CostReason.CONTACTS_NOT_ANTIPODAL, SECOND_OBJECT)."""
+    double-pick guard or the torque check set to inf (CostReason.CONTACTS_NOT_ANTIPODAL,
+    SECOND_OBJECT, OFF_CENTRE)."""
     if config.contact_check and len(index):
         bad = (contact_alignment(costs.X_WG[index], scene, config, gripper)
                < np.cos(config.contact_angle))
@@ -188,6 +225,11 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
         valley, crease = column_profile(costs.X_WG[index], scene, config, gripper)
         bad = (valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
         costs = costs.rejected(index[bad], CostReason.SECOND_OBJECT)
+        index = index[~bad]
+    if config.torque_check and len(index):
+        arm, half = torque_arm(costs.X_WG[index], costs.width[index], scene, config, gripper)
+        bad = arm > np.maximum(config.arm_tolerance, config.arm_fraction * half)
+        costs = costs.rejected(index[bad], CostReason.OFF_CENTRE)
     return costs
 
 
@@ -201,7 +243,7 @@ def _checked_top(ranked: CandidateCosts, scene: GraspScene, config: GraspConfig,
     candidate would give; the unchecked rest keep their scores.
     """
     finite = np.flatnonzero(np.isfinite(ranked.total))
-    if not (config.contact_check or config.double_pick_guard):
+    if not (config.contact_check or config.double_pick_guard or config.torque_check):
         return ranked, top_k_unique(ranked, config.top_k, config.dedup_distance,
                                     config.dedup_rot_scale)
     step = max(4 * config.top_k, config.chunk_size)

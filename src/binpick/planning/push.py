@@ -27,6 +27,8 @@ PUSH_HEIGHT = 0.015
 CENTRED = 0.02
 # m: the closed hand's boxes are grown by this in the push's wall and landing tests.
 PUSH_HAND_MARGIN = 0.005
+# Random cloud points a push may start behind, besides the cloud's median.
+PUSH_TARGETS = 6
 # A stroke must sweep through this many cloud points (in xy) to move anything.
 PUSH_MIN_POINTS = 20
 
@@ -63,26 +65,29 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                 rng: np.random.Generator, gripper: WsgGeometry = WSG_50) -> PushStroke | None:
     """A push toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in that bin, or None.
 
-    Candidate strokes, in order of preference: straight at the centre from beside the
-    cloud's median on the side away from it, then turned by +-45 deg, then along the
-    bin's axes that lead toward the centre; each starts PUSH_OFFSET behind the median,
-    or closer, or farther, or shifted sideways. Of those whose closed hand, grown by
+    Candidate strokes, in order of preference: for the cloud's median, then for
+    PUSH_TARGETS random cloud points, straight at the centre from beside the target on
+    the side away from it, then turned by +-45 deg, then along the bin's axes that lead
+    toward the centre; each starts PUSH_OFFSET behind the target, or closer, or
+    farther, or shifted sideways. Of those whose closed hand, grown by
     PUSH_HAND_MARGIN, stays clear of the bin's floor and walls at the start, halfway
     and at the end (the grasp planner's box test) and lands on no cloud point, the one
     whose fingers sweep through the most cloud points wins (the first, on a tie); None
     when none sweeps PUSH_MIN_POINTS.
-    ``rng`` draws the side when the cloud is centred.
+    ``rng`` draws the targets, and the side when a target is centred.
     """
     p_B = bin_.to_bin_frame(xyz_W)[:, :2] if len(xyz_W) else np.zeros((1, 2))
-    c = np.median(p_B, axis=0)
-    away = c if np.linalg.norm(c) > CENTRED else rng.normal(size=2)
-    away = away / np.linalg.norm(away)
+    # Targets: the cloud's median, then random cloud points (objects apart from the rest).
+    picks = rng.choice(len(p_B), size=min(PUSH_TARGETS, len(p_B)), replace=False)
     strokes = []
-    for d in _directions(-away):
-        side = np.array([-d[1], d[0]])
-        for back in (PUSH_OFFSET, 0.5 * PUSH_OFFSET, 1.5 * PUSH_OFFSET):
-            for shift in (0.0, -0.04, 0.04, -0.08, 0.08):
-                strokes.append((c - back * d + shift * side, d))
+    for c in np.vstack([np.median(p_B, axis=0), p_B[picks]]):
+        away = c if np.linalg.norm(c) > CENTRED else rng.normal(size=2)
+        away = away / np.linalg.norm(away)
+        for d in _directions(-away):
+            side = np.array([-d[1], d[0]])
+            for back in (PUSH_OFFSET, 0.5 * PUSH_OFFSET, 1.5 * PUSH_OFFSET):
+                for shift in (0.0, -0.04, 0.04, -0.08, 0.08):
+                    strokes.append((c - back * d + shift * side, d))
     starts = np.array([s for s, _ in strokes])
     dirs = np.array([d for _, d in strokes])
     swept = _swept(starts, dirs, distance, bin_, p_B, xyz_W, gripper)

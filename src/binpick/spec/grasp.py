@@ -61,7 +61,13 @@ class GraspConfig:
         or a crease where the surface normals' x_G component drops by at least
         double_pick_crease (``scoring.column_profile``). Two objects side by side would
         both be squeezed.
-    The contact check and the guard run on the best candidates until top_k survive.
+    torque_check: after scoring, reject every feasible candidate that holds the object
+        (the surface between the pads, followed along the pads' width axis) farther
+        from its middle than arm_fraction of its half-length, and more than
+        arm_tolerance (m) (``scoring.torque_arm``): gravity's torque about the closing
+        axis turns long objects held near an end out of the grip.
+    The contact check, the guard and the torque check run on the best candidates until
+    top_k survive.
     top_k: candidates kept after removing near-duplicates.
     dedup_distance: m, two poses closer than this (position + dedup_rot_scale * angle) are
         duplicates; the WSG's symmetry (a half turn about y) is taken into account.
@@ -97,6 +103,9 @@ class GraspConfig:
     double_pick_margin: float = 0.005
     double_pick_valley: float = 0.015
     double_pick_crease: float = 1.0
+    torque_check: bool = True
+    arm_fraction: float = 0.35
+    arm_tolerance: float = 0.02
     top_k: int = 10
     dedup_distance: float = 0.02
     dedup_rot_scale: float = 0.05
@@ -113,6 +122,10 @@ class GraspConfig:
         nonneg(self.double_pick_margin, f"{path}.double_pick_margin")
         positive(self.double_pick_valley, f"{path}.double_pick_valley")
         positive(self.double_pick_crease, f"{path}.double_pick_crease")
+        nonneg(self.arm_tolerance, f"{path}.arm_tolerance")
+        if not (math.isfinite(self.arm_fraction) and 0 < self.arm_fraction <= 1):
+            raise ScenarioError(f"{path}.arm_fraction={self.arm_fraction}; expected a "
+                                "fraction in (0, 1]")
         if not (math.isfinite(self.contact_angle) and 0 < self.contact_angle < math.pi / 2):
             raise ScenarioError(f"{path}.contact_angle={self.contact_angle}; expected an "
                                 "angle in (0, pi/2) rad")
