@@ -107,12 +107,88 @@ def markdown(results: list[dict], meta: dict) -> str:
         code = r["code"]["version"]
         lines.append(metrics.markdown_row(f"{r['label']}, {r['objects_per_pile']} objects", r)
                      + f" {code[:7] + code[12:]} | {r['date']} |")
+    lines += failure_tables(results)
     inferred = sorted({r["code"]["version"][:7] for r in results if "how_known" in r["code"]})
     if inferred:
         lines += ["", f"Rows of commit {', '.join(inferred)} ran before the benchmark recorded "
                   "its commit: theirs is read from git history (the commit before the one that "
                   "published them; clutter.json says how)."]
     return "\n".join(lines) + "\n"
+
+
+# The runs whose attempts the failure analysis pools: default settings, 10-object piles.
+ANALYSED = ("all three, ycb set", "all three, primitives set", "all three, all set (10)")
+FAILURES = ("slip", "miss", "double_pick", "collision_abort", "blew_up", "planner_error")
+
+
+def _pooled(results: list[dict], key: str) -> dict[str, dict[str, int]]:
+    pooled: dict[str, dict[str, int]] = {}
+    for r in results:
+        if r["label"] in ANALYSED:
+            for name, counts in r.get(key, {}).items():
+                row = pooled.setdefault(name, {})
+                for outcome, n in counts.items():
+                    row[outcome] = row.get(outcome, 0) + n
+    return pooled
+
+
+def failure_tables(results: list[dict]) -> list[str]:
+    """Markdown: outcomes per aimed object and per pile size, pooled over ANALYSED."""
+    by_object = _pooled(results, "outcomes_by_target")
+    if not by_object:
+        return []
+    head = "| {} | attempts | success | " + " | ".join(FAILURES) + " |"
+    rule = "|---|---:|---:|" + "---:|" * len(FAILURES)
+
+    def row(name, c):
+        n = sum(c.values())
+        return (f"| {name} | {n} | {100 * c.get('success', 0) / max(n, 1):.0f}% | "
+                + " | ".join(str(c.get(f, 0)) for f in FAILURES) + " |")
+
+    lines = ["", f"Outcomes by the object each grasp aimed at (the one owning most cloud "
+             f"points between the pads), pooled over the runs {', '.join(ANALYSED)}:", "",
+             head.format("object"), rule]
+    lines += [row(name, c) for name, c in sorted(by_object.items(),
+                                                 key=lambda kv: -sum(kv[1].values()))]
+    by_size = _pooled(results, "outcomes_by_objects_before")
+    buckets: dict[str, dict[str, int]] = {}
+    for size, counts in by_size.items():
+        k = int(size)
+        label = "1-3" if k <= 3 else "4-6" if k <= 6 else "7-10"
+        for outcome, n in counts.items():
+            buckets.setdefault(label, {})[outcome] = buckets.get(label, {}).get(outcome, 0) + n
+    lines += ["", "The same attempts by the objects still in the bin:", "",
+              head.format("objects in the bin"), rule]
+    lines += [row(name, buckets[name]) for name in ("7-10", "4-6", "1-3") if name in buckets]
+    return lines
+
+
+def plot_failures(results: list[dict], path: Path) -> None:
+    """Stacked bars: each aimed object's attempts by outcome, pooled over ANALYSED."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    by_object = _pooled(results, "outcomes_by_target")
+    if not by_object:
+        return
+    names = sorted(by_object, key=lambda n: -sum(by_object[n].values()))
+    fig, ax = plt.subplots(figsize=(8, 3.4))
+    bottom = np.zeros(len(names))
+    for outcome in ("success",) + FAILURES:
+        v = np.array([by_object[n].get(outcome, 0) for n in names], float)
+        if v.any():
+            ax.bar(names, v, bottom=bottom, label=outcome)
+            bottom += v
+    ax.set_ylabel("grasp attempts")
+    ax.tick_params(axis="x", labelsize=7, rotation=30)
+    ax.legend(fontsize=7)
+    ax.set_title("Outcomes by aimed object, 10-object piles (clutter_bench)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def plot(results: list[dict], path: Path) -> None:
@@ -160,6 +236,7 @@ def main() -> None:
         saved = json.loads((out / "clutter.json").read_text())
         (out / "clutter.md").write_text(markdown(saved["runs"], saved["meta"]))
         plot(saved["runs"], out / "clutter.png")
+        plot_failures(saved["runs"], out / "clutter_failures.png")
         return
     if args.quick:
         args.rounds = args.rounds_5 = 4
@@ -177,6 +254,7 @@ def main() -> None:
         (out / "clutter.json").write_text(json.dumps({"meta": meta, "runs": merged}, indent=1))
         (out / "clutter.md").write_text(markdown(merged, meta))
     plot(merged, out / "clutter.png")
+    plot_failures(merged, out / "clutter_failures.png")
     print(markdown(merged, meta))
 
 
