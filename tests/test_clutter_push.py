@@ -1,5 +1,5 @@
 """Pushing with the floating gripper: a box pressed into a corner, ungraspable as it lies,
-is pushed toward the bin centre and can then be grasped."""
+is pushed toward the bin centre, and then a grasp passes every check."""
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -38,7 +38,8 @@ def _plan(state):
 def test_a_box_in_a_corner_is_pushed_out_and_then_grasped():
     state = _corner_state()
     cloud, plan = _plan(state)
-    assert not plan.ok  # the walls leave no room for a finger beside the box
+    # The walls leave no room for an open finger beside the box: no grasp passes the checks.
+    assert not (plan.ok and plan.top.passing.any())
     stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
                          np.random.default_rng(0))
     # The push starts behind the box and sweeps toward the bin centre.
@@ -50,4 +51,4 @@ def test_a_box_in_a_corner_is_pushed_out_and_then_grasped():
     moved = np.linalg.norm(after.X_WO[0, :2, 3] - state.X_WO[0, :2, 3])
     assert moved > 0.03 and len(after) == 1
     _, plan = _plan(after)
-    assert plan.ok, plan.reason_counts()
+    assert plan.ok and plan.top.passing[0], plan.reason_counts()

@@ -55,10 +55,14 @@ def test_the_guard_rejects_the_grasp_taking_both_spheres_and_keeps_one_taking_on
     assert list(costs.reason) == [CostReason.OK, CostReason.OK]  # the cost alone takes both
     checked = _post_check(costs, np.arange(2), scene, config, WSG_50)
     assert list(checked.reason) == [CostReason.SECOND_OBJECT, CostReason.OK]
-    # plan_grasp's choices never span the two.
+    # plan_grasp's choices that span the two are demoted, after every one taking one.
     plan = plan_grasp(cloud, config, np.random.default_rng(3))
-    assert plan.ok
+    assert plan.ok and plan.top.passing[0]
     p_pad = plan.top.X_WG[:, :3, 3] + WSG_50.pad_center_y * plan.top.X_WG[:, :3, 1]
     x_G = plan.top.X_WG[:, :3, 0]
     spans = (np.abs(p_pad[:, 0]) < 0.5 * R) & (np.abs(x_G[:, 0]) > 0.7)
-    assert not spans.any()
+    assert not (spans & plan.top.passing).any()
+    assert np.all(np.diff(plan.top.passing.astype(int)) <= 0)  # passing ones first
+    strict = plan_grasp(cloud, dataclasses.replace(config, strict_checks=True),
+                        np.random.default_rng(3))
+    assert strict.top.passing.all()

@@ -39,8 +39,11 @@ def test_antipodal_sampler_puts_the_seed_on_the_finger_pad_along_its_normal():
     cfg = dataclasses.replace(CFG, antipodal_samples=30, antipodal_rotations=3)
     X = S.antipodal(SCENE, cfg, np.random.default_rng(1))
     n_rot = cfg.antipodal_rotations
-    p_GS = np.array([0.5 * WSG_50.pad_width(cfg.opening) - cfg.contact_inset, Y_MID, 0.0])
-    # Each candidate's x axis is some cloud normal and the seed sits at p_GS in G.
+    lo, hi = WSG_50.region_G(cfg.opening)
+    p_GS = np.array([0.5 * WSG_50.pad_width(cfg.opening) - cfg.contact_inset,
+                     hi[1] - S.SEED_PAD_EDGE, 0.0])
+    # Each candidate's x axis is some cloud normal and the seed sits at p_GS in G, near the
+    # pad's lower edge (the fingertips barely pass it: less to collide with below).
     seeds_W = X[:, :3, 3] + np.einsum("mij,j->mi", X[:, :3, :3], p_GS)
     d = np.linalg.norm(seeds_W[:, None] - CUBE.xyz[None], axis=2)
     nearest = d.argmin(axis=1)
@@ -50,8 +53,8 @@ def test_antipodal_sampler_puts_the_seed_on_the_finger_pad_along_its_normal():
     first = X[::n_rot]
     others = X.reshape(-1, n_rot, 4, 4)[:, 1:]
     assert np.all(first[:, 2, 1, None] <= others[:, :, 2, 1] + 1e-12)
-    # Seeds with vertical normals (the top face) have no "most vertical" hand and are skipped.
-    assert np.all(np.abs(X[:, 2, 0]) < 1 - 1e-6)
+    # Seeds are drawn only where a pad can press: normals near horizontal.
+    assert np.all(np.abs(X[:, 2, 0]) <= np.sin(S.SEED_MAX_TILT) + 1e-12)
 
 
 def test_raycast_pairs_on_a_box_are_antipodal():

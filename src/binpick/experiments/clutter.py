@@ -127,46 +127,56 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
             summary["traceback"] = traceback.format_exc(limit=5)
             break
         t_execute = time.perf_counter()
-        k = _first_untried(plan.top.X_WG, failed, scenario.grasp) if plan.ok else None
+        # Grasps that pass the post-checks come first; demoted ones only once no push is left.
+        passing = np.flatnonzero(plan.top.passing) if plan.ok else np.zeros(0, int)
+        k = _first_untried(plan.top.X_WG[passing], failed, scenario.grasp)
+        k = None if k is None else int(passing[k])
+        k_any = _first_untried(plan.top.X_WG, failed, scenario.grasp) if plan.ok else None
         if after_push and k is not None:
             summary["pushes_then_grasp"] += 1
         after_push = False
         stall = ""
         if not plan.ok:
             stall = f"{RoundStop.NO_GRASP.value} ({plan.status})"
-        elif k is None:
+        elif k_any is None:
             stall = f"{RoundStop.NO_GRASP.value} (only failed grasps left)"
+        elif k is None:
+            stall = f"{RoundStop.NO_GRASP.value} (no untried grasp passes the checks)"
         elif failures >= bench.max_consecutive_failures:
             stall = RoundStop.CONSECUTIVE_FAILURES.value
         if stall:
             stroke = (push_stroke(cloud.xyz, source, bench.push_distance, push_rng)
                       if pushes < bench.max_pushes and len(cloud.xyz) >= bench.push_min_points
                       else None)
-            if stroke is None:  # no push left, too few points, or none clear of the walls
+            if stroke is not None:
+                pushed = run_push_trial(state, stroke, scenario=scenario)
+                X_push = stroke.X_WG(stroke.p_start_W).GetAsMatrix4()
+                row = _row(scenario, round_index, row_index, state, X_push, math.nan, {},
+                           PUSH, f"{pushed.status}: {stall}"
+                           + (f"; {pushed.reason}" if pushed.reason else ""), (), math.nan,
+                           t_select - t_perceive, t_execute - t_select,
+                           time.perf_counter() - t_execute, pushed.timings.sim_time,
+                           np.zeros((0, 6)), NO_TARGET)
+                row["sampler"] = PUSH
+                dataset.write_attempt(out, row)
+                row_index += 1
+                pushes, after_push, failures, failed = pushes + 1, True, 0, []
+                summary["pushes"] += 1
+                gone = set(pushed.outside)
+                alive = [a for i, a in enumerate(alive) if i not in gone]
+                state = after_push_state(state, pushed)
+                if pushed.status is PushStatus.BLEW_UP:
+                    summary["stop"] = RoundStop.BLEW_UP.value
+                    break
+                continue
+            if k is None and k_any is not None and failures < bench.max_consecutive_failures:
+                k = k_any  # no push left: a grasp that failed a check beats giving up
+            else:  # no push left, too few points, or none clear of the walls
                 summary["stop"] = stall
                 break
-            pushed = run_push_trial(state, stroke, scenario=scenario)
-            X_push = stroke.X_WG(stroke.p_start_W).GetAsMatrix4()
-            row = _row(scenario, round_index, row_index, state, X_push, math.nan, {}, PUSH,
-                       f"{pushed.status}: {stall}" + (f"; {pushed.reason}" if pushed.reason
-                                                       else ""), (), math.nan,
-                       t_select - t_perceive, t_execute - t_select,
-                       time.perf_counter() - t_execute, pushed.timings.sim_time,
-                       np.zeros((0, 6)), NO_TARGET)
-            row["sampler"] = PUSH
-            dataset.write_attempt(out, row)
-            row_index += 1
-            pushes, after_push, failures, failed = pushes + 1, True, 0, []
-            summary["pushes"] += 1
-            gone = set(pushed.outside)
-            alive = [a for i, a in enumerate(alive) if i not in gone]
-            state = after_push_state(state, pushed)
-            if pushed.status is PushStatus.BLEW_UP:
-                summary["stop"] = RoundStop.BLEW_UP.value
-                break
-            continue
         X_WG = plan.top.X_WG[k]
         terms = {name: float(getattr(plan.top, name)[k]) for name in COST_TERMS}
+        terms["demoted"] = float(not plan.top.passing[k])  # failed a post-check
         target = grasp_target(state.objects, state.X_WO, X_WG, cloud.xyz,
                               scenario.grasp.opening)
         outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms)

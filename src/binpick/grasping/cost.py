@@ -39,7 +39,6 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from binpick.errors import ScenarioError
 from binpick.grasping.boxes import BoxSet, OrientedBox, bin_boxes, rigid_set_overlap
@@ -67,6 +66,8 @@ class CostReason(enum.StrEnum):
     OFF_CENTRE = "off_centre"  # scoring's torque check: held far from the object's middle
 
 
+# Added to the cost of a candidate a post-check demotes: it ranks after every passing one.
+DEMOTION = 1e6
 # The vectorised checks write int8 codes, a reason's index in CostReason; only this
 # module sees them (CandidateCosts.reason decodes).
 _CODE = {reason: code for code, reason in enumerate(CostReason)}
@@ -121,15 +122,6 @@ class GraspScene:
                                     "OrientedBox (OrientedBox.from_pose(name, X_W, size))")
         env = BoxSet.of(bin_boxes(bins) + list(obstacles))
         return cls(xyz, normals, env, status)
-
-    @property
-    def tree(self) -> cKDTree:
-        """A k-d tree of xyz, for the post-checks' neighbourhood queries (built once)."""
-        cached = self.__dict__.get("_tree")
-        if cached is None:
-            cached = cKDTree(self.xyz)
-            object.__setattr__(self, "_tree", cached)
-        return cached
 
     @property
     def cells(self) -> CellIndex:
@@ -237,6 +229,19 @@ class CandidateCosts:
         total, code = self.total.copy(), self._code.copy()
         total[index], code[index] = np.inf, _CODE[reason]
         return dataclasses.replace(self, total=total, _code=code)
+
+    def demoted(self, index, reason: CostReason) -> CandidateCosts:
+        """A copy with candidates ``index`` ranked after every undemoted feasible one
+        (total + DEMOTION), ``reason`` saying why; they stay feasible."""
+        total, code = self.total.copy(), self._code.copy()
+        total[index] += DEMOTION
+        code[index] = _CODE[reason]
+        return dataclasses.replace(self, total=total, _code=code)
+
+    @property
+    def passing(self) -> np.ndarray:
+        """(M,) bool: feasible and neither rejected nor demoted by a check."""
+        return np.isfinite(self.total) & (self._code == _CODE[CostReason.OK])
 
     @classmethod
     def concat(cls, parts: list[CandidateCosts]) -> CandidateCosts:

@@ -38,6 +38,9 @@ RAY_START_VOXELS = 2.0
 DOWN_W = np.array([0.0, 0.0, -1.0])
 # rad: antipodal seeds have normals at most this far from horizontal (|n_z| <= sin).
 SEED_MAX_TILT = np.radians(50.0)
+# m: the antipodal seed sits this far above the pad's lower edge (the fingertips' end),
+# so the fingers reach little past the point they grasp.
+SEED_PAD_EDGE = 0.003
 
 
 def roll_sweep(n: int, max_roll: float) -> np.ndarray:
@@ -124,7 +127,7 @@ def antipodal(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
     idx, R0 = idx[valid], R0[valid]
     lo, hi = gripper.region_G(config.opening)
     p_GS = np.array([0.5 * gripper.pad_width(config.opening) - config.contact_inset,
-                     hi[1] - 0.003, 0.0])
+                     hi[1] - SEED_PAD_EDGE, 0.0])
     spin = _axis_rotations(roll_sweep(config.antipodal_rotations, config.max_roll), 0)
     return _keep_approach(_place(R0, scene.xyz[idx], p_GS, spin), config)
 

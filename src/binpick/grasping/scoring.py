@@ -95,14 +95,41 @@ def pose_distance(X_a: np.ndarray, X_b: np.ndarray, rot_scale: float) -> np.ndar
 
 def _pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray):
     """(ci, pi, p_G): every (candidate, point) pair with the point inside the box [lo, hi]
-    of the candidate's G, candidates X_WG (K, 4, 4); ci sorted, p_G (P, 3) in G."""
+    of the candidate's G, candidates X_WG (K, 4, 4); ci sorted, p_G (P, 3) in G.
+
+    The points within the box's bounding ball (one (N, 3) x (3, K) product) are the
+    only ones transformed into G: the post-checks see tens of candidates. A long box
+    is cut along its longest side into pieces about as long as its second side, so
+    the balls stay tight.
+    """
+    half = 0.5 * (hi - lo)
+    longest, second = np.argsort(half)[::-1][:2]
+    n = int(np.ceil(half[longest] / max(half[second], 1e-9) - 1e-9))
+    if n < 2:
+        return _pairs_in_piece(X_WG, scene, lo, hi)
+    edges = np.linspace(lo[longest], hi[longest], n + 1)
+    pieces = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        lo_j, hi_j = lo.copy(), hi.copy()
+        lo_j[longest], hi_j[longest] = a, b
+        pieces.append(_pairs_in_piece(X_WG, scene, lo_j, hi_j))
+    ci, pi, p_G = (np.concatenate(v) for v in zip(*pieces))
+    _, first = np.unique(ci * len(scene.xyz) + pi, return_index=True)  # sorted by ci
+    return ci[first], pi[first], p_G[first]
+
+
+def _pairs_in_piece(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray):
+    """``_pairs_in_box`` for one piece, through its bounding ball."""
     R, p = X_WG[:, :3, :3], X_WG[:, :3, 3]
-    centre = p + R @ (0.5 * (lo + hi))
-    lists = scene.tree.query_ball_point(centre, float(np.linalg.norm(0.5 * (hi - lo))))
-    ci = np.repeat(np.arange(len(X_WG)), [len(v) for v in lists])
-    pi = (np.concatenate([np.asarray(v, dtype=np.int64) for v in lists]) if len(ci)
-          else np.zeros(0, np.int64))
-    p_G = np.einsum("kji,kj->ki", R[ci], scene.xyz[pi] - p[ci])
+    centre = p + R @ (0.5 * (lo + hi))  # (K, 3)
+    r2 = float(np.sum((0.5 * (hi - lo)) ** 2))
+    xyz = scene.xyz
+    d2 = (np.einsum("ij,ij->i", xyz, xyz)[:, None] - 2.0 * (xyz @ centre.T)
+          + np.einsum("ij,ij->i", centre, centre)[None, :])  # (N, K)
+    pi, ci = np.nonzero(d2 <= r2 + 1e-9)
+    order = np.argsort(ci, kind="stable")
+    ci, pi = ci[order], pi[order]
+    p_G = np.einsum("kji,kj->ki", R[ci], xyz[pi] - p[ci])
     inside = np.all((p_G >= lo) & (p_G <= hi), axis=1)
     return ci[inside], pi[inside], p_G[inside]
 
@@ -213,23 +240,24 @@ def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: 
 
 def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
                 config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
-    """Costs with the finite candidates ``index`` that fail the contact check or the
-    double-pick guard or the torque check set to inf (CostReason.CONTACTS_NOT_ANTIPODAL,
-    SECOND_OBJECT, OFF_CENTRE)."""
+    """Costs with the finite candidates ``index`` that fail the contact check, the
+    double-pick guard or the torque check (CostReason.CONTACTS_NOT_ANTIPODAL,
+    SECOND_OBJECT, OFF_CENTRE) demoted, or rejected when config.strict_checks."""
+    mark = CandidateCosts.rejected if config.strict_checks else CandidateCosts.demoted
     if config.contact_check and len(index):
         bad = (contact_alignment(costs.X_WG[index], scene, config, gripper)
                < np.cos(config.contact_angle))
-        costs = costs.rejected(index[bad], CostReason.CONTACTS_NOT_ANTIPODAL)
+        costs = mark(costs, index[bad], CostReason.CONTACTS_NOT_ANTIPODAL)
         index = index[~bad]
     if config.double_pick_guard and len(index):
         valley, crease = column_profile(costs.X_WG[index], scene, config, gripper)
         bad = (valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
-        costs = costs.rejected(index[bad], CostReason.SECOND_OBJECT)
+        costs = mark(costs, index[bad], CostReason.SECOND_OBJECT)
         index = index[~bad]
     if config.torque_check and len(index):
         arm, half = torque_arm(costs.X_WG[index], costs.width[index], scene, config, gripper)
         bad = arm > np.maximum(config.arm_tolerance, config.arm_fraction * half)
-        costs = costs.rejected(index[bad], CostReason.OFF_CENTRE)
+        costs = mark(costs, index[bad], CostReason.OFF_CENTRE)
     return costs
 
 
@@ -237,23 +265,26 @@ def _checked_top(ranked: CandidateCosts, scene: GraspScene, config: GraspConfig,
                  gripper: WsgGeometry) -> tuple[CandidateCosts, np.ndarray]:
     """(ranked with the post-checks applied, top-K indices into it).
 
-    The checks cost a neighbourhood query per candidate, so they run on the best
-    finite candidates, a chunk at a time, until top_k distinct ones survive. Greedy
+    The checks cost a pass over the cloud per candidate, so they run on the best
+    finite candidates, a chunk at a time, until top_k distinct ones pass. Greedy
     de-duplication picks in rank order, so the top-K is the one a check of every
-    candidate would give; the unchecked rest keep their scores.
+    candidate would give; the unchecked rest keep their scores. With fewer than top_k
+    passing, demoted candidates fill the rest, after every passing one.
     """
     finite = np.flatnonzero(np.isfinite(ranked.total))
     if not (config.contact_check or config.double_pick_guard or config.torque_check):
         return ranked, top_k_unique(ranked, config.top_k, config.dedup_distance,
                                     config.dedup_rot_scale)
-    step = max(4 * config.top_k, config.chunk_size)
-    top = np.zeros(0, dtype=int)
+    step = 2 * config.top_k
+    prefix = ranked.take(np.zeros(0, dtype=int))
     for c0 in range(0, len(finite), step):
         ranked = _post_check(ranked, finite[c0:c0 + step], scene, config, gripper)
         prefix = ranked.take(np.arange(finite[min(c0 + step, len(finite)) - 1] + 1))
-        top = top_k_unique(prefix, config.top_k, config.dedup_distance, config.dedup_rot_scale)
-        if len(top) >= config.top_k:
+        passing = prefix.rejected(~prefix.passing, CostReason.OK)  # only passing ones count
+        if len(top_k_unique(passing, config.top_k, config.dedup_distance,
+                            config.dedup_rot_scale)) >= config.top_k:
             break
+    top = top_k_unique(prefix, config.top_k, config.dedup_distance, config.dedup_rot_scale)
     return ranked, top
 
 

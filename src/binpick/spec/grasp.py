@@ -67,7 +67,9 @@ class GraspConfig:
         arm_tolerance (m) (``scoring.torque_arm``): gravity's torque about the closing
         axis turns long objects held near an end out of the grip.
     The contact check, the guard and the torque check run on the best candidates until
-    top_k survive.
+    top_k pass. strict_checks: a candidate failing one is rejected; otherwise (the
+    default) it is demoted, ranked after every passing one, so a pile whose only
+    grasps fail a check is still tried before the round gives up.
     top_k: candidates kept after removing near-duplicates.
     dedup_distance: m, two poses closer than this (position + dedup_rot_scale * angle) are
         duplicates; the WSG's symmetry (a half turn about y) is taken into account.
@@ -102,8 +104,9 @@ class GraspConfig:
     double_pick_guard: bool = True
     double_pick_margin: float = 0.005
     double_pick_valley: float = 0.015
-    double_pick_crease: float = 1.0
+    double_pick_crease: float = 0.8
     torque_check: bool = True
+    strict_checks: bool = False
     arm_fraction: float = 0.35
     arm_tolerance: float = 0.02
     top_k: int = 10
