@@ -2,10 +2,12 @@
 
 A round drops a pile of ``scene.objects.count`` objects, then loops:
 perceive, select a grasp, execute it in physics, remove whatever was lifted.
-When no untried grasp is found, or after ``benchmark.max_consecutive_failures``
-failed attempts in a row, the floating gripper pushes the pile toward the bin
-centre and perceives again (``benchmark.max_pushes`` pushes since the last
-success); with no push left the round stops. It also stops when the bin is
+When no untried grasp passes the post-checks, or after
+``benchmark.max_consecutive_failures`` failed attempts in a row, the floating
+gripper pushes the pile toward the bin centre and perceives again
+(``benchmark.max_pushes`` pushes since the last success); with no push left, one
+demoted grasp (one that failed a check) is tried if no failure came since the last
+success or push, and otherwise the round stops. It also stops when the bin is
 empty, or at ``benchmark.max_attempts_per_object`` grasp attempts per object.
 Every attempt and every push is written to the results folder as it ends (see
 ``dataset``).
@@ -169,8 +171,10 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
                     summary["stop"] = RoundStop.BLEW_UP.value
                     break
                 continue
-            if k is None and k_any is not None and failures < bench.max_consecutive_failures:
-                k = k_any  # no push left: a grasp that failed a check beats giving up
+            if k is None and k_any is not None and failures == 0:
+                # No push left: one grasp that failed a check (right after a success or
+                # the last push) beats giving up; it succeeds far less often (README).
+                k = k_any
             else:  # no push left, too few points, or none clear of the walls
                 summary["stop"] = stall
                 break
@@ -214,9 +218,10 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
 def stop_rule(bench) -> str:
     """The round's recovery and stopping rule in words, for the summary."""
     return (f"push after {bench.max_consecutive_failures} failures in a row or when no "
-            f"untried grasp is found, at most {bench.max_pushes} pushes since the last "
-            f"success; then stop. At most {bench.max_attempts_per_object:g} grasp attempts "
-            "per object")
+            f"untried grasp passes the checks, at most {bench.max_pushes} pushes since the "
+            "last success; then one grasp that failed a check, if any and no failure came "
+            f"since; then stop. At most {bench.max_attempts_per_object:g} grasp attempts per "
+            "object")
 
 
 def _first_untried(X_top: np.ndarray, failed: list[np.ndarray], config) -> int | None:
