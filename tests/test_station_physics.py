@@ -92,6 +92,20 @@ def test_every_hand_feasible_top_down_pose_solves_and_transits_are_checked(
             assert transit.path(r.q, q_other, home, 0.05) is not None
 
 
+def test_the_optimised_transit_reaches_the_goal_by_checked_edges(scenario, ik, transit):
+    """The fallback after straight and via home: KinematicTrajectoryOptimization."""
+    home = np.array(scenario.station.arm.home)
+    low = [ik.solve(top_down(b.X_WB.multiply([0.0, 0.0, 0.06 + WSG_50.pad_center_y]),
+                             b.yaw_WB), [home], 0.05, np.random.default_rng(0))
+           for b in ik.station.bins]
+    assert all(r.ok for r in low)
+    path = transit.optimised(low[0].q, low[1].q, home, 0.05)
+    assert path is not None and len(path) > 2
+    np.testing.assert_allclose(path[-1], low[1].q, atol=1e-9)
+    edges = zip([low[0].q] + path[:-1], path)
+    assert all(transit.edge_free(a, b, 0.05) for a, b in edges)
+
+
 def _one_object_state(scenario, name="004_sugar_box"):
     """A sugar box lying in the middle of bin 0 (placed, not dropped)."""
     obj = make_object(name, np.random.default_rng(0))
