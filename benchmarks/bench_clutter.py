@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -36,13 +37,15 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 RUNS_DIR = ROOT / "results" / "clutter"
 ALL = ("antipodal", "raycast", "curvature")
+# The grasp post-checks off (scoring._post_check): the planner as it was before them.
+NO_CHECKS = {"grasp.contact_check": False, "grasp.double_pick_guard": False,
+             "grasp.torque_check": False, "grasp.max_hand_tilt": math.pi,
+             "grasp.pad_clearance": 0.0}
 # Each run: label -> (objects per pile, object set, samplers, scenario overrides).
-# Every run uses the scenario's defaults otherwise (contact check and double-pick guard
-# on, pushes when stuck); the "no checks" run turns both checks off, as before them.
+# Every run uses the scenario's defaults otherwise (post-checks on, pushes when stuck).
 RUNS = {
     "all three, all set": (5, "all", ALL, {}),
-    "no checks, all set": (5, "all", ALL, {"grasp.contact_check": False,
-                                           "grasp.double_pick_guard": False}),
+    "no checks, all set": (5, "all", ALL, NO_CHECKS),
     "all three, ycb set": (10, "ycb", ALL, {}),
     "all three, primitives set": (10, "primitives", ALL, {}),
     "all three, all set (10)": (10, "all", ALL, {}),

@@ -61,6 +61,8 @@ class CostReason(enum.StrEnum):
     PREGRASP_ENV_COLLISION = "pregrasp_env_collision"
     CLOUD_COLLISION = "cloud_collision"
     PREGRASP_CLOUD_COLLISION = "pregrasp_cloud_collision"
+    TILTED = "tilted"  # scoring's post-checks: the hand far from vertical
+    TIGHT = "tight"  # scoring's post-checks: too little room beside the pads
     CONTACTS_NOT_ANTIPODAL = "contacts_not_antipodal"  # scoring's contact check
     SECOND_OBJECT = "second_object"  # scoring's double-pick guard
     OFF_CENTRE = "off_centre"  # scoring's torque check: held far from the object's middle

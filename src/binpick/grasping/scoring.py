@@ -240,10 +240,19 @@ def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: 
 
 def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
                 config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
-    """Costs with the finite candidates ``index`` that fail the contact check, the
-    double-pick guard or the torque check (CostReason.CONTACTS_NOT_ANTIPODAL,
-    SECOND_OBJECT, OFF_CENTRE) demoted, or rejected when config.strict_checks."""
+    """Costs with the finite candidates ``index`` that fail a post-check demoted, or
+    rejected when config.strict_checks: a hand tilted more than max_hand_tilt (TILTED),
+    less than pad_clearance beside what it grasps (TIGHT), the contact check
+    (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
+    check (OFF_CENTRE), in that order."""
     mark = CandidateCosts.rejected if config.strict_checks else CandidateCosts.demoted
+    if len(index):  # the hand's own pose first: no pass over the cloud
+        bad = -costs.X_WG[index, 2, 1] < np.cos(config.max_hand_tilt)
+        costs = mark(costs, index[bad], CostReason.TILTED)
+        index = index[~bad]
+        bad = costs.width[index] > gripper.pad_width(config.opening) - 2 * config.pad_clearance
+        costs = mark(costs, index[bad], CostReason.TIGHT)
+        index = index[~bad]
     if config.contact_check and len(index):
         bad = (contact_alignment(costs.X_WG[index], scene, config, gripper)
                < np.cos(config.contact_angle))
@@ -272,7 +281,8 @@ def _checked_top(ranked: CandidateCosts, scene: GraspScene, config: GraspConfig,
     passing, demoted candidates fill the rest, after every passing one.
     """
     finite = np.flatnonzero(np.isfinite(ranked.total))
-    if not (config.contact_check or config.double_pick_guard or config.torque_check):
+    if not (config.contact_check or config.double_pick_guard or config.torque_check
+            or config.max_hand_tilt < np.pi or config.pad_clearance > 0):
         return ranked, top_k_unique(ranked, config.top_k, config.dedup_distance,
                                     config.dedup_rot_scale)
     step = 2 * config.top_k

@@ -66,8 +66,14 @@ class GraspConfig:
         from its middle than arm_fraction of its half-length, and more than
         arm_tolerance (m) (``scoring.torque_arm``): gravity's torque about the closing
         axis turns long objects held near an end out of the grip.
-    The contact check, the guard and the torque check run on the best candidates until
-    top_k pass. strict_checks: a candidate failing one is rejected; otherwise (the
+    max_hand_tilt: rad, a hand whose approach is farther than this from straight down
+        fails the first post-check; pad_clearance: m, one whose enclosed width leaves
+        less than this between each pad and what it grasps fails the second. On the
+        clutter benchmark's attempts, hands tilted over 25 deg succeeded 65-71% of the
+        time and widths over 9 cm 82-84%, against 92-100% for the rest (README).
+        pi and 0 turn these two off.
+    These, the contact check, the guard and the torque check run on the best candidates
+    until top_k pass. strict_checks: a candidate failing one is rejected; otherwise (the
     default) it is demoted, ranked after every passing one, so a pile whose only
     grasps fail a check is still tried before the round gives up.
     top_k: candidates kept after removing near-duplicates.
@@ -106,6 +112,8 @@ class GraspConfig:
     double_pick_valley: float = 0.015
     double_pick_crease: float = 0.8
     torque_check: bool = True
+    max_hand_tilt: float = math.radians(25.0)
+    pad_clearance: float = 0.012
     strict_checks: bool = False
     arm_fraction: float = 0.35
     arm_tolerance: float = 0.02
@@ -126,6 +134,10 @@ class GraspConfig:
         positive(self.double_pick_valley, f"{path}.double_pick_valley")
         positive(self.double_pick_crease, f"{path}.double_pick_crease")
         nonneg(self.arm_tolerance, f"{path}.arm_tolerance")
+        nonneg(self.pad_clearance, f"{path}.pad_clearance")
+        if not (math.isfinite(self.max_hand_tilt) and 0 < self.max_hand_tilt <= math.pi):
+            raise ScenarioError(f"{path}.max_hand_tilt={self.max_hand_tilt}; expected an "
+                                "angle in (0, pi] rad")
         if not (math.isfinite(self.arm_fraction) and 0 < self.arm_fraction <= 1):
             raise ScenarioError(f"{path}.arm_fraction={self.arm_fraction}; expected a "
                                 "fraction in (0, 1]")
