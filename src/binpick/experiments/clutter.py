@@ -129,11 +129,11 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
             summary["traceback"] = traceback.format_exc(limit=5)
             break
         t_execute = time.perf_counter()
-        # Grasps that pass the post-checks come first; demoted ones only once no push is left.
-        passing = np.flatnonzero(plan.top.passing) if plan.ok else np.zeros(0, int)
-        k = _first_untried(plan.top.X_WG[passing], failed, scenario.grasp)
-        k = None if k is None else int(passing[k])
-        k_any = _first_untried(plan.top.X_WG, failed, scenario.grasp) if plan.ok else None
+        # Grasps that pass the post-checks come first; demoted ones only once no push is
+        # left: those demoted for their pose (tier 1) like passing ones, the rest once.
+        tier = plan.top.tier if plan.ok else np.zeros(0, int)
+        k, k_pose, k_any = (_first_of(plan.top.X_WG, tier <= t, failed, scenario.grasp)
+                            for t in (0, 1, 2))
         if after_push and k is not None:
             summary["pushes_then_grasp"] += 1
         after_push = False
@@ -171,16 +171,19 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
                     summary["stop"] = RoundStop.BLEW_UP.value
                     break
                 continue
-            if k is None and k_any is not None and failures == 0:
-                # No push left: one grasp that failed a check (right after a success or
-                # the last push) beats giving up; it succeeds far less often (README).
+            if k is None and k_pose is not None \
+                    and failures < bench.max_consecutive_failures:
+                k = k_pose  # no push left: a tilted or tight hand still holds most times
+            elif k is None and k_any is not None and failures == 0:
+                # No push left: one grasp that failed a cloud check (right after a success
+                # or the last push) beats giving up; it succeeds far less often (README).
                 k = k_any
             else:  # no push left, too few points, or none clear of the walls
                 summary["stop"] = stall
                 break
         X_WG = plan.top.X_WG[k]
         terms = {name: float(getattr(plan.top, name)[k]) for name in COST_TERMS}
-        terms["demoted"] = float(not plan.top.passing[k])  # failed a post-check
+        terms["demoted"] = float(tier[k])  # 0 passed the post-checks; 1, 2: demoted
         target = grasp_target(state.objects, state.X_WO, X_WG, cloud.xyz,
                               scenario.grasp.opening)
         outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms)
@@ -219,9 +222,17 @@ def stop_rule(bench) -> str:
     """The round's recovery and stopping rule in words, for the summary."""
     return (f"push after {bench.max_consecutive_failures} failures in a row or when no "
             f"untried grasp passes the checks, at most {bench.max_pushes} pushes since the "
-            "last success; then one grasp that failed a check, if any and no failure came "
-            f"since; then stop. At most {bench.max_attempts_per_object:g} grasp attempts per "
-            "object")
+            "last success; then grasps demoted for their pose only (tilted, tight), and one "
+            "that failed a cloud check if no failure came since; then stop. At most "
+            f"{bench.max_attempts_per_object:g} grasp attempts per object")
+
+
+def _first_of(X_top: np.ndarray, allowed: np.ndarray, failed: list[np.ndarray],
+              config) -> int | None:
+    """``_first_untried`` among the ``allowed`` (bool) of the top-K; an index into it."""
+    index = np.flatnonzero(allowed)
+    k = _first_untried(X_top[index], failed, config)
+    return None if k is None else int(index[k])
 
 
 def _first_untried(X_top: np.ndarray, failed: list[np.ndarray], config) -> int | None:

@@ -68,8 +68,12 @@ class CostReason(enum.StrEnum):
     OFF_CENTRE = "off_centre"  # scoring's torque check: held far from the object's middle
 
 
-# Added to the cost of a candidate a post-check demotes: it ranks after every passing one.
+# Added (times the tier) to the cost of a candidate a post-check demotes: it ranks after
+# every candidate of a lower tier.
 DEMOTION = 1e6
+# The demotion tier of each post-check's reason (CandidateCosts.tier).
+TIER = {CostReason.TILTED: 1, CostReason.TIGHT: 1, CostReason.CONTACTS_NOT_ANTIPODAL: 2,
+        CostReason.SECOND_OBJECT: 2, CostReason.OFF_CENTRE: 2}
 # The vectorised checks write int8 codes, a reason's index in CostReason; only this
 # module sees them (CandidateCosts.reason decodes).
 _CODE = {reason: code for code, reason in enumerate(CostReason)}
@@ -233,12 +237,19 @@ class CandidateCosts:
         return dataclasses.replace(self, total=total, _code=code)
 
     def demoted(self, index, reason: CostReason) -> CandidateCosts:
-        """A copy with candidates ``index`` ranked after every undemoted feasible one
-        (total + DEMOTION), ``reason`` saying why; they stay feasible."""
+        """A copy with candidates ``index`` ranked after every candidate of a lower tier
+        (total + tier x DEMOTION; ``tier``), ``reason`` saying why; they stay feasible."""
         total, code = self.total.copy(), self._code.copy()
-        total[index] += DEMOTION
+        total[index] += DEMOTION * TIER[reason]
         code[index] = _CODE[reason]
         return dataclasses.replace(self, total=total, _code=code)
+
+    @property
+    def tier(self) -> np.ndarray:
+        """(M,) int: 0 for a candidate that passed every post-check, 1 for one demoted
+        for its pose alone (TILTED, TIGHT: most still hold), 2 for one that failed a
+        check of the cloud around it (most slip or take two)."""
+        return np.array([TIER.get(r, 0) for r in self.reason], dtype=int)
 
     @property
     def passing(self) -> np.ndarray:
