@@ -113,7 +113,8 @@ class ClearingResult:
     sim_time: float = 0.0
     wall_s: float = 0.0
     bins_at_end: tuple[int, int] = (0, 0)
-    lost_at_end: int = 0
+    lost_at_end: int = 0  # in neither bin nor the hand
+    in_hand_at_end: int = 0
     directions: list[Direction] = field(default_factory=list)
 
 
@@ -249,8 +250,10 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
                                            bool(emptied)))
     if result.stop != ClearOutcome.BLEW_UP:
         where = judge.bins_of(plant_context)
+        held = judge.contacts.held(plant_context)  # carried when the time ran out: not lost
         result.bins_at_end = (int(np.sum(where == 0)), int(np.sum(where == 1)))
-        result.lost_at_end = int(np.sum(where < 0))
+        result.in_hand_at_end = len(held)
+        result.lost_at_end = int(np.sum(where < 0)) - int(sum(where[i] < 0 for i in held))
     if meshcat is not None and record:
         save_recording(station.diagram, meshcat, record)
     result.wall_s = time.perf_counter() - t_wall
@@ -433,7 +436,8 @@ def round_summary(result: ClearingResult, names: list[str]) -> dict:
         "drops": sum(a.outcome is ClearOutcome.SLIP and "drop" in a.reason for a in picks),
         "double_picks": outcomes.count(ClearOutcome.DOUBLE_PICK),
         "outcomes": {o.value: outcomes.count(o) for o in ClearOutcome if o in outcomes},
-        "lost": result.lost_at_end, "bins_at_end": list(result.bins_at_end),
+        "lost": result.lost_at_end, "in_hand_at_end": result.in_hand_at_end,
+        "bins_at_end": list(result.bins_at_end),
         "sim_time_s": result.sim_time, "sim_wall_s": result.wall_s,
         "rtf": result.sim_time / result.wall_s if result.wall_s > 0 else math.nan,
         "plan_wall_s": plan,

@@ -99,6 +99,10 @@ class AttemptJudge:
             self._inspector = query.inspector()
         return self._inspector
 
+    def held(self, plant_context) -> set[int]:
+        """Indices of the objects touching both fingers now."""
+        return self._between_fingers(self.body_pairs(plant_context))
+
     def _between_fingers(self, pairs) -> set[int]:
         touching = {side: {self.object_of[o] for pair in pairs for o in pair
                            if side in pair and o in self.object_of}
