@@ -5,9 +5,10 @@ perceive, select a grasp, execute it in physics, remove whatever was lifted.
 When no untried grasp passes the post-checks, or after
 ``benchmark.max_consecutive_failures`` failed attempts in a row, the floating
 gripper pushes the pile toward the bin centre and perceives again
-(``benchmark.max_pushes`` pushes since the last success); with no push left, one
-demoted grasp (one that failed a check) is tried if no failure came since the last
-success or push, and otherwise the round stops. It also stops when the bin is
+(``benchmark.max_pushes`` pushes since the last success). With no push left,
+grasps demoted for their pose only (tilted, tight) are tried like passing ones,
+and one that failed a cloud check if no failure came since the last success or
+push; otherwise the round stops. It also stops when the bin is
 empty, or at ``benchmark.max_attempts_per_object`` grasp attempts per object.
 Every attempt and every push is written to the results folder as it ends (see
 ``dataset``).
@@ -272,10 +273,8 @@ def _row(scenario, round_index, attempt, state, X_WG, cost, terms, outcome, reas
 
 def after_push_state(state: SceneState, pushed: PushOutcome) -> SceneState:
     """The pile after a push: objects at their new poses, those pushed out removed."""
-    keep = [i for i in range(len(state.objects)) if i not in set(pushed.outside)]
-    return dataclasses.replace(
-        state, objects=[state.objects[i] for i in keep],
-        X_WO=pushed.X_WO_final[keep].copy().reshape(len(keep), 4, 4), q_planar=None)
+    moved = dataclasses.replace(state, X_WO=pushed.X_WO_final, q_planar=None)
+    return moved.without(pushed.outside)
 
 
 def remove_lifted(state: SceneState, outcome: GraspOutcome,

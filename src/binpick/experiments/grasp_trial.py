@@ -108,13 +108,11 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
         return plan_motion(X_WG, execution, clear_height, rig, q_open, pregrasp)
 
     sim = build_rig_simulation(state, scenario, execution, plan, meshcat)
-    simulator, plant_context, motion = sim.simulator, sim.plant_context, sim.motion
-    monitor, rig, commander, diagram = sim.judge, sim.rig, sim.commander, sim.diagram
+    plant_context, monitor, diagram = sim.plant_context, sim.judge, sim.diagram
     build_wall = time.perf_counter() - t_build
 
     t_sim = time.perf_counter()
-    verdict = _simulate(simulator, plant_context, motion, commander, monitor, rig,
-                        execution)
+    verdict = _simulate(sim, execution)
     simulate_wall = time.perf_counter() - t_sim
     if meshcat is not None and record:
         save_recording(diagram, meshcat, record)
@@ -155,6 +153,20 @@ class RigSimulation:
     commander: object
     motion: RigMotion
     judge: AttemptJudge
+
+    def check_times(self, period: float) -> np.ndarray:
+        """s, the times the trial inspects the simulation: every ``period`` to the end."""
+        n = int(math.ceil(self.motion.duration / period - 1e-9))
+        return np.minimum(np.arange(1, n + 1) * period, self.motion.duration)
+
+    def advance(self, t: float) -> str:
+        """Advance to ``t``; "" or why the simulation is no longer usable (a failed
+        step or a blow-up the judge sees)."""
+        try:
+            self.simulator.AdvanceTo(t)
+        except RuntimeError as e:  # e.g. the contact solver failed to converge
+            return f"simulator failed: {str(e)[:200]}"
+        return self.judge.blow_up(self.plant_context)
 
 
 def build_rig_simulation(state: SceneState, scenario: Scenario, execution: ExecutionSpec,
@@ -204,25 +216,20 @@ class _Verdict:
     t: float
 
 
-def _simulate(simulator: Simulator, plant_context, motion: GraspMotion, commander,
-              monitor: AttemptJudge, rig: GripperRig, execution: ExecutionSpec) -> _Verdict:
+def _simulate(sim: RigSimulation, execution: ExecutionSpec) -> _Verdict:
     """Advance in check periods, stopping early on an abort or a blow-up."""
+    motion, monitor, rig, plant_context = sim.motion, sim.judge, sim.rig, sim.plant_context
     t_close_end = motion.end_of("close")
-    n_checks = int(math.ceil(motion.duration / execution.check_period - 1e-9))
     close_checked = False
     t = 0.0
-    for k in range(1, n_checks + 1):
-        t = min(k * execution.check_period, motion.duration)
+    for t in sim.check_times(execution.check_period):
         phase = motion.phase_at(t - 1e-9)
-        try:
-            simulator.AdvanceTo(t)
-        except RuntimeError as e:  # e.g. the contact solver failed to converge
-            return _Verdict(GraspStatus.BLEW_UP, f"simulator failed: {str(e)[:200]}", phase, t)
-        problem = monitor.blow_up(plant_context)
+        problem = sim.advance(t)
         if problem:
             return _Verdict(GraspStatus.BLEW_UP, problem, phase, t)
         if phase in PRE_GRASP_PHASES:
-            problem = _collision(plant_context, monitor, rig, commander, motion, t, execution)
+            problem = _collision(plant_context, monitor, rig, sim.commander, motion, t,
+                                 execution)
             if problem:
                 return _Verdict(GraspStatus.COLLISION_ABORT, f"{problem} during {phase}",
                                 phase, t)

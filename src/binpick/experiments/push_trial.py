@@ -65,15 +65,8 @@ def run_push_trial(state: SceneState, stroke: PushStroke, *, scenario: Scenario 
     build_wall = time.perf_counter() - t_build
     t_sim = time.perf_counter()
     status, reason, t = PushStatus.DONE, "", 0.0
-    n_checks = int(math.ceil(sim.motion.duration / execution.check_period - 1e-9))
-    for k in range(1, n_checks + 1):
-        t = min(k * execution.check_period, sim.motion.duration)
-        try:
-            sim.simulator.AdvanceTo(t)
-        except RuntimeError as e:  # e.g. the contact solver failed to converge
-            status, reason = PushStatus.BLEW_UP, f"simulator failed: {str(e)[:200]}"
-            break
-        problem = sim.judge.blow_up(sim.plant_context)
+    for t in sim.check_times(execution.check_period):
+        problem = sim.advance(t)
         if problem:
             status, reason = PushStatus.BLEW_UP, problem
             break

@@ -78,6 +78,7 @@ TIER = {CostReason.TILTED: 1, CostReason.TIGHT: 1, CostReason.CONTACTS_NOT_ANTIP
 # module sees them (CandidateCosts.reason decodes).
 _CODE = {reason: code for code, reason in enumerate(CostReason)}
 _REASON_OF_CODE = np.array(list(CostReason), dtype=object)
+_TIER_OF_CODE = np.array([TIER.get(reason, 0) for reason in CostReason], dtype=int)
 
 
 @dataclass(frozen=True)
@@ -249,7 +250,7 @@ class CandidateCosts:
         """(M,) int: 0 for a candidate that passed every post-check, 1 for one demoted
         for its pose alone (TILTED, TIGHT: most still hold), 2 for one that failed a
         check of the cloud around it (most slip or take two)."""
-        return np.array([TIER.get(r, 0) for r in self.reason], dtype=int)
+        return _TIER_OF_CODE[self._code]
 
     @property
     def passing(self) -> np.ndarray:

@@ -281,10 +281,6 @@ def _checked_top(ranked: CandidateCosts, scene: GraspScene, config: GraspConfig,
     passing, demoted candidates fill the rest, after every passing one.
     """
     finite = np.flatnonzero(np.isfinite(ranked.total))
-    if not (config.contact_check or config.double_pick_guard or config.torque_check
-            or config.max_hand_tilt < np.pi or config.pad_clearance > 0):
-        return ranked, top_k_unique(ranked, config.top_k, config.dedup_distance,
-                                    config.dedup_rot_scale)
     step = 2 * config.top_k
     prefix = ranked.take(np.zeros(0, dtype=int))
     for c0 in range(0, len(finite), step):
@@ -380,7 +376,7 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     order = np.argsort(costs.total, kind="stable")
     ranked, ranked_names = costs.take(order), names[order]
     checked, top_idx = _checked_top(ranked, scene, config, gripper)
-    # Re-rank: the post-checks made some of the best candidates infeasible.
+    # Re-rank: the post-checks demoted (or, strict, rejected) some of the best candidates.
     order = np.argsort(checked.total, kind="stable")
     ranked, ranked_names = checked.take(order), ranked_names[order]
     top_idx = np.argsort(order)[top_idx]

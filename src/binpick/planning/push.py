@@ -122,14 +122,15 @@ def _swept(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinG
     centres_G, half = gripper.boxes_G(0.0, PUSH_HAND_MARGIN)
     env = BoxSet.of(bin_boxes([bin_]))
     R_WB = bin_.X_WB.rotation().matrix()
+    d_W = np.c_[dirs_B, np.zeros(S)] @ R_WB.T
+    # The hand's orientation is the stroke's; only its position moves along the sweep.
+    X0 = [PushStroke(np.zeros(3), d, distance).X_WG(np.zeros(3)) for d in d_W]
+    R = np.array([x.rotation().matrix() for x in X0])
+    p_off_W = np.array([x.translation() for x in X0])  # G above its fingertips, in W
     hit = np.zeros(S, dtype=bool)
     for f in (0.0, 0.5, 1.0):
         p_tip_B = np.c_[starts_B + f * distance * dirs_B, np.full(S, PUSH_HEIGHT)]
-        p_tip_W = p_tip_B @ R_WB.T + bin_.X_WB.translation()
-        d_W = np.c_[dirs_B, np.zeros(S)] @ R_WB.T
-        X = [PushStroke(p, d, distance).X_WG(p) for p, d in zip(p_tip_W, d_W)]
-        R = np.array([x.rotation().matrix() for x in X])
-        p = np.array([x.translation() for x in X])
+        p = p_tip_B @ R_WB.T + bin_.X_WB.translation() + p_off_W
         c_W = p[:, None] + np.einsum("sij,bj->sbi", R, centres_G)
         hit |= rigid_set_overlap(c_W, R, half, env).any(axis=1)
         if f == 0.0 and len(xyz_W):  # the hand must come down beside the pile, not on it
