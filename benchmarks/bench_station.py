@@ -8,8 +8,10 @@ factor, outcomes by object) goes to benchmarks/results/station.{json,md}, each
 row with the code version it ran on; attempt tables go to
 results/station/<code version>/<run>/ and a killed run resumes there.
 
-    python benchmarks/bench_station.py [--rounds 4] [--objects 10] [--sim-time 300]
-                                       [--workers 2] [--set all] [--contact-check]
+    python benchmarks/bench_station.py [--rounds 10] [--objects 10] [--sim-time 600]
+                                       [--workers 2] [--set all]
+
+The grasp post-checks are the scenario's own (all on by default).
 
 A run replaces the saved row of the same settings and keeps the others, each
 with its own code version.
@@ -38,24 +40,19 @@ RUNS = ROOT / "results" / "station"
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--rounds", type=int, default=10)
     ap.add_argument("--objects", type=int, default=10)
     ap.add_argument("--set", dest="object_set", default="all")
-    ap.add_argument("--sim-time", type=float, default=300.0)
+    ap.add_argument("--sim-time", type=float, default=600.0)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--contact-check", action="store_true",
-                    help="reject grasps whose pad contacts are not antipodal (grasp.contact_check)")
     args = ap.parse_args()
     code = code_version()
     scenario = replace_path(load_scenario("station"), "scene.objects.count", args.objects)
     scenario = replace_path(scenario, "scene.objects.set", args.object_set)
-    scenario = replace_path(scenario, "station.sim_time", args.sim_time)
-    scenario = replace_path(scenario, "grasp.contact_check", args.contact_check).validate()
-    label = (f"{args.objects} objects ({args.object_set}), {int(args.sim_time)} s"
-             + (", contact check" if args.contact_check else ""))
+    scenario = replace_path(scenario, "station.sim_time", args.sim_time).validate()
+    label = f"{args.objects} objects ({args.object_set}), {int(args.sim_time)} s"
     folder = RUNS / code["version"] / (f"{args.object_set}_{args.objects}obj_{args.rounds}r_"
-                                       f"{int(args.sim_time)}s_seed{scenario.seed}"
-                                       + ("_checked" if args.contact_check else ""))
+                                       f"{int(args.sim_time)}s_seed{scenario.seed}")
     settings = RunSettings(to_dict(scenario), args.rounds, "station",
                            code_version=code["version"])
     t0 = time.perf_counter()
@@ -71,7 +68,7 @@ def main() -> int:
                    folder=str(folder.relative_to(ROOT)),
                    settings={"rounds": args.rounds, "objects": args.objects,
                              "set": args.object_set, "sim_time_s": args.sim_time,
-                             "seed": scenario.seed, "contact_check": args.contact_check},
+                             "seed": scenario.seed},
                    attempt_rows=len(table))
     RESULTS.mkdir(parents=True, exist_ok=True)
     saved_file = RESULTS / "station.json"
@@ -91,8 +88,8 @@ def markdown(runs: list[dict]) -> str:
         "",
         "| run | rounds | pick success (95% CI) | moved | moved / sim h | directions emptied | "
         "attempts to empty | pushes | drops | double | lost | planning s (median / p95) | "
-        "RTF | code |",
-        "|---|---:|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|---|",
+        "RTF | sim min | rounds ended | code |",
+        "|---|---:|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|---:|---|---|",
     ]
     for s in runs:
         ps = s["pick_success"]
@@ -103,7 +100,8 @@ def markdown(runs: list[dict]) -> str:
             f"{', '.join(map(str, s['attempts_to_empty'])) or '-'} | {s['pushes']} | "
             f"{s['drops']} | {s['double_picks']} | {s['lost']} | "
             f"{s['planning_wall_s']['median']:.2f} / {s['planning_wall_s']['p95']:.2f} | "
-            f"{s['rtf']:.2f} | {describe(s['code'])} |")
+            f"{s['rtf']:.2f} | {s['sim_time_s'] / 60:.0f} | {_ends(s['stop'])} | "
+            f"{describe(s['code'])} |")
     for s in runs:
         lines += ["", f"Picks of \"{s['label']}\" by the object they aimed at (nearest the "
                   "pads at the start):", "", "| object | success / picks | outcomes |",
@@ -113,6 +111,14 @@ def markdown(runs: list[dict]) -> str:
             lines.append(f"| {name} | {counts.get('success', 0)}/{sum(counts.values())} | "
                          f"{outcomes} |")
     return "\n".join(lines) + "\n"
+
+
+def _ends(stops: list[str]) -> str:
+    """How the rounds ended, e.g. "time 8, stuck 2"."""
+    counts: dict[str, int] = {}
+    for stop in stops:
+        counts[stop or "?"] = counts.get(stop or "?", 0) + 1
+    return ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
 
 
 if __name__ == "__main__":

@@ -64,13 +64,14 @@ class FakeArm:
         return PlannedMotion(b.build())
 
 
-def _grasps(bin_index, n_points, n_grasps=3):
+def _grasps(bin_index, n_points, n_grasps=3, tier=None):
     X = np.tile(np.eye(4), (n_grasps, 1, 1))
     X[:, 0, 3] = np.arange(n_grasps) * 0.1  # far apart: no near-duplicates
     xyz = np.zeros((n_points, 3))
+    tier = np.zeros(n_grasps, int) if tier is None else np.asarray(tier, int)
     return GraspSelection(bin_index, "ok" if n_grasps else "no_grasp", X,
                           np.linspace(-10, -5, n_grasps), {"antipodal": np.zeros(n_grasps)},
-                          n_points, xyz, xyz.copy(), 0.01)
+                          n_points, xyz, xyz.copy(), 0.01, tier)
 
 
 def _planner(arm, scenario=None, grasps=(None, None), width_open=True, q=HOME):
@@ -99,6 +100,40 @@ def test_points_but_no_grasp_pushes():
     task = _state(planner, context)
     assert task.mode is Mode.PUSH and task.pending.kind == "push" and task.pushes == 1
     assert arm.calls == ["push"]
+
+
+def test_only_demoted_grasps_push_first():
+    arm = FakeArm()
+    grasps = _grasps(0, 5000, 3, tier=[2, 1, 2])
+    planner, sim, context = _planner(arm, grasps=(grasps, _grasps(1, 0, 0)))
+    sim.AdvanceTo(0.25)
+    task = _state(planner, context)
+    assert task.mode is Mode.PUSH and arm.calls == ["push"]
+
+
+def test_with_no_push_left_a_pose_demoted_grasp_goes_before_a_cloud_demoted_one():
+    arm = FakeArm()
+    scenario = replace_path(load_scenario("station"), "station.planner.max_pushes", 0)
+    grasps = _grasps(0, 5000, 3, tier=[2, 2, 1])
+    planner, sim, context = _planner(arm, scenario, grasps=(grasps, _grasps(1, 0, 0)))
+    sim.AdvanceTo(0.15)
+    task = _state(planner, context)
+    assert task.mode is Mode.PICK and dict(task.pending.terms)["demoted"] == 1.0
+    assert np.allclose(np.reshape(task.pending.X_WG, (4, 4)), grasps.X_WG[2])
+
+
+def test_a_failed_cloud_demoted_grasp_is_not_retried_and_a_stuck_bin_beside_an_empty_one_is_done():
+    arm = FakeArm()
+    scenario = replace_path(load_scenario("station"), "station.planner.max_pushes", 0)
+    grasps = _grasps(0, 5000, 3, tier=[2, 2, 2])
+    planner, sim, context = _planner(arm, scenario, grasps=(grasps, _grasps(1, 0, 0)),
+                                     width_open=False)
+    sim.AdvanceTo(0.15)
+    assert dict(_state(planner, context).pending.terms)["demoted"] == 2.0
+    sim.AdvanceTo(3.0)  # a miss, the way home, a new perception: nothing left worth a try
+    task = _state(planner, context)
+    assert task.last.view is RobotView.MISS and arm.calls.count("pick") == 1
+    assert task.mode is Mode.DONE and task.done == Done.STUCK and task.stuck == (0,)
 
 
 def test_empty_source_switches_bin_and_both_empty_is_done():

@@ -39,6 +39,7 @@ from binpick.loader import from_dict
 from binpick.models.bins import station_bins
 from binpick.perception.pipeline import perceive
 from binpick.perception.render import build_rendered_scene
+from binpick.planning.fallback import fallback_tiers
 from binpick.planning.push import push_stroke
 from binpick.runtime import keep_freed_memory
 from binpick.scene.drop import generate
@@ -131,17 +132,18 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
             break
         t_execute = time.perf_counter()
         # Grasps that pass the post-checks come first; demoted ones only once no push is
-        # left: those demoted for their pose (tier 1) like passing ones, the rest once.
+        # left (planning.fallback).
         tier = plan.top.tier if plan.ok else np.zeros(0, int)
-        k, k_pose, k_any = (_first_of(plan.top.X_WG, tier <= t, failed, scenario.grasp)
-                            for t in (0, 1, 2))
+        first = {t: _first_of(plan.top.X_WG, tier == t, failed, scenario.grasp)
+                 for t in (0, 1, 2)}
+        k = first[0]
         if after_push and k is not None:
             summary["pushes_then_grasp"] += 1
         after_push = False
         stall = ""
         if not plan.ok:
             stall = f"{RoundStop.NO_GRASP.value} ({plan.status})"
-        elif k_any is None:
+        elif all(f is None for f in first.values()):
             stall = f"{RoundStop.NO_GRASP.value} (only failed grasps left)"
         elif k is None:
             stall = f"{RoundStop.NO_GRASP.value} (no untried grasp passes the checks)"
@@ -172,14 +174,9 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
                     summary["stop"] = RoundStop.BLEW_UP.value
                     break
                 continue
-            if k is None and k_pose is not None \
-                    and failures < bench.max_consecutive_failures:
-                k = k_pose  # no push left: a tilted or tight hand still holds most times
-            elif k is None and k_any is not None and failures == 0:
-                # No push left: one grasp that failed a cloud check (right after a success
-                # or the last push) beats giving up; it succeeds far less often (README).
-                k = k_any
-            else:  # no push left, too few points, or none clear of the walls
+            k = next((first[t] for t in fallback_tiers(failures, bench.max_consecutive_failures)
+                      if first[t] is not None), None)
+            if k is None:  # no push left, too few points, or none clear of the walls
                 summary["stop"] = stall
                 break
         X_WG = plan.top.X_WG[k]

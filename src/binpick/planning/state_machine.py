@@ -15,9 +15,12 @@ reads object poses; the ground-truth judge of the clearing run does that.
 Modes::
 
     SETTLE --(settle_time)--> PERCEIVE --grasp planned--> PICK --done--> SETTLE
-       ^                          |  \\--no grasp / K failures--> PUSH --done--> SETTLE
-       |                          |--source empty--> switch source (other bin)
-       |                          |--both empty--> DONE(empty); no grasp in both--> DONE(stuck)
+       ^                          |  \\--no passing grasp / K failures--> PUSH --done--> SETTLE
+       |                          |--no push left--> a demoted grasp (planning.fallback)
+       |                          |--source empty, or nothing left to try--> switch source
+       |                          |--both empty--> DONE(empty)
+       |                          |--nothing to try in one bin, the other empty or also
+       |                          |  stuck--> DONE(stuck)
        +---- HOME <-- miss, drop, tracking error (a checked move home)
 """
 
@@ -37,6 +40,7 @@ from binpick.grasping.scoring import pose_distance
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50
 from binpick.planning.arm_planner import ArmPlanner, PlanFailure, PlannedMotion
+from binpick.planning.fallback import fallback_tiers
 from binpick.planning.grasp_selector import GraspSelection
 from binpick.planning.motion import Motion
 from binpick.planning.push import push_stroke
@@ -286,33 +290,12 @@ class TaskPlanner(LeafSystem):
             return
         rng = generator(self.scenario.seed, Stream.STATION_PLAN, task.events)
         q = self._iiwa.Eval(context)[:7]
+        # Grasps that pass the post-checks first, then a push, then demoted grasps
+        # (planning.fallback).
         if task.failures < self.spec.max_failures:
-            cell, p_drop = self._drop_point(task, target)
-            planned, k, tried = self._plan_pick(task, grasps, q, t, p_drop, rng)
-            if planned is not None and planned.ok:
-                drops = list(task.drops)
-                counts = list(drops[target])
-                counts[cell] += 1
-                drops[target] = tuple(counts)
-                event = Event(task.events, "pick", source, target, t, t, RobotView.PLACED,
-                              X_WG=tuple(grasps.X_WG[k].reshape(-1)),
-                              cost=float(grasps.cost[k]),
-                              terms=tuple((n, float(v[k])) for n, v in grasps.terms.items()),
-                              candidates_tried=tried,
-                              plan_wall_s=time.perf_counter() - t0,
-                              selection_wall_s=grasps.plan_s, n_points=grasps.n_points,
-                              cloud_G=cloud_in_gripper(grasps.xyz, grasps.normals,
-                                                       grasps.X_WG[k]))
-                self._set(state, replace(task, mode=Mode.PICK, t_mode=t, pending=event,
-                                         events=task.events + 1, drops=tuple(drops)),
-                          planned.motion)
+            task, started = self._start_pick(state, task, grasps, q, t, t0, rng, 0)
+            if started:
                 return
-            if grasps.ok and tried:  # untried grasps exist but none can be reached
-                event = Event(task.events, "pick", source, target, t, t, RobotView.NO_PATH,
-                              candidates_tried=tried, n_points=grasps.n_points,
-                              plan_wall_s=time.perf_counter() - t0)
-                task = replace(task, events=task.events + 1, last=event,
-                               failures=task.failures + 1)
         if task.pushes < self.spec.max_pushes:
             pushed = self._plan_push(grasps, source, q, t, rng)
             if pushed.ok:
@@ -323,12 +306,54 @@ class TaskPlanner(LeafSystem):
                                          events=task.events + 1, pushes=task.pushes + 1,
                                          failures=0, failed=()), pushed.motion)
                 return
+        for tier in fallback_tiers(task.failures, self.spec.max_failures):
+            task, started = self._start_pick(state, task, grasps, q, t, t0, rng, tier,
+                                             record_no_path=False)
+            if started:
+                return
         stuck = tuple(sorted(set(task.stuck) | {source}))
-        if set(stuck) >= {0, 1}:
+        other_empty = self._grasps[target].Eval(context).n_points < self.spec.push_min_points
+        if set(stuck) >= {0, 1} or other_empty:
+            # Nothing left to try in either bin: a switch would only come back here.
             self._set(state, replace(task, mode=Mode.DONE, t_mode=t, stuck=stuck,
                                      done=Done.STUCK))
             return
         self._switch(state, replace(task, stuck=stuck), t)
+
+    def _start_pick(self, state, task: TaskState, grasps: GraspSelection,
+                    q: np.ndarray, t: float, t0: float, rng: np.random.Generator, tier: int,
+                    record_no_path: bool = True) -> tuple[TaskState, bool]:
+        """Start the pick of the best untried reachable grasp of demotion ``tier``; if
+        there is none, the task (with a no_path attempt when candidates were tried and
+        ``record_no_path``) and False."""
+        source, target = task.source, 1 - task.source
+        cell, p_drop = self._drop_point(task, target)
+        planned, k, tried = self._plan_pick(task, grasps, q, t, p_drop, rng,
+                                            grasps.tier == tier)
+        if planned is not None and planned.ok:
+            drops = list(task.drops)
+            counts = list(drops[target])
+            counts[cell] += 1
+            drops[target] = tuple(counts)
+            terms = tuple((n, float(v[k])) for n, v in grasps.terms.items())
+            event = Event(task.events, "pick", source, target, t, t, RobotView.PLACED,
+                          X_WG=tuple(grasps.X_WG[k].reshape(-1)), cost=float(grasps.cost[k]),
+                          terms=terms + (("demoted", float(tier)),),
+                          candidates_tried=tried, plan_wall_s=time.perf_counter() - t0,
+                          selection_wall_s=grasps.plan_s, n_points=grasps.n_points,
+                          cloud_G=cloud_in_gripper(grasps.xyz, grasps.normals,
+                                                   grasps.X_WG[k]))
+            self._set(state, replace(task, mode=Mode.PICK, t_mode=t, pending=event,
+                                     events=task.events + 1, drops=tuple(drops)),
+                      planned.motion)
+            return task, True
+        if tried and record_no_path:  # untried grasps exist but none can be reached
+            event = Event(task.events, "pick", source, target, t, t, RobotView.NO_PATH,
+                          candidates_tried=tried, n_points=grasps.n_points,
+                          plan_wall_s=time.perf_counter() - t0)
+            task = replace(task, events=task.events + 1, last=event,
+                           failures=task.failures + 1)
+        return task, False
 
     def _switch(self, state, task: TaskState, t: float) -> None:
         """Clear the other bin next (the direction reverses)."""
@@ -336,16 +361,16 @@ class TaskPlanner(LeafSystem):
                                  failed=(), mode=Mode.PERCEIVE, t_mode=t))
 
     def _plan_pick(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
-                   p_drop: np.ndarray, rng: np.random.Generator
+                   p_drop: np.ndarray, rng: np.random.Generator, allowed: np.ndarray
                    ) -> tuple[PlannedMotion | None, int, int]:
-        """The best untried grasp that plans (releasing over ``p_drop``), its index, and the
-        candidates tried."""
+        """The best untried grasp among the ``allowed`` (K,) that plans (releasing over
+        ``p_drop``), its index, and the candidates tried."""
         config = self.scenario.grasp
         failed = [np.asarray(X, float).reshape(4, 4) for X in task.failed]
         failed_spots = np.array([_pad_centre(X) for X in failed]).reshape(-1, 3)
         target = self.bins[1 - task.source]
         tried, last = 0, None
-        for k in range(len(grasps.X_WG)):
+        for k in np.flatnonzero(allowed):
             X = grasps.X_WG[k]
             if any(pose_distance(X[None], X_f, config.dedup_rot_scale)[0]
                    < config.dedup_distance for X_f in failed):
@@ -358,7 +383,7 @@ class TaskPlanner(LeafSystem):
             tried += 1
             last = self.planner.pick(t, q, RigidTransform(X), target, p_drop, rng)
             if last.ok:
-                return last, k, tried
+                return last, int(k), tried
         return last, -1, tried
 
     def _drop_point(self, task: TaskState, target: int) -> tuple[int, np.ndarray]:
