@@ -198,7 +198,7 @@ def test_resume_after_interruption_gives_the_same_table(uninterrupted, tmp_path)
     parts_round1 = [p for p in dataset.attempt_parts(tmp_path) if p.name.startswith("r00001")]
     for p in parts_round1[1:]:
         p.unlink()
-    finished_before = json.loads((tmp_path / dataset.ROUNDS_DIR / "r00000.json").read_text())
+    finished_before = dataset.finished_rounds(tmp_path)[0]
     resumed = run_rounds(settings, tmp_path, run_round, workers=1, resume=True)
     assert resumed[0] == finished_before  # the finished round was not redone
     timing = ["perceive_wall_s", "select_wall_s", "execute_wall_s"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 
 from binpick.cli import bench, clear, contact, grasping, perception, scene
@@ -33,12 +34,31 @@ def main(argv: list[str] | None = None) -> int:
     keep_freed_memory()
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.func(args)
     except BinPickError as e:
         print(f"binpick {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(f"binpick {args.command}: interrupted{_resume_hint(args)}", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"binpick {args.command}: terminated{_resume_hint(args)}", file=sys.stderr)
+        return 143
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so that the same clean-up runs."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated()
+
+
+def _resume_hint(args: argparse.Namespace) -> str:
+    if not hasattr(args, "resume") or getattr(args, "out", None) is None:
+        return ""
+    return (f"; the finished rounds are kept in {args.out}: run the same command"
+            + ("" if args.resume else " with --resume") + " to continue")
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import json
 import os
+import uuid
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -82,6 +83,7 @@ SCHEMA = pa.schema([
 ], metadata={VERSION_KEY: str(SCHEMA_VERSION).encode()})
 
 ATTEMPTS_DIR, ROUNDS_DIR = "attempts", "rounds"
+PARTS_FIELD = "attempt_parts"  # in a round marker: the parts the round wrote
 TABLE_NAME = "attempts.parquet"
 
 
@@ -128,12 +130,17 @@ def attempt_row(**values) -> dict:
 
 
 def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
+    # A name of this writer's own (two writers never share one), on disk before the
+    # rename, so a crash leaves the old file or the new one, never half of either.
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         write(tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     except OSError as e:
+        tmp.unlink(missing_ok=True)
         raise OutputError(f"cannot write {str(path)!r}: {e.strerror}") from None
 
 
@@ -146,14 +153,27 @@ def write_attempt(out: Path, row: dict) -> Path:
 
 
 def write_round_marker(out: Path, round_index: int, summary: dict) -> Path:
-    """Mark a round finished, with its summary (JSON), atomically."""
+    """Mark a round finished, with its summary (JSON) and how many attempt parts it wrote
+    (``PARTS_FIELD``, checked on resume), atomically."""
     path = Path(out) / ROUNDS_DIR / f"r{round_index:05d}.json"
-    _atomic_write(path, lambda p: p.write_text(json.dumps(summary, indent=1)))
+    marker = {**summary, PARTS_FIELD: len(_round_parts(out, round_index))}
+    _atomic_write(path, lambda p: p.write_text(json.dumps(marker, indent=1)))
     return path
+
+
+def _round_parts(out: Path, round_index: int) -> list[Path]:
+    return sorted((Path(out) / ATTEMPTS_DIR).glob(f"r{round_index:05d}_a*.parquet"))
 
 
 def finished_rounds(out: Path) -> dict[int, dict]:
     """Round index -> summary of every round whose marker exists."""
+    rounds = _markers(out)
+    for marker in rounds.values():
+        marker.pop(PARTS_FIELD, None)
+    return rounds
+
+
+def _markers(out: Path) -> dict[int, dict]:
     rounds = {}
     for path in sorted((Path(out) / ROUNDS_DIR).glob("r*.json")):
         try:
@@ -190,9 +210,26 @@ def attempt_parts(out: Path) -> list[Path]:
 
 
 def check_results(out: Path) -> None:
-    """Read every existing part and the consolidated table; raise on any corrupt file."""
+    """Read every existing part and the consolidated table; raise on any corrupt file, and
+    on a finished round whose parts are not the ones it wrote (one deleted, one extra)."""
     for path in attempt_parts(out):
         read_part(path)
+    for round_index, marker in _markers(out).items():
+        wrote = marker.get(PARTS_FIELD)
+        if wrote is None:  # a marker of an older binpick: nothing to compare
+            continue
+        names = [p.name for p in _round_parts(out, round_index)]
+        expected = [f"r{round_index:05d}_a{a:03d}.parquet" for a in range(wrote)]
+        if names != expected:
+            missing = sorted(set(expected) - set(names))
+            extra = sorted(set(names) - set(expected))
+            what = (f"missing {', '.join(missing)}" if missing else "") + \
+                   ("; " if missing and extra else "") + \
+                   (f"extra {', '.join(extra)}" if extra else "")
+            raise CorruptResultsError(
+                f"round {round_index} of {str(out)!r} finished with {wrote} attempt parts, "
+                f"but the folder has {len(names)} ({what}); delete "
+                f"{ROUNDS_DIR}/r{round_index:05d}.json to redo that round")
     table = Path(out) / TABLE_NAME
     if table.exists():
         read_part(table)
@@ -206,8 +243,9 @@ def drop_unfinished(out: Path, finished: Iterable[int]) -> list[Path]:
         if int(path.name[1:6]) not in done:
             path.unlink()
             removed.append(path)
-    for tmp in (Path(out) / ATTEMPTS_DIR).glob("*.tmp"):
-        tmp.unlink()
+    for folder in (ATTEMPTS_DIR, ROUNDS_DIR):
+        for tmp in (Path(out) / folder).glob("*.tmp"):
+            tmp.unlink()
     return removed
 
 

@@ -7,25 +7,32 @@ grasp attempt, one marker per finished round, and at the end the consolidated
 skips finished rounds and redoes unfinished ones (deterministically, so the
 final table is the same as an uninterrupted run's). A resume is refused unless
 the folder was made with the same settings, the same ``code_version`` and the
-same schema version (``dataset.SCHEMA_VERSION``).
+same schema version (``dataset.SCHEMA_VERSION``), and unless every finished
+round still has exactly the attempt parts it wrote. One run at a time writes a
+folder (``folder_lock``). Local workers stop the moment the run does
+(``experiments.pool``): an interrupted run loses only its rounds in flight,
+which a resume redoes.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import logging
-import multiprocessing
+import os
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments import dataset
+from binpick.experiments.pool import imap_unordered
 
 log = logging.getLogger(__name__)
 
 RUN_FILE = "run.json"
+LOCK_FILE = ".lock"  # holds the pid of the run writing the folder
 SCHEMA_VERSION_FIELD = "schema_version"  # in run.json, beside the settings
 
 RoundFn = Callable[[dict, int, Path], dict]
@@ -59,13 +66,6 @@ def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, 
     if run_file.exists() and not resume:
         raise OutputError(f"{str(out)!r} already holds a run; pass --resume to continue it, "
                           f"or choose another --out")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write_test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        raise OutputError(f"results folder {str(out)!r} is not writable: {e.strerror}") from None
     if resume and run_file.exists():
         try:
             saved = json.loads(run_file.read_text())
@@ -82,9 +82,11 @@ def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, 
             raise OutputError(f"{str(out)!r} was made by code version {saved_code!r}, this run "
                               f"is {settings.code_version!r}; a table never mixes code "
                               f"versions: choose another --out")
-        if saved != json.loads(json.dumps(asdict(settings))):
-            raise OutputError(f"{str(out)!r} was made with different settings than this run; "
-                              f"resume with the same arguments or choose another --out")
+        differs = first_difference(saved, json.loads(json.dumps(asdict(settings))))
+        if differs:
+            raise OutputError(f"{str(out)!r} was made with different settings than this run "
+                              f"({differs}); resume with the same arguments or choose another "
+                              f"--out")
         dataset.check_results(out)
         finished = dataset.finished_rounds(out)
         removed = dataset.drop_unfinished(out, finished)
@@ -94,6 +96,60 @@ def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, 
     saved = {**asdict(settings), SCHEMA_VERSION_FIELD: dataset.SCHEMA_VERSION}
     run_file.write_text(json.dumps(saved, indent=1))
     return {}
+
+
+def first_difference(saved, now, path: str = "") -> str:
+    """The first setting where ``saved`` and ``now`` differ, in words ("" if none)."""
+    if isinstance(saved, dict) and isinstance(now, dict):
+        for key in sorted(set(saved) | set(now), key=str):
+            where = f"{path}.{key}" if path else str(key)
+            if key not in saved or key not in now:
+                return f"{where}: only in {'this run' if key in now else 'the folder'}"
+            found = first_difference(saved[key], now[key], where)
+            if found:
+                return found
+        return ""
+    if isinstance(saved, list) and isinstance(now, list) and len(saved) == len(now):
+        for i, (a, b) in enumerate(zip(saved, now)):
+            found = first_difference(a, b, f"{path}[{i}]")
+            if found:
+                return found
+        return ""
+    if saved != now:
+        return f"{path or 'settings'}: {_short(saved)} in the folder, {_short(now)} now"
+    return ""
+
+
+def _short(value) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+@contextmanager
+def folder_lock(out: Path):
+    """Hold the results folder's lock file for a run: one writer per folder. The lock is
+    the kernel's (flock), so it goes with its holder however that ends: no stale locks."""
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        handle = open(out / LOCK_FILE, "a+")
+    except OSError as e:
+        raise OutputError(f"results folder {str(out)!r} is not writable: {e.strerror}") from None
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "unknown"
+            raise OutputError(f"{str(out)!r} is in use by another run (pid {holder}); wait "
+                              f"for it to end, stop it, or choose another --out") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        yield
+    finally:
+        handle.close()  # releases the lock; the file stays (removing it would race)
 
 
 EXECUTORS = ("local", "ray")
@@ -118,6 +174,12 @@ def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: 
     if executor not in EXECUTORS:
         raise ScenarioError(f"executor={executor!r}; expected one of {', '.join(EXECUTORS)}")
     out = Path(out)
+    with folder_lock(out):
+        return _run_unlocked(settings, out, round_fn, workers, resume, progress, executor)
+
+
+def _run_unlocked(settings: RunSettings, out: Path, round_fn: RoundFn, workers: int,
+                  resume: bool, progress: ProgressFn | None, executor: str) -> list[dict]:
     summaries = prepare_folder(out, settings, resume)
     todo = [r for r in range(settings.rounds) if r not in summaries]
     total = settings.rounds
@@ -135,17 +197,11 @@ def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: 
             if progress is not None:
                 progress(len(summaries), total, summaries[r])
     else:
-        # spawn, not fork: Drake and its render threads must start fresh in each worker.
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            pending = {pool.submit(round_fn, settings.scenario, r, out): r for r in todo}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    r = pending.pop(future)
-                    summaries[r] = future.result()
-                    if progress is not None:
-                        progress(len(summaries), total, summaries[r])
+        jobs = {r: (settings.scenario, r, out) for r in todo}
+        for r, summary in imap_unordered(round_fn, jobs, workers):
+            summaries[r] = summary
+            if progress is not None:
+                progress(len(summaries), total, summary)
     return [summaries[r] for r in range(settings.rounds)]
 
 
