@@ -130,8 +130,9 @@ def agreement_check(seed: int = 11) -> dict:
     pile = sample_shapes_cloud(demo_pile(bins[0], rng), rng, 1500, floor_z=0.0)
     cloud = ProcessedCloud(pile.xyz[::3], pile.normals[::3])  # small: the baseline is slow
     scene = C.GraspScene.build(cloud, bins)
+    # The sparse cloud holds few points between the pads: a low floor keeps both verdicts.
     config = dataclasses.replace(GraspConfig(), antipodal_samples=12, raycast_samples=200,
-                                 curvature_samples=6, chunk_size=16)
+                                 curvature_samples=6, chunk_size=16, min_points=3)
     rng = np.random.default_rng(0)
     X = np.concatenate([f(scene, config, rng)[:30] for f in S.SAMPLER_FUNCTIONS.values()])
     batch = score_candidates(X, scene, config)

@@ -177,6 +177,20 @@ def test_min_points():
     assert score(top_down((0, 0, 0)), cloud, config=many).reason[0] is CostReason.NO_POINTS_BETWEEN
 
 
+def test_a_few_stray_returns_between_the_pads_are_no_grasp_by_default():
+    from binpick.perception.cloud import ProcessedCloud
+
+    # A noisy return or two off a wall: five points in a 1 mm sheet, normals on the
+    # closing axis, scored perfectly by the antipodal term, but nothing to hold.
+    X = top_down((0.0, 0.0, 0.0))
+    p_G = np.c_[np.linspace(-0.0005, 0.0005, 5), np.full(5, Y_MID), np.linspace(-0.01, 0.01, 5)]
+    xyz = p_G @ X[:3, :3].T + X[:3, 3]
+    sheet = ProcessedCloud(xyz, np.tile(X[:3, 0], (5, 1)))
+    assert score(X, sheet).reason[0] is CostReason.NO_POINTS_BETWEEN
+    one = dataclasses.replace(CFG, min_points=1)
+    assert score(X, sheet, config=one).reason[0] is CostReason.OK
+
+
 def test_region_is_where_the_pads_are():
     lo, hi = WSG_50.region_G(CFG.opening)
     assert hi[1] == pytest.approx(WSG_50.fingertip_y)

@@ -25,7 +25,10 @@ class GraspConfig:
         grasping layer checks (``validate(max_separation=...)``). The default, 0.107 m,
         is 3 mm under the WSG 50's 0.11 m (tests/test_grasp_gripper.py ties the two).
     pregrasp_distance: m, back-off along -y of G for the pre-grasp pose, which must be free.
-    min_points: fewest cloud points between the fingers for a finite cost.
+    min_points: fewest cloud points between the fingers for a finite cost. At the
+        default 5 mm voxels, 15 points is about 4 cm^2 of seen surface: fewer is a
+        sliver or a few noisy returns (with depth noise on, grasps on a median of 5
+        stray points were the misses), not something the pads can hold.
     collision_margin: m, inflates every gripper box in the collision tests: room for the
         rig's tracking error and for surfaces the cameras saw a little off.
     samplers: which samplers ``plan_grasp`` runs, by name (antipodal, raycast, curvature).
@@ -86,7 +89,7 @@ class GraspConfig:
     alpha: float = 20.0
     opening: float = 0.107
     pregrasp_distance: float = 0.08
-    min_points: int = 1
+    min_points: int = 15
     collision_margin: float = 0.004
     samplers: tuple[str, ...] = SAMPLERS
     max_approach_angle: float = math.radians(75.0)
