@@ -40,8 +40,9 @@ def test_look_at_pose_points_z_at_target_with_y_down():
 
 
 @pytest.mark.parametrize("camera, field", [
-    ({"width": 0}, "resolution"),
-    ({"height": -3}, "resolution"),
+    ({"width": 0}, "width"),
+    ({"height": -3}, "height"),
+    ({"width": 10**20}, "width"),
     ({"fov_y": 0.0}, "fov_y"),
     ({"fov_y": 3.2}, "fov_y"),
     ({"target_B": [0.0, 0.45, 0.55], "p_BC": [0.0, 0.45, 0.55]}, "target_B"),

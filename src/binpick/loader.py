@@ -19,19 +19,29 @@ import yaml
 
 from binpick.errors import ScenarioError
 from binpick.io import write_text
+from binpick.spec.checks import short
 from binpick.spec.scenario import Scenario
+from binpick.yamlfile import DataLoader, load_yaml
+
+MAX_INT = 2**63 - 1
 
 
 def _rpy_constructor(loader: yaml.SafeLoader, node: yaml.Node) -> list[float]:
+    if not isinstance(node, yaml.MappingNode):
+        raise ScenarioError(f"!Rpy needs a mapping with a 'deg' or 'rad' list, got "
+                            f"{short(node.value)} (line {node.start_mark.line + 1})")
     data = loader.construct_mapping(node, deep=True)
-    if "deg" in data:
-        return [math.radians(float(v)) for v in data["deg"]]
-    if "rad" in data:
-        return [float(v) for v in data["rad"]]
-    raise ScenarioError(f"!Rpy needs a 'deg' or 'rad' list, got keys {sorted(data)}")
+    key = "deg" if "deg" in data else "rad" if "rad" in data else None
+    if key is None:
+        raise ScenarioError(f"!Rpy needs a 'deg' or 'rad' list, got keys {short(sorted(data))}")
+    values = data[key]
+    if not (isinstance(values, list) and len(values) == 3
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)):
+        raise ScenarioError(f"!Rpy {key}: {short(values)}; expected a list of 3 numbers")
+    return [math.radians(v) if key == "deg" else float(v) for v in values]
 
 
-class _Loader(yaml.SafeLoader):
+class _Loader(DataLoader):
     pass
 
 
@@ -67,7 +77,8 @@ def _coerce(tp: Any, value: Any, path: str) -> Any:
         return from_dict(tp, value, path)
     if origin is Literal:
         if value not in args:
-            raise ScenarioError(f"{path}={value!r}; expected one of {', '.join(map(repr, args))}")
+            raise ScenarioError(f"{path}={short(value)}; expected one of "
+                                f"{', '.join(map(repr, args))}")
         return value
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
@@ -83,33 +94,36 @@ def _coerce(tp: Any, value: Any, path: str) -> Any:
         raise ScenarioError("; ".join(errors))
     if origin is tuple:
         if not isinstance(value, list | tuple):
-            raise ScenarioError(f"{path}={value!r}; expected a list")
+            raise ScenarioError(f"{path}={short(value)}; expected a list")
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_coerce(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
-            raise ScenarioError(f"{path}={value!r}; expected a list of {len(args)} values")
+            raise ScenarioError(f"{path}={short(value)}; expected a list of {len(args)} values")
         return tuple(_coerce(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
     if origin is dict:
         if not isinstance(value, dict):
-            raise ScenarioError(f"{path}={value!r}; expected a mapping")
+            raise ScenarioError(f"{path}={short(value)}; expected a mapping")
         return {
             _coerce(args[0], k, path): _coerce(args[1], v, f"{path}.{k}") for k, v in value.items()
         }
     if tp is bool:
         if not isinstance(value, bool):
-            raise ScenarioError(f"{path}={value!r}; expected true or false")
+            raise ScenarioError(f"{path}={short(value)}; expected true or false")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{path}={value!r}; expected an integer")
+            raise ScenarioError(f"{path}={short(value)}; expected an integer")
+        if abs(value) > MAX_INT:  # beyond what numpy and Drake take (no OverflowError later)
+            raise ScenarioError(f"{path}={short(value)}; expected an integer of at most "
+                                f"{MAX_INT} in size")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f"{path}={value!r}; expected a number")
+            raise ScenarioError(f"{path}={short(value)}; expected a number")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
-            raise ScenarioError(f"{path}={value!r}; expected a string")
+            raise ScenarioError(f"{path}={short(value)}; expected a string")
         return value
     raise ScenarioError(f"{path}: unsupported field type {tp}")  # a schema bug, not user input
 
@@ -135,10 +149,7 @@ def load_scenario(source: str | Path | dict) -> Scenario:
         data = source
     else:
         text = _read_scenario_text(source)
-        try:
-            data = yaml.load(text, Loader=_Loader)
-        except yaml.YAMLError as e:
-            raise ScenarioError(f"scenario {source}: malformed YAML: {e}") from None
+        data = load_yaml(text, f"scenario {short(str(source))}", _Loader)
         if data is None:
             data = {}
     return from_dict(Scenario, data).validate()

@@ -17,6 +17,7 @@ Sets: ``ycb``, ``primitives`` (the procedural shapes), ``all`` (every name).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -41,6 +42,11 @@ class VisualMesh:
     url: str
     p_OV: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rpy_OV: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+# Limits for objects read from files: far beyond any real bin-picking object.
+MAX_MASS = 1000.0  # kg
+MAX_LENGTH = 10.0  # m, any size or offset (and rad, any angle)
 
 
 @dataclass(frozen=True)
@@ -74,6 +80,38 @@ class ObjectSpec:
     def volume(self) -> float:
         """m^3, summed over collision shapes (overlaps counted twice)."""
         return sum(s.volume for s in self.collision)
+
+    def validate(self, path: str) -> ObjectSpec:
+        """ScenarioError naming the field of an object no simulator should get (objects
+        read from a file: the library's own are right by construction)."""
+        if not self.collision:
+            raise ScenarioError(f"{path}.collision is empty; expected at least one shape")
+        for i, shape in enumerate(self.collision):
+            for name in ("size", "p_OS", "rpy_OS"):
+                v = getattr(shape, name)
+                if not all(math.isfinite(x) and abs(x) <= MAX_LENGTH for x in v):
+                    raise ScenarioError(f"{path}.collision[{i}].{name}={list(v)}; expected "
+                                        f"finite values within {MAX_LENGTH} (m, rad)")
+        if not (math.isfinite(self.mass) and 0.0 < self.mass <= MAX_MASS):
+            raise ScenarioError(f"{path}.mass={self.mass}; expected a mass in (0, {MAX_MASS}] kg")
+        I = np.asarray(self.inertia, float)
+        moments = np.linalg.eigvalsh(np.array([[I[0], I[3], I[4]], [I[3], I[1], I[5]],
+                                               [I[4], I[5], I[2]]])) if np.all(
+            np.isfinite(I)) else np.full(3, np.nan)
+        # Principal moments >= 0 and each at most the sum of the other two (a real body).
+        if not (np.all(np.isfinite(moments)) and moments[0] >= 0
+                and moments[2] <= moments[0] + moments[1] + 1e-12):
+            raise ScenarioError(f"{path}.inertia={list(self.inertia)}; expected the inertia "
+                                "of a real body (finite, principal moments >= 0, triangle "
+                                "inequality)")
+        if not all(math.isfinite(x) and abs(x) <= MAX_LENGTH for x in self.p_OCm):
+            raise ScenarioError(f"{path}.p_OCm={list(self.p_OCm)}; expected a finite point (m)")
+        if not all(math.isfinite(c) and 0.0 <= c <= 1.0 for c in self.color):
+            raise ScenarioError(f"{path}.color={list(self.color)}; expected RGBA in [0, 1]")
+        E = self.hydroelastic_modulus
+        if E is not None and not (math.isfinite(E) and E > 0):
+            raise ScenarioError(f"{path}.hydroelastic_modulus={E}; expected a modulus > 0 Pa")
+        return self
 
     def scaled(self, mass: float) -> ObjectSpec:
         """The same object with ``mass`` kg, inertia scaled with it."""

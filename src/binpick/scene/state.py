@@ -20,6 +20,7 @@ from binpick.io import write_text
 from binpick.loader import from_dict, to_dict
 from binpick.models.objects import ObjectSpec
 from binpick.spec import Scenario
+from binpick.yamlfile import load_yaml
 
 
 class SceneStatus(enum.StrEnum):
@@ -32,6 +33,29 @@ class SceneStatus(enum.StrEnum):
     OK = "ok"
 
 
+
+
+# A rotation block farther than this from orthonormal (any entry of R^T R - I) is not
+# a pose: a scaled rotation would silently distort every rendered cloud.
+ORTHONORMAL_TOLERANCE = 1e-6
+
+
+def check_poses(X: np.ndarray, path: str) -> None:
+    """ScenarioError naming the first of the (N, 4, 4) poses ``X`` that is not a rigid
+    transform: non-finite, a bottom row other than [0, 0, 0, 1], or a rotation block
+    that is not orthonormal with determinant +1."""
+    X = np.asarray(X, float).reshape(-1, 4, 4)
+    finite = np.all(np.isfinite(X), axis=(1, 2))
+    bottom = np.all(X[:, 3] == [0.0, 0.0, 0.0, 1.0], axis=1)
+    R = np.where(finite[:, None, None], X[:, :3, :3], 0.0)
+    error = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
+    rotation = (error <= ORTHONORMAL_TOLERANCE) & (np.linalg.det(R) > 0)
+    for bad, what in ((~finite, "holds NaN or infinite values"),
+                      (~bottom, "has a bottom row other than [0, 0, 0, 1]"),
+                      (~rotation, "has a rotation block that is not a rotation (orthonormal, "
+                                  "determinant +1)")):
+        if np.any(bad):
+            raise ScenarioError(f"{path}[{int(np.argmax(bad))}] {what}; expected a pose")
 
 
 @dataclass(frozen=True)
@@ -148,9 +172,10 @@ class SceneState:
             raise ScenarioError("not a binpick SceneState file (expected format: "
                                 "binpick.SceneState/1)")
         try:
-            objects = [from_dict(ObjectSpec, o, f"objects[{i}]")
+            objects = [from_dict(ObjectSpec, o, f"objects[{i}]").validate(f"objects[{i}]")
                        for i, o in enumerate(data["objects"])]
             X_WO = np.array(data["X_WO"], dtype=float).reshape(len(objects), 4, 4)
+            check_poses(X_WO, "X_WO")
             quality = dict(data["quality"])
             quality.pop("status", None)
             q = data.get("q_planar")
@@ -174,8 +199,4 @@ class SceneState:
             text = path.read_text()
         except OSError as e:
             raise ScenarioError(f"scene file {str(path)!r} cannot be read: {e.strerror}") from None
-        try:
-            data = yaml.safe_load(text)  # JSON is YAML
-        except yaml.YAMLError as e:
-            raise ScenarioError(f"scene file {str(path)!r} is malformed: {e}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(load_yaml(text, f"scene file {str(path)!r}"))  # JSON is YAML

@@ -67,8 +67,7 @@ class ExecutionSpec:
                      "lift_height", "lift_speed", "shake_frequency", "check_period",
                      "blocked_tolerance"):
             positive(getattr(self, name), f"{path}.{name}")
-        if self.shake_cycles < 0:
-            raise ScenarioError(f"{path}.shake_cycles={self.shake_cycles}; expected >= 0")
+        int_at_least(self.shake_cycles, 0, f"{path}.shake_cycles", 1000)
         if not (0.0 < self.lifted_fraction <= 1.0):
             raise ScenarioError(
                 f"{path}.lifted_fraction={self.lifted_fraction}; expected a value in (0, 1]")

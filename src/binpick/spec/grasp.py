@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 
 from binpick.errors import ScenarioError
-from binpick.spec.checks import finite, int_at_least, nonneg, positive
+from binpick.spec.checks import MAX_SIZE, finite, int_at_least, nonneg, positive
 
 SAMPLERS = ("antipodal", "raycast", "curvature")
 
@@ -156,13 +156,14 @@ class GraspConfig:
                                 f"maximum separation {max_separation} m")
         nonneg(self.pregrasp_distance, f"{path}.pregrasp_distance")
         nonneg(self.collision_margin, f"{path}.collision_margin")
-        for name in ("min_points", "antipodal_rotations", "raycast_rotations",
-                     "curvature_rotations", "curvature_depths",
-                     "top_k", "chunk_size"):
-            int_at_least(getattr(self, name), 1, f"{path}.{name}")
+        # Candidates are samples x rotations (x depths): each factor stays within reason.
+        for name, high in (("min_points", MAX_SIZE), ("antipodal_rotations", 360),
+                           ("raycast_rotations", 360), ("curvature_rotations", 360),
+                           ("curvature_depths", 100), ("top_k", 1000), ("chunk_size", 4096)):
+            int_at_least(getattr(self, name), 1, f"{path}.{name}", high)
         for name in ("antipodal_samples", "raycast_samples", "curvature_samples"):
-            int_at_least(getattr(self, name), 0, f"{path}.{name}")
-        int_at_least(self.curvature_neighbours, 3, f"{path}.curvature_neighbours")
+            int_at_least(getattr(self, name), 0, f"{path}.{name}", 100_000)
+        int_at_least(self.curvature_neighbours, 3, f"{path}.curvature_neighbours", 1000)
         unknown = [s for s in self.samplers if s not in SAMPLERS]
         if unknown or not self.samplers:
             raise ScenarioError(f"{path}.samplers={list(self.samplers)}; expected a non-empty "

@@ -15,9 +15,14 @@ from typing import Literal
 import numpy as np
 
 from binpick.errors import ScenarioError
+from binpick.spec.checks import int_at_least
 
 NormalMethod = Literal["pca", "depth_image"]
 Neighbourhood = Literal["window", "ball"]
+
+
+# pixels: a camera side beyond any depth sensor's (an image is allocated at this size).
+MAX_IMAGE_SIDE = 8192
 
 
 @dataclass(frozen=True)
@@ -38,11 +43,11 @@ class CameraSpec:
     def validate(self, path: str) -> None:
         for name in ("p_BC", "target_B"):
             v = getattr(self, name)
-            if len(v) != 3 or not all(math.isfinite(x) for x in v):
-                raise ScenarioError(f"{path}.{name}={v}; expected 3 finite numbers (m)")
-        if self.width <= 0 or self.height <= 0:
-            raise ScenarioError(f"{path}: resolution {self.width}x{self.height}; "
-                                "expected width and height > 0 pixels")
+            if len(v) != 3 or not all(math.isfinite(x) and abs(x) <= 100.0 for x in v):
+                raise ScenarioError(f"{path}.{name}={v}; expected 3 finite numbers within "
+                                    "100 m of the bin")
+        int_at_least(self.width, 1, f"{path}.width", MAX_IMAGE_SIDE)
+        int_at_least(self.height, 1, f"{path}.height", MAX_IMAGE_SIDE)
         if not (math.isfinite(self.fov_y) and 0.0 < self.fov_y < math.pi):
             raise ScenarioError(f"{path}.fov_y={self.fov_y}; expected a field of view "
                                 "in (0, pi) rad")
@@ -163,12 +168,10 @@ class NormalSpec:
     ball_radius: float = 4.2
 
     def validate(self, path: str) -> None:
-        if self.k < 3:
-            raise ScenarioError(f"{path}.k={self.k}; expected at least 3 neighbours")
+        int_at_least(self.k, 3, f"{path}.k", 1000)
         if not (math.isfinite(self.radius) and self.radius > 0):
             raise ScenarioError(f"{path}.radius={self.radius}; expected a radius > 0 (m)")
-        if self.window < 1:
-            raise ScenarioError(f"{path}.window={self.window}; expected a half-width >= 1 px")
+        int_at_least(self.window, 1, f"{path}.window", 50)
         if not (math.isfinite(self.depth_jump) and self.depth_jump > 0):
             raise ScenarioError(f"{path}.depth_jump={self.depth_jump}; expected a ratio > 0")
         if self.neighbourhood not in ("window", "ball"):
@@ -226,6 +229,4 @@ class PerceptionSpec:
         self.noise.validate(f"{path}.noise")
         if not (math.isfinite(self.voxel_size) and self.voxel_size > 0):
             raise ScenarioError(f"{path}.voxel_size={self.voxel_size}; expected a size > 0 (m)")
-        if self.pixel_stride < 1:
-            raise ScenarioError(f"{path}.pixel_stride={self.pixel_stride}; expected an "
-                                "integer >= 1")
+        int_at_least(self.pixel_stride, 1, f"{path}.pixel_stride", 64)

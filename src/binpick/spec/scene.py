@@ -6,7 +6,11 @@ import math
 from dataclasses import dataclass, field
 
 from binpick.errors import ScenarioError
-from binpick.spec.checks import nonneg, positive
+from binpick.spec.checks import int_at_least, nonneg, positive
+
+# Objects in one pile: far beyond what a bin holds (the capacity check says how many fit),
+# refused before anything is sized by the count.
+MAX_OBJECTS = 1000
 
 
 @dataclass(frozen=True)
@@ -23,8 +27,7 @@ class ObjectSelection:
     mix: dict[str, float] = field(default_factory=dict)
 
     def validate(self, path: str = "scene.objects") -> None:
-        if self.count <= 0:
-            raise ScenarioError(f"{path}.count={self.count}; expected a positive object count")
+        int_at_least(self.count, 1, f"{path}.count", MAX_OBJECTS)
         for key, weight in self.mix.items():
             if not (math.isfinite(weight) and weight >= 0):
                 raise ScenarioError(f"{path}.mix.{key}={weight}; expected a weight >= 0")
