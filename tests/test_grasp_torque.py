@@ -35,3 +35,15 @@ def test_a_grasp_near_an_end_is_rejected_and_one_near_the_middle_kept():
     assert list(costs.reason) == [CostReason.OK, CostReason.OK]
     checked = _post_check(costs, np.arange(2), scene, config, WSG_50)
     assert list(checked.reason) == [CostReason.OK, CostReason.OFF_CENTRE]
+
+
+def test_the_record_of_a_demoted_grasp_names_its_tier_and_check():
+    config = dataclasses.replace(CFG, contact_check=False, double_pick_guard=False)
+    scene = GraspScene.build(box_grid_cloud(BAR))
+    X = np.stack([top_down((0.0, 0.0, 0.0)), top_down((0.0, 0.065, 0.0))])
+    checked = _post_check(score_candidates(X, scene, config), np.arange(2), scene, config,
+                          WSG_50)
+    kept, demoted = checked.record(0), checked.record(1)
+    assert kept["demoted"] == 0.0 and not [k for k in kept if k.startswith("demoted_")]
+    assert demoted["demoted"] == 2.0 and demoted["demoted_off_centre"] == 1.0
+    assert kept["n_between"] == checked.n_between[0]

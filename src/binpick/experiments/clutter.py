@@ -50,7 +50,6 @@ from binpick.station.cameras import camera_body_boxes
 
 log = logging.getLogger(__name__)
 
-COST_TERMS = ("antipodal", "vertical", "n_between", "width", "shift")
 
 
 class RoundStop(enum.StrEnum):
@@ -180,8 +179,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
                 summary["stop"] = stall
                 break
         X_WG = plan.top.X_WG[k]
-        terms = {name: float(getattr(plan.top, name)[k]) for name in COST_TERMS}
-        terms["demoted"] = float(tier[k])  # 0 passed the post-checks; 1, 2: demoted
+        terms = plan.top.record(k)
         target = grasp_target(state.objects, state.X_WO, X_WG, cloud.xyz,
                               scenario.grasp.opening)
         outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms)

@@ -68,6 +68,8 @@ class CostReason(enum.StrEnum):
     OFF_CENTRE = "off_centre"  # scoring's torque check: held far from the object's middle
 
 
+# The per-candidate terms an attempt record keeps (CandidateCosts.record).
+RECORDED_TERMS = ("antipodal", "vertical", "n_between", "width", "shift")
 # Added (times the tier) to the cost of a candidate a post-check demotes: it ranks after
 # every candidate of a lower tier.
 DEMOTION = 1e6
@@ -251,6 +253,16 @@ class CandidateCosts:
         for its pose alone (TILTED, TIGHT: most still hold), 2 for one that failed a
         check of the cloud around it (most slip or take two)."""
         return _TIER_OF_CODE[self._code]
+
+    def record(self, k: int) -> dict[str, float]:
+        """Candidate ``k``'s cost breakdown for the attempt records: each term, its
+        demotion tier (0: passed every post-check), and for a demoted one which check
+        (``demoted_<reason>``: 1)."""
+        terms = {name: float(getattr(self, name)[k]) for name in RECORDED_TERMS}
+        terms["demoted"] = float(self.tier[k])
+        if self.tier[k]:
+            terms[f"demoted_{self.reason[k].value}"] = 1.0
+        return terms
 
     @property
     def passing(self) -> np.ndarray:

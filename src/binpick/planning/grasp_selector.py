@@ -25,15 +25,14 @@ from binpick.seeds import Stream, generator
 from binpick.spec import Scenario
 from binpick.station.cameras import CameraImage, CameraRig
 
-COST_TERMS = ("antipodal", "vertical", "n_between", "width", "shift")
-
 
 @dataclass(frozen=True)
 class GraspSelection:
     """One bin's ranked grasps.
 
     status: the grasp planner's status (or the cloud's, when it is empty).
-    X_WG: (K, 4, 4) top-K grasp poses, best first; cost: (K,); terms: per cost term (K,).
+    X_WG: (K, 4, 4) top-K grasp poses, best first; cost: (K,); terms: (K,) each grasp's
+        cost breakdown for the records (``CandidateCosts.record``).
     tier: (K,) int, 0 if the grasp passed every post-check, else its demotion tier
         (``CandidateCosts.tier``).
     n_points: points in the processed cloud. xyz, normals: (N, 3) the cloud, in W.
@@ -44,7 +43,7 @@ class GraspSelection:
     status: str
     X_WG: np.ndarray
     cost: np.ndarray
-    terms: dict
+    terms: tuple[dict[str, float], ...]
     n_points: int
     xyz: np.ndarray
     normals: np.ndarray
@@ -57,7 +56,7 @@ class GraspSelection:
 
     @staticmethod
     def empty(bin_index: int = 0) -> GraspSelection:
-        return GraspSelection(bin_index, "not_evaluated", np.zeros((0, 4, 4)), np.zeros(0), {},
+        return GraspSelection(bin_index, "not_evaluated", np.zeros((0, 4, 4)), np.zeros(0), (),
                               0, np.zeros((0, 3)), np.zeros((0, 3)), 0.0, np.zeros(0, int))
 
 
@@ -99,7 +98,7 @@ class GraspSelector(LeafSystem):
                           generator(seed, Stream.STATION_GRASP, self.bin_index, attempt),
                           bins=self._bins, obstacles=self._obstacles)
         top = plan.top
-        terms = {name: np.asarray(getattr(top, name), float) for name in COST_TERMS}
+        terms = tuple(top.record(k) for k in range(len(top)))
         output.set_value(GraspSelection(
             self.bin_index, str(plan.status), np.asarray(top.X_WG, float).reshape(-1, 4, 4),
             np.asarray(top.total, float), terms, len(cloud), np.asarray(cloud.xyz),

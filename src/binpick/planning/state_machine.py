@@ -335,10 +335,9 @@ class TaskPlanner(LeafSystem):
             counts = list(drops[target])
             counts[cell] += 1
             drops[target] = tuple(counts)
-            terms = tuple((n, float(v[k])) for n, v in grasps.terms.items())
             event = Event(task.events, "pick", source, target, t, t, RobotView.PLACED,
                           X_WG=tuple(grasps.X_WG[k].reshape(-1)), cost=float(grasps.cost[k]),
-                          terms=terms + (("demoted", float(tier)),),
+                          terms=tuple(grasps.terms[k].items()),
                           candidates_tried=tried, plan_wall_s=time.perf_counter() - t0,
                           selection_wall_s=grasps.plan_s, n_points=grasps.n_points,
                           cloud_G=cloud_in_gripper(grasps.xyz, grasps.normals,
