@@ -13,7 +13,8 @@ import signal
 import sys
 
 from binpick.cli import bench, clear, contact, grasping, perception, scene
-from binpick.errors import BinPickError
+from binpick.errors import BinPickError, OutputError
+from binpick.io import check_not_input, check_writable
 from binpick.runtime import keep_freed_memory
 
 # One module per area; each adds its subparsers and binds them with set_defaults(func=...).
@@ -36,6 +37,7 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     signal.signal(signal.SIGTERM, _terminate)
     try:
+        _check_outputs(args)
         return args.func(args)
     except BinPickError as e:
         print(f"binpick {args.command}: error: {e}", file=sys.stderr)
@@ -46,6 +48,23 @@ def main(argv: list[str] | None = None) -> int:
     except Terminated:
         print(f"binpick {args.command}: terminated{_resume_hint(args)}", file=sys.stderr)
         return 143
+
+
+INPUT_OPTIONS = ("scene", "scenario")
+OUTPUT_OPTIONS = ("out", "record")
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Before any work: no output names one of the command's inputs or another output, and
+    a --record file can be written (--out is checked by each command: it may be a folder)."""
+    inputs = {f"--{name}": getattr(args, name, None) for name in INPUT_OPTIONS}
+    outputs = {f"--{name}": getattr(args, name, None) for name in OUTPUT_OPTIONS}
+    for option, path in outputs.items():
+        check_not_input(path, inputs, option)
+    if outputs["--out"] is not None and outputs["--out"] == outputs["--record"]:
+        raise OutputError(f"--out and --record are both {outputs['--out']!r}; expected two "
+                          "different files")
+    check_writable(outputs["--record"], "--record")
 
 
 class Terminated(BaseException):

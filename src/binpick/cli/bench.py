@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from binpick.cli.common import Progress, add_scenario_options, positive_int, scenario_from_args
+from binpick.io import write_text
 from binpick.loader import to_dict
 
 # Library modules are imported inside each command: loading them all (pydrake, scipy,
@@ -76,10 +77,10 @@ def run(args: argparse.Namespace) -> int:
                            "set": scenario.scene.objects.set, "sampler": settings.sampler,
                            "seed": scenario.seed}
     summary["schema_version"] = dataset.SCHEMA_VERSION
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_text(out / "summary.json", json.dumps(summary, indent=1))
     label = (f"{settings.sampler}, {scenario.scene.objects.count} objects "
              f"({scenario.scene.objects.set})")
-    (out / "summary.md").write_text(metrics.markdown(label, summary))
+    write_text(out / "summary.md", metrics.markdown(label, summary))
     _say(metrics.markdown(label, summary))
     _say(f"{len(table)} attempts -> {out / dataset.TABLE_NAME}")
     return 0

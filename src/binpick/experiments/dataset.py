@@ -38,8 +38,6 @@ Parts of different versions never share a table: a resume across versions is ref
 from __future__ import annotations
 
 import json
-import os
-import uuid
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -49,6 +47,7 @@ import pyarrow.parquet as pq
 
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments.judge import GraspStatus
+from binpick.io import atomic_write
 
 SCHEMA_VERSION = 3
 VERSION_KEY = b"binpick.attempts.schema_version"
@@ -129,26 +128,11 @@ def attempt_row(**values) -> dict:
     return row
 
 
-def _atomic_write(path: Path, write) -> None:
-    # A name of this writer's own (two writers never share one), on disk before the
-    # rename, so a crash leaves the old file or the new one, never half of either.
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write(tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise OutputError(f"cannot write {str(path)!r}: {e.strerror}") from None
-
-
 def write_attempt(out: Path, row: dict) -> Path:
     """Write one attempt row as its own Parquet part, atomically."""
     path = Path(out) / ATTEMPTS_DIR / f"r{row['round']:05d}_a{row['attempt']:03d}.parquet"
     table = pa.Table.from_pylist([row], schema=SCHEMA)
-    _atomic_write(path, lambda p: pq.write_table(table, p))
+    atomic_write(path, lambda p: pq.write_table(table, p))
     return path
 
 
@@ -157,7 +141,7 @@ def write_round_marker(out: Path, round_index: int, summary: dict) -> Path:
     (``PARTS_FIELD``, checked on resume), atomically."""
     path = Path(out) / ROUNDS_DIR / f"r{round_index:05d}.json"
     marker = {**summary, PARTS_FIELD: len(_round_parts(out, round_index))}
-    _atomic_write(path, lambda p: p.write_text(json.dumps(marker, indent=1)))
+    atomic_write(path, lambda p: p.write_text(json.dumps(marker, indent=1)))
     return path
 
 
@@ -255,5 +239,5 @@ def consolidate(out: Path) -> pa.Table:
     table = (pa.concat_tables(parts) if parts else SCHEMA.empty_table())
     if len(table):
         table = table.sort_by([("round", "ascending"), ("attempt", "ascending")])
-    _atomic_write(Path(out) / TABLE_NAME, lambda p: pq.write_table(table, p))
+    atomic_write(Path(out) / TABLE_NAME, lambda p: pq.write_table(table, p))
     return table

@@ -28,6 +28,7 @@ from pathlib import Path
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments import dataset
 from binpick.experiments.pool import imap_unordered
+from binpick.io import write_text
 
 log = logging.getLogger(__name__)
 
@@ -94,7 +95,7 @@ def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, 
                  len(finished), len(removed))
         return finished
     saved = {**asdict(settings), SCHEMA_VERSION_FIELD: dataset.SCHEMA_VERSION}
-    run_file.write_text(json.dumps(saved, indent=1))
+    write_text(run_file, json.dumps(saved, indent=1))
     return {}
 
 

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from binpick.errors import OutputError, ScenarioError
+from binpick.errors import ScenarioError
+from binpick.io import atomic_write
 
 
 class CloudStatus(enum.StrEnum):
@@ -84,15 +85,12 @@ class ProcessedCloud:
 
     def save(self, path) -> Path:
         """Write an ``.npz`` (xyz, normals, curvature, camera, status); OutputError on failure."""
-        path = Path(path)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with path.open("wb") as f:
+        def write(tmp: Path) -> None:
+            with tmp.open("wb") as f:
                 np.savez(f, xyz=self.xyz, normals=self.normals, curvature=self.curvature,
                          camera=self.camera, status=np.array(self.status.value))
-        except OSError as e:
-            raise OutputError(f"cannot write cloud {str(path)!r}: {e.strerror}") from None
-        return path
+
+        return atomic_write(path, write)
 
     @classmethod
     def load(cls, path) -> ProcessedCloud:
