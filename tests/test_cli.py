@@ -40,4 +40,4 @@ def test_bad_input_exits_nonzero_without_traceback(args, message):
 
 def test_argparse_rejects_nonpositive_counts():
     result = run("scene", "--objects", "0")
-    assert result.returncode == 2 and "positive" in result.stderr
+    assert result.returncode == 2 and "from 1 to" in result.stderr

@@ -294,7 +294,7 @@ def test_bench_cli_rejects_bad_arguments(capsys):
 
     with pytest.raises(SystemExit):
         main(["bench", "--rounds", "0"])
-    assert "positive" in capsys.readouterr().err
+    assert "from 1 to" in capsys.readouterr().err
 
 
 @pytest.mark.slow

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from pathlib import Path
@@ -24,6 +25,9 @@ from binpick.spec.scenario import Scenario
 from binpick.yamlfile import DataLoader, load_yaml
 
 MAX_INT = 2**63 - 1
+# A number in exponent form without a dot (1e-3, 2E5): PyYAML follows YAML 1.1 and keeps
+# it a string; a float field takes it as the number it plainly is.
+_YAML11_FLOAT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
 def _rpy_constructor(loader: yaml.SafeLoader, node: yaml.Node) -> list[float]:
@@ -118,6 +122,8 @@ def _coerce(tp: Any, value: Any, path: str) -> Any:
                                 f"{MAX_INT} in size")
         return value
     if tp is float:
+        if isinstance(value, str) and _YAML11_FLOAT.fullmatch(value.strip()):
+            return float(value)  # YAML 1.1 reads 1e-3 (no dot) as a string
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ScenarioError(f"{path}={short(value)}; expected a number")
         return float(value)

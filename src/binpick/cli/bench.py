@@ -7,7 +7,13 @@ import json
 import sys
 from pathlib import Path
 
-from binpick.cli.common import Progress, add_scenario_options, positive_int, scenario_from_args
+from binpick.cli.common import (
+    Progress,
+    add_scenario_options,
+    int_from,
+    positive_int,
+    scenario_from_args,
+)
 from binpick.io import write_text
 from binpick.loader import to_dict
 
@@ -26,13 +32,13 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("bench", help="clutter-removal benchmark: rounds of piles cleared by "
                                      "grasps in physics, with success rates")
     add_scenario_options(p)
-    p.add_argument("--rounds", type=positive_int, default=40, help="piles to clear")
+    p.add_argument("--rounds", type=int_from(1, 100_000), default=40, help="piles to clear")
     p.add_argument("--objects", type=positive_int, default=None, help="objects per pile")
     p.add_argument("--set", dest="object_set", default=None,
                    help="object set (ycb, primitives, all) or one object name")
     p.add_argument("--sampler", choices=SAMPLERS + ("all",), default=None,
                    help="grasp sampler (default: the scenario's grasp.samplers)")
-    p.add_argument("--workers", type=positive_int, default=2,
+    p.add_argument("--workers", type=int_from(1, 256), default=2,
                    help="rounds run at once (local processes, or Ray tasks)")
     p.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local process pool (default) or a Ray cluster (the [ray] extra)")

@@ -12,6 +12,7 @@ from binpick.cli.common import (
     Progress,
     add_scenario_options,
     add_viewer_options,
+    int_from,
     make_meshcat_from_args,
     positive_float,
     positive_int,
@@ -38,8 +39,9 @@ def add_parsers(sub) -> None:
                    help="object set (ycb, primitives, all) or one object name")
     p.add_argument("--sim-time", type=positive_float, default=None,
                    help="simulated seconds per round (default: the scenario's station.sim_time)")
-    p.add_argument("--rounds", type=positive_int, default=1, help="piles (episodes) to run")
-    p.add_argument("--workers", type=positive_int, default=1,
+    p.add_argument("--rounds", type=int_from(1, 100_000), default=1,
+                   help="piles (episodes) to run")
+    p.add_argument("--workers", type=int_from(1, 256), default=1,
                    help="rounds run at once (local processes or Ray tasks; live progress "
                         "needs 1)")
     p.add_argument("--executor", choices=("local", "ray"), default="local",

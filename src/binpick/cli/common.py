@@ -28,18 +28,33 @@ def _number(parse, what: str, ok, expected: str):
     return convert
 
 
-positive_int = _number(int, "an integer", lambda v: v > 0, "a positive integer")
-nonneg_int = _number(int, "an integer", lambda v: v >= 0, "an integer >= 0")
+def int_from(low: int, high: int):
+    """An argparse type: an integer in [low, high] (sizes are bounded before any work)."""
+    return _number(int, "an integer", lambda v: low <= v <= high,
+                   f"an integer from {low} to {high}")
+
+
+positive_int = int_from(1, 10**9)
+nonneg_int = int_from(0, 2**63 - 1)
 positive_float = _number(float, "a number", lambda v: math.isfinite(v) and v > 0,
                          "a finite number > 0")
 nonneg_float = _number(float, "a number", lambda v: math.isfinite(v) and v >= 0,
                        "a number >= 0")
 
 
+# Exit statuses: 0 done, 2 bad input (a BinPickError), 3 ran but the result failed its
+# own quality check (a scene that blew up, spilled or did not settle), 130 / 143
+# interrupted by SIGINT / SIGTERM.
+SCENE_FAILED = 3
+
+
 def wait_for_viewer(args: argparse.Namespace) -> None:
     """With --meshcat on a terminal, keep the server up until the user is done."""
     if args.meshcat and sys.stdin.isatty():
-        input("Meshcat is serving; press Enter to exit. ")
+        try:
+            input("Meshcat is serving; press Enter to exit. ")
+        except EOFError:  # Ctrl-D: done as well
+            print(file=sys.stderr)
 
 
 def add_scenario_options(p: argparse.ArgumentParser) -> None:
@@ -52,7 +67,7 @@ def add_viewer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
     p.add_argument("--meshcat-host", default=None,
                    help="interface Meshcat listens on (default 127.0.0.1, loopback only)")
-    p.add_argument("--meshcat-port", type=positive_int, default=None)
+    p.add_argument("--meshcat-port", type=int_from(1, 65535), default=None)
     p.add_argument("--record", default=None, metavar="HTML",
                    help="write a self-contained HTML replay (implies a Meshcat server)")
 
@@ -84,8 +99,10 @@ def check_against_models(scenario: Scenario) -> None:
     """The checks that need the models (bins, cameras, gripper), before any long work."""
     # Deferred: the station modules load pydrake (see the note in binpick.cli.scene).
     from binpick.models.gripper import WSG_50
+    from binpick.models.objects import check_names
     from binpick.station.cameras import check_rig_clear_of_bins
 
+    check_names(scenario.physics.masses, "physics.masses")
     scenario.grasp.validate(max_separation=WSG_50.max_separation)
     check_rig_clear_of_bins(scenario)
 

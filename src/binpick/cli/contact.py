@@ -11,11 +11,11 @@ import sys
 import numpy as np
 
 from binpick.cli.common import (
-    add_scenario_options,
     add_viewer_options,
+    int_from,
     make_meshcat_from_args,
     nonneg_float,
-    positive_int,
+    nonneg_int,
     wait_for_viewer,
 )
 from binpick.io import write_text
@@ -36,7 +36,7 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("wrench", help="friction cones and wrench-cone projections, 1 and 2 "
                                       "contacts, at the contact and at the body frame")
     p.add_argument("--mu", type=nonneg_float, default=0.5, help="friction coefficient")
-    p.add_argument("--edges", type=positive_int, default=8, help="friction-cone edges")
+    p.add_argument("--edges", type=int_from(1, 1000), default=8, help="friction-cone edges")
     p.add_argument("--torsion", type=nonneg_float, default=0.005,
                    help="soft-finger torsional coefficient, m (for the two-contact grasp)")
     add_viewer_options(p)
@@ -44,8 +44,9 @@ def add_parsers(sub) -> None:
 
     p = sub.add_parser("equilibrium", help="solve a sphere pile's static equilibrium with "
                                            "Drake's StaticEquilibriumProblem")
-    add_scenario_options(p)
-    p.add_argument("--spheres", type=positive_int, default=3, help="number of spheres")
+    # No --scenario: the pile is library spheres in the default bin, built from these flags.
+    p.add_argument("--seed", type=nonneg_int, default=None, help="the pile's seed")
+    p.add_argument("--spheres", type=int_from(1, 100), default=3, help="number of spheres")
     p.add_argument("--mu", type=nonneg_float, default=0.5, help="friction coefficient")
     p.add_argument("--container", choices=("bin", "ground"), default="bin")
     p.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt")

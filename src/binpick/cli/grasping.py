@@ -16,6 +16,7 @@ import sys
 from binpick.cli.common import (
     add_scenario_options,
     add_viewer_options,
+    int_from,
     make_meshcat_from_args,
     positive_int,
     wait_for_viewer,
@@ -46,7 +47,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--cloud", choices=("cameras", "synthetic"), default="cameras",
                    help="cameras: the scene rendered by the perception rig (default); "
                         "synthetic: points sampled on the objects' shapes")
-    p.add_argument("--points", type=positive_int, default=5000,
+    p.add_argument("--points", type=int_from(1, 10_000_000), default=5000,
                    help="points in the synthetic cloud (default 5000)")
     p.add_argument("--sampler", dest="samplers", action="append", choices=SAMPLERS,
                    default=None, help="sampler to run (repeatable; default: the scenario's)")

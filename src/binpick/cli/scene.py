@@ -7,6 +7,7 @@ import argparse
 from binpick.cli.common import (
     DEFAULT_PLANAR_SCENARIO,
     DEFAULT_SCENARIO,
+    SCENE_FAILED,
     Progress,
     add_scenario_options,
     add_viewer_options,
@@ -67,7 +68,7 @@ def _scene(args: argparse.Namespace) -> int:
     if args.record:
         print(f"replay: {args.record}")
     wait_for_viewer(args)
-    return 0
+    return 0 if q.status == "ok" else SCENE_FAILED
 
 
 def _objects_parser(sub) -> None:

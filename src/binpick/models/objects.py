@@ -212,6 +212,14 @@ def selection_weights(selection: ObjectSelection) -> dict[str, float]:
     return {n: w / total for n, w in weights.items() if w > 0}
 
 
+def check_names(names, path: str) -> None:
+    """ScenarioError naming the first of ``names`` that is no library object."""
+    for name in names:
+        if name not in NAMES:
+            raise ScenarioError(f"{path}.{name}: unknown object; expected one of "
+                                f"{', '.join(NAMES)}")
+
+
 def draw_objects(selection: ObjectSelection, rng: np.random.Generator,
                  sizes: PrimitiveSizes | None = None,
                  mass_of: Callable[[ObjectSpec], float] | None = None) -> list[ObjectSpec]:

@@ -48,6 +48,12 @@ def contact_demo(shapes, model: str = "hydroelastic", depth: float = 0.005, mesh
     plant, diagram = station.plant, station.diagram
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
+    # Deeper than the thinner shape is tall, the free one is through or past the fixed one:
+    # no contact, not a measured penetration.
+    deepest = 2.0 * min(_half_height(shapes[0]), _half_height(shapes[1]))
+    if not 0.0 <= depth < deepest:
+        raise ScenarioError(f"depth={depth} m; expected a penetration in [0, {deepest:.3f}) m, "
+                            f"less than the thinner shape's height")
     z = _half_height(shapes[0]) + _half_height(shapes[1]) - depth
     plant.SetFreeBodyPose(plant_context, b, RigidTransform([0.0, 0.0, z]))
     results = plant.get_contact_results_output_port().Eval(plant_context)

@@ -17,7 +17,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from binpick.models.bins import BinGeometry, capacity_check, station_bins
-from binpick.models.objects import ObjectSpec, draw_objects
+from binpick.models.objects import ObjectSpec, check_names, draw_objects
 from binpick.scene.placement import drop_poses_W, staggered_positions_B
 from binpick.scene.state import QualityReport, SceneState, SceneTimings
 from binpick.seeds import Stream
@@ -53,6 +53,7 @@ def build_scene_station(scenario: Scenario, objects: list[ObjectSpec], *,
 def draw_scene_objects(scenario: Scenario) -> list[ObjectSpec]:
     """The scenario's objects, drawn from its seed, with mass overrides applied."""
     spec, physics = scenario.scene, scenario.physics
+    check_names(physics.masses, "physics.masses")
 
     def mass_of(o: ObjectSpec) -> float:
         return physics.masses.get(o.name, o.mass) * physics.mass_scale
