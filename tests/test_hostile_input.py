@@ -199,3 +199,36 @@ def test_scene_objects_a_simulator_cannot_take_are_refused_naming_the_field(
 
     with pytest.raises(ScenarioError, match=message):
         SceneState.from_dict(_with(scene_dict, ("objects", 0, field), value))
+
+
+def test_a_scene_file_reaches_no_mesh_outside_its_folder_unless_allowed(tmp_path):
+    import json
+
+    from binpick.scene.drop import generate
+    from binpick.scene.state import SceneState
+
+    state = generate(load_scenario({"seed": 1, "scene": {"objects": {
+        "count": 1, "names": ["004_sugar_box"]}}}))
+    data = state.to_dict()
+    assert data["objects"][0]["visual"]["url"].startswith("package://")
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    (folder / "ok.json").write_text(json.dumps(data))
+    SceneState.load(folder / "ok.json")  # package:// is fine
+    outside = tmp_path / "secret.gltf"
+    outside.write_text("{}")
+    inside = folder / "mesh.gltf"
+    inside.write_text("{}")
+    for target, fine in ((outside, False), (inside, True), (folder / ".." / "secret.gltf", False)):
+        data["objects"][0]["visual"]["url"] = f"file://{target}"
+        (folder / "s.json").write_text(json.dumps(data))
+        if fine:
+            SceneState.load(folder / "s.json")
+        else:
+            with pytest.raises(ScenarioError, match="allow-local-meshes"):
+                SceneState.load(folder / "s.json")
+            SceneState.load(folder / "s.json", allow_local_meshes=True)
+    data["objects"][0]["visual"]["url"] = "https://example.com/x.gltf"
+    (folder / "s.json").write_text(json.dumps(data))
+    with pytest.raises(ScenarioError, match="visual.url"):
+        SceneState.load(folder / "s.json")

@@ -63,6 +63,14 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=nonneg_int, default=None, help="override the scenario seed")
 
 
+def add_scene_input(p: argparse.ArgumentParser, **kw) -> None:
+    """--scene FILE, and --allow-local-meshes for scene files whose meshes live elsewhere."""
+    p.add_argument("--scene", metavar="YAML", **kw)
+    p.add_argument("--allow-local-meshes", action="store_true",
+                   help="read visual meshes outside the scene file's folder (file:// URLs); "
+                        "they are embedded in --record replays")
+
+
 def add_viewer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
     p.add_argument("--meshcat-host", default=None,

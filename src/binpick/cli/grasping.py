@@ -15,6 +15,7 @@ import sys
 
 from binpick.cli.common import (
     add_scenario_options,
+    add_scene_input,
     add_viewer_options,
     int_from,
     make_meshcat_from_args,
@@ -42,7 +43,7 @@ def add_parsers(sub) -> None:
         description="Sample, score and rank grasps on a cloud of a saved scene. The grasp "
                     "section comes from the scene's own scenario unless --scenario is given. "
                     "Exit status 0: grasp found; 1: no_grasp or empty cloud; 2: error.")
-    p.add_argument("--scene", required=True, help="SceneState file written by `binpick scene`")
+    add_scene_input(p, required=True, help="SceneState file written by `binpick scene`")
     add_scenario_options(p)
     p.add_argument("--cloud", choices=("cameras", "synthetic"), default="cameras",
                    help="cameras: the scene rendered by the perception rig (default); "
@@ -66,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_writable(args.out)
     check_writable(args.record, "--record")
-    state = SceneState.load(args.scene)
+    state = SceneState.load(args.scene, args.allow_local_meshes)
     scenario = load_scenario(args.scenario) if args.scenario else state.scenario
     seed = scenario.seed if args.seed is None else args.seed
     overrides = {k: v for k, v in (("samplers", tuple(args.samplers or ()) or None),

@@ -9,6 +9,7 @@ import sys
 from binpick.cli.common import (
     Progress,
     add_scenario_options,
+    add_scene_input,
     add_viewer_options,
     make_meshcat_from_args,
     scenario_from_args,
@@ -25,8 +26,8 @@ def add_parsers(sub) -> None:
 
     p = sub.add_parser("perceive", help="render a scene's cameras and process the point cloud")
     add_scenario_options(p)
-    p.add_argument("--scene", default=None, metavar="YAML",
-                   help="a saved SceneState (from `binpick scene`); default: generate one")
+    add_scene_input(p, default=None,
+                    help="a saved SceneState (from `binpick scene`); default: generate one")
     p.add_argument("--bin", dest="bin_index", type=int, choices=(0, 1), default=None,
                    help="which bin's cameras to use (default: the scene's bin)")
     p.add_argument("--method", choices=("pca", "depth_image"), default=None,
@@ -59,7 +60,7 @@ def _perceive(args: argparse.Namespace) -> int:
     if args.noise:
         overrides["perception.noise.enabled"] = True
     if args.scene is not None:
-        state = SceneState.load(args.scene)
+        state = SceneState.load(args.scene, args.allow_local_meshes)
         scenario = state.scenario
         if args.scenario is not None or args.seed is not None:
             # The scene fixes the bins and objects; --scenario supplies the perception section.

@@ -20,6 +20,7 @@ from binpick.io import write_text
 from binpick.loader import from_dict, to_dict
 from binpick.models.objects import ObjectSpec
 from binpick.spec import Scenario
+from binpick.spec.checks import short
 from binpick.yamlfile import load_yaml
 
 
@@ -33,6 +34,20 @@ class SceneStatus(enum.StrEnum):
     OK = "ok"
 
 
+
+
+def check_mesh_url(url: str, folder: Path, path: str) -> None:
+    """ScenarioError unless ``url`` is a ``package://`` URL or a ``file://`` URL of a file
+    inside ``folder`` (symbolic links followed)."""
+    if url.startswith("package://"):
+        return
+    if url.startswith("file://"):
+        target = Path(url[len("file://"):]).resolve()
+        if target.is_relative_to(Path(folder).resolve()):
+            return
+    raise ScenarioError(f"{path}={short(url)}: a scene file's meshes must be package:// URLs "
+                        f"or files in its own folder {str(folder)!r}; pass "
+                        f"--allow-local-meshes to read other local files")
 
 
 # A rotation block farther than this from orthonormal (any entry of R^T R - I) is not
@@ -193,10 +208,18 @@ class SceneState:
             raise ScenarioError(f"malformed SceneState: {e}") from None
 
     @classmethod
-    def load(cls, path: str | Path) -> SceneState:
+    def load(cls, path: str | Path, allow_local_meshes: bool = False) -> SceneState:
+        """Read a scene file. Its visual meshes must be ``package://`` URLs or files in the
+        scene file's own folder (a mesh's buffers end up inside shared HTML replays, so a
+        scene file must not reach elsewhere on the disk) unless ``allow_local_meshes``."""
         path = Path(path)
         try:
             text = path.read_text()
         except OSError as e:
             raise ScenarioError(f"scene file {str(path)!r} cannot be read: {e.strerror}") from None
-        return cls.from_dict(load_yaml(text, f"scene file {str(path)!r}"))  # JSON is YAML
+        state = cls.from_dict(load_yaml(text, f"scene file {str(path)!r}"))  # JSON is YAML
+        if not allow_local_meshes:
+            for i, o in enumerate(state.objects):
+                if o.visual is not None:
+                    check_mesh_url(o.visual.url, path.parent, f"objects[{i}].visual.url")
+        return state
