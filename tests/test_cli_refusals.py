@@ -67,3 +67,18 @@ def test_a_scene_that_fails_its_quality_check_has_its_own_exit_status(tmp_path):
     out = tmp_path / "x.yaml"
     done = _binpick("scene", "--scenario", str(path), "--objects", "3", "--out", str(out))
     assert done.returncode == 3 and "not_settled" in done.stdout and out.exists()
+
+
+def test_planar_and_3d_do_not_mix(tmp_path):
+    import yaml
+
+    scene3d, planar = tmp_path / "s3.yaml", tmp_path / "sp.yaml"
+    assert _binpick("scene", "--objects", "1", "--out", str(scene3d)).returncode == 0
+    assert _binpick("scene", "--planar", "--objects", "1", "--out", str(planar)).returncode == 0
+    done = _binpick("grasp", "--scene", str(scene3d), "--scenario", "clutter_planar")
+    assert done.returncode == 2 and "planar but the scene is 3D" in done.stderr
+    data = yaml.safe_load(planar.read_text())
+    data["q_planar"] = None
+    planar.write_text(yaml.safe_dump(data))
+    done = _binpick("grasp", "--scene", str(planar))
+    assert done.returncode == 2 and "q_planar" in done.stderr and "Traceback" not in done.stderr

@@ -54,7 +54,8 @@ def _rows(out: Path) -> str:
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux's /proc")
-@pytest.mark.parametrize("how, status", [("sigint_group", 130), ("sigterm", 143)])
+@pytest.mark.parametrize("how, status", [("sigint_group", 130), ("sigterm", 143),
+                                         ("sigkill", -9)])
 def test_an_interrupted_bench_stops_at_once_and_resumes_to_the_same_table(
         uninterrupted, tmp_path, how, status):
     out = tmp_path / "run"
@@ -70,12 +71,14 @@ def test_an_interrupted_bench_stops_at_once_and_resumes_to_the_same_table(
     t0 = time.monotonic()
     if how == "sigint_group":
         os.killpg(proc.pid, signal.SIGINT)
-    else:
-        proc.send_signal(signal.SIGTERM)
+    else:  # the main process alone: its workers must notice
+        proc.send_signal(signal.SIGTERM if how == "sigterm" else signal.SIGKILL)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == status, err
     assert time.monotonic() - t0 < 15.0
-    assert "--resume" in err and "Traceback" not in err
+    assert "Traceback" not in err
+    if how != "sigkill":
+        assert "--resume" in err
     time.sleep(1.0)
     assert not [c for c in children if _alive(c)], "a worker outlived the run"
     resumed = _bench(out, "--resume")

@@ -61,6 +61,7 @@ def add_parsers(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from binpick.grasping.scoring import plan_grasp
+    from binpick.errors import ScenarioError
     from binpick.grasping.synthetic import sample_scene_cloud
     from binpick.models.bins import station_bins
     from binpick.scene.state import SceneState
@@ -69,6 +70,11 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.record, "--record")
     state = SceneState.load(args.scene, args.allow_local_meshes)
     scenario = load_scenario(args.scenario) if args.scenario else state.scenario
+    if scenario.scene.planar != state.scenario.scene.planar:
+        kinds = {True: "planar", False: "3D"}
+        raise ScenarioError(f"--scenario {args.scenario!r} is {kinds[scenario.scene.planar]} "
+                            f"but the scene is {kinds[state.scenario.scene.planar]}; expected "
+                            "a scenario of the scene's kind")
     seed = scenario.seed if args.seed is None else args.seed
     overrides = {k: v for k, v in (("samplers", tuple(args.samplers or ()) or None),
                                    ("top_k", args.top_k), ("alpha", args.alpha))

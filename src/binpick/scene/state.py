@@ -193,14 +193,23 @@ class SceneState:
             check_poses(X_WO, "X_WO")
             quality = dict(data["quality"])
             quality.pop("status", None)
+            scenario = from_dict(Scenario, data["scenario"], "scenario").validate()
             q = data.get("q_planar")
+            q_planar = None if q is None else np.array(q, dtype=float)
+            if scenario.scene.planar and (q_planar is None or q_planar.shape != (len(objects), 3)
+                                          or not np.all(np.isfinite(q_planar))):
+                raise ScenarioError(f"q_planar={short(q)}: a planar scene needs finite (x, z, "
+                                    f"theta) for each of its {len(objects)} objects")
+            if not scenario.scene.planar and q_planar is not None:
+                raise ScenarioError("q_planar is given but scenario.scene.planar is false; "
+                                    "expected no planar coordinates in a 3D scene")
             return cls(
-                scenario=from_dict(Scenario, data["scenario"], "scenario").validate(),
+                scenario=scenario,
                 objects=objects,
                 X_WO=X_WO,
                 quality=from_dict(QualityReport, quality, "quality"),
                 timings=from_dict(SceneTimings, data.get("timings", {}), "timings"),
-                q_planar=None if q is None else np.array(q, dtype=float),
+                q_planar=q_planar,
             )
         except (KeyError, ValueError, TypeError) as e:
             if isinstance(e, ScenarioError):
