@@ -60,8 +60,8 @@ def add_parsers(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from binpick.grasping.scoring import plan_grasp
     from binpick.errors import ScenarioError
+    from binpick.grasping.scoring import plan_grasp
     from binpick.grasping.synthetic import sample_scene_cloud
     from binpick.models.bins import station_bins
     from binpick.scene.state import SceneState
