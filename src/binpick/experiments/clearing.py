@@ -219,7 +219,7 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
             log.warning("clearing: %s", result.stop_reason)
             break
         task = planner.task_state(planner_context)
-        judge.watch_contacts(plant_context)
+        judge.watch_contacts(plant_context, planner.motion(planner_context).phase_at(t))
         if task.pending is not None and task.pending.index != pending_index:
             pending_index = task.pending.index
             snapshot = judge.bins_of(plant_context)
@@ -291,11 +291,11 @@ class _GroundTruth:
                          for n in names]
         self.fixtures = {b.index() for b in fixtures}
         self.objects, self.opening = state.objects, state.scenario.grasp.opening
-        self.touched = False
+        self.touched = ""  # the motion phase of the attempt's first touch ("" if none)
         self.X_start = None
 
     def start_attempt(self, plant_context) -> None:
-        self.touched = False
+        self.touched = ""
         self.X_start = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
                                  for b in self.bodies]).reshape(-1, 4, 4)
 
@@ -328,8 +328,9 @@ class _GroundTruth:
         x = self.plant.GetPositionsAndVelocities(plant_context)
         return "" if np.all(np.isfinite(x)) else "non-finite state"
 
-    def watch_contacts(self, plant_context) -> None:
-        self.touched |= self.contacts.touches(plant_context, self.fixtures)
+    def watch_contacts(self, plant_context, phase: str) -> None:
+        if not self.touched and self.contacts.touches(plant_context, self.fixtures):
+            self.touched = phase or "?"
 
     def judge(self, event: Event, before: np.ndarray, plant_context) -> JudgedAttempt:
         after = self.bins_of(plant_context)
@@ -347,7 +348,7 @@ class _GroundTruth:
             outcome, reason = ClearOutcome.SUCCESS, "one object moved to the target bin"
         elif self.touched or event.view is RobotView.TRACKING:
             outcome = ClearOutcome.COLLISION_ABORT
-            reason = ("the arm touched a bin or camera" if self.touched
+            reason = (f"the arm touched a bin or camera during {self.touched}" if self.touched
                       else f"tracking error during {event.phase}")
         elif event.view is RobotView.MISS:
             outcome, reason = ClearOutcome.MISS, "the fingers closed on nothing"
@@ -358,7 +359,7 @@ class _GroundTruth:
         else:
             outcome, reason = ClearOutcome.SLIP, "placed, but nothing arrived in the target bin"
         if self.touched and outcome is ClearOutcome.SUCCESS:
-            reason += " (the arm touched a bin or camera)"
+            reason += f" (the arm touched a bin or camera during {self.touched})"
         return JudgedAttempt(event, outcome, reason, moved, lost, n_before,
                              self.target_of(event))
 
