@@ -51,7 +51,6 @@ def test_the_record_of_a_demoted_grasp_names_its_tier_and_check():
 
 def test_a_tilted_hand_that_also_fails_a_cloud_check_is_demoted_for_the_worse():
     from _grasp_helpers import Y_MID
-
     from binpick.grasping.cost import TIER
 
     scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06)))
