@@ -47,21 +47,3 @@ def test_the_record_of_a_demoted_grasp_names_its_tier_and_check():
     assert kept["demoted"] == 0.0 and not [k for k in kept if k.startswith("demoted_")]
     assert demoted["demoted"] == 2.0 and demoted["demoted_off_centre"] == 1.0
     assert kept["n_between"] == checked.n_between[0]
-
-
-def test_a_tilted_hand_that_also_fails_a_cloud_check_is_demoted_for_the_worse():
-    from _grasp_helpers import Y_MID
-    from binpick.grasping.cost import TIER
-
-    scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06)))
-    X = top_down((0.0, 0.0, 0.0), yaw=np.pi / 4)  # contacts on two faces at 45 deg
-    c = np.cos(np.radians(35.0))  # and the hand tilted 35 deg about its closing axis
-    X[:3, :3] = X[:3, :3] @ np.array([[1.0, 0.0, 0.0], [0.0, c, -np.sqrt(1 - c * c)],
-                                      [0.0, np.sqrt(1 - c * c), c]])
-    X[:3, 3] = -X[:3, :3] @ np.array([0.0, Y_MID, 0.0])  # the pads still on the centre
-    costs = score_candidates(X[None], scene, CFG)
-    assert np.isfinite(costs.total[0])
-    checked = _post_check(costs, np.arange(1), scene, CFG, WSG_50)
-    assert checked.reason[0] is CostReason.CONTACTS_NOT_ANTIPODAL
-    assert checked.tier[0] == TIER[CostReason.CONTACTS_NOT_ANTIPODAL] == 2
-    assert checked.total[0] == costs.total[0] + 2e6  # marked once

@@ -19,7 +19,6 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.grasping.cost import (
-    TIER,
     CandidateCosts,
     CostReason,
     GraspScene,
@@ -245,38 +244,29 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
     rejected when config.strict_checks: a hand tilted more than max_hand_tilt (TILTED),
     less than pad_clearance beside what it grasps (TIGHT), the contact check
     (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
-    check (OFF_CENTRE). A candidate is marked once, for the first check it fails in the
-    highest tier it fails (``cost.TIER``): a tilted hand whose contacts are not
-    antipodal is demoted for its contacts, the worse of the two."""
+    check (OFF_CENTRE), in that order."""
     mark = CandidateCosts.rejected if config.strict_checks else CandidateCosts.demoted
-    reasons: list[tuple[CostReason, np.ndarray]] = []  # in check order, as masks on index
     if len(index):  # the hand's own pose first: no pass over the cloud
-        tilted = -costs.X_WG[index, 2, 1] < np.cos(config.max_hand_tilt)
-        tight = costs.width[index] > gripper.pad_width(config.opening) - 2 * config.pad_clearance
-        reasons += [(CostReason.TILTED, tilted), (CostReason.TIGHT, tight & ~tilted)]
-    rest = np.ones(len(index), bool)  # not yet failed by a check of the cloud
-    if config.contact_check and rest.any():
-        bad = np.zeros(len(index), bool)
-        bad[rest] = (contact_alignment(costs.X_WG[index[rest]], scene, config, gripper)
-                     < np.cos(config.contact_angle))
-        reasons.append((CostReason.CONTACTS_NOT_ANTIPODAL, bad))
-        rest &= ~bad
-    if config.double_pick_guard and rest.any():
-        valley, crease = column_profile(costs.X_WG[index[rest]], scene, config, gripper)
-        bad = np.zeros(len(index), bool)
-        bad[rest] = (valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
-        reasons.append((CostReason.SECOND_OBJECT, bad))
-        rest &= ~bad
-    if config.torque_check and rest.any():
-        arm, half = torque_arm(costs.X_WG[index[rest]], costs.width[index[rest]], scene,
-                               config, gripper)
-        bad = np.zeros(len(index), bool)
-        bad[rest] = arm > np.maximum(config.arm_tolerance, config.arm_fraction * half)
-        reasons.append((CostReason.OFF_CENTRE, bad))
-    marked = np.zeros(len(index), bool)
-    for reason, bad in sorted(reasons, key=lambda rb: -TIER[rb[0]]):  # stable: check order
-        costs = mark(costs, index[bad & ~marked], reason)
-        marked |= bad
+        bad = -costs.X_WG[index, 2, 1] < np.cos(config.max_hand_tilt)
+        costs = mark(costs, index[bad], CostReason.TILTED)
+        index = index[~bad]
+        bad = costs.width[index] > gripper.pad_width(config.opening) - 2 * config.pad_clearance
+        costs = mark(costs, index[bad], CostReason.TIGHT)
+        index = index[~bad]
+    if config.contact_check and len(index):
+        bad = (contact_alignment(costs.X_WG[index], scene, config, gripper)
+               < np.cos(config.contact_angle))
+        costs = mark(costs, index[bad], CostReason.CONTACTS_NOT_ANTIPODAL)
+        index = index[~bad]
+    if config.double_pick_guard and len(index):
+        valley, crease = column_profile(costs.X_WG[index], scene, config, gripper)
+        bad = (valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
+        costs = mark(costs, index[bad], CostReason.SECOND_OBJECT)
+        index = index[~bad]
+    if config.torque_check and len(index):
+        arm, half = torque_arm(costs.X_WG[index], costs.width[index], scene, config, gripper)
+        bad = arm > np.maximum(config.arm_tolerance, config.arm_fraction * half)
+        costs = mark(costs, index[bad], CostReason.OFF_CENTRE)
     return costs
 
 
