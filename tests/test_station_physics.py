@@ -106,6 +106,24 @@ def test_the_optimised_transit_reaches_the_goal_by_checked_edges(scenario, ik, t
     assert all(transit.edge_free(a, b, 0.05) for a, b in edges)
 
 
+def test_the_way_home_from_low_in_either_bin_is_checked(scenario, ik, transit):
+    """After a drop or a tracking error the hand may stop low beside a wall: the way home
+    rises first or takes the optimised path, never an unchecked edge."""
+    planner = ArmPlanner(scenario, ik, transit, ik.station.bins)
+    home = np.array(scenario.station.arm.home)
+    for b in ik.station.bins:
+        X = _grid(b, heights=(0.03,))
+        X = X[_hand_feasible(X, ik.station.bins)]
+        far = np.argsort(-np.linalg.norm(X[:, :2, 3] - b.p_WB[:2], axis=1))[:4]
+        for Xk in X[far]:  # the feasible low poses nearest the walls
+            low = ik.solve(RigidTransform(Xk), [home], 0.0, np.random.default_rng(1))
+            assert low.ok
+            planned = planner.go_home(0.0, low.q, 0.0)
+            assert planned.ok, (b.name, Xk[:3, 3])
+            motion = planned.motion
+            assert np.allclose(motion.q_at(motion.end_time), home)
+
+
 def _one_object_state(scenario, name="004_sugar_box"):
     """A sugar box lying in the middle of bin 0 (placed, not dropped)."""
     obj = make_object(name, np.random.default_rng(0))

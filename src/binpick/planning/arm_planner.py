@@ -45,6 +45,9 @@ ABOVE = 0.15
 # m: the lift raises the grasp by the source bin's rim height plus this, so that even
 # an object that reached down to the floor clears the rim while it is carried.
 RIM_CLEARANCE = 0.05
+# m: rises straight up the way home tries when the straight move is not free (a hand
+# stopped low in a bin after a drop or a tracking error).
+HOME_RISES = (0.1, 0.2)
 
 
 class PlanFailure(enum.StrEnum):
@@ -162,21 +165,30 @@ class ArmPlanner:
 
     # ------------------------------------------------------------- homing
     def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:
-        """A checked move home from q: straight, else up 10 cm first, else no path. The
+        """A checked move home from q: straight; else straight up by each of HOME_RISES
+        first; else the optimised path (``TransitChecker.optimised``); else no path. The
         fingers keep ``opening`` on the way (what is held stays held) and open at home."""
+        q_open = max(opening, 0.0)
+        path = [self.home] if self.transit.edge_free(q, self.home, q_open) else None
+        X_now = self.ik.X_WG(q)
+        # A hand already touching a bin can only rise out of it: that first edge is then
+        # taken as it is (the way up is the way out of the contact).
+        stuck = path is None and not self.transit.config_free(q, q_open)
+        for rise in HOME_RISES if path is None else ():
+            X_up = RigidTransform(X_now.rotation(), X_now.translation() + [0.0, 0.0, rise])
+            up = self.ik.solve(X_up, [q], q_open, flips=False)
+            if (up.ok and (stuck or self.transit.edge_free(q, up.q, q_open))
+                    and self.transit.edge_free(up.q, self.home, q_open)):
+                path = [up.q, self.home]
+                break
+        if path is None:
+            path = self.transit.optimised(q, self.home, self.home, q_open)
+        if path is None:
+            return PlannedMotion(None, PlanFailure.NO_PATH, "home")
         b = self.builder(t, q, opening)
-        if self.transit.edge_free(q, self.home, max(opening, 0.0)):
-            b.joint_move("home", [self.home])
-            b.fingers("open", self.q_open, self.execution.closing_speed)
-            return PlannedMotion(b.build())
-        X_up = self.ik.X_WG(q)
-        X_up = RigidTransform(X_up.rotation(), X_up.translation() + [0.0, 0.0, 0.1])
-        up = self.ik.solve(X_up, [q], max(opening, 0.0), flips=False)
-        if up.ok and self.transit.edge_free(up.q, self.home, max(opening, 0.0)):
-            b.joint_move("home", [up.q, self.home])
-            b.fingers("open", self.q_open, self.execution.closing_speed)
-            return PlannedMotion(b.build())
-        return PlannedMotion(None, PlanFailure.NO_PATH, "home")
+        b.joint_move("home", path)
+        b.fingers("open", self.q_open, self.execution.closing_speed)
+        return PlannedMotion(b.build())
 
     # ------------------------------------------------------------------ push
     def push(self, t: float, q: np.ndarray, stroke: PushStroke,

@@ -41,6 +41,9 @@ class TransitChecker:
         return bool(self.checker.CheckEdgeCollisionFree(self.arm.full_q(q_a, q_open),
                                                         self.arm.full_q(q_b, q_open)))
 
+    def config_free(self, q: np.ndarray, q_open: float) -> bool:
+        return bool(self.checker.CheckConfigCollisionFree(self.arm.full_q(q, q_open)))
+
     def path(self, q_a: np.ndarray, q_b: np.ndarray, q_home: np.ndarray,
              q_open: float) -> list[np.ndarray] | None:
         """Waypoints after ``q_a`` that reach ``q_b`` by checked edges, or None."""
