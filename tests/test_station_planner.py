@@ -72,7 +72,7 @@ def _grasps(bin_index, n_points, n_grasps=3, tier=None):
     terms = tuple({"antipodal": 0.0, "demoted": float(t)} for t in tier)
     return GraspSelection(bin_index, "ok" if n_grasps else "no_grasp", X,
                           np.linspace(-10, -5, n_grasps), terms, n_points, xyz, xyz.copy(),
-                          0.01, tier)
+                          0.01)
 
 
 def _planner(arm, scenario=None, grasps=(None, None), width_open=True, q=HOME):

@@ -51,7 +51,6 @@ from binpick.station.cameras import camera_body_boxes
 log = logging.getLogger(__name__)
 
 
-
 class RoundStop(enum.StrEnum):
     """Why a round ended (the summary's ``stop``; "no_grasp" carries the plan's status)."""
 

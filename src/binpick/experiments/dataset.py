@@ -207,9 +207,8 @@ def check_results(out: Path) -> None:
         if names != expected:
             missing = sorted(set(expected) - set(names))
             extra = sorted(set(names) - set(expected))
-            what = (f"missing {', '.join(missing)}" if missing else "") + \
-                   ("; " if missing and extra else "") + \
-                   (f"extra {', '.join(extra)}" if extra else "")
+            what = "; ".join(f"{word} {', '.join(files)}" for word, files
+                             in (("missing", missing), ("extra", extra)) if files)
             raise CorruptResultsError(
                 f"round {round_index} of {str(out)!r} finished with {wrote} attempt parts, "
                 f"but the folder has {len(names)} ({what}); delete "

@@ -29,6 +29,7 @@ from binpick.errors import OutputError, ScenarioError
 from binpick.experiments import dataset
 from binpick.experiments.pool import imap_unordered
 from binpick.io import write_text
+from binpick.spec.checks import short
 
 log = logging.getLogger(__name__)
 
@@ -117,13 +118,8 @@ def first_difference(saved, now, path: str = "") -> str:
                 return found
         return ""
     if saved != now:
-        return f"{path or 'settings'}: {_short(saved)} in the folder, {_short(now)} now"
+        return f"{path or 'settings'}: {short(saved)} in the folder, {short(now)} now"
     return ""
-
-
-def _short(value) -> str:
-    text = json.dumps(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 @contextmanager

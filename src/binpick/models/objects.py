@@ -94,13 +94,12 @@ class ObjectSpec:
                                         f"finite values within {MAX_LENGTH} (m, rad)")
         if not (math.isfinite(self.mass) and 0.0 < self.mass <= MAX_MASS):
             raise ScenarioError(f"{path}.mass={self.mass}; expected a mass in (0, {MAX_MASS}] kg")
-        I = np.asarray(self.inertia, float)
-        moments = np.linalg.eigvalsh(np.array([[I[0], I[3], I[4]], [I[3], I[1], I[5]],
-                                               [I[4], I[5], I[2]]])) if np.all(
-            np.isfinite(I)) else np.full(3, np.nan)
+        xx, yy, zz, xy, xz, yz = np.asarray(self.inertia, float)
+        finite = np.all(np.isfinite(self.inertia))
+        moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+                                     if finite else np.eye(3))
         # Principal moments >= 0 and each at most the sum of the other two (a real body).
-        if not (np.all(np.isfinite(moments)) and moments[0] >= 0
-                and moments[2] <= moments[0] + moments[1] + 1e-12):
+        if not (finite and moments[0] >= 0 and moments[2] <= moments[0] + moments[1] + 1e-12):
             raise ScenarioError(f"{path}.inertia={list(self.inertia)}; expected the inertia "
                                 "of a real body (finite, principal moments >= 0, triangle "
                                 "inequality)")

@@ -32,9 +32,7 @@ class GraspSelection:
 
     status: the grasp planner's status (or the cloud's, when it is empty).
     X_WG: (K, 4, 4) top-K grasp poses, best first; cost: (K,); terms: (K,) each grasp's
-        cost breakdown for the records (``CandidateCosts.record``).
-    tier: (K,) int, 0 if the grasp passed every post-check, else its demotion tier
-        (``CandidateCosts.tier``).
+        cost breakdown for the records (``CandidateCosts.record``), its tier included.
     n_points: points in the processed cloud. xyz, normals: (N, 3) the cloud, in W.
     plan_s: wall seconds of perception plus grasp selection.
     """
@@ -48,7 +46,11 @@ class GraspSelection:
     xyz: np.ndarray
     normals: np.ndarray
     plan_s: float
-    tier: np.ndarray
+
+    @property
+    def tier(self) -> np.ndarray:
+        """(K,) int, 0 if a grasp passed every post-check, else its demotion tier."""
+        return np.array([t["demoted"] for t in self.terms], dtype=int)
 
     @property
     def ok(self) -> bool:
@@ -57,7 +59,7 @@ class GraspSelection:
     @staticmethod
     def empty(bin_index: int = 0) -> GraspSelection:
         return GraspSelection(bin_index, "not_evaluated", np.zeros((0, 4, 4)), np.zeros(0), (),
-                              0, np.zeros((0, 3)), np.zeros((0, 3)), 0.0, np.zeros(0, int))
+                              0, np.zeros((0, 3)), np.zeros((0, 3)), 0.0)
 
 
 class GraspSelector(LeafSystem):
@@ -102,5 +104,4 @@ class GraspSelector(LeafSystem):
         output.set_value(GraspSelection(
             self.bin_index, str(plan.status), np.asarray(top.X_WG, float).reshape(-1, 4, 4),
             np.asarray(top.total, float), terms, len(cloud), np.asarray(cloud.xyz),
-            np.asarray(cloud.normals), time.perf_counter() - t0,
-            np.asarray(top.tier, int)))
+            np.asarray(cloud.normals), time.perf_counter() - t0))

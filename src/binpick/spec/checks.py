@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import reprlib
 
 from binpick.errors import ScenarioError
 
@@ -42,13 +43,6 @@ def short(value, limit: int = 60) -> str:
     return _REPR.repr(value)[:limit + 3]
 
 
-def _short_repr():
-    import reprlib
-
-    r = reprlib.Repr()
-    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset = 2, 4, 4, 4, 4
-    r.maxstring = r.maxother = r.maxlong = 40
-    return r
-
-
-_REPR = _short_repr()
+_REPR = reprlib.Repr()  # Python 3.11's Repr takes no limits as arguments
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict, _REPR.maxset = 2, 4, 4, 4, 4
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = 40
