@@ -9,7 +9,10 @@ row with the code version it ran on; attempt tables go to
 results/station/<code version>/<run>/ and a killed run resumes there.
 
     python benchmarks/bench_station.py [--rounds 10] [--objects 10] [--sim-time 600]
-                                       [--workers 2] [--set all]
+                                       [--workers 2] [--set all] [--planner fsm|bt]
+
+To compare the planners on the same seeds and the same machine load, run one
+process per planner at the same time (each with ``--workers 1``).
 
 The grasp post-checks are the scenario's own (all on by default).
 
@@ -20,6 +23,7 @@ with its own code version.
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import sys
 import time
@@ -45,14 +49,19 @@ def main() -> int:
     ap.add_argument("--set", dest="object_set", default="all")
     ap.add_argument("--sim-time", type=float, default=600.0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--planner", choices=("fsm", "bt"), default="fsm")
     args = ap.parse_args()
     code = code_version()
     scenario = replace_path(load_scenario("station"), "scene.objects.count", args.objects)
     scenario = replace_path(scenario, "scene.objects.set", args.object_set)
-    scenario = replace_path(scenario, "station.sim_time", args.sim_time).validate()
+    scenario = replace_path(scenario, "station.sim_time", args.sim_time)
+    scenario = replace_path(scenario, "station.planner.kind", args.planner).validate()
     label = f"{args.objects} objects ({args.object_set}), {int(args.sim_time)} s"
+    if args.planner != "fsm":
+        label += f", {args.planner}"
     folder = RUNS / code["version"] / (f"{args.object_set}_{args.objects}obj_{args.rounds}r_"
-                                       f"{int(args.sim_time)}s_seed{scenario.seed}")
+                                       f"{int(args.sim_time)}s_seed{scenario.seed}_"
+                                       f"{args.planner}")
     settings = RunSettings(to_dict(scenario), args.rounds, "station",
                            code_version=code["version"])
     t0 = time.perf_counter()
@@ -67,16 +76,19 @@ def main() -> int:
                    wall_total_s=time.perf_counter() - t0,
                    folder=str(folder.relative_to(ROOT)),
                    settings={"rounds": args.rounds, "objects": args.objects,
+                             "planner": args.planner,
                              "set": args.object_set, "sim_time_s": args.sim_time,
                              "seed": scenario.seed},
                    attempt_rows=len(table))
     RESULTS.mkdir(parents=True, exist_ok=True)
     saved_file = RESULTS / "station.json"
-    saved = json.loads(saved_file.read_text())["runs"] if saved_file.exists() else []
-    runs = [r for r in saved if r.get("label") != label] + [summary]
-    saved_file.write_text(json.dumps({"runs": runs}, indent=1))
-    md = markdown(runs)
-    (RESULTS / "station.md").write_text(md)
+    with open(RESULTS / ".station.lock", "w") as lock:  # planners run side by side
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        saved = json.loads(saved_file.read_text())["runs"] if saved_file.exists() else []
+        runs = [r for r in saved if r.get("label") != label] + [summary]
+        saved_file.write_text(json.dumps({"runs": runs}, indent=1))
+        md = markdown(runs)
+        (RESULTS / "station.md").write_text(md)
     print(md)
     return 0
 

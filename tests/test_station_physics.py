@@ -136,7 +136,9 @@ def _one_object_state(scenario, name="004_sugar_box"):
     return SceneState(scenario, [obj], X.GetAsMatrix4()[None], QualityReport(True, True, 0.0))
 
 
-def test_one_box_moves_from_bin_0_to_bin_1(scenario):
+@pytest.mark.parametrize("planner", ["fsm", "bt"])
+def test_one_box_moves_from_bin_0_to_bin_1(scenario, planner):
+    scenario = replace_path(scenario, "station.planner.kind", planner).validate()
     state = _one_object_state(scenario)
     result = run_clearing(scenario, state, 12.0)
     outcomes = [a.outcome for a in result.attempts]
@@ -156,7 +158,9 @@ def test_same_seed_same_attempts(scenario):
     assert keys[0] and keys[0] == keys[1]
 
 
-def test_the_planner_never_raises_on_an_empty_scene(scenario):
+@pytest.mark.parametrize("planner", ["fsm", "bt"])
+def test_the_planner_never_raises_on_an_empty_scene(scenario, planner):
+    scenario = replace_path(scenario, "station.planner.kind", planner).validate()
     empty = SceneState(scenario, [], np.zeros((0, 4, 4)), QualityReport(True, True, 0.0))
     result = run_clearing(scenario, empty, 3.0)
     assert result.stop == "empty" and result.attempts == []

@@ -5,98 +5,29 @@ fake ArmPlanner returns short motions, so each transition can be checked.
 """
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import Simulator
 
+from _station_fakes import HOME, FakeArm, make_planner
+from _station_fakes import grasps as _grasps
 from binpick.loader import load_scenario, replace_path
-from binpick.models.bins import station_bins
 from binpick.models.gripper import WSG_50
-from binpick.planning.arm_planner import PlanFailure, PlannedMotion
-from binpick.planning.grasp_selector import GraspSelection
-from binpick.planning.motion import MotionBuilder
-from binpick.planning.state_machine import Done, Mode, RobotView, TaskPlanner
+from binpick.planning.state_machine import TaskPlanner
+from binpick.planning.task_state import Done, Mode, RobotView
 
-HOME = np.array([-0.785, 0.1, 0.0, -1.7, 0.0, 1.35, 0.0])
-Q_OPEN = 0.05
-
-
-class FakeArm:
-    """Plans instantly: a pick is a transit to HOME, then approach, close, lift, carry,
-    release, home, each about 0.2 s; pushes and the way home are 0.5 s holds.
-    ``reachable``: picks plan; ``pushable``: pushes plan."""
-
-    def __init__(self, reachable=True, pushable=True):
-        self.home, self.q_open = HOME, Q_OPEN
-        self.reachable, self.pushable = reachable, pushable
-        self.calls = []
-
-    def _builder(self, t, q):
-        return MotionBuilder(t, q, Q_OPEN, v_limit=np.ones(7))
-
-    def pick(self, t, q, X_WG, target, p_drop_W, rng):
-        self.calls.append("pick")
-        if not self.reachable:
-            return PlannedMotion(None, PlanFailure.IK, "scripted")
-        b = self._builder(t, q)
-        b.joint_move("transit", [HOME])
-        b.hold("approach", 0.2)
-        b.fingers("close", -0.02, speed=1.0, settle=0.2)
-        for name in ("lift", "carry"):
-            b.hold(name, 0.2)
-        b.fingers("release", Q_OPEN, speed=1.0, settle=0.1)
-        b.hold("home", 0.2)
-        return PlannedMotion(b.build())
-
-    def push(self, t, q, stroke, rng):
-        self.calls.append("push")
-        if not self.pushable:
-            return PlannedMotion(None, PlanFailure.NO_PATH, "scripted")
-        b = self._builder(t, q)
-        b.hold("sweep", 0.5)
-        return PlannedMotion(b.build())
-
-    def go_home(self, t, q, opening):
-        self.calls.append("home")
-        b = self._builder(t, q)
-        b.hold("home", 0.5)
-        return PlannedMotion(b.build())
-
-
-def _grasps(bin_index, n_points, n_grasps=3, tier=None):
-    X = np.tile(np.eye(4), (n_grasps, 1, 1))
-    X[:, 0, 3] = np.arange(n_grasps) * 0.1  # far apart: no near-duplicates
-    xyz = np.zeros((n_points, 3))
-    tier = np.zeros(n_grasps, int) if tier is None else np.asarray(tier, int)
-    terms = tuple({"antipodal": 0.0, "demoted": float(t)} for t in tier)
-    return GraspSelection(bin_index, "ok" if n_grasps else "no_grasp", X,
-                          np.linspace(-10, -5, n_grasps), terms, n_points, xyz, xyz.copy(),
-                          0.01)
-
-
-def _planner(arm, scenario=None, grasps=(None, None), width_open=True, q=HOME):
-    scenario = scenario or load_scenario("station")
-    scenario = replace_path(scenario, "station.planner.settle_time", 0.0).validate()
-    planner = TaskPlanner(scenario, arm, station_bins(scenario.scene.bin), source=0)
-    sim = Simulator(planner)
-    context = sim.get_mutable_context()
-    planner.GetInputPort("iiwa_state").FixValue(context, np.r_[q, np.zeros(7)])
-    opening = 0.03 if width_open else 0.0  # holding a 6 cm object, or closed on nothing
-    planner.GetInputPort("wsg_state").FixValue(context, [-opening, opening, 0.0, 0.0])
-    for b in (0, 1):
-        planner.GetInputPort(f"grasps_{b}").FixValue(context, grasps[b] or _grasps(b, 0, 0))
-    sim.Initialize()
-    return planner, sim, context
+_planner = functools.partial(make_planner, TaskPlanner)
 
 
 def _state(planner, context):
     return planner.task_state(context)
 
 
+
 def test_points_but_no_grasp_pushes():
     arm = FakeArm()
-    planner, sim, context = _planner(arm, grasps=(_grasps(0, 5000, 0), _grasps(1, 0, 0)))
+    planner, sim, context = _planner(arm, selections=(_grasps(0, 5000, 0), _grasps(1, 0, 0)))
     sim.AdvanceTo(0.25)
     task = _state(planner, context)
     assert task.mode is Mode.PUSH and task.pending.kind == "push" and task.pushes == 1
@@ -106,7 +37,7 @@ def test_points_but_no_grasp_pushes():
 def test_only_demoted_grasps_push_first():
     arm = FakeArm()
     grasps = _grasps(0, 5000, 3, tier=[2, 1, 2])
-    planner, sim, context = _planner(arm, grasps=(grasps, _grasps(1, 0, 0)))
+    planner, sim, context = _planner(arm, selections=(grasps, _grasps(1, 0, 0)))
     sim.AdvanceTo(0.25)
     task = _state(planner, context)
     assert task.mode is Mode.PUSH and arm.calls == ["push"]
@@ -116,7 +47,7 @@ def test_with_no_push_left_a_pose_demoted_grasp_goes_before_a_cloud_demoted_one(
     arm = FakeArm()
     scenario = replace_path(load_scenario("station"), "station.planner.max_pushes", 0)
     grasps = _grasps(0, 5000, 3, tier=[2, 2, 1])
-    planner, sim, context = _planner(arm, scenario, grasps=(grasps, _grasps(1, 0, 0)))
+    planner, sim, context = _planner(arm, scenario, selections=(grasps, _grasps(1, 0, 0)))
     sim.AdvanceTo(0.15)
     task = _state(planner, context)
     assert task.mode is Mode.PICK and dict(task.pending.terms)["demoted"] == 1.0
@@ -127,7 +58,7 @@ def test_a_failed_cloud_demoted_grasp_is_not_retried_and_a_stuck_bin_beside_an_e
     arm = FakeArm()
     scenario = replace_path(load_scenario("station"), "station.planner.max_pushes", 0)
     grasps = _grasps(0, 5000, 3, tier=[2, 2, 2])
-    planner, sim, context = _planner(arm, scenario, grasps=(grasps, _grasps(1, 0, 0)),
+    planner, sim, context = _planner(arm, scenario, selections=(grasps, _grasps(1, 0, 0)),
                                      width_open=False)
     sim.AdvanceTo(0.15)
     assert dict(_state(planner, context).pending.terms)["demoted"] == 2.0
@@ -139,11 +70,11 @@ def test_a_failed_cloud_demoted_grasp_is_not_retried_and_a_stuck_bin_beside_an_e
 
 def test_empty_source_switches_bin_and_both_empty_is_done():
     arm = FakeArm()
-    planner, sim, context = _planner(arm, grasps=(_grasps(0, 10, 0), _grasps(1, 5000)))
+    planner, sim, context = _planner(arm, selections=(_grasps(0, 10, 0), _grasps(1, 5000)))
     sim.AdvanceTo(0.15)
     task = _state(planner, context)
     assert task.source == 1 and task.mode in (Mode.PERCEIVE, Mode.PICK)
-    planner, sim, context = _planner(FakeArm(), grasps=(_grasps(0, 10, 0), _grasps(1, 20, 0)))
+    planner, sim, context = _planner(FakeArm(), selections=(_grasps(0, 10, 0), _grasps(1, 20, 0)))
     sim.AdvanceTo(0.5)
     task = _state(planner, context)
     assert task.mode is Mode.DONE and task.done == Done.EMPTY
@@ -151,7 +82,7 @@ def test_empty_source_switches_bin_and_both_empty_is_done():
 
 def test_no_grasp_after_the_pushes_in_both_bins_is_stuck_without_raising():
     arm = FakeArm(pushable=False)
-    planner, sim, context = _planner(arm, grasps=(_grasps(0, 5000, 0), _grasps(1, 5000, 0)))
+    planner, sim, context = _planner(arm, selections=(_grasps(0, 5000, 0), _grasps(1, 5000, 0)))
     sim.AdvanceTo(1.0)
     task = _state(planner, context)
     assert task.mode is Mode.DONE and task.done == Done.STUCK and set(task.stuck) == {0, 1}
@@ -159,7 +90,7 @@ def test_no_grasp_after_the_pushes_in_both_bins_is_stuck_without_raising():
 
 def test_unreachable_grasps_are_a_no_path_attempt_then_a_push():
     arm = FakeArm(reachable=False)
-    planner, sim, context = _planner(arm, grasps=(_grasps(0, 5000), _grasps(1, 0, 0)))
+    planner, sim, context = _planner(arm, selections=(_grasps(0, 5000), _grasps(1, 0, 0)))
     sim.AdvanceTo(0.15)
     task = _state(planner, context)
     assert task.last.view is RobotView.NO_PATH and task.last.candidates_tried == 3
@@ -168,7 +99,7 @@ def test_unreachable_grasps_are_a_no_path_attempt_then_a_push():
 
 def test_closed_width_after_the_close_is_a_miss_then_a_new_plan_skips_that_grasp():
     arm = FakeArm()
-    planner, sim, context = _planner(arm, grasps=(_grasps(0, 5000), _grasps(1, 0, 0)),
+    planner, sim, context = _planner(arm, selections=(_grasps(0, 5000), _grasps(1, 0, 0)),
                                      width_open=False)
     sim.AdvanceTo(0.15)
     first = _state(planner, context).pending
@@ -187,7 +118,7 @@ def test_closed_width_after_the_close_is_a_miss_then_a_new_plan_skips_that_grasp
 def test_tracking_error_sends_the_arm_home():
     arm = FakeArm()
     far = HOME + 0.2  # the arm is 0.2 rad from every command
-    planner, sim, context = _planner(arm, grasps=(_grasps(0, 5000), _grasps(1, 0, 0)), q=far)
+    planner, sim, context = _planner(arm, selections=(_grasps(0, 5000), _grasps(1, 0, 0)), q=far)
     sim.AdvanceTo(0.35)
     task = _state(planner, context)
     assert task.last.view is RobotView.TRACKING and task.mode is Mode.HOME
@@ -195,7 +126,7 @@ def test_tracking_error_sends_the_arm_home():
 
 def test_a_placed_pick_resets_the_failure_count():
     arm = FakeArm()
-    planner, sim, context = _planner(arm, grasps=(_grasps(0, 5000), _grasps(1, 0, 0)))
+    planner, sim, context = _planner(arm, selections=(_grasps(0, 5000), _grasps(1, 0, 0)))
     sim.AdvanceTo(2.0)
     task = _state(planner, context)
     assert task.last.view is RobotView.PLACED and task.failures == 0
@@ -218,7 +149,7 @@ def test_bad_planner_fields_name_the_field():
 
 def test_task_state_is_a_small_frozen_value():
     arm = FakeArm()
-    planner, sim, context = _planner(arm, grasps=(_grasps(0, 5000), _grasps(1, 0, 0)))
+    planner, sim, context = _planner(arm, selections=(_grasps(0, 5000), _grasps(1, 0, 0)))
     sim.AdvanceTo(0.15)
     task = _state(planner, context)
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -236,7 +167,7 @@ def test_after_a_failure_the_same_spot_waits_and_another_object_is_tried():
     X[1, 0, 3] = X[0, 0, 3] + 0.02
     X[2, 0, 3] = X[0, 0, 3] + 0.3  # another object
     grasps = dataclasses.replace(grasps, X_WG=X)
-    planner, sim, context = _planner(arm, grasps=(grasps, _grasps(1, 0, 0)), width_open=False)
+    planner, sim, context = _planner(arm, selections=(grasps, _grasps(1, 0, 0)), width_open=False)
     sim.AdvanceTo(1.6)  # a miss on grasp 0, the way home, a new plan
     second = _state(planner, context).pending
     assert second is not None and np.allclose(np.reshape(second.X_WG, (4, 4)), X[2])

@@ -19,6 +19,7 @@ from binpick.cli.common import (
     scenario_from_args,
     wait_for_viewer,
 )
+from binpick.errors import ScenarioError
 from binpick.io import check_writable, write_text
 from binpick.loader import to_dict
 
@@ -32,7 +33,8 @@ def _say(text: str) -> None:
 
 def add_parsers(sub) -> None:
     p = sub.add_parser("clear", help="the iiwa station clears a pile into the other bin and "
-                                     "back, pushing when nothing can be grasped")
+                                     "back, pushing when nothing can be grasped (a state "
+                                     "machine or a behaviour tree plans)")
     add_scenario_options(p)
     p.add_argument("--objects", type=positive_int, default=None, help="objects in the pile")
     p.add_argument("--set", dest="object_set", default=None,
@@ -46,6 +48,12 @@ def add_parsers(sub) -> None:
                         "needs 1)")
     p.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local process pool (default) or a Ray cluster (the [ray] extra)")
+    p.add_argument("--planner", choices=("fsm", "bt"), default=None,
+                   help="task planner: the state machine or the behaviour tree (default: "
+                        "the scenario's station.planner.kind, fsm)")
+    p.add_argument("--show-tree", action="store_true",
+                   help="print the behaviour tree with each node's last status at the end "
+                        "(with --planner bt)")
     add_viewer_options(p)
     p.add_argument("--out", default="results/clear", help="results folder")
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
@@ -59,11 +67,15 @@ def run(args: argparse.Namespace) -> int:
 
     check_writable(args.record, "--record")
     overrides: dict[str, object] = {"scene.objects.count": args.objects,
-                                    "station.sim_time": args.sim_time}
+                                    "station.sim_time": args.sim_time,
+                                    "station.planner.kind": args.planner}
     if args.object_set is not None:
         overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
                           "scene.objects.mix": {}})
     scenario = scenario_from_args(args, overrides, default="station")
+    if args.show_tree and scenario.station.planner.kind != "bt":
+        raise ScenarioError("--show-tree needs the behaviour tree: add --planner bt "
+                            f"(station.planner.kind is {scenario.station.planner.kind!r})")
     out = Path(args.out)
     settings = RunSettings(to_dict(scenario), args.rounds, "station")
     meshcat = make_meshcat_from_args(args)
@@ -116,5 +128,13 @@ def run(args: argparse.Namespace) -> int:
          f"{out / 'summary.json'}")
     if args.record:
         _say(f"replay: {args.record}")
+    if args.show_tree:
+        for r in rounds:
+            _say(f"round {r['round']}: the tree when it stopped ({r.get('stop')}); "
+                 "+ success, x failure, > running, - halted")
+            _say(r.get("tree") or "(no tree recorded)")
+    for r in rounds:
+        if r.get("stop") in ("needs_help", "stuck", "no_path_home") and r.get("stop_reason"):
+            _say(f"round {r['round']} stopped {r['stop']}: {r['stop_reason']}")
     wait_for_viewer(args)
     return 0

@@ -41,9 +41,11 @@ from binpick.grasping.boxes import OrientedBox
 from binpick.loader import from_dict
 from binpick.models.gripper import WSG_50
 from binpick.planning.arm_planner import ArmPlanner
+from binpick.planning.clearing_tree import TreePlanner
 from binpick.planning.grasp_selector import GraspSelector
 from binpick.planning.ik import ArmIk
-from binpick.planning.state_machine import Event, EventLog, RobotView, TaskPlanner
+from binpick.planning.state_machine import TaskPlanner
+from binpick.planning.task_state import Event, EventLog, RobotView
 from binpick.planning.transit import TransitChecker
 from binpick.runtime import keep_freed_memory
 from binpick.scene.drop import generate
@@ -56,6 +58,8 @@ from binpick.station.meshcat import look_at_station, save_recording, start_recor
 
 log = logging.getLogger(__name__)
 
+# The task planners, by ``station.planner.kind``.
+PLANNERS = {"fsm": TaskPlanner, "bt": TreePlanner}
 # m: an object resting this far above a bin's rim is not "in" it (it is in the hand).
 IN_BIN_ABOVE_RIM = 0.05
 
@@ -76,7 +80,7 @@ class ClearOutcome(enum.StrEnum):
 @dataclass
 class ClearingStation:
     station: Station
-    planner: TaskPlanner
+    planner: TaskPlanner | TreePlanner
     arm_planner: ArmPlanner
 
 
@@ -109,7 +113,8 @@ class Direction:
 class ClearingResult:
     attempts: list[JudgedAttempt] = field(default_factory=list)
     stop: str = ""
-    stop_reason: str = ""  # what went wrong, for blew_up
+    stop_reason: str = ""  # what went wrong (blew_up), or the planner's own words
+    tree: str = ""  # the behaviour tree with each node's last status (kind "bt")
     sim_time: float = 0.0
     wall_s: float = 0.0
     bins_at_end: tuple[int, int] = (0, 0)
@@ -141,8 +146,9 @@ def build_clearing_station(scenario: Scenario, state: SceneState, *,
     arm_planner = ArmPlanner(scenario, ik, transit, sb.bins)
     obstacles = [OrientedBox.from_pose(name, X, size)
                  for name, X, size in camera_body_boxes(scenario)]
-    planner = builder.AddSystem(TaskPlanner(scenario, arm_planner, sb.bins,
-                                            source=scenario.scene.bin_index))
+    planner_type = PLANNERS[scenario.station.planner.kind]
+    planner = builder.AddSystem(planner_type(scenario, arm_planner, sb.bins,
+                                             source=scenario.scene.bin_index))
     planner.set_name("task_planner")
     for b in (0, 1):
         selector = builder.AddSystem(GraspSelector(scenario, b, rig, sb.bins, obstacles))
@@ -239,7 +245,7 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
         if progress is not None:
             progress(t, sim_time, _tally(result))
         if task.done:
-            result.stop = str(task.done)
+            result.stop, result.stop_reason = str(task.done), task.note
             break
     result.sim_time = t
     if not result.stop:
@@ -254,6 +260,8 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
         result.bins_at_end = (int(np.sum(where == 0)), int(np.sum(where == 1)))
         result.in_hand_at_end = len(held)
         result.lost_at_end = int(np.sum(where < 0)) - int(sum(where[i] < 0 for i in held))
+    if isinstance(planner, TreePlanner):
+        result.tree = planner.render(planner_context)
     if meshcat is not None and record:
         save_recording(station.diagram, meshcat, record)
     result.wall_s = time.perf_counter() - t_wall
@@ -446,6 +454,7 @@ def round_summary(result: ClearingResult, names: list[str]) -> dict:
         "by_object": by_object,
         "stop": result.stop,
         "stop_reason": result.stop_reason,
+        "tree": result.tree,
     }
 
 

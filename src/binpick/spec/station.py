@@ -14,7 +14,7 @@ from binpick.errors import ScenarioError
 from binpick.spec.checks import finite, int_at_least, nonneg, positive
 
 N_JOINTS = 7
-PlannerKind = Literal["state_machine"]
+PlannerKind = Literal["fsm", "bt"]
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,8 @@ class ArmSpec:
 class PlannerSpec:
     """The task planner that clears one bin into the other and back.
 
-    kind: "state_machine".
+    kind: "fsm" (the state machine, ``planning.state_machine``) or "bt" (the behaviour
+        tree, ``planning.clearing_tree``); both drive the same skills.
     period: s, between the planner's decisions (a periodic Drake update).
     settle_time: s, wait at the start and after each place for the piles to rest.
     max_failures: failed attempts in a row on a bin before it pushes.
@@ -80,7 +81,7 @@ class PlannerSpec:
     drop_grid: (nx, ny), the drop points over the target bin (least-used cell first).
     """
 
-    kind: PlannerKind = "state_machine"
+    kind: PlannerKind = "fsm"
     period: float = 0.1
     settle_time: float = 0.5
     max_failures: int = 3

@@ -1,0 +1,193 @@
+"""The station's action layer, shared by the state machine and the behaviour tree.
+
+Each skill is a pure step from a ``TaskState`` (and what the robot senses) to
+the next one, plus the arm ``Motion`` to run, if any: plan a pick of the best
+untried reachable grasp of a tier, plan a push, end an attempt, count a
+failure, switch bins. The planners differ only in how they choose the next
+skill; what a skill does, and what it records, is the same for both.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from binpick.grasping.grasp_cloud import cloud_in_gripper
+from binpick.grasping.scoring import pose_distance
+from binpick.models.bins import BinGeometry
+from binpick.models.gripper import WSG_50
+from binpick.planning.arm_planner import ArmPlanner, PlanFailure, PlannedMotion
+from binpick.planning.grasp_selector import GraspSelection
+from binpick.planning.motion import Motion
+from binpick.planning.push import push_stroke
+from binpick.planning.task_state import Event, RobotView, TaskState
+from binpick.spec import Scenario
+
+# m: a pad-to-pad width within this of fully closed means the fingers hold nothing.
+EMPTY_WIDTH_TOLERANCE = 2e-3
+# m: drop points keep this far from the target bin's walls.
+DROP_WALL_CLEARANCE = 0.05
+# Candidates planned per perception before the bin counts as having no reachable grasp.
+MAX_CANDIDATES = 4
+# A push's hand meets the pile by design: its tracking tolerance is this many times the
+# arm's while it lowers and sweeps.
+PUSH_TRACKING_FACTOR = 3.0
+# m: a grasp whose pad centre lies this close to a failed grasp's aims at the same spot
+# of the same object; like a person, the planner tries elsewhere first.
+FAILED_SPOT_RADIUS = 0.04
+
+
+class TaskSkills:
+    """What the station's planners can do. ``planner`` plans the arm's motions."""
+
+    def __init__(self, scenario: Scenario, planner: ArmPlanner,
+                 bins: tuple[BinGeometry, BinGeometry]):
+        self.scenario, self.planner, self.bins = scenario, planner, bins
+        self.spec = scenario.station.planner
+        self.arm_spec = scenario.station.arm
+
+    # ------------------------------------------------------------ sensing
+    def is_empty(self, grasps: GraspSelection) -> bool:
+        """The bin's cloud is too small to hold an object."""
+        return grasps.n_points < self.spec.push_min_points
+
+    @staticmethod
+    def grip_closed(width: float) -> bool:
+        """The pads are (nearly) fully closed: they hold nothing."""
+        return width < WSG_50.min_pad_width + EMPTY_WIDTH_TOLERANCE
+
+    def tracking_ok(self, task: TaskState, motion: Motion, q: np.ndarray, t: float) -> bool:
+        """The arm follows its command within the tolerance (wider while a push presses
+        into the pile)."""
+        error = float(np.max(np.abs(q - motion.q_at(t))))
+        tolerance = self.arm_spec.tracking_tolerance
+        pushing = task.pending is not None and task.pending.kind == "push"
+        if pushing and motion.phase_at(t) in ("lower", "sweep"):
+            tolerance *= PUSH_TRACKING_FACTOR
+        return error <= tolerance
+
+    def untried(self, task: TaskState, grasps: GraspSelection, tier: int) -> np.ndarray:
+        """(M,) indices of the grasps of demotion ``tier`` that are not near a failed one,
+        best first."""
+        config = self.scenario.grasp
+        failed = [np.asarray(X, float).reshape(4, 4) for X in task.failed]
+        failed_spots = np.array([_pad_centre(X) for X in failed]).reshape(-1, 3)
+        keep = []
+        for k in np.flatnonzero(grasps.tier == tier):
+            X = grasps.X_WG[k]
+            if any(pose_distance(X[None], X_f, config.dedup_rot_scale)[0]
+                   < config.dedup_distance for X_f in failed):
+                continue
+            if len(failed_spots) and np.min(np.linalg.norm(
+                    failed_spots - _pad_centre(X), axis=1)) < FAILED_SPOT_RADIUS:
+                continue
+            keep.append(int(k))
+        return np.array(keep, dtype=int)
+
+    # ------------------------------------------------------------ picks
+    def start_pick(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
+                   t0: float, rng: np.random.Generator, tier: int,
+                   record_no_path: bool = True) -> tuple[TaskState, Motion | None]:
+        """The pick of the best untried reachable grasp of demotion ``tier`` (an attempt
+        pending, its motion). With none: the task (with a no_path attempt counted as a
+        failure when candidates were tried and ``record_no_path``) and None.
+        t0: perf_counter at the start of this decision (for the planning wall time)."""
+        target = 1 - task.source
+        cell, p_drop = self.drop_point(task, target)
+        tried, planned, k = 0, None, -1
+        for k in self.untried(task, grasps, tier)[:MAX_CANDIDATES]:
+            tried += 1
+            planned = self.planner.pick(t, q, RigidTransform(grasps.X_WG[k]),
+                                        self.bins[target], p_drop, rng)
+            if planned.ok:
+                break
+        if planned is not None and planned.ok:
+            drops = list(task.drops)
+            counts = list(drops[target])
+            counts[cell] += 1
+            drops[target] = tuple(counts)
+            event = Event(task.events, "pick", task.source, target, t, t, RobotView.PLACED,
+                          X_WG=tuple(grasps.X_WG[k].reshape(-1)), cost=float(grasps.cost[k]),
+                          terms=tuple(grasps.terms[k].items()),
+                          candidates_tried=tried, plan_wall_s=time.perf_counter() - t0,
+                          selection_wall_s=grasps.plan_s, n_points=grasps.n_points,
+                          cloud_G=cloud_in_gripper(grasps.xyz, grasps.normals,
+                                                   grasps.X_WG[k]))
+            return replace(task, pending=event, events=task.events + 1,
+                           drops=tuple(drops)), planned.motion
+        if tried and record_no_path:  # untried grasps exist but none can be reached
+            event = Event(task.events, "pick", task.source, target, t, t, RobotView.NO_PATH,
+                          candidates_tried=tried, n_points=grasps.n_points,
+                          plan_wall_s=time.perf_counter() - t0)
+            task = replace(task, events=task.events + 1, last=event,
+                           failures=task.failures + 1)
+        return task, None
+
+    def drop_point(self, task: TaskState, target: int) -> tuple[int, np.ndarray]:
+        """The least-used cell of the drop grid over bin ``target``, and its centre in W."""
+        nx, ny = self.spec.drop_grid
+        counts = np.asarray(task.drops[target])
+        cell = int(np.argmin(counts))
+        bin_ = self.bins[target]
+        half = bin_.inner_half[:2] - DROP_WALL_CLEARANCE
+        ix, iy = divmod(cell, ny)
+        p_B = np.array([(-half[0] + (2 * ix + 1) * half[0] / nx),
+                        (-half[1] + (2 * iy + 1) * half[1] / ny), 0.0])
+        return cell, bin_.X_WB.multiply(p_B)
+
+    # ------------------------------------------------------------ pushes
+    def start_push(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
+                   t0: float, rng: np.random.Generator) -> tuple[TaskState, Motion | None]:
+        """A push toward the bin centre from beside the cluster on the side away from it
+        (an attempt pending, its motion), or the task unchanged and None."""
+        stroke = push_stroke(grasps.xyz, self.bins[task.source], self.spec.push_distance, rng)
+        planned = (PlannedMotion(None, PlanFailure.NO_PATH, "no push clear of the walls")
+                   if stroke is None else self.planner.push(t, q, stroke, rng))
+        if not planned.ok:
+            return task, None
+        event = Event(task.events, "push", task.source, task.source, t, t, RobotView.PUSHED,
+                      n_points=grasps.n_points, plan_wall_s=time.perf_counter() - t0)
+        return replace(task, pending=event, events=task.events + 1, pushes=task.pushes + 1,
+                       failures=0, failed=()), planned.motion
+
+    # ------------------------------------------------------------ endings
+    @staticmethod
+    def finish(task: TaskState, t: float, view: RobotView, phase: str) -> TaskState:
+        """End the pending attempt as ``view`` in ``phase``."""
+        if task.pending is None:
+            return task
+        event = replace(task.pending, t_end=t, view=view, phase=phase,
+                        width_at_close=task.width_at_close)
+        return replace(task, pending=None, last=event, closed_checked=False,
+                       width_at_close=float("nan"))
+
+    @staticmethod
+    def count_failure(task: TaskState) -> TaskState:
+        """After a failed attempt: one more failure in a row; a failed pick's pose is kept
+        so the next plans try elsewhere."""
+        if task.last is None or task.last.kind != "pick":
+            return task
+        return replace(task, failures=task.failures + 1, failed=task.failed + (task.last.X_WG,))
+
+    @staticmethod
+    def placed(task: TaskState) -> TaskState:
+        """After a placed pick. Failed spots stay: the other objects did not move (a push
+        or a switch clears them)."""
+        return replace(task, failures=0, pushes=0, stuck=())
+
+    @staticmethod
+    def switch(task: TaskState) -> TaskState:
+        """Clear the other bin next (the direction reverses)."""
+        return replace(task, source=1 - task.source, failures=0, pushes=0, failed=())
+
+    def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:
+        """A checked move home from q, holding ``opening`` until there."""
+        return self.planner.go_home(t, q, opening)
+
+
+def _pad_centre(X_WG: np.ndarray) -> np.ndarray:
+    """p_W of the pads' centre for grasp pose X_WG (4, 4)."""
+    return X_WG[:3, 3] + WSG_50.pad_center_y * X_WG[:3, 1]
