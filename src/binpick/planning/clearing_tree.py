@@ -14,11 +14,12 @@ failure, goes home and re-plans, without a state of its own for it.
         both bins empty -> stop "empty"
         source bin empty -> switch bin
         move an object, or push         sequence (memory)
-          plan an attempt               fallback, in planning.fallback's order:
-            a grasp that passes the checks (while failures are left), a push (while
-            pushes are left), a pose-demoted grasp, a cloud-demoted grasp
+          plan a pick or a push         a grasp that passes the checks (while failures
+                                        are left), else a push (while pushes are left)
           carry it out, or recover      pick (approach, close, lift), transport, place;
                                         or push; on a failure record it and go home
+        move an object by a demoted grasp    pose-demoted, else cloud-demoted, as
+                                             planning.fallback orders them; carry it out
         give up on this bin -> switch bin        (the other one holds objects, untried)
         ask for help                             (the run stops "needs_help")
 """
@@ -340,17 +341,19 @@ def clearing_tree() -> Tree:
                      Action("stop: empty", stop(Done.EMPTY))),
             Sequence("source bin empty", Condition("source bin empty?", source_empty),
                      Action("switch bin", switch_bin)),
-            Sequence(
-                "move an object, or push",
-                # The order of planning.fallback: passing grasps, a push, demoted grasps.
-                Fallback("plan an attempt",
-                         _select("a grasp that passes the checks", 0),
-                         Sequence("a push", Condition("pushes left?", pushes_left),
-                                  Action("plan a push", plan_push)),
-                         _select("a pose-demoted grasp", 1),
-                         _select("a cloud-demoted grasp", 2)),
-                _carry_out(),
-                memory=True),
+            # The order of planning.fallback: passing grasps, a push, demoted grasps.
+            Sequence("move an object, or push",
+                     Fallback("plan a pick or a push",
+                              _select("a grasp that passes the checks", 0),
+                              Sequence("a push", Condition("pushes left?", pushes_left),
+                                       Action("plan a push", plan_push))),
+                     _carry_out(),
+                     memory=True),
+            Sequence("move an object by a demoted grasp",
+                     Fallback("plan a demoted pick", _select("a pose-demoted grasp", 1),
+                              _select("a cloud-demoted grasp", 2)),
+                     _carry_out(),
+                     memory=True),
             Sequence("give up on this bin", Condition("other bin untried?", other_bin_untried),
                      Invert("other bin holds objects?",
                             Condition("other bin empty?", other_empty)),
