@@ -20,6 +20,7 @@ demo: $(BIN)/binpick
 	rm -rf results/demo
 	$(BIN)/binpick clear --objects 5 --sim-time 120 --seed 0 --out results/demo \
 		--record results/demo/clear.html
+	$(BIN)/binpick report results/demo --out results/demo/report.html
 
 test: $(BIN)/binpick
 	$(BIN)/python -m pytest -n 2 -q

@@ -12,13 +12,13 @@ import logging
 import signal
 import sys
 
-from binpick.cli import bench, clear, contact, grasping, perception, scene
+from binpick.cli import bench, clear, contact, grasping, perception, report, scene
 from binpick.errors import BinPickError, OutputError
 from binpick.io import check_not_input, check_writable
 from binpick.runtime import keep_freed_memory
 
 # One module per area; each adds its subparsers and binds them with set_defaults(func=...).
-AREAS = (scene, perception, grasping, bench, clear, contact)
+AREAS = (scene, perception, grasping, bench, clear, contact, report)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -16,6 +16,7 @@ from binpick.cli.common import (
 )
 from binpick.io import write_text
 from binpick.loader import to_dict
+from binpick.provenance import code_info
 
 # Library modules are imported inside each command: loading them all (pydrake, scipy,
 # pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
@@ -83,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
                            "set": scenario.scene.objects.set, "sampler": settings.sampler,
                            "seed": scenario.seed}
     summary["schema_version"] = dataset.SCHEMA_VERSION
+    summary["code"] = code_info()
     write_text(out / "summary.json", json.dumps(summary, indent=1))
     label = (f"{settings.sampler}, {scenario.scene.objects.count} objects "
              f"({scenario.scene.objects.set})")

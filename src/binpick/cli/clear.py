@@ -22,6 +22,7 @@ from binpick.cli.common import (
 from binpick.errors import ScenarioError
 from binpick.io import check_writable, write_text
 from binpick.loader import to_dict
+from binpick.provenance import code_info
 
 # Library modules are imported inside each command: loading them all (pydrake, scipy,
 # pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
@@ -114,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
                            "set": scenario.scene.objects.set, "seed": scenario.seed,
                            "sim_time_s": scenario.station.sim_time}
     summary["schema_version"] = dataset.SCHEMA_VERSION
+    summary["code"] = code_info()
     write_text(out / "summary.json", json.dumps(summary, indent=1))
     rate = summary["pick_success"]
     lo, hi = rate["ci95"]
