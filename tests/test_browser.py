@@ -9,9 +9,9 @@ import os
 from pathlib import Path
 
 import pytest
+
 from _browser import Page, not_blank
 from _run_folders import write_run
-
 from binpick.cli import main
 
 pytestmark = pytest.mark.browser
