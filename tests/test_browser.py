@@ -19,6 +19,13 @@ pytestmark = pytest.mark.browser
 MIXED = [["success", "miss", "success", "push", "slip"], ["success", "success", "double_pick"]]
 
 
+# Names of the object groups whose meshes have loaded (glTF loads after the page does).
+LOADED_OBJECTS = ("(() => { const done = new Set(); viewer.scene.traverse(o => {"
+                  " if (o.type !== 'Mesh') return; let q = o.parent;"
+                  " while (q && !q.name.startsWith('object0')) q = q.parent;"
+                  " if (q) done.add(q.name); }); return Array.from(done); })()")
+
+
 def _keep(name: str, png: bytes) -> None:
     folder = os.environ.get("BINPICK_SCREENSHOTS")
     if folder:
@@ -54,3 +61,26 @@ def test_a_scene_replay_holds_the_bins_and_the_objects(tmp_path):
     objects = [n for n in names if n.startswith("object0")]
     assert len(objects) == 2, sorted(names)  # object00_<name>, object01_<name>
     assert not_blank(shot)
+
+
+def test_a_grasp_replay_is_framed_on_the_bin_with_objects_layers_and_a_legend(tmp_path):
+    scene = tmp_path / "scene.yaml"
+    assert main(["scene", "--objects", "3", "--seed", "2", "--out", str(scene)]) == 0
+    replay = tmp_path / "grasp.html"
+    assert main(["grasp", "--scene", str(scene), "--top-k", "4", "--record", str(replay)]) in (0, 1)
+    with Page(replay.resolve().as_uri()) as page:
+        names = set(page.wait_until(
+            "(() => { const n = []; viewer.scene.traverse(o => n.push(o.name));"
+            " return n.includes('chosen') ? n : null; })()"))
+        page.wait_until(f"{LOADED_OBJECTS}.length === 3 || null")
+        camera = page.evaluate("viewer.camera.position.toArray()")
+        legend = page.evaluate("document.getElementById('binpick-legend').innerText")
+        shot = page.screenshot()
+        assert page.errors == []
+    assert {"cloud", "normals", "candidates", "chosen", "bin0"} <= names, sorted(names)
+    assert len([n for n in names if n.startswith("object0")]) == 3
+    assert "candidates" in legend and "lower is better" in legend
+    # Framed on bin 0 (at the world origin), not on the distant default view.
+    assert 0.3 < sum(c * c for c in camera) ** 0.5 < 1.5, camera
+    assert not_blank(shot)
+    _keep("grasp_replay.png", shot)

@@ -94,7 +94,8 @@ def test_viewer_draws_cloud_outlines_and_contacts():
     result = plan_grasp(cloud, config, np.random.default_rng(0))
     meshcat = make_meshcat()
     show_result(meshcat, cloud, result, config)
-    for path in ("grasp/cloud", "grasp/top/00", "grasp/top/02", "grasp/best_between"):
+    for path in ("grasp/cloud", "grasp/normals", "grasp/candidates/00", "grasp/candidates/02",
+                 "grasp/chosen/gripper", "grasp/chosen/between"):
         assert meshcat.HasPath(f"/drake/{path}"), path
     start, end = gripper_edges_W(np.eye(4), WSG_50, config.opening)
     assert start.shape == end.shape == (3, 36)

@@ -120,11 +120,20 @@ def run(args: argparse.Namespace) -> int:
         _say(f"wrote {args.out}")
     meshcat = make_meshcat_from_args(args)
     if meshcat is not None:
+        from binpick.perception.render import build_rendered_scene
+        from binpick.station.meshcat import look_into_bin
         from binpick.viz.grasps import show_result
+        from binpick.viz.legend import with_legend
 
-        show_result(meshcat, cloud, result, config, bins)
+        build_rendered_scene(state, scenario=scenario, meshcat=meshcat)  # bins and objects
+        legend = show_result(meshcat, cloud, result, config)
+        look_into_bin(meshcat, bins[state.scenario.scene.bin_index])
+        _say("Meshcat layers (toggle in the scene tree): "
+             + ", ".join(f"grasp/{name}" for name in legend["layers"]))
         if args.record:
-            write_text(args.record, meshcat.StaticHtml())
+            title = f"binpick grasp: {result.status}, top {len(result.top)}"
+            write_text(args.record, with_legend(meshcat.StaticHtml(), title, legend["layers"],
+                                                legend["cost_range"]))
             _say(f"replay: {args.record}")
         wait_for_viewer(args)
     return 0 if result.ok else 1
