@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 # Offline copy of Drake's drake_models package (unset to let Drake download it).
 export BINPICK_DRAKE_MODELS ?= $(abspath ../shared/drake_models)
 
-.PHONY: demo test test-all bench lint clean
+.PHONY: demo test test-all test-browser bench lint clean
 
 $(BIN)/binpick: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,9 @@ test: $(BIN)/binpick
 
 test-all: $(BIN)/binpick
 	$(BIN)/python -m pytest -n 2 -q -m ""
+
+test-browser: $(BIN)/binpick
+	$(BIN)/python -m pytest -q -m browser
 
 # Every benchmark (tens of minutes on 2 cores), then the README's tables.
 bench: $(BIN)/binpick

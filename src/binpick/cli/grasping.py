@@ -121,13 +121,11 @@ def run(args: argparse.Namespace) -> int:
     meshcat = make_meshcat_from_args(args)
     if meshcat is not None:
         from binpick.perception.render import build_rendered_scene
-        from binpick.station.meshcat import look_into_bin
         from binpick.viz.grasps import show_result
         from binpick.viz.legend import with_legend
 
-        build_rendered_scene(state, scenario=scenario, meshcat=meshcat)  # bins and objects
+        build_rendered_scene(state, scenario=scenario, meshcat=meshcat)  # bins, objects, view
         legend = show_result(meshcat, cloud, result, config)
-        look_into_bin(meshcat, bins[state.scenario.scene.bin_index])
         _say("Meshcat layers (toggle in the scene tree): "
              + ", ".join(f"grasp/{name}" for name in legend["layers"]))
         if args.record:

@@ -60,8 +60,8 @@ def build_rendered_scene(state: SceneState, *, scenario: Scenario | None = None,
     sb.add_objects(state.objects)
     sb.add_cameras()
     sb.finalize()
-    if meshcat is not None:
-        sb.add_meshcat(meshcat)
+    if meshcat is not None:  # framed on the bin the scene is about
+        sb.add_meshcat(meshcat, look_into=sb.bins[scenario.scene.bin_index])
     scene = sb.build()
     rig, diagram = scene.cameras, scene.diagram
     context = diagram.CreateDefaultContext()
