@@ -84,3 +84,22 @@ def test_a_grasp_replay_is_framed_on_the_bin_with_objects_layers_and_a_legend(tm
     assert 0.3 < sum(c * c for c in camera) ** 0.5 < 1.5, camera
     assert not_blank(shot)
     _keep("grasp_replay.png", shot)
+
+
+def test_a_bench_round_replays_attempt_by_attempt_from_the_report(tmp_path):
+    run = tmp_path / "run"
+    assert main(["bench", "--rounds", "1", "--objects", "2", "--seed", "4", "--workers", "1",
+                 "--sampler", "antipodal", "--out", str(run)]) == 0
+    report = tmp_path / "report.html"
+    assert main(["report", str(run), "--out", str(report), "--replay", "0"]) == 0
+    with Page(report.resolve().as_uri()) as page:
+        links = page.evaluate("Array.from(document.querySelectorAll('ul a'))"
+                              ".map(a => [a.textContent, a.href])")
+        assert page.errors == []
+    assert links and all("differs" not in text for text, _ in links), links
+    with Page(links[0][1]) as page:
+        names = set(page.wait_until(
+            "(() => { const n = []; viewer.scene.traverse(o => n.push(o.name));"
+            " return n.some(x => x.startsWith('object0')) ? n : null; })()"))
+        assert page.errors == []
+    assert {"bin0", "bin1"} <= names and any("wsg" in n.lower() for n in names), sorted(names)

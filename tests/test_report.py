@@ -71,8 +71,8 @@ def test_the_command_writes_the_report_and_refuses_bad_input(tmp_path, capsys):
         (["report", str(folder), str(other), str(other)], "compares two"),
         (["report", str(folder), "--out", str(folder)], "is a folder"),
         (["report", str(folder), "--replay", "7"], "rounds 0 to 1"),
-        (["report", str(write_run(tmp_path / "b", "bench", MIXED)), "--replay", "0"],
-         "bench run's rounds have no replay"),
+        (["report", str(write_run(tmp_path / "b", "bench", MIXED)), "--replay", "0",
+          "--replay-time", "5"], "--replay-time is for clear runs"),
     ]
     for argv, message in cases:
         assert main(argv) == 2, argv

@@ -27,8 +27,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--gallery", type=int_from(0, 1000), default=24,
                    help="failed attempts drawn in the gallery (plus a sample of successes)")
     p.add_argument("--replay", type=int_from(0, 100_000), default=None, metavar="ROUND",
-                   help="re-simulate this round of a clear run into a Meshcat HTML replay "
-                        "and link it from the report")
+                   help="re-simulate this round from its stored seed into Meshcat HTML "
+                        "replays (one per attempt of a bench round) linked from the report")
     p.add_argument("--replay-time", type=positive_float, default=None, metavar="S",
                    help="simulated seconds of the replay (default: the round's own)")
     p.set_defaults(func=run)
@@ -59,39 +59,61 @@ def run(args: argparse.Namespace) -> int:
         write_text(out, compare_page(*runs))
         _say(f"report: {out}")
         return 0
-    replay = ""
+    replays = []
     if args.replay is not None:
-        replay = _replay(runs[0], args.replay, args.replay_time, out)
-    write_text(out, run_page(runs[0], failures=args.gallery, replay=replay))
+        replays = _replay(runs[0], args.replay, args.replay_time, out)
+    write_text(out, run_page(runs[0], failures=args.gallery, replays=replays))
     _say(f"report: {out}")
     return 0
 
 
-def _replay(run, round_index: int, sim_time: float | None, out: Path) -> str:
-    """Re-simulate a clear run's round into an HTML replay beside ``out``; its file name."""
+def _replay(run, round_index: int, sim_time: float | None, out: Path) -> list[tuple[str, str]]:
+    """Re-simulate a round of ``run`` from its stored seed into HTML replays beside ``out``:
+    one for a clear round, one per attempt for a bench round. Returns (label, file) links,
+    each label saying whether the re-simulated attempt matched the stored one."""
     import dataclasses
     import tempfile
 
     from binpick.errors import OutputError
+    from binpick.experiments import dataset
     from binpick.experiments.clearing import clear_round
+    from binpick.experiments.clutter import run_round
     from binpick.loader import from_dict
     from binpick.spec import Scenario
     from binpick.station.meshcat import DEFAULT_HOST, make_meshcat
 
-    if run.kind != "clear":
-        raise OutputError("--replay re-simulates rounds of binpick clear runs; a bench run's "
-                          "rounds have no replay yet")
     rounds = int(run.settings.get("rounds", 0))
     if not 0 <= round_index < rounds:
         raise OutputError(f"--replay {round_index}: the run has rounds 0 to {rounds - 1}")
-    scenario = from_dict(Scenario, run.scenario).validate()
-    if sim_time is not None:
-        station = dataclasses.replace(scenario.station, sim_time=sim_time)
-        scenario = dataclasses.replace(scenario, station=station)
-    path = out.with_name(f"{out.stem}_round{round_index}.html")
-    _say(f"re-simulating round {round_index} for {scenario.station.sim_time:.0f} s "
-         f"simulated -> {path}")
-    meshcat = make_meshcat(DEFAULT_HOST, None)
+    if run.kind == "bench" and sim_time is not None:
+        raise OutputError("--replay-time is for clear runs: a bench round ends by itself")
+    stored = [r for r in run.rows if r["round"] == round_index]
     with tempfile.TemporaryDirectory() as scratch:
-        clear_round(scenario, round_index, Path(scratch), meshcat=meshcat, record=str(path))
-    return path.name
+        if run.kind == "clear":
+            scenario = from_dict(Scenario, run.scenario).validate()
+            if sim_time is not None:
+                station = dataclasses.replace(scenario.station, sim_time=sim_time)
+                scenario = dataclasses.replace(scenario, station=station)
+            path = out.with_name(f"{out.stem}_round{round_index}.html")
+            _say(f"re-simulating round {round_index} for {scenario.station.sim_time:.0f} s "
+                 f"simulated -> {path}")
+            clear_round(scenario, round_index, Path(scratch), meshcat=make_meshcat(
+                DEFAULT_HOST, None), record=str(path))
+            return [(f"round {round_index} ({scenario.station.sim_time:.0f} s simulated)",
+                     path.name)]
+        folder = out.with_name(f"{out.stem}_round{round_index}")
+        folder.mkdir(parents=True, exist_ok=True)
+        _say(f"re-simulating round {round_index} ({len(stored)} attempts) -> {folder}/")
+        run_round(run.scenario, round_index, Path(scratch), replay=folder)
+        again = dataset.consolidate(Path(scratch)).to_pylist()
+    links = []
+    for row in again:
+        kind = "push" if row["outcome"] == "push" else "grasp"
+        name = f"r{round_index:05d}_a{row['attempt']:03d}_{kind}.html"
+        same = (row["attempt"] < len(stored)
+                and stored[row["attempt"]]["outcome"] == row["outcome"]
+                and stored[row["attempt"]]["X_WG"] == row["X_WG"])
+        links.append((f"attempt {row['attempt']}: {row['outcome']}"
+                      + ("" if same else " (differs from the stored attempt)"),
+                      f"{folder.name}/{name}"))
+    return links

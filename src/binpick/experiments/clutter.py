@@ -47,6 +47,7 @@ from binpick.scene.state import QualityReport, SceneState, SceneTimings
 from binpick.seeds import Stream
 from binpick.spec import Scenario
 from binpick.station.cameras import camera_body_boxes
+from binpick.station.meshcat import make_meshcat
 
 log = logging.getLogger(__name__)
 
@@ -68,8 +69,11 @@ def round_seed(seed: int, round_index: int) -> int:
     return int(np.random.SeedSequence([seed, round_index]).generate_state(1)[0] & 0x7FFFFFFF)
 
 
-def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
-    """Run one round and write its attempts and marker into ``out``; returns its summary."""
+def run_round(scenario_data: dict, round_index: int, out: Path, *,
+              replay: Path | None = None) -> dict:
+    """Run one round and write its attempts and marker into ``out``; returns its summary.
+    replay: a folder to record each grasp and push trial into, as its own HTML replay
+    (``r<round>_a<attempt>.html``)."""
     keep_freed_memory()  # this may be a fresh worker process
     scenario = from_dict(Scenario, scenario_data).validate()
     seed = round_seed(scenario.seed, round_index)
@@ -104,6 +108,16 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     pushes, after_push = 0, False  # pushes since the last success; the last event a push?
     summary.update(pushes=0, pushes_then_grasp=0, stop_rule=stop_rule(bench))
     row_index = 0
+    meshcat = make_meshcat() if replay is not None else None
+
+    def recording(kind: str) -> dict:
+        """Where this attempt's trial records its replay (nothing without ``replay``)."""
+        if meshcat is None:
+            return {}
+        meshcat.Delete()  # the previous trial's drawing
+        name = f"r{round_index:05d}_a{row_index:03d}_{kind}.html"
+        return {"meshcat": meshcat, "record": str(Path(replay) / name)}
+
     while True:
         if len(state) == 0:
             summary["stop"] = RoundStop.EMPTY.value
@@ -152,7 +166,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
                       if pushes < bench.max_pushes and len(cloud.xyz) >= bench.push_min_points
                       else None)
             if stroke is not None:
-                pushed = run_push_trial(state, stroke, scenario=scenario)
+                pushed = run_push_trial(state, stroke, scenario=scenario, **recording("push"))
                 X_push = stroke.X_WG(stroke.p_start_W).GetAsMatrix4()
                 row = _row(scenario, round_index, row_index, state, X_push, math.nan, {},
                            PUSH, f"{pushed.status}: {stall}"
@@ -181,7 +195,8 @@ def run_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         terms = plan.top.record(k)
         target = grasp_target(state.objects, state.X_WO, X_WG, cloud.xyz,
                               scenario.grasp.opening)
-        outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms)
+        outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms,
+                                  **recording("grasp"))
         t_done = time.perf_counter()
         row = _row(scenario, round_index, row_index, state, X_WG, float(plan.top.total[k]),
                    terms, str(outcome.status), outcome.reason, outcome.lifted,

@@ -190,7 +190,7 @@ def build_rig_simulation(state: SceneState, scenario: Scenario, execution: Execu
     motion = plan(rig, rim_z)
     commander = connect_rig(sb.builder, rig, motion.base, motion.opening)
     if meshcat is not None:
-        sb.add_meshcat(meshcat)
+        sb.add_meshcat(meshcat, look_into=sb.bins[scenario.scene.bin_index])
     scene = sb.build()
     simulator = Simulator(scene.diagram)
     plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())

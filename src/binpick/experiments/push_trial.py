@@ -24,6 +24,7 @@ from binpick.planning.floating_motion import pile_top, plan_push_motion
 from binpick.planning.push import PushStroke
 from binpick.scene.state import SceneState
 from binpick.spec import ExecutionSpec, Scenario
+from binpick.station.meshcat import save_recording
 
 log = logging.getLogger(__name__)
 
@@ -48,8 +49,10 @@ class PushOutcome:
 
 
 def run_push_trial(state: SceneState, stroke: PushStroke, *, scenario: Scenario | None = None,
-                   execution: ExecutionSpec | None = None) -> PushOutcome:
-    """Push the pile of ``state`` along ``stroke``; a blow-up is a status, not an exception."""
+                   execution: ExecutionSpec | None = None, meshcat=None,
+                   record: str | None = None) -> PushOutcome:
+    """Push the pile of ``state`` along ``stroke``; a blow-up is a status, not an exception.
+    meshcat shows the push live, ``record`` (an HTML path) also saves a replay."""
     t_build = time.perf_counter()
     scenario = (scenario or state.scenario).validate()
     execution = execution or scenario.execution
@@ -61,7 +64,7 @@ def run_push_trial(state: SceneState, stroke: PushStroke, *, scenario: Scenario 
             stroke.p_end_W), 0.0)) + execution.start_clearance
         return plan_push_motion(stroke, execution, clear, rig)
 
-    sim = build_rig_simulation(state, scenario, execution, plan)
+    sim = build_rig_simulation(state, scenario, execution, plan, meshcat)
     build_wall = time.perf_counter() - t_build
     t_sim = time.perf_counter()
     status, reason, t = PushStatus.DONE, "", 0.0
@@ -74,6 +77,8 @@ def run_push_trial(state: SceneState, stroke: PushStroke, *, scenario: Scenario 
             status = PushStatus.TOUCHED_BIN
             reason = f"the hand touched a bin during {sim.motion.phase_at(t - 1e-9)}"
             break
+    if meshcat is not None and record:
+        save_recording(sim.diagram, meshcat, record)
     X_WO = sim.judge.object_poses(sim.plant_context)
     if status is PushStatus.BLEW_UP:
         outside, speed = tuple(range(len(X_WO))), math.inf

@@ -173,8 +173,8 @@ def _page(title: str, body: str) -> str:
 
 
 def run_page(run: RunData, *, failures: int = 24, successes: int = 6, seed: int = 0,
-             replay: str = "") -> str:
-    """The report of one run. replay: an HTML replay's path to link, if any."""
+             replays: list[tuple[str, str]] = ()) -> str:
+    """The report of one run. replays: (label, relative path) of HTML replays to link."""
     numbers = figures.pick_numbers(run.rows)
     figs = [figures.outcomes_by_object(run.rows), figures.failures_by_class(run.rows),
             figures.rate_against(run.rows, lambda r: r["objects_before"],
@@ -192,8 +192,11 @@ def run_page(run: RunData, *, failures: int = 24, successes: int = 6, seed: int 
     if not run.finished:
         body.append('<p class="note">The run has not finished: these figures cover the '
                     "finished rounds' markers and every attempt written so far.</p>")
-    if replay:
-        body.append(f'<p><a href="{html.escape(replay)}">Meshcat replay</a></p>')
+    if replays:
+        links = "".join(f'<li><a href="{html.escape(href)}">{html.escape(label)}</a></li>'
+                        for label, href in replays)
+        body.append(f"<h2>Meshcat replays</h2><p class=\"note\">Re-simulated from the stored "
+                    f"seed.</p><ul>{links}</ul>")
     body.append('<h2>Outcomes and timings</h2><div class="figs">'
                 + "".join(_img(f, a) for f, a in zip(figs, alts)) + "</div>")
     body.append(f"<h2>By object</h2>{_by_object_table(run)}")
