@@ -153,3 +153,35 @@ def test_every_shipped_scenario_runs_briefly(name):
     state = generate(scenario)
     assert len(state) == scenario.scene.objects.count
     assert not state.quality.blew_up, state.quality.reason
+
+
+def test_an_object_that_spills_is_dropped_again_until_every_object_is_inside():
+    import dataclasses
+
+    from binpick.loader import replace_path
+
+    base = replace_path(load_scenario("clutter_3d"), "scene.objects.count", 10)
+    base = dataclasses.replace(base, seed=0).validate()
+    without = generate(replace_path(base, "scene.settle.redrops", 0).validate())
+    assert without.quality.status == "outside_bin" and without.quality.lost  # it spills
+    state = generate(base)
+    q = state.quality
+    assert q.passed and q.inside_bin and not q.lost, q
+    assert q.redropped == without.quality.lost and q.redrop_rounds >= 1
+    again = generate(base)  # re-drops are drawn from the seed like everything else
+    assert np.array_equal(again.X_WO, state.X_WO) and again.quality == q
+
+
+def test_redrop_positions_are_inside_above_the_pile_and_away_from_it():
+    from binpick.models.bins import station_bins
+    from binpick.scene.placement import redrop_positions_B
+
+    bin_ = station_bins(load_scenario("clutter_3d").scene.bin)[0]
+    occupied = np.array([[-0.1, -0.15, 0.05], [-0.1, 0.15, 0.08], [0.0, 0.0, 0.04]])
+    radii = np.array([0.04, 0.03])
+    p = redrop_positions_B(radii, occupied, np.full(3, 0.05), bin_, np.random.default_rng(0),
+                           0.005)
+    assert np.all(np.abs(p[:, :2]) <= bin_.inner_half[:2] - radii[:, None] - 0.005 + 1e-9)
+    assert np.all(p[:, 2] > max(0.08 + 0.05, bin_.rim_height))
+    assert p[1, 2] > p[0, 2]  # the second starts above the first
+    assert p[0, 0] > 0.05  # the free side of the bin (the pile is at x <= 0)

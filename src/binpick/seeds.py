@@ -19,6 +19,7 @@ class Stream(enum.IntEnum):
 
     OBJECTS = 0  # which objects a scene holds (and their random sizes)
     DROP_POSES = 1  # where and how each object starts its fall
+    REDROP = 2  # where objects that ended outside the bin are dropped again
     CLUTTER_GRASP = 7  # a clutter round's grasp sampling, per attempt
     CLUTTER_PUSH = 8  # a clutter round's push side, when the cloud is centred
     PERCEPTION_NOISE = 10  # depth noise and dropout

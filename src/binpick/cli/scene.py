@@ -61,9 +61,13 @@ def _scene(args: argparse.Namespace) -> int:
     path = state.save(args.out)
     q, t = state.quality, state.timings
     lost = ", ".join(f"{i} ({state.objects[i].name})" for i in q.lost) or "none"
+    redropped = (f", re-dropped {', '.join(state.objects[i].name for i in q.redropped)} "
+                 f"({q.redrop_rounds} round{'s' if q.redrop_rounds > 1 else ''})"
+                 if q.redropped else "")
     print(f"{len(state)} objects, seed {state.seed}: {q.status} "
           f"(at rest {q.at_rest}, inside bin {q.inside_bin}, "
-          f"max penetration {q.max_penetration * 1e3:.2f} mm, outside the bin: {lost}) "
+          f"max penetration {q.max_penetration * 1e3:.2f} mm, outside the bin: {lost}"
+          f"{redropped}) "
           f"in {t.total_wall:.2f} s wall, {t.sim_time:.2f} s simulated -> {path}")
     if args.record:
         print(f"replay: {args.record}")

@@ -7,6 +7,7 @@ returns a SceneState with a quality report. A blow-up is a reported status.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -14,11 +15,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
 from binpick.models.bins import BinGeometry, capacity_check, station_bins
 from binpick.models.objects import ObjectSpec, check_names, draw_objects
-from binpick.scene.placement import drop_poses_W, staggered_positions_B
+from binpick.scene.placement import (
+    drop_poses_W,
+    random_rotations,
+    redrop_positions_B,
+    staggered_positions_B,
+)
 from binpick.scene.state import QualityReport, SceneState, SceneTimings
 from binpick.seeds import Stream
 from binpick.spec import Scenario
@@ -90,13 +98,28 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
 
     t1 = time.perf_counter()
     settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress)
+    redropped: set[int] = set()
+    rounds = 0
+    rng = scenario.rng(Stream.REDROP)
+    while not settle.blew_up and rounds < spec.settle.redrops:
+        outside = _outside(scene, plant_context, target)
+        if not len(outside):
+            break
+        rounds += 1
+        redropped |= {int(i) for i in outside}
+        log.info("scene seed=%d: re-dropping %s (outside the bin), round %d", scenario.seed,
+                 [objects[i].name for i in outside], rounds)
+        _redrop(scene, plant_context, objects, outside, target, scenario, rng)
+        settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress)
     simulate_wall = time.perf_counter() - t1
     if meshcat is not None and record:
         save_recording(scene.diagram, meshcat, record)
 
     X_WO = np.array([scene.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
                      for b in scene.bodies])
-    quality = _quality(scene, context, target, X_WO, settle, spec.max_penetration)
+    quality = dataclasses.replace(
+        _quality(scene, context, target, X_WO, settle, spec.max_penetration),
+        redropped=tuple(sorted(redropped)), redrop_rounds=rounds)
     q_planar = (np.array([j.get_translation(plant_context).tolist()
                           + [j.get_rotation(plant_context)] for j in scene.planar_joints])
                 if spec.planar else None)
@@ -104,7 +127,7 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
              len(objects), quality.status, simulate_wall, settle.sim_time)
     return SceneState(
         scenario=scenario, objects=objects, X_WO=X_WO, quality=quality, q_planar=q_planar,
-        timings=SceneTimings(build_wall, simulate_wall, settle.sim_time),
+        timings=SceneTimings(build_wall, simulate_wall, simulator.get_context().get_time()),
     )
 
 
@@ -135,17 +158,20 @@ class _Settle:
 
 def _simulate_to_rest(simulator: Simulator, scene: Station, plant_context,
                       scenario: Scenario, progress: ProgressFn | None) -> _Settle:
+    """Simulate from the context's time until every object rests, for at most the
+    settle timeout."""
     settle = scenario.scene.settle
     plant = scene.plant
-    t, rest_since, speed = 0.0, None, math.inf
-    while t < settle.timeout - 1e-12:
-        t = min(t + settle.check_period, settle.timeout)
+    t0 = simulator.get_context().get_time()
+    t, rest_since, speed = t0, None, math.inf
+    while t < t0 + settle.timeout - 1e-12:
+        t = min(t + settle.check_period, t0 + settle.timeout)
         try:
             simulator.AdvanceTo(t)
         except RuntimeError as e:  # e.g. the contact solver failed to converge
             return _Settle(False, t, math.inf, True, f"simulator failed: {str(e)[:200]}")
         if progress is not None:
-            progress(t, settle.timeout)
+            progress(t - t0, settle.timeout)
         state = plant.GetPositionsAndVelocities(plant_context)
         if not np.all(np.isfinite(state)):
             return _Settle(False, t, math.inf, True, "non-finite state")
@@ -167,14 +193,47 @@ def _simulate_to_rest(simulator: Simulator, scene: Station, plant_context,
     return _Settle(False, t, speed)
 
 
+def _inside(target: BinGeometry, p_WO: np.ndarray) -> np.ndarray:
+    """(N,) bool: each object's origin is within the bin's inner walls, above its floor."""
+    return target.contains_xy(p_WO) & (target.to_bin_frame(p_WO)[:, 2] > 0.0)
+
+
+def _outside(scene: Station, plant_context, target: BinGeometry) -> np.ndarray:
+    p_WO = np.array([scene.plant.EvalBodyPoseInWorld(plant_context, b).translation()
+                     for b in scene.bodies]).reshape(-1, 3)
+    return np.flatnonzero(~_inside(target, p_WO))
+
+
+def _redrop(scene: Station, plant_context, objects: list[ObjectSpec], which: np.ndarray,
+            target: BinGeometry, scenario: Scenario, rng: np.random.Generator) -> None:
+    """Start objects ``which`` again, at rest, above the freest part of ``target``."""
+    plant = scene.plant
+    p_WO = np.array([plant.EvalBodyPoseInWorld(plant_context, b).translation()
+                     for b in scene.bodies]).reshape(-1, 3)
+    radii = np.array([o.bounding_radius for o in objects])
+    stay = np.setdiff1d(np.arange(len(objects)), which)
+    p_B = redrop_positions_B(radii[which], target.to_bin_frame(p_WO[stay]), radii[stay],
+                             target, rng, scenario.scene.drop_gap, scenario.scene.planar)
+    if scenario.scene.planar:
+        for i, p, theta in zip(which, p_B, rng.uniform(-math.pi, math.pi, len(which))):
+            joint = scene.planar_joints[i]
+            joint.set_pose(plant_context, np.array([p[0], p[2]]), float(theta))
+            joint.set_translational_velocity(plant_context, np.zeros(2))
+            joint.set_angular_velocity(plant_context, 0.0)
+        return
+    for i, p, R in zip(which, p_B, random_rotations(len(which), rng)):
+        body = scene.bodies[i]
+        plant.SetFreeBodyPose(plant_context, body, target.X_WB.multiply(RigidTransform(R, p)))
+        plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
+
+
 def _quality(scene: Station, context, target: BinGeometry, X_WO: np.ndarray,
              settle: _Settle, max_penetration: float) -> QualityReport:
     p_WO = X_WO[:, :3, 3]
     if settle.blew_up:
         return QualityReport(False, False, math.inf, tuple(range(len(p_WO))), True,
                              settle.max_speed, settle.reason, max_penetration)
-    p_BO = target.to_bin_frame(p_WO)
-    inside = target.contains_xy(p_WO) & (p_BO[:, 2] > 0.0)
+    inside = _inside(target, p_WO)
     depth = max_penetration_depth(scene, context)
     return QualityReport(
         at_rest=settle.at_rest, inside_bin=bool(inside.all()), max_penetration=depth,

@@ -58,3 +58,39 @@ def drop_poses_W(radii: np.ndarray, bin_: BinGeometry, rng: np.random.Generator,
     X_WB = bin_.X_WB
     return [X_WB.multiply(RigidTransform(R, p)) for R, p in
             zip(random_rotations(len(radii), rng), p_B)]
+
+
+def redrop_positions_B(radii: np.ndarray, occupied_B: np.ndarray, occupied_radii: np.ndarray,
+                       bin_: BinGeometry, rng: np.random.Generator, gap: float,
+                       planar: bool = False, grid: int = 9) -> np.ndarray:
+    """(N, 3) start positions in B for re-dropping spheres of ``radii`` (m) over the
+    freest part of a bin already holding spheres at ``occupied_B`` (M, 3).
+
+    xy is the point of a grid over the floor (shrunk by each radius) farthest from every
+    occupied and already chosen xy, jittered by a few millimetres; z clears the highest
+    sphere and the rim by ``gap``, and each later sphere starts above the earlier ones.
+    """
+    half = bin_.inner_half[:2]
+    occupied = np.asarray(occupied_B, float).reshape(-1, 3)
+    r_occ = np.asarray(occupied_radii, float).reshape(-1)
+    top = float(np.max(occupied[:, 2] + r_occ)) if len(occupied) else 0.0
+    z = max(top, bin_.rim_height) + gap
+    p_B = np.zeros((len(radii), 3))
+    for i, r in enumerate(radii):  # sequential: each choice avoids the earlier ones
+        room = np.maximum(half - r - gap, 0.0)
+        u = np.linspace(-1.0, 1.0, grid)
+        xs, ys = np.meshgrid(u * room[0], (u * room[1]) if not planar else [0.0])
+        candidates = np.c_[xs.ravel(), ys.ravel()]
+        if len(occupied):
+            d = np.linalg.norm(candidates[:, None, :] - occupied[None, :, :2], axis=2)
+            clearance = np.min(d - r_occ[None, :], axis=1)
+            xy = candidates[int(np.argmax(clearance))]
+        else:
+            xy = np.zeros(2)
+        xy = np.clip(xy + rng.uniform(-0.005, 0.005, 2) * [1.0, 0.0 if planar else 1.0],
+                     -room, room)
+        p_B[i] = [xy[0], xy[1], z + r]
+        z += 2.0 * r + gap
+        occupied = np.vstack([occupied, p_B[i]])
+        r_occ = np.append(r_occ, r)
+    return p_B

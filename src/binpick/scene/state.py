@@ -85,6 +85,8 @@ class QualityReport:
     blew_up: the simulation produced a non-finite state, an object left the
         world, or the solver failed; ``reason`` says which.
     max_speed: m/s, the largest object speed at the end.
+    redropped: indices of objects that ended outside after a settle and were dropped
+        again over free space in the bin; redrop_rounds: how many re-drops it took.
     """
 
     at_rest: bool
@@ -95,6 +97,8 @@ class QualityReport:
     max_speed: float = 0.0
     reason: str = ""
     max_penetration_allowed: float = 0.002
+    redropped: tuple[int, ...] = ()
+    redrop_rounds: int = 0
 
     @property
     def status(self) -> SceneStatus:

@@ -85,18 +85,23 @@ class SettleSpec:
     Every object's speed (m/s, translational; rad/s times a 0.05 m lever for
     rotation) must stay below ``speed_threshold`` for ``hold_time`` seconds.
     The simulation also stops at ``timeout`` simulated seconds.
+    redrops: rounds of re-dropping the objects that ended outside the bin over its
+        freest part, each followed by a new settle of the whole pile (``timeout`` each);
+        only a pile with objects still outside after them is reported as spilled.
     """
 
     speed_threshold: float = 0.01
     hold_time: float = 0.1
     timeout: float = 4.0
     check_period: float = 0.02
+    redrops: int = 3
 
     def validate(self, path: str = "scene.settle") -> None:
         positive(self.speed_threshold, f"{path}.speed_threshold")
         nonneg(self.hold_time, f"{path}.hold_time")
         positive(self.timeout, f"{path}.timeout")
         positive(self.check_period, f"{path}.check_period")
+        int_at_least(self.redrops, 0, f"{path}.redrops", high=100)
 
 
 @dataclass(frozen=True)
