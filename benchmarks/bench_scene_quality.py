@@ -1,0 +1,139 @@
+"""Scenes a user can trust: how often a pile ends with every object inside the bin, at
+rest and within the penetration tolerance, per object set and pile size.
+
+For each (set, object count) it generates scenes of the `clutter_3d` scenario
+from ``--seeds`` seeds (hydroelastic contact, the scenario's own physics) and
+counts the scenes that pass each check, with Wilson 95% intervals, how many
+needed re-drops (``scene.settle.redrops``), and the settle wall time. It also
+finds the largest pile each set fits (the capacity check, over the same
+seeds' draws). Writes benchmarks/results/scene_quality.{json,md}.
+
+    python benchmarks/bench_scene_quality.py [--sets all ycb primitives]
+        [--counts 10 20 30] [--seeds 50] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _provenance import code_version, describe  # noqa: E402
+from binpick.errors import ScenarioError
+from binpick.experiments.pool import imap_unordered
+from binpick.experiments.stats import wilson
+from binpick.loader import load_scenario, replace_path, to_dict
+from binpick.models.bins import capacity_check, station_bins
+from binpick.scene.drop import draw_scene_objects, generate
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def scenario_for(object_set: str, count: int, seed: int):
+    base = replace_path(load_scenario("clutter_3d"), "scene.objects.count", count)
+    base = replace_path(base, "scene.objects.set", object_set)
+    return dataclasses.replace(base, seed=seed).validate()
+
+
+def one_scene(object_set: str, count: int, seed: int) -> dict:
+    """One scene's checks (a worker job)."""
+    state = generate(scenario_for(object_set, count, seed))
+    q, t = state.quality, state.timings
+    return {"seed": seed, "status": str(q.status), "inside": q.inside_bin and not q.lost,
+            "at_rest": q.at_rest, "penetration_ok": q.max_penetration <= q.max_penetration_allowed,
+            "passed": q.passed, "max_penetration_mm": 1e3 * q.max_penetration,
+            "redropped": len(q.redropped), "redrop_rounds": q.redrop_rounds,
+            "wall_s": t.total_wall, "sim_time_s": t.sim_time}
+
+
+def largest_pile(object_set: str, seeds: int, limit: int = 200) -> int:
+    """The largest count whose draws pass the capacity check for every seed."""
+    best = 0
+    for count in range(1, limit + 1):
+        try:
+            for seed in range(seeds):
+                scenario = scenario_for(object_set, count, seed)
+                objects = draw_scene_objects(scenario)
+                target = station_bins(scenario.scene.bin)[scenario.scene.bin_index]
+                capacity_check(target, sum(o.volume for o in objects), count)
+        except ScenarioError:
+            return best
+        best = count
+    return best
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sets", nargs="+", default=["all", "ycb", "primitives"])
+    ap.add_argument("--counts", type=int, nargs="+", default=[10, 20, 30])
+    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    code = code_version()
+    jobs = {(s, n, seed): (s, n, seed) for s in args.sets for n in args.counts
+            for seed in range(args.seeds)}
+    runs: dict = {}
+    t0 = time.perf_counter()
+    for i, (key, result) in enumerate(imap_unordered(one_scene, jobs, args.workers), 1):
+        runs[key] = result
+        print(f"[{i}/{len(jobs)}] {key[0]:10s} n={key[1]:2d} seed={key[2]:2d}: "
+              f"{result['status']:12s} {result['wall_s']:6.2f} s, re-dropped "
+              f"{result['redropped']}", flush=True)
+    rows = []
+    for s in args.sets:
+        for n in args.counts:
+            r = [runs[(s, n, seed)] for seed in range(args.seeds)]
+            rate = {k: dataclasses.asdict(wilson(sum(x[k] for x in r), len(r)))
+                    for k in ("inside", "at_rest", "penetration_ok", "passed")}
+            rows.append({"set": s, "objects": n, "trials": len(r), **rate,
+                         "needed_redrop": sum(x["redropped"] > 0 for x in r),
+                         "redropped_objects": sum(x["redropped"] for x in r),
+                         "max_redrop_rounds": max(x["redrop_rounds"] for x in r),
+                         "median_wall_s": statistics.median(x["wall_s"] for x in r),
+                         "max_penetration_mm": max(x["max_penetration_mm"] for x in r),
+                         "failures": {x["seed"]: x["status"] for x in r if not x["passed"]}})
+    result = {"benchmark": "scene quality", "code": code, "date": time.strftime("%Y-%m-%d"),
+              "seeds": args.seeds, "wall_total_s": time.perf_counter() - t0,
+              "scenario": to_dict(scenario_for("all", 10, 0))["physics"],
+              "largest_pile": {s: largest_pile(s, args.seeds) for s in args.sets},
+              "rows": rows}
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "scene_quality.json").write_text(json.dumps(result, indent=1))
+    md = markdown(result)
+    (RESULTS / "scene_quality.md").write_text(md)
+    print(md)
+    return 0
+
+
+def _rate(d: dict) -> str:
+    return f"{d['successes']}/{d['trials']} [{100 * d['low']:.0f}, {100 * d['high']:.0f}]%"
+
+
+def markdown(result: dict) -> str:
+    lines = [f"Scene quality of `clutter_3d` piles over {result['seeds']} seeds per row "
+             f"(hydroelastic, the scenario's physics), {describe(result['code'])}; Wilson 95% "
+             "intervals. A scene passes when every object is inside the bin, all are at rest, "
+             "and the deepest penetration is within 2 mm.", "",
+             "| set | objects | all inside | at rest | penetration <= 2 mm | passed | needed a "
+             "re-drop (objects) | median wall s | max pen. mm | failed seeds |",
+             "|---|---:|---|---|---|---|---:|---:|---:|---|"]
+    for r in result["rows"]:
+        failed = ", ".join(f"{k} ({v})" for k, v in list(r["failures"].items())[:6])
+        more = len(r["failures"]) - 6
+        lines.append(f"| {r['set']} | {r['objects']} | {_rate(r['inside'])} | "
+                     f"{_rate(r['at_rest'])} | {_rate(r['penetration_ok'])} | "
+                     f"{_rate(r['passed'])} | {r['needed_redrop']} ({r['redropped_objects']}) | "
+                     f"{r['median_wall_s']:.2f} | {r['max_penetration_mm']:.2f} | "
+                     f"{failed or '-'}{f' and {more} more' if more > 0 else ''} |")
+    lines += ["", "Largest pile each set fits (the capacity check passes for every seed's "
+              "draw): " + ", ".join(f"{s} {n}" for s, n in result["largest_pile"].items()) + "."]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
