@@ -190,6 +190,38 @@ def _read_scenario_text(source: str | Path) -> str:
         raise ScenarioError(f"scenario {str(path)!r} cannot be read: {e.strerror}") from None
 
 
+TUNE_DIR = "tune"  # tuning tasks: scenarios/tune/<name>.yaml
+
+
+def task_names() -> list[str]:
+    """The shipped tuning tasks."""
+    return sorted(p.stem for d in scenario_dirs() for p in (d / TUNE_DIR).glob("*.yaml"))
+
+
+def load_task(source: str | Path):
+    """Load and validate a tuning task (``spec.tuning.TuneTask``) from a YAML path or the
+    name of a shipped task (``scenarios/tune/<name>.yaml``)."""
+    from binpick.spec.tuning import TuneTask
+
+    path = Path(source)
+    if path.suffix not in (".yaml", ".yml") and not path.exists():
+        found = [d / TUNE_DIR / f"{source}.yaml" for d in scenario_dirs()
+                 if (d / TUNE_DIR / f"{source}.yaml").exists()]
+        if not found:
+            raise ScenarioError(f"tuning task {str(source)!r} not found; expected a YAML path "
+                                f"or one of: {', '.join(task_names())}")
+        path = found[0]
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ScenarioError(f"tuning task {str(path)!r} cannot be read: {e.strerror}") from None
+    data = load_yaml(text, f"tuning task {short(str(source))}", _Loader)
+    if not isinstance(data, dict):
+        raise ScenarioError(f"tuning task {str(path)!r}: expected a mapping of the task's "
+                            "fields (name, bodies, target, parameters, ...)")
+    return from_dict(TuneTask, data).validate()
+
+
 def dump_scenario(scenario: Scenario, path: str | Path | None = None) -> str:
     """YAML text of ``scenario``; also written to ``path`` when given."""
     text = yaml.safe_dump(to_dict(scenario), sort_keys=False)

@@ -32,6 +32,7 @@ class Stream(enum.IntEnum):
     STATION_NOISE = 40  # the station's depth noise, per bin and attempt
     STATION_GRASP = 41  # the station's grasp sampling, per bin and attempt
     STATION_PLAN = 42  # the station's IK restarts and push choices, per attempt
+    TUNE_SEARCH = 50  # `binpick tune --method random`: the sampled parameter sets
 
 
 def generator(seed: int, stream: Stream, *more: int) -> np.random.Generator:

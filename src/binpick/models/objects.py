@@ -127,6 +127,16 @@ def _primitive(name: str, shape: Shape, density: float, color, description: str)
                       collision=(shape,), color=color, description=description)
 
 
+def primitive_object(name: str, kind: str, size: tuple[float, ...], mass: float,
+                     color=(0.8, 0.5, 0.2, 1.0)) -> ObjectSpec:
+    """A solid primitive of ``kind`` and ``size`` (m, as the shape takes it), ``mass`` kg."""
+    if kind not in KINDS:
+        raise ScenarioError(f"kind={kind!r}; expected one of {', '.join(KINDS)}")
+    shape = Shape(kind, tuple(size))
+    return replace(_primitive(name, shape, 1.0, tuple(color), f"{kind} {list(size)} m"),
+                   mass=mass, inertia=solid_inertia(shape, mass)).validate(name)
+
+
 FOAM_MODULUS = 5e6  # Pa; a stiff foam. At cardboard stiffness the 28 g brick gets ejected.
 
 
