@@ -76,15 +76,48 @@ def _scene(args: argparse.Namespace) -> int:
 
 
 def _objects_parser(sub) -> None:
-    p = sub.add_parser("objects", help="list the object library and its sets")
+    p = sub.add_parser("objects", help="list the object library and its sets; "
+                                       "`binpick objects add FILE --name N` imports a mesh")
     p.set_defaults(func=_objects)
+    actions = p.add_subparsers(dest="action", metavar="add")
+    a = actions.add_parser("add", help="import a mesh (OBJ, STL, PLY, glTF) into the user "
+                                       "library (needs the [objects] extra)")
+    a.add_argument("file", help="the mesh file")
+    a.add_argument("--name", required=True, help="the object's name (lower case, digits, _)")
+    weight = a.add_mutually_exclusive_group()
+    weight.add_argument("--mass", type=float, default=None, help="kg")
+    weight.add_argument("--density", type=float, default=None,
+                        help="kg/m^3 (default 500, as the primitives)")
+    a.add_argument("--scale", type=float, default=1.0,
+                   help="factor to metres (0.001 for a file in millimetres)")
+    a.add_argument("--friction", type=float, default=None,
+                   help="its Coulomb coefficient (default: the scenario's)")
+    a.add_argument("--max-pieces", type=int, default=8,
+                   help="convex pieces a concave part is decomposed into at most")
+    a.add_argument("--replace", action="store_true", help="replace a user object of that name")
+    a.set_defaults(func=_objects_add)
 
 
 def _objects(args: argparse.Namespace) -> int:
     from binpick.models.objects import library
+    from binpick.models.user_objects import library_folder
 
     for entry in library():
         print(f"{entry.name:22s} [{', '.join(entry.sets)}]  {entry.description}")
+    print(f"(user library: {library_folder()}; add meshes with `binpick objects add`)")
+    return 0
+
+
+def _objects_add(args: argparse.Namespace) -> int:
+    from binpick.models.mesh_import import import_mesh
+
+    done = import_mesh(args.file, args.name, mass=args.mass, density=args.density,
+                       scale=args.scale, friction=args.friction, max_pieces=args.max_pieces,
+                       overwrite=args.replace)
+    kind = "its convex hull" if done.convex else f"{done.pieces} convex pieces"
+    print(f"{done.name}: {1e6 * done.volume:.1f} cm^3, {done.mass:.3g} kg, "
+          f"{' x '.join(f'{1e3 * e:.0f}' for e in done.extents)} mm, collision {kind}; "
+          f"imported in {done.wall_s:.2f} s -> {done.folder}")
     return 0
 
 

@@ -25,13 +25,14 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 from binpick.models.shapes import KINDS, Shape, ShapeKind, solid_inertia
+from binpick.models.user_objects import USER_SET, user_names, user_objects
 from binpick.models.ycb import YCB, YCB_OBJECTS, YcbObject
 from binpick.spec import ObjectSelection, PrimitiveSizes
 
 __all__ = [
     "FIXED", "FOAM_MODULUS", "NAMES", "PRIMITIVES", "SETS", "YCB", "LibraryEntry",
     "ObjectSpec", "Shape", "ShapeKind", "VisualMesh", "draw_objects", "library",
-    "make_object", "selection_weights", "solid_inertia",
+    "all_names", "all_sets", "make_object", "selection_weights", "solid_inertia",
 ]
 
 
@@ -59,6 +60,8 @@ class ObjectSpec:
     color: RGBA in [0, 1], used when drawing collision shapes.
     hydroelastic_modulus: Pa, this object's own stiffness (foam is far softer than
         cardboard or tin); None uses the scenario's physics.hydroelastic_modulus.
+    friction: this object's Coulomb coefficient (static and dynamic); None uses the
+        scenario's physics.
     """
 
     name: str
@@ -70,6 +73,7 @@ class ObjectSpec:
     color: tuple[float, float, float, float] = (0.8, 0.5, 0.2, 1.0)
     description: str = ""
     hydroelastic_modulus: float | None = None
+    friction: float | None = None
 
     @property
     def bounding_radius(self) -> float:
@@ -110,6 +114,9 @@ class ObjectSpec:
         E = self.hydroelastic_modulus
         if E is not None and not (math.isfinite(E) and E > 0):
             raise ScenarioError(f"{path}.hydroelastic_modulus={E}; expected a modulus > 0 Pa")
+        mu = self.friction
+        if mu is not None and not (math.isfinite(mu) and 0.0 <= mu <= 10.0):
+            raise ScenarioError(f"{path}.friction={mu}; expected a coefficient in [0, 10]")
         return self
 
     def scaled(self, mass: float) -> ObjectSpec:
@@ -166,7 +173,7 @@ def _random_primitive(kind: str, sizes: PrimitiveSizes, rng: np.random.Generator
     return _primitive(kind, shape, sizes.density, color, f"random {kind}, size {dims} m")
 
 
-PRIMITIVES = tuple(KINDS)  # one procedural object per shape kind, named after it
+PRIMITIVES = tuple(k for k, cls in KINDS.items() if cls.procedural)  # one per kind, named after it
 FIXED = YCB + ("foam_brick",)
 SETS: dict[str, tuple[str, ...]] = {
     "ycb": YCB,
@@ -185,20 +192,36 @@ def make_object(name: str, rng: np.random.Generator,
         return _random_primitive(name, sizes or PrimitiveSizes(), rng)
     if not _FIXED_CACHE:
         _FIXED_CACHE.update(_fixed_objects())
-    if name not in _FIXED_CACHE:
-        raise ScenarioError(f"unknown object {name!r}; expected one of {', '.join(NAMES)}")
-    return _FIXED_CACHE[name]
+    if name in _FIXED_CACHE:
+        return _FIXED_CACHE[name]
+    mine = user_objects()
+    if name not in mine:
+        raise ScenarioError(f"unknown object {name!r}; expected one of "
+                            f"{', '.join(all_names())}")
+    return mine[name]
+
+
+def all_names() -> tuple[str, ...]:
+    """The library's objects and the user library's (``binpick objects add``)."""
+    return NAMES + user_names()
+
+
+def all_sets() -> dict[str, tuple[str, ...]]:
+    """The library's sets, and ``user`` (every user object) when there is one."""
+    mine = user_names()
+    return {**SETS, USER_SET: mine} if mine else dict(SETS)
 
 
 def _expand(key: str, path: str) -> tuple[str, ...]:
     """A set name or an object name, as a tuple of object names."""
-    if key in SETS:
-        return SETS[key]
-    if key in NAMES:
+    sets = all_sets()
+    if key in sets:
+        return sets[key]
+    if key in all_names():
         return (key,)
     raise ScenarioError(
-        f"{path}={key!r} is neither an object nor a set; objects: {', '.join(NAMES)}; "
-        f"sets: {', '.join(SETS)}"
+        f"{path}={key!r} is neither an object nor a set; objects: {', '.join(all_names())}; "
+        f"sets: {', '.join(sets)}"
     )
 
 
@@ -223,10 +246,11 @@ def selection_weights(selection: ObjectSelection) -> dict[str, float]:
 
 def check_names(names, path: str) -> None:
     """ScenarioError naming the first of ``names`` that is no library object."""
+    known = all_names()
     for name in names:
-        if name not in NAMES:
+        if name not in known:
             raise ScenarioError(f"{path}.{name}: unknown object; expected one of "
-                                f"{', '.join(NAMES)}")
+                                f"{', '.join(known)}")
 
 
 def draw_objects(selection: ObjectSelection, rng: np.random.Generator,
@@ -256,9 +280,10 @@ def library() -> list[LibraryEntry]:
     """Every library name with its sets and description."""
     rng = np.random.default_rng(0)
     out = []
-    for name in NAMES:
-        sets = tuple(s for s, members in SETS.items() if name in members)
-        desc = (make_object(name, rng).description if name in FIXED
-                else f"procedural {name}, dimensions drawn from scene.primitives")
-        out.append(LibraryEntry(name, sets, desc))
+    sets = all_sets()
+    for name in all_names():
+        member_of = tuple(s for s, members in sets.items() if name in members)
+        desc = (f"procedural {name}, dimensions drawn from scene.primitives"
+                if name in PRIMITIVES else make_object(name, rng).description)
+        out.append(LibraryEntry(name, member_of, desc))
     return out

@@ -41,13 +41,16 @@ HYDRO_CHORD_TOLERANCE = 5e-4  # m, the compliant mesh's chordal error (Geometry.
 
 
 def proximity_properties(physics: PhysicsSpec, compliant: bool, resolution_hint: float = 0.02,
-                         modulus: float | None = None) -> ProximityProperties:
+                         modulus: float | None = None,
+                         friction: float | None = None) -> ProximityProperties:
     """Contact properties from ``physics``: compliant (objects) or rigid (bins, fixtures).
 
-    modulus: Pa, overrides physics.hydroelastic_modulus for a compliant geometry.
+    modulus: Pa, overrides physics.hydroelastic_modulus for a compliant geometry;
+    friction: overrides both Coulomb coefficients.
     """
     props = ProximityProperties()
-    friction = CoulombFriction(physics.static_friction, physics.dynamic_friction)
+    friction = (CoulombFriction(physics.static_friction, physics.dynamic_friction)
+                if friction is None else CoulombFriction(friction, friction))
     AddContactMaterial(dissipation=physics.hunt_crossley_dissipation,
                        point_stiffness=physics.point_stiffness, friction=friction,
                        properties=props)
@@ -78,7 +81,7 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
         X_OS = RigidTransform(RollPitchYaw(*shape.rpy_OS), np.array(shape.p_OS))
         props = proximity_properties(
             physics, compliant=True, resolution_hint=shape.hydro_resolution(HYDRO_CHORD_TOLERANCE),
-            modulus=spec.hydroelastic_modulus)
+            modulus=spec.hydroelastic_modulus, friction=spec.friction)
         plant.RegisterCollisionGeometry(body, X_OS, shape.drake_shape(), f"collision{i}", props)
         if physics.contact_model == "point":
             _add_corner_points(plant, body, X_OS, shape.corner_points(), physics,

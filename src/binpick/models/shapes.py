@@ -18,13 +18,14 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, fields
 from functools import cached_property
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 
 from binpick.errors import ScenarioError
 
-ShapeKind = str  # a key of KINDS: "box" | "cylinder" | "sphere" | "capsule" | "ellipsoid"
+ShapeKind = str  # a key of KINDS: box, cylinder, sphere, capsule, ellipsoid, convex (a mesh)
 
 KINDS: dict[str, type[Geometry]] = {}
 
@@ -57,6 +58,7 @@ class Geometry(ABC):
     fields are the kind's dimensions (metres)."""
 
     kind: ClassVar[str]
+    procedural: ClassVar[bool] = True  # a library primitive drawn with random sizes
 
     @classmethod
     def dims(cls) -> tuple[str, ...]:
@@ -584,6 +586,153 @@ class Ellipsoid(Geometry):
         return tuple(0.5 * d for d in _draw(rng, lo, hi, 3))
 
 
+# ------------------------------------------------------------------ convex meshes
+
+
+def read_obj_vertices(path: str | Path) -> np.ndarray:
+    """(N, 3) the vertices of a Wavefront OBJ file (its ``v`` lines)."""
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as e:
+        raise ScenarioError(f"convex mesh {str(path)!r} cannot be read: {e.strerror}") from None
+    rows = [line.split()[1:4] for line in lines if line.startswith("v ")]
+    try:
+        vertices = np.array(rows, float).reshape(-1, 3)
+    except ValueError:
+        raise ScenarioError(f"convex mesh {str(path)!r}: unreadable vertex lines") from None
+    if len(vertices) < 4 or not np.all(np.isfinite(vertices)):
+        raise ScenarioError(f"convex mesh {str(path)!r}: expected at least 4 finite vertices, "
+                            f"got {len(vertices)}")
+    return vertices
+
+
+class ConvexGeometry(Geometry):
+    """The convex hull of a mesh's vertices (an OBJ file), scaled by ``scale``; S is the
+    mesh's own frame (the hull need not be centred on, or symmetric about, its origin)."""
+
+    kind = "convex"
+    procedural = False
+
+    def __init__(self, path: str, scale: float = 1.0):
+        from scipy.spatial import ConvexHull
+
+        self.path, self.scale = str(path), float(scale)
+        self.vertices = read_obj_vertices(path) * self.scale
+        try:
+            self.hull = ConvexHull(self.vertices)
+        except Exception as e:  # scipy's QhullError: flat or degenerate point sets
+            raise ScenarioError(f"convex mesh {self.path!r} has no volume: {e}") from None
+        # Unit outward normals n and offsets b: inside where n . p + b <= 0.
+        self.normals, self.offsets = self.hull.equations[:, :3], self.hull.equations[:, 3]
+        self.points = self.vertices[self.hull.vertices]
+
+    @classmethod
+    def dims(cls) -> tuple[str, ...]:
+        return ("scale",)
+
+    @property
+    def size(self) -> tuple[float, ...]:
+        return (self.scale,)
+
+    @property
+    def volume(self) -> float:
+        return float(self.hull.volume)
+
+    @property
+    def surface_area(self) -> float:
+        return float(self.hull.area)
+
+    @property
+    def bounding_radius(self) -> float:
+        return float(np.max(np.linalg.norm(self.points, axis=1)))
+
+    @property
+    def half_extents(self) -> np.ndarray:
+        return np.max(np.abs(self.points), axis=0)
+
+    @property
+    def feature_radius(self) -> float:
+        extent = np.ptp(self.points, axis=0)
+        return float(0.5 * np.min(extent))
+
+    def _tetrahedra(self):
+        """Volumes (T,) and centroids (T, 3) of the hull split into tetrahedra at its
+        centroid-ish interior point."""
+        o = self.points.mean(axis=0)
+        tri = self.vertices[self.hull.simplices]  # (T, 3, 3)
+        a, b, c = tri[:, 0] - o, tri[:, 1] - o, tri[:, 2] - o
+        vol = np.abs(np.einsum("ij,ij->i", a, np.cross(b, c))) / 6.0
+        return vol, o, tri
+
+    @property
+    def centroid(self) -> np.ndarray:
+        """(3,) m, the centre of volume in S."""
+        vol, o, tri = self._tetrahedra()
+        centres = (tri.sum(axis=1) + o) / 4.0
+        return (vol[:, None] * centres).sum(axis=0) / vol.sum()
+
+    def inertia(self, mass: float) -> tuple[float, ...]:
+        """(Ixx, Iyy, Izz, Ixy, Ixz, Iyz) of a uniform solid about its centre of volume,
+        in S (the products are not zero for a general hull)."""
+        vol, o, tri = self._tetrahedra()
+        density = mass / vol.sum()
+        c = self.centroid
+        # Each tetrahedron's second moment from its vertices (o, a, b, c) about c.
+        verts = np.concatenate([np.broadcast_to(o, (len(tri), 1, 3)), tri], axis=1) - c
+        s = verts.sum(axis=1)
+        C = (np.einsum("ti,tj->tij", s, s) + np.einsum("tki,tkj->tij", verts, verts)) / 20.0
+        C = density * (vol[:, None, None] * C).sum(axis=0)  # covariance-like second moment
+        I = np.trace(C) * np.eye(3) - C
+        return (I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])
+
+    def support(self, u_S) -> float:
+        return float(np.max(self.points @ np.asarray(u_S, float)))
+
+    def contains(self, p_S, shrink=0.0, strict=False):
+        signed = np.asarray(p_S, float) @ self.normals.T + self.offsets + shrink
+        return np.all(signed < 0 if strict else signed <= 0, axis=1)
+
+    def sample_surface(self, n, rng):
+        tri = self.vertices[self.hull.simplices]
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                    axis=1)
+        k = rng.choice(len(tri), size=n, p=area / area.sum())
+        u, v = rng.uniform(size=(2, n))
+        flip = u + v > 1
+        u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+        t = tri[k]
+        p = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+        return p, self.normals[k]
+
+    def ray_cast(self, o_S, d_S):
+        o, d = np.asarray(o_S, float), np.asarray(d_S, float)
+        num = -(o @ self.normals.T + self.offsets)  # (R, F): n . (o + t d) + b = 0
+        den = d @ self.normals.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = num / den
+        entering, leaving = den < -_EPS, den > _EPS
+        t_in = np.max(np.where(entering, t, -np.inf), axis=1)
+        t_out = np.min(np.where(leaving, t, np.inf), axis=1)
+        parallel_out = np.any((np.abs(den) <= _EPS) & (num < 0), axis=1)
+        start_inside = self.contains(o, strict=True)
+        hit = (t_in <= t_out) & ~parallel_out & np.isfinite(t_in)
+        face = np.argmax(np.where(entering, t, -np.inf), axis=1)
+        return _outside_only(t_in, hit, self.normals[face], start_inside)
+
+    def drake_shape(self):
+        return _drake().Convex(self.path, self.scale)
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        raise ScenarioError("convex meshes are imported, not drawn: use binpick objects add")
+
+    def corner_points(self) -> np.ndarray:
+        return self.points.copy()
+
+
+KINDS[ConvexGeometry.kind] = ConvexGeometry
+
+
 # ------------------------------------------------------------------ posed shapes
 
 
@@ -594,12 +743,14 @@ class Shape:
     kind: a key of KINDS. size: that kind's dimensions (``KINDS[kind].dims()``), m.
     Cylinder and capsule axes are S's z.
     p_OS: m, position of the shape frame S in O. rpy_OS: rad, roll-pitch-yaw of S in O.
+    mesh: for kind "convex", the OBJ file whose vertices' hull it is (size: its scale).
     """
 
     kind: ShapeKind
     size: tuple[float, ...]
     p_OS: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rpy_OS: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mesh: str = ""
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -611,10 +762,15 @@ class Shape:
             )
         if not all(math.isfinite(s) and s > 0 for s in self.size):
             raise ScenarioError(f"{self.kind} size {self.size}; expected dimensions > 0 (metres)")
+        if (self.kind == ConvexGeometry.kind) != bool(self.mesh):
+            raise ScenarioError(f"{self.kind} shape with mesh={self.mesh!r}; a convex shape "
+                                "names its mesh file, and only a convex shape has one")
 
     @cached_property
     def geometry(self) -> Geometry:
         """This kind's Geometry with these dimensions (in S)."""
+        if self.mesh:
+            return ConvexGeometry(self.mesh, *self.size)
         return KINDS[self.kind](*self.size)
 
     # Forwarded to the geometry; see Geometry for each one's contract.

@@ -19,6 +19,7 @@ from binpick.errors import ScenarioError
 from binpick.io import write_text
 from binpick.loader import from_dict, to_dict
 from binpick.models.objects import ObjectSpec
+from binpick.models.user_objects import library_folder
 from binpick.spec import Scenario
 from binpick.spec.checks import short
 from binpick.yamlfile import load_yaml
@@ -37,17 +38,18 @@ class SceneStatus(enum.StrEnum):
 
 
 def check_mesh_url(url: str, folder: Path, path: str) -> None:
-    """ScenarioError unless ``url`` is a ``package://`` URL or a ``file://`` URL of a file
-    inside ``folder`` (symbolic links followed)."""
+    """ScenarioError unless ``url`` is a ``package://`` URL, or a file (``file://`` URL or
+    path) inside ``folder`` or the user's object library (symbolic links followed)."""
     if url.startswith("package://"):
         return
-    if url.startswith("file://"):
-        target = Path(url[len("file://"):]).resolve()
-        if target.is_relative_to(Path(folder).resolve()):
+    target = Path(url[len("file://"):] if url.startswith("file://") else url).resolve()
+    for trusted in (Path(folder), library_folder()):
+        if target.is_relative_to(trusted.resolve()):
             return
-    raise ScenarioError(f"{path}={short(url)}: a scene file's meshes must be package:// URLs "
-                        f"or files in its own folder {str(folder)!r}; pass "
-                        f"--allow-local-meshes to read other local files")
+    raise ScenarioError(f"{path}={short(url)}: a scene file's meshes must be package:// URLs, "
+                        f"files in its own folder {str(folder)!r} or in the object library "
+                        f"{str(library_folder())!r}; pass --allow-local-meshes to read other "
+                        f"local files")
 
 
 # A rotation block farther than this from orthonormal (any entry of R^T R - I) is not
@@ -235,4 +237,8 @@ class SceneState:
             for i, o in enumerate(state.objects):
                 if o.visual is not None:
                     check_mesh_url(o.visual.url, path.parent, f"objects[{i}].visual.url")
+                for k, shape in enumerate(o.collision):
+                    if shape.mesh:
+                        check_mesh_url(shape.mesh, path.parent,
+                                       f"objects[{i}].collision[{k}].mesh")
         return state
