@@ -59,11 +59,11 @@ def main() -> int:
     for name, mesh in meshes().items():
         path = library.parent / f"{library.name}_{name}.obj"
         mesh.export(path)
-        done = import_mesh(path, name, density=500.0)
+        done = import_mesh(path, f"mesh_{name}", density=500.0)
         piles = []
         for seed in range(args.seeds):
             scenario = load_scenario({"seed": seed, "scene": {"objects": {"count": 5,
-                                                                          "names": [name]}}})
+                                                                          "names": [f"mesh_{name}"]}}})
             state = generate(scenario)
             q = state.quality
             piles.append({"passed": q.passed, "at_rest": q.at_rest,
