@@ -202,7 +202,9 @@ def test_resume_after_interruption_gives_the_same_table(uninterrupted, tmp_path)
     resumed = run_rounds(settings, tmp_path, run_round, workers=1, resume=True)
     assert resumed[0] == finished_before  # the finished round was not redone
     timing = ["perceive_wall_s", "select_wall_s", "execute_wall_s"]
-    assert dataset.consolidate(tmp_path).drop_columns(timing).equals(table.drop_columns(timing))
+    rows = [dataset.consolidate(tmp_path).drop_columns(timing).to_pylist(),
+            table.drop_columns(timing).to_pylist()]
+    assert json.dumps(rows[0]) == json.dumps(rows[1])  # NaN (pushes' costs) equal as JSON
 
 
 def _run_file(settings, version=dataset.SCHEMA_VERSION) -> str:
@@ -303,7 +305,9 @@ def test_ray_executor_gives_the_local_table(uninterrupted, tmp_path):
     _, settings, _, table = uninterrupted
     run_rounds(settings, tmp_path, run_round, workers=2, executor="ray")
     timing = ["perceive_wall_s", "select_wall_s", "execute_wall_s"]
-    assert dataset.consolidate(tmp_path).drop_columns(timing).equals(table.drop_columns(timing))
+    rows = [dataset.consolidate(tmp_path).drop_columns(timing).to_pylist(),
+            table.drop_columns(timing).to_pylist()]
+    assert json.dumps(rows[0]) == json.dumps(rows[1])  # NaN (pushes' costs) equal as JSON
 
 
 def test_unknown_executor_is_refused(tmp_path):

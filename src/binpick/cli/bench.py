@@ -9,9 +9,11 @@ from pathlib import Path
 
 from binpick.cli.common import (
     Progress,
+    add_executor_options,
     add_scenario_options,
     int_from,
     positive_int,
+    ray_options_from_args,
     scenario_from_args,
 )
 from binpick.io import write_text
@@ -39,10 +41,7 @@ def add_parsers(sub) -> None:
                    help="object set (ycb, primitives, all) or one object name")
     p.add_argument("--sampler", choices=SAMPLERS + ("all",), default=None,
                    help="grasp sampler (default: the scenario's grasp.samplers)")
-    p.add_argument("--workers", type=int_from(1, 256), default=2,
-                   help="rounds run at once (local processes, or Ray tasks)")
-    p.add_argument("--executor", choices=("local", "ray"), default="local",
-                   help="local process pool (default) or a Ray cluster (the [ray] extra)")
+    add_executor_options(p, workers_default=2)
     p.add_argument("--out", default="results/bench", help="results folder")
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
     p.set_defaults(func=run)
@@ -75,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         rounds = run_rounds(settings, out, run_round, workers=args.workers,
-                            resume=args.resume, progress=progress, executor=args.executor)
+                            resume=args.resume, progress=progress, executor=args.executor,
+                            ray=ray_options_from_args(args))
     finally:
         bar.close()
     table = dataset.consolidate(out)

@@ -10,12 +10,14 @@ from pathlib import Path
 
 from binpick.cli.common import (
     Progress,
+    add_executor_options,
     add_scenario_options,
     add_viewer_options,
     int_from,
     make_meshcat_from_args,
     positive_float,
     positive_int,
+    ray_options_from_args,
     scenario_from_args,
     wait_for_viewer,
 )
@@ -44,11 +46,7 @@ def add_parsers(sub) -> None:
                    help="simulated seconds per round (default: the scenario's station.sim_time)")
     p.add_argument("--rounds", type=int_from(1, 100_000), default=1,
                    help="piles (episodes) to run")
-    p.add_argument("--workers", type=int_from(1, 256), default=1,
-                   help="rounds run at once (local processes or Ray tasks; live progress "
-                        "needs 1)")
-    p.add_argument("--executor", choices=("local", "ray"), default="local",
-                   help="local process pool (default) or a Ray cluster (the [ray] extra)")
+    add_executor_options(p, workers_default=1)
     p.add_argument("--planner", choices=("fsm", "bt"), default=None,
                    help="task planner: the state machine or the behaviour tree (default: "
                         "the scenario's station.planner.kind, fsm)")
@@ -106,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             rounds = run_rounds(settings, out, run_clear_round, workers=args.workers,
                                 resume=args.resume, progress=lambda d, n, s: bar(d, n),
-                                executor=args.executor)
+                                executor=args.executor, ray=ray_options_from_args(args))
         finally:
             bar.close()
     table = dataset.consolidate(out)

@@ -71,6 +71,28 @@ def add_scene_input(p: argparse.ArgumentParser, **kw) -> None:
                         "they are embedded in --record replays")
 
 
+def add_executor_options(p: argparse.ArgumentParser, workers_default: int) -> None:
+    """--workers, --executor and the Ray options of the commands that run rounds."""
+    p.add_argument("--workers", type=int_from(1, 256), default=workers_default,
+                   help="rounds run at once (local processes, or Ray tasks)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local",
+                   help="local process pool (default) or a Ray cluster (the [ray] extra)")
+    p.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                   help="the Ray cluster (default: Ray's own discovery, e.g. RAY_ADDRESS or "
+                        "a cluster started on this machine, else a local instance)")
+    p.add_argument("--ray-cpus-per-task", type=positive_float, default=1.0, metavar="N",
+                   help="CPUs each round reserves on the cluster, and its BLAS threads")
+    p.add_argument("--ray-ship-models", action="store_true",
+                   help="send this machine's models folder (BINPICK_DRAKE_MODELS) with every "
+                        "task, for nodes that lack it")
+
+
+def ray_options_from_args(args: argparse.Namespace):
+    from binpick.experiments.ray_executor import RayOptions
+
+    return RayOptions(args.ray_address, args.ray_cpus_per_task, args.ray_ship_models)
+
+
 def add_viewer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
     p.add_argument("--meshcat-host", default=None,

@@ -28,6 +28,7 @@ from pathlib import Path
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments import dataset
 from binpick.experiments.pool import imap_unordered
+from binpick.experiments.ray_executor import RayOptions, ray_map
 from binpick.io import write_text
 from binpick.spec.checks import short
 
@@ -154,7 +155,7 @@ EXECUTORS = ("local", "ray")
 
 def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: int = 1,
                resume: bool = False, progress: ProgressFn | None = None,
-               executor: str = "local") -> list[dict]:
+               executor: str = "local", ray: RayOptions | None = None) -> list[dict]:
     """Run every round not yet finished; returns all round summaries in order.
 
     round_fn(scenario_dict, round_index, out) runs one round, writing its attempt
@@ -162,8 +163,9 @@ def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: 
     module-level function (it is sent to worker processes).
     progress(done, total, summary) is called as each round finishes.
     executor: "local" (a process pool on this machine) or "ray" (the optional
-    ``ray`` extra: rounds become Ray tasks on the cluster ``ray.init()`` finds;
-    ``out`` must then be a folder every node can write).
+    ``ray`` extra: rounds become Ray tasks, ``experiments.ray_executor``; their files
+    come back through Ray, so only this process writes ``out``). ray: the cluster's
+    address, CPUs per task, whether to ship the models folder.
     """
     settings.validate()
     if workers <= 0:
@@ -172,11 +174,12 @@ def run_rounds(settings: RunSettings, out: Path, round_fn: RoundFn, *, workers: 
         raise ScenarioError(f"executor={executor!r}; expected one of {', '.join(EXECUTORS)}")
     out = Path(out)
     with folder_lock(out):
-        return _run_unlocked(settings, out, round_fn, workers, resume, progress, executor)
+        return _run_unlocked(settings, out, round_fn, workers, resume, progress, executor, ray)
 
 
 def _run_unlocked(settings: RunSettings, out: Path, round_fn: RoundFn, workers: int,
-                  resume: bool, progress: ProgressFn | None, executor: str) -> list[dict]:
+                  resume: bool, progress: ProgressFn | None, executor: str,
+                  ray: RayOptions | None) -> list[dict]:
     summaries = prepare_folder(out, settings, resume)
     todo = [r for r in range(settings.rounds) if r not in summaries]
     total = settings.rounds
@@ -184,7 +187,7 @@ def _run_unlocked(settings: RunSettings, out: Path, round_fn: RoundFn, workers: 
         for s in sorted(summaries):
             progress(len(summaries), total, summaries[s])
     if executor == "ray":
-        for r, summary in _ray_map(round_fn, settings.scenario, todo, out, workers):
+        for r, summary in ray_map(round_fn, settings.scenario, todo, out, workers, ray):
             summaries[r] = summary
             if progress is not None:
                 progress(len(summaries), total, summary)
@@ -200,24 +203,3 @@ def _run_unlocked(settings: RunSettings, out: Path, round_fn: RoundFn, workers: 
             if progress is not None:
                 progress(len(summaries), total, summary)
     return [summaries[r] for r in range(settings.rounds)]
-
-
-def _ray_map(round_fn: RoundFn, scenario: dict, todo: list[int], out: Path, workers: int):
-    """Yield (round, summary) as Ray finishes them, at most ``workers`` at a time."""
-    try:  # deferred: Ray is the optional [ray] extra
-        import ray
-    except ImportError:
-        raise ScenarioError("executor='ray' needs the optional extra: pip install "
-                            "'binpick[ray]'") from None
-    if not ray.is_initialized():
-        ray.init(log_to_driver=False)
-    remote = ray.remote(round_fn)
-    pending: dict = {}
-    queue = list(todo)
-    while queue or pending:
-        while queue and len(pending) < workers:
-            r = queue.pop(0)
-            pending[remote.remote(scenario, r, out)] = r
-        done, _ = ray.wait(list(pending), num_returns=1)
-        for ref in done:
-            yield pending.pop(ref), ray.get(ref)
