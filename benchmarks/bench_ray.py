@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 import time
@@ -41,6 +42,7 @@ def main() -> int:
     run_rounds(settings, scratch / "local", run_round, workers=args.workers)
     local = time.perf_counter() - t0
     t0 = time.perf_counter()
+    os.environ.setdefault("RAY_worker_niceness", "0")  # as experiments.ray_executor does
     ray.init(num_cpus=args.workers, log_to_driver=False)
     init = time.perf_counter() - t0
     t1 = time.perf_counter()

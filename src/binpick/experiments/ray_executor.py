@@ -28,6 +28,7 @@ from binpick.models.resolve import ENV_VAR as MODELS_VAR
 # Set on a worker when the models folder travelled as the task's working directory.
 SHIPPED_VAR = "BINPICK_DRAKE_MODELS_SHIPPED"
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+NICENESS_VAR = "RAY_worker_niceness"  # read by a Ray instance when it starts
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,10 @@ def ray_map(round_fn: Callable, scenario: dict, todo: list[int], out: Path, work
                             "'binpick[ray]'") from None
     options = (options or RayOptions()).validate()
     if not ray.is_initialized():
+        # Ray starts its workers at nice 15, so on a busy machine a round runs many
+        # times slower than in the local pool (15x measured); a local instance started
+        # here runs them at the driver's priority. Clusters: `RAY_worker_niceness=0 ray start`.
+        os.environ.setdefault(NICENESS_VAR, "0")
         try:
             ray.init(address=options.address, log_to_driver=False)
         except (ConnectionError, RuntimeError, ValueError) as e:
