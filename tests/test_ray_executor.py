@@ -90,8 +90,9 @@ def test_ray_rounds_land_only_in_out_and_resume_with_the_local_pool(tmp_path, mo
 
 
 @pytest.mark.slow
-def test_a_two_node_cluster_gives_the_local_pool_table(tmp_path):
+def test_a_two_node_cluster_gives_the_local_pool_table(tmp_path, monkeypatch):
     pytest.importorskip("ray")
+    monkeypatch.setenv("RAY_worker_niceness", "0")  # as the README says to start nodes
     import ray
     from ray.cluster_utils import Cluster
 
