@@ -64,10 +64,10 @@ def run(args: argparse.Namespace) -> int:
     _say(f"{len(runs)} evaluations, {sum(r.met for r in runs)} met the target; best: "
          + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                      for k, v in best.params.items()))
-    base = {**{p.name: best.params[p.name] for p in task.parameters}}
+    base = {p.name: best.params[p.name] for p in task.parameters}
+    at_each_step = {k: v for k, v in base.items() if k != "time_step"}
     report = write_report(task, out, runs, best, sensitivity(task, base),
-                          time_step_study(task, {k: v for k, v in base.items()
-                                                 if k != "time_step"}))
+                          time_step_study(task, at_each_step))
     if best.met:
         _say("the best parameters meet the target")
     elif math.isfinite(best.error):
