@@ -11,7 +11,6 @@ the quality checks. Writes benchmarks/results/objects.{json,md}.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import statistics
@@ -62,8 +61,8 @@ def main() -> int:
         done = import_mesh(path, f"mesh_{name}", density=500.0)
         piles = []
         for seed in range(args.seeds):
-            scenario = load_scenario({"seed": seed, "scene": {"objects": {"count": 5,
-                                                                          "names": [f"mesh_{name}"]}}})
+            objects = {"count": 5, "names": [f"mesh_{name}"]}
+            scenario = load_scenario({"seed": seed, "scene": {"objects": objects}})
             state = generate(scenario)
             q = state.quality
             piles.append({"passed": q.passed, "at_rest": q.at_rest,
