@@ -7,6 +7,7 @@ have an entry in SDF, so a new kind is tested as soon as it is registered.
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -39,7 +40,35 @@ def _level_ellipsoid(p, s):
     return np.sqrt(np.sum((p / np.asarray(s)) ** 2, axis=1)) - 1.0
 
 
+def _convex_file(vertices) -> str:
+    """An OBJ file of ``vertices`` (the convex kind reads only its vertices)."""
+    import tempfile
+
+    handle = tempfile.NamedTemporaryFile("w", suffix=".obj", delete=False)
+    handle.write("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in vertices))
+    handle.close()
+    return handle.name
+
+
+def _level_convex(p, s, _hulls={}):
+    # max over the hull's face planes: zero on the surface, negative inside (not a
+    # distance near edges outside, like the ellipsoid's), from scipy's own hull.
+    from scipy.spatial import ConvexHull
+
+    path, scale = s
+    if path not in _hulls:
+        _hulls[path] = ConvexHull(np.loadtxt(path, usecols=(1, 2, 3)) * scale).equations
+    eq = _hulls[path]
+    return np.max(p @ eq[:, :3].T + eq[:, 3], axis=1)
+
+
+_CUBOID = _convex_file([(x, y, z) for x in (-0.03, 0.03) for y in (-0.02, 0.02)
+                        for z in (-0.01, 0.01)])
+_OCTAHEDRON = _convex_file([(0.03, 0, 0), (-0.03, 0, 0), (0, 0.02, 0), (0, -0.02, 0),
+                            (0, 0, 0.04), (0, 0, -0.04)])
+
 SDF = {
+    "convex": lambda p, s: _level_convex(p, s),
     "box": _sdf_box,
     "sphere": lambda p, s: np.linalg.norm(p, axis=1) - s[0],
     "cylinder": _sdf_cylinder,
@@ -53,17 +82,19 @@ SHAPES = [
     Shape("cylinder", (0.02, 0.1)), Shape("cylinder", (0.05, 0.02)),
     Shape("capsule", (0.02, 0.06)), Shape("capsule", (0.03, 0.01)),
     Shape("ellipsoid", (0.05, 0.03, 0.02)), Shape("ellipsoid", (0.02, 0.02, 0.06)),
+    Shape("convex", (1.0,), mesh=_CUBOID), Shape("convex", (1.5,), mesh=_OCTAHEDRON),
 ]
 # Kinds whose sampler is uniform by area (the ellipsoid's maps a uniform sphere sample).
 UNIFORM = ("box", "sphere", "cylinder", "capsule")
 
 
 def _id(shape):
-    return f"{shape.kind}{shape.size}"
+    return f"{shape.kind}{shape.size}" + (f"-{Path(shape.mesh).stem}" if shape.mesh else "")
 
 
 def _f(shape, p):
-    return SDF[shape.kind](np.atleast_2d(p), shape.size)
+    size = (shape.mesh, shape.size[0]) if shape.mesh else shape.size
+    return SDF[shape.kind](np.atleast_2d(p), size)
 
 
 def _normal(shape, p, h=1e-7):
@@ -267,5 +298,5 @@ def test_geometry_is_not_part_of_the_record():
     from binpick.loader import from_dict, to_dict
 
     data = to_dict(a)
-    assert set(data) == {"kind", "size", "p_OS", "rpy_OS"}
+    assert set(data) == {"kind", "size", "p_OS", "rpy_OS", "mesh"}
     assert from_dict(Shape, data) == a

@@ -690,7 +690,8 @@ class ConvexGeometry(Geometry):
 
     def contains(self, p_S, shrink=0.0, strict=False):
         signed = np.asarray(p_S, float) @ self.normals.T + self.offsets + shrink
-        return np.all(signed < 0 if strict else signed <= 0, axis=1)
+        # Face planes from a hull carry rounding: a vertex sits within ~1e-17 m of them.
+        return np.all(signed < -1e-12 if strict else signed <= 1e-12, axis=1)
 
     def sample_surface(self, n, rng):
         tri = self.vertices[self.hull.simplices]
