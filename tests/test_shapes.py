@@ -50,15 +50,18 @@ def _convex_file(vertices) -> str:
     return handle.name
 
 
-def _level_convex(p, s, _hulls={}):
+_HULLS: dict = {}  # path -> face equations
+
+
+def _level_convex(p, s):
     # max over the hull's face planes: zero on the surface, negative inside (not a
     # distance near edges outside, like the ellipsoid's), from scipy's own hull.
     from scipy.spatial import ConvexHull
 
     path, scale = s
-    if path not in _hulls:
-        _hulls[path] = ConvexHull(np.loadtxt(path, usecols=(1, 2, 3)) * scale).equations
-    eq = _hulls[path]
+    if (path, scale) not in _HULLS:
+        _HULLS[path, scale] = ConvexHull(np.loadtxt(path, usecols=(1, 2, 3)) * scale).equations
+    eq = _HULLS[path, scale]
     return np.max(p @ eq[:, :3].T + eq[:, 3], axis=1)
 
 
