@@ -99,7 +99,8 @@ def rate_against(rows: list[dict], key, xlabel: str, title: str) -> bytes:
     if xs:
         rates = [wilson(sum(groups[x]), len(groups[x])) for x in xs]
         value = np.array([w.value for w in rates])
-        err = np.array([[w.value - w.low for w in rates], [w.high - w.value for w in rates]])
+        err = np.clip([[w.value - w.low for w in rates], [w.high - w.value for w in rates]],
+                      0.0, None)  # an interval's edge can round a hair past its value
         ax.errorbar(xs, 100 * value, yerr=100 * err, fmt="o-", color=_colour("success"),
                     capsize=3)
         for x, v in zip(xs, value):
