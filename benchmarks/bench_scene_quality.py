@@ -41,8 +41,15 @@ def scenario_for(object_set: str, count: int, seed: int):
 
 
 def one_scene(object_set: str, count: int, seed: int) -> dict:
-    """One scene's checks (a worker job)."""
-    state = generate(scenario_for(object_set, count, seed))
+    """One scene's checks (a worker job); a draw over the bin's capacity is refused before
+    any simulation and counted as such."""
+    try:
+        state = generate(scenario_for(object_set, count, seed))
+    except ScenarioError as e:
+        return {"seed": seed, "status": "over_capacity", "inside": False, "at_rest": False,
+                "penetration_ok": False, "passed": False, "max_penetration_mm": 0.0,
+                "redropped": 0, "redrop_rounds": 0, "wall_s": 0.0, "sim_time_s": 0.0,
+                "reason": str(e)}
     q, t = state.quality, state.timings
     return {"seed": seed, "status": str(q.status), "inside": q.inside_bin and not q.lost,
             "at_rest": q.at_rest, "penetration_ok": q.max_penetration <= q.max_penetration_allowed,
