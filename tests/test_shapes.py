@@ -7,7 +7,6 @@ have an entry in SDF, so a new kind is tested as soon as it is registered.
 """
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,7 +91,9 @@ UNIFORM = ("box", "sphere", "cylinder", "capsule")
 
 
 def _id(shape):
-    return f"{shape.kind}{shape.size}" + (f"-{Path(shape.mesh).stem}" if shape.mesh else "")
+    # Stable ids (pytest-xdist workers must collect the same names): the mesh's role.
+    meshes = {_CUBOID: "cuboid", _OCTAHEDRON: "octahedron"}
+    return f"{shape.kind}{shape.size}" + (f"-{meshes[shape.mesh]}" if shape.mesh else "")
 
 
 def _f(shape, p):
