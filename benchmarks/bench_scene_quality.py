@@ -125,7 +125,8 @@ def markdown(result: dict) -> str:
     lines = [f"Scene quality of `clutter_3d` piles over {result['seeds']} seeds per row "
              f"(hydroelastic, the scenario's physics), {describe(result['code'])}; Wilson 95% "
              "intervals. A scene passes when every object is inside the bin, all are at rest, "
-             "and the deepest penetration is within 2 mm.", "",
+             "and the deepest penetration is within 2 mm; a draw over the bin's capacity is "
+             "refused before it is dropped (over_capacity; its wall time counts as 0).", "",
              "| set | objects | all inside | at rest | penetration <= 2 mm | passed | needed a "
              "re-drop (objects) | median wall s | max pen. mm | failed seeds |",
              "|---|---:|---|---|---|---|---:|---:|---:|---|"]
