@@ -50,8 +50,7 @@ class RayOptions:
 def runtime_env(options: RayOptions) -> dict:
     """The environment every task starts in."""
     threads = str(max(1, int(options.cpus_per_task)))
-    env = {name: threads for name in THREAD_VARS}
-    env_vars = {**env}
+    env_vars = {name: threads for name in THREAD_VARS}
     if options.ship_models:
         from binpick.models.resolve import drake_models_folder
 

@@ -129,11 +129,11 @@ def import_mesh(path: str | Path, name: str, *, mass: float | None = None,
                 friction: float | None = None, max_pieces: int = 8,
                 folder: Path | None = None, overwrite: bool = False) -> ImportReport:
     """Import ``path`` as user object ``name``; nothing is written unless all of it is."""
-    from binpick.models.objects import NAMES, ObjectSpec, Shape, VisualMesh
+    from binpick.models.objects import NAMES, SETS, ObjectSpec, Shape, VisualMesh
     from binpick.models.user_objects import add_object, check_new_name
 
     t0 = time.perf_counter()
-    check_new_name(name, NAMES, folder, overwrite)
+    check_new_name(name, NAMES + tuple(SETS), folder, overwrite)
     if mass is not None and density is not None:
         raise ScenarioError("--mass and --density: give one of them")
     for value, flag in ((mass, "--mass"), (density, "--density")):

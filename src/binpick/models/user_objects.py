@@ -124,11 +124,12 @@ def add_object(spec, files: dict[str, bytes], record: dict, folder: Path | None 
 
 def check_new_name(name: str, builtin: tuple[str, ...], folder: Path | None = None,
                    overwrite: bool = False) -> None:
-    """ScenarioError unless ``name`` can name a new user object."""
+    """ScenarioError unless ``name`` can name a new user object (``builtin``: the
+    library's object and set names)."""
     if not NAME_PATTERN.fullmatch(name):
         raise ScenarioError(f"--name {name!r}; expected lower-case letters, digits and _, "
                             "starting with a letter (at most 64)")
-    if name in builtin or name == USER_SET or name in ("all", "ycb", "primitives"):
+    if name in builtin or name == USER_SET:
         raise ScenarioError(f"--name {name!r} is a library object or set; choose another")
     if name in manifest(folder) and not overwrite:
         raise ScenarioError(f"the object library already has {name!r}; pass --replace to "
