@@ -6,7 +6,8 @@ import numpy as np
 
 from _grasp_helpers import CFG, box_grid_cloud, top_down
 from binpick.grasping.cost import CostReason, GraspScene
-from binpick.grasping.scoring import _post_check, column_profile, plan_grasp, score_candidates
+from binpick.grasping.hand_geometry import column_profile
+from binpick.grasping.scoring import _post_check, plan_grasp, score_candidates
 from binpick.models.gripper import WSG_50
 from binpick.perception.cloud import ProcessedCloud
 

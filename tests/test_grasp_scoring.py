@@ -234,7 +234,8 @@ def test_a_cloud_spanning_kilometres_is_rejected():
 
 
 def test_contact_check_rejects_a_hand_closing_across_a_corner():
-    from binpick.grasping.scoring import _post_check, contact_alignment
+    from binpick.grasping.hand_geometry import contact_alignment
+    from binpick.grasping.scoring import _post_check
 
     scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06), bottom=True))
     square = top_down((0.0, 0.0, 0.02))

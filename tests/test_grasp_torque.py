@@ -6,7 +6,8 @@ import numpy as np
 
 from _grasp_helpers import CFG, box_grid_cloud, top_down
 from binpick.grasping.cost import CostReason, GraspScene
-from binpick.grasping.scoring import _post_check, score_candidates, torque_arm
+from binpick.grasping.hand_geometry import torque_arm
+from binpick.grasping.scoring import _post_check, score_candidates
 from binpick.models.gripper import WSG_50
 
 BAR = (0.04, 0.17, 0.04)  # m: 4 cm across the fingers (x), 17 cm along the pads' width axis

@@ -33,6 +33,7 @@ class Stream(enum.IntEnum):
     STATION_GRASP = 41  # the station's grasp sampling, per bin and attempt
     STATION_PLAN = 42  # the station's IK restarts and push choices, per attempt
     TUNE_SEARCH = 50  # `binpick tune --method random`: the sampled parameter sets
+    LABEL_PICK = 60  # `binpick data`: which lower-ranked candidates a stage labels
 
 
 def generator(seed: int, stream: Stream, *more: int) -> np.random.Generator:

@@ -12,13 +12,23 @@ import logging
 import signal
 import sys
 
-from binpick.cli import bench, clear, contact, grasping, perception, report, scene, tune
+from binpick.cli import (
+    bench,
+    clear,
+    contact,
+    grasping,
+    learning,
+    perception,
+    report,
+    scene,
+    tune,
+)
 from binpick.errors import BinPickError, OutputError
 from binpick.io import check_not_input, check_writable
 from binpick.runtime import keep_freed_memory
 
 # One module per area; each adds its subparsers and binds them with set_defaults(func=...).
-AREAS = (scene, perception, grasping, bench, clear, contact, report, tune)
+AREAS = (scene, perception, grasping, bench, clear, contact, learning, report, tune)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -10,9 +10,11 @@ from pathlib import Path
 from binpick.cli.common import (
     Progress,
     add_executor_options,
+    add_ranker_options,
     add_scenario_options,
     int_from,
     positive_int,
+    ranker_overrides,
     ray_options_from_args,
     scenario_from_args,
 )
@@ -41,6 +43,7 @@ def add_parsers(sub) -> None:
                    help="object set (ycb, primitives, all) or one object name")
     p.add_argument("--sampler", choices=SAMPLERS + ("all",), default=None,
                    help="grasp sampler (default: the scenario's grasp.samplers)")
+    add_ranker_options(p)
     add_executor_options(p, workers_default=2)
     p.add_argument("--out", default="results/bench", help="results folder")
     p.add_argument("--resume", action="store_true", help="continue a killed run in --out")
@@ -58,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
                           "scene.objects.mix": {}})
     if args.sampler is not None:
         overrides["grasp.samplers"] = SAMPLERS if args.sampler == "all" else (args.sampler,)
+    overrides.update(ranker_overrides(args))
     scenario = scenario_from_args(args, overrides, default="clutter_bench")
     out = Path(args.out)
     settings = RunSettings(to_dict(scenario), args.rounds, ",".join(scenario.grasp.samplers))
@@ -82,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     summary = metrics.summarize(table, rounds)
     summary["settings"] = {"rounds": args.rounds, "objects": scenario.scene.objects.count,
                            "set": scenario.scene.objects.set, "sampler": settings.sampler,
-                           "seed": scenario.seed}
+                           "seed": scenario.seed, "ranker": scenario.grasp.ranker,
+                           "model": scenario.grasp.model}
     summary["schema_version"] = dataset.SCHEMA_VERSION
     summary["code"] = code_info()
     write_text(out / "summary.json", json.dumps(summary, indent=1))

@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 from binpick.loader import load_scenario, replace_path
 from binpick.spec import Scenario
 
 DEFAULT_SCENARIO = "clutter_3d"
+SHIPPED_MODEL_HINT = "the model shipped with binpick (grasping/trained)"
 DEFAULT_PLANAR_SCENARIO = "clutter_planar"
 
 # -------------------------------------------------------------- shared options
@@ -69,6 +71,31 @@ def add_scene_input(p: argparse.ArgumentParser, **kw) -> None:
     p.add_argument("--allow-local-meshes", action="store_true",
                    help="read visual meshes outside the scene file's folder (file:// URLs); "
                         "they are embedded in --record replays")
+
+
+def add_ranker_options(p: argparse.ArgumentParser) -> None:
+    """--ranker and --model: how feasible grasp candidates are ranked."""
+    p.add_argument("--ranker", choices=("geometric", "learned"), default=None,
+                   help="rank grasps by the geometric cost, or re-rank the best of them by a "
+                        "learned success model (default: the scenario's grasp.ranker)")
+    p.add_argument("--model", default=None, metavar="PATH",
+                   help="the learned ranker's model file or folder (binpick train writes "
+                        f"one; default with --ranker learned: {SHIPPED_MODEL_HINT})")
+
+
+def ranker_overrides(args: argparse.Namespace) -> dict[str, object]:
+    """The scenario overrides of --ranker and --model; the learned ranker checks its model
+    file before any work."""
+    from binpick.grasping.learned import load_model, shipped_model
+
+    overrides: dict[str, object] = {"grasp.ranker": args.ranker}
+    model = args.model
+    if args.ranker == "learned" and model is None:
+        model = str(shipped_model())
+    if model is not None:
+        overrides["grasp.model"] = str(Path(model).expanduser().resolve())
+        load_model(overrides["grasp.model"])
+    return overrides
 
 
 def add_executor_options(p: argparse.ArgumentParser, workers_default: int) -> None:

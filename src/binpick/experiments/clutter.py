@@ -193,6 +193,8 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
                 break
         X_WG = plan.top.X_WG[k]
         terms = plan.top.record(k)
+        if np.isfinite(plan.top_p_success[k]):
+            terms["p_success"] = float(plan.top_p_success[k])
         target = grasp_target(state.objects, state.X_WO, X_WG, cloud.xyz,
                               scenario.grasp.opening)
         outcome = run_grasp_trial(state, X_WG, scenario=scenario, cost_terms=terms,

@@ -12,10 +12,11 @@ blocked_tolerance) aborts the trial as collision_abort.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +26,7 @@ from pydrake.systems.analysis import Simulator
 from binpick.errors import ScenarioError
 from binpick.experiments.judge import AttemptJudge, GraspStatus
 from binpick.models.gripper import WSG_50
+from binpick.models.objects import ObjectSpec
 from binpick.models.poses import as_rigid_transform
 from binpick.planning.floating_motion import (
     LIFT_PHASES,
@@ -87,14 +89,22 @@ class GraspOutcome:
 def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None,
                     execution: ExecutionSpec | None = None,
                     cost_terms: dict[str, float] | None = None,
-                    meshcat=None, record: str | None = None) -> GraspOutcome:
+                    meshcat=None, record: str | None = None,
+                    frozen: Sequence[int] = (),
+                    fixtures: Sequence[tuple[ObjectSpec, np.ndarray]] = ()) -> GraspOutcome:
     """Execute grasp pose ``X_WG`` (RigidTransform or (4, 4), m, in W) on ``state``.
 
     scenario: physics and bin from here (default ``state.scenario``);
     execution: default ``scenario.execution``. meshcat shows the trial live,
-    ``record`` (an HTML path) also saves a replay.
+    ``record`` (an HTML path) also saves a replay. frozen: indices of objects welded
+    where they lie (``far_objects``: those the gripper cannot reach stay put anyway,
+    and a pile with fewer free bodies simulates faster); the outcome still indexes
+    every object of ``state``.
     Returns a GraspOutcome; a physics blow-up is a status, not an exception.
     """
+    if len(frozen):
+        return _with_frozen(state, X_WG, frozen, scenario=scenario, execution=execution,
+                            cost_terms=cost_terms, meshcat=meshcat, record=record)
     t_build = time.perf_counter()
     scenario = (scenario or state.scenario).validate()
     execution = execution or scenario.execution
@@ -107,7 +117,7 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
         clear_height = max(rim_z, pile_top(state, X_WG, pregrasp)) + execution.start_clearance
         return plan_motion(X_WG, execution, clear_height, rig, q_open, pregrasp)
 
-    sim = build_rig_simulation(state, scenario, execution, plan, meshcat)
+    sim = build_rig_simulation(state, scenario, execution, plan, meshcat, fixtures)
     plant_context, monitor, diagram = sim.plant_context, sim.judge, sim.diagram
     build_wall = time.perf_counter() - t_build
 
@@ -142,6 +152,52 @@ def run_grasp_trial(state: SceneState, X_WG, *, scenario: Scenario | None = None
     return outcome
 
 
+def _with_frozen(state: SceneState, X_WG, frozen: Sequence[int], **kwargs) -> GraspOutcome:
+    """``run_grasp_trial`` with the objects ``frozen`` welded, indices mapped back."""
+    n = len(state.objects)
+    frozen = sorted(set(int(i) for i in frozen))
+    if frozen and not (0 <= frozen[0] and frozen[-1] < n):
+        raise ScenarioError(f"frozen={frozen}; expected object indices in [0, {n})")
+    free = [i for i in range(n) if i not in set(frozen)]
+    X_WO = np.asarray(state.X_WO, float)
+    fixtures = [(state.objects[i], X_WO[i]) for i in frozen]
+    outcome = run_grasp_trial(state.without(frozen), X_WG, fixtures=fixtures, **kwargs)
+    back = np.array(free, dtype=int)
+    X_final = X_WO.copy()
+    if len(outcome.X_WO_final) == len(free):
+        X_final[back] = outcome.X_WO_final
+    return dataclasses.replace(
+        outcome, lifted=tuple(int(back[i]) for i in outcome.lifted),
+        held_at_close=tuple(int(back[i]) for i in outcome.held_at_close),
+        outside=tuple(int(back[i]) for i in outcome.outside), X_WO_final=X_final)
+
+
+def far_objects(state: SceneState, X_WG: np.ndarray, reach: float, clear_height: float,
+                pregrasp: float) -> list[int]:
+    """Indices of the objects farther than ``reach`` (m) from every point of the
+    gripper's way in: straight down from ``clear_height`` (m, z in W) above the
+    pre-grasp pose, then along y_G to X_WG (4, 4), whose fingertips reach
+    ``WSG_50.tip_y_range[1]`` further. An object's distance is its centre's, less its
+    bounding radius."""
+    X_WG = np.asarray(X_WG, float)
+    p_grasp = X_WG[:3, 3]
+    p_tip = p_grasp + WSG_50.tip_y_range[1] * X_WG[:3, 1]
+    p_pre = p_grasp - pregrasp * X_WG[:3, 1]
+    p_top = np.array([p_pre[0], p_pre[1], max(clear_height, p_pre[2])])
+    centres = np.asarray(state.X_WO, float)[:, :3, 3]
+    radius = np.array([o.bounding_radius for o in state.objects])
+    d = np.minimum(_segment_distance(centres, p_pre, p_top),
+                   _segment_distance(centres, p_tip, p_pre))
+    return [int(i) for i in np.flatnonzero(d - radius > reach)]
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N,) m, distance of points p (N, 3) to the segment from a to b."""
+    ab = b - a
+    t = np.clip((p - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
 @dataclass
 class RigSimulation:
     """A floating-gripper trial, built and initialised, ready to advance."""
@@ -171,9 +227,11 @@ class RigSimulation:
 
 def build_rig_simulation(state: SceneState, scenario: Scenario, execution: ExecutionSpec,
                          plan: Callable[[GripperRig, float], RigMotion],
-                         meshcat=None) -> RigSimulation:
+                         meshcat=None, fixtures: Sequence[tuple[ObjectSpec, np.ndarray]] = (),
+                         ) -> RigSimulation:
     """The station of ``state`` with the floating gripper, driven by ``plan(rig, rim_z)``
-    (rim_z: m, the receiving bin's rim height in W), its objects at ``state.X_WO``."""
+    (rim_z: m, the receiving bin's rim height in W), its objects at ``state.X_WO``;
+    ``fixtures`` are (object, X_WO (4, 4)) welded to the world."""
     if scenario.scene.planar:
         raise ScenarioError("scene.planar=True: the floating-gripper trial needs a 3D scene")
     X_WO0 = np.asarray(state.X_WO, float)
@@ -182,6 +240,8 @@ def build_rig_simulation(state: SceneState, scenario: Scenario, execution: Execu
                             f"({len(state.objects)}, 4, 4)")
     sb = StationBuilder(scenario)
     sb.add_objects(state.objects)
+    for i, (spec, X_WO) in enumerate(fixtures):
+        sb.add_fixed_object(spec, f"fixture{i:02d}_{spec.name}", as_rigid_transform(X_WO, "X_WO"))
     rig = sb.add_floating_gripper(execution.closing_force)
     sb.finalize()
     plant = sb.plant

@@ -6,6 +6,7 @@ shared range checks (never models or Drake); ``Scenario`` composes them.
 
 from binpick.spec.execution import BenchmarkSpec, ExecutionSpec
 from binpick.spec.grasp import SAMPLERS, GraspConfig
+from binpick.spec.learning import LabellingSpec
 from binpick.spec.perception import (
     CameraRigSpec,
     CameraSpec,
@@ -21,7 +22,7 @@ from binpick.spec.station import ArmSpec, PlannerSpec, StationSpec
 
 __all__ = [
     "SAMPLERS", "ArmSpec", "BenchmarkSpec", "BinSpec", "CameraRigSpec", "CameraSpec", "CropSpec",
-    "ExecutionSpec", "GraspConfig", "NoiseSpec", "NormalSpec", "ObjectSelection",
+    "ExecutionSpec", "GraspConfig", "LabellingSpec", "NoiseSpec", "NormalSpec", "ObjectSelection",
     "PerceptionSpec", "PhysicsSpec", "PlannerSpec", "PrimitiveSizes", "Scenario", "SceneSpec",
     "SettleSpec", "StationSpec",
 ]

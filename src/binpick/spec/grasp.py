@@ -13,6 +13,7 @@ from binpick.errors import ScenarioError
 from binpick.spec.checks import MAX_SIZE, finite, int_at_least, nonneg, positive
 
 SAMPLERS = ("antipodal", "raycast", "curvature")
+RANKERS = ("geometric", "learned")
 
 
 @dataclass(frozen=True)
@@ -62,12 +63,12 @@ class GraspConfig:
         between the fingers (palm to fingertips, grown by double_pick_margin across the
         pads) shows two tops: a valley at least double_pick_valley (m) deep between them,
         or a crease where the surface normals' x_G component drops by at least
-        double_pick_crease (``scoring.column_profile``). Two objects side by side would
+        double_pick_crease (``hand_geometry.column_profile``). Two objects side by side would
         both be squeezed.
     torque_check: after scoring, reject every feasible candidate that holds the object
         (the surface between the pads, followed along the pads' width axis) farther
         from its middle than arm_fraction of its half-length, and more than
-        arm_tolerance (m) (``scoring.torque_arm``): gravity's torque about the closing
+        arm_tolerance (m) (``hand_geometry.torque_arm``): gravity's torque about the closing
         axis turns long objects held near an end out of the grip.
     max_hand_tilt: rad, a hand whose approach is farther than this from straight down
         fails the first post-check; pad_clearance: m, one whose enclosed width leaves
@@ -84,6 +85,10 @@ class GraspConfig:
         duplicates; the WSG's symmetry (a half turn about y) is taken into account.
     dedup_rot_scale: m per rad, converts the rotation angle into the pose distance.
     chunk_size: candidates scored together (bounds memory at about chunk_size x N floats).
+    ranker: "geometric" ranks the feasible candidates by their cost; "learned" re-ranks
+        the best rank_pool distinct ones (every post-check run on them) by the success
+        probability of the model file ``model`` (``grasping.learned``), within their
+        demotion tiers. Collision and width checks stay hard constraints either way.
     """
 
     alpha: float = 20.0
@@ -124,6 +129,9 @@ class GraspConfig:
     dedup_distance: float = 0.02
     dedup_rot_scale: float = 0.05
     chunk_size: int = 64
+    ranker: str = "geometric"
+    model: str = ""
+    rank_pool: int = 40
 
     def validate(self, path: str = "grasp", max_separation: float | None = None) -> GraspConfig:
         """Raise ScenarioError naming the first bad field; return self.
@@ -184,6 +192,13 @@ class GraspConfig:
         if self.curvature_depth_min > self.curvature_depth_max:
             raise ScenarioError(f"{path}.curvature_depth_min={self.curvature_depth_min} > "
                                 f"curvature_depth_max={self.curvature_depth_max}")
+        if self.ranker not in RANKERS:
+            raise ScenarioError(f"{path}.ranker={self.ranker!r}; expected one of "
+                                f"{', '.join(RANKERS)}")
+        if self.ranker == "learned" and not self.model:
+            raise ScenarioError(f"{path}.ranker=learned needs {path}.model: the path of a "
+                                "model file (binpick train writes one)")
+        int_at_least(self.rank_pool, 1, f"{path}.rank_pool", 1000)
         positive(self.dedup_distance, f"{path}.dedup_distance")
         nonneg(self.dedup_rot_scale, f"{path}.dedup_rot_scale")
         return self

@@ -10,6 +10,7 @@ from binpick.errors import ScenarioError
 from binpick.seeds import Stream, generator
 from binpick.spec.execution import BenchmarkSpec, ExecutionSpec
 from binpick.spec.grasp import GraspConfig
+from binpick.spec.learning import LabellingSpec
 from binpick.spec.perception import PerceptionSpec
 from binpick.spec.physics import PhysicsSpec
 from binpick.spec.scene import SceneSpec
@@ -30,6 +31,7 @@ class Scenario:
     grasp: GraspConfig = field(default_factory=GraspConfig)
     benchmark: BenchmarkSpec = field(default_factory=BenchmarkSpec)
     station: StationSpec = field(default_factory=StationSpec)
+    labelling: LabellingSpec = field(default_factory=LabellingSpec)
 
     def validate(self) -> Scenario:
         if self.seed < 0:
@@ -41,6 +43,7 @@ class Scenario:
         self.grasp.validate()
         self.benchmark.validate()
         self.station.validate()
+        self.labelling.validate()
         return self
 
     def rng(self, stream: Stream, *more: int) -> np.random.Generator:

@@ -1,0 +1,171 @@
+"""The geometry of the post-checks: what lies between and around a hand's pads.
+
+Each function looks at the cloud points inside boxes of the gripper frame G of
+K candidate poses at once (``pairs_in_box``) and returns one number per
+candidate: how antipodal the contact bands are, whether two objects stand
+between the fingers, how far from the held object's middle the pads are.
+``scoring`` turns them into its post-checks; ``features`` feeds them to the
+learned ranker.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from binpick.grasping.cost import GraspScene, _segment_minmax
+from binpick.models.gripper import WSG_50, WsgGeometry
+from binpick.spec.grasp import GraspConfig
+
+# The contact check reads this quantile of |n_Gx| in each band: the cameras see a
+# box's top face far better than its sides, so most band points lie on the top edge.
+CONTACT_QUANTILE = 0.9
+# m: the closing axis is cut into slices this wide (``column_profile``).
+VALLEY_BIN = 0.005
+# m: the torque check looks this far along the pads' width axis for the object's ends.
+ARM_REACH = 0.16
+# m: points this far outside the enclosed width still count as the held object's.
+TOL_SPAN = 0.003
+
+def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray):
+    """(ci, pi, p_G): every (candidate, point) pair with the point inside the box [lo, hi]
+    of the candidate's G, candidates X_WG (K, 4, 4); ci sorted, p_G (P, 3) in G.
+
+    The points within the box's bounding ball (one (N, 3) x (3, K) product) are the
+    only ones transformed into G: the post-checks see tens of candidates. A long box
+    is cut along its longest side into pieces about as long as its second side, so
+    the balls stay tight.
+    """
+    half = 0.5 * (hi - lo)
+    longest, second = np.argsort(half)[::-1][:2]
+    n = int(np.ceil(half[longest] / max(half[second], 1e-9) - 1e-9))
+    if n < 2:
+        return pairs_in_piece(X_WG, scene, lo, hi)
+    edges = np.linspace(lo[longest], hi[longest], n + 1)
+    pieces = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        lo_j, hi_j = lo.copy(), hi.copy()
+        lo_j[longest], hi_j[longest] = a, b
+        pieces.append(pairs_in_piece(X_WG, scene, lo_j, hi_j))
+    ci, pi, p_G = (np.concatenate(v) for v in zip(*pieces))
+    _, first = np.unique(ci * len(scene.xyz) + pi, return_index=True)  # sorted by ci
+    return ci[first], pi[first], p_G[first]
+
+
+def pairs_in_piece(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray):
+    """``pairs_in_box`` for one piece, through its bounding ball."""
+    R, p = X_WG[:, :3, :3], X_WG[:, :3, 3]
+    centre = p + R @ (0.5 * (lo + hi))  # (K, 3)
+    r2 = float(np.sum((0.5 * (hi - lo)) ** 2))
+    xyz = scene.xyz
+    d2 = (np.einsum("ij,ij->i", xyz, xyz)[:, None] - 2.0 * (xyz @ centre.T)
+          + np.einsum("ij,ij->i", centre, centre)[None, :])  # (N, K)
+    pi, ci = np.nonzero(d2 <= r2 + 1e-9)
+    order = np.argsort(ci, kind="stable")
+    ci, pi = ci[order], pi[order]
+    p_G = np.einsum("kji,kj->ki", R[ci], xyz[pi] - p[ci])
+    inside = np.all((p_G >= lo) & (p_G <= hi), axis=1)
+    return ci[inside], pi[inside], p_G[inside]
+
+
+def _group_quantile(values: np.ndarray, group: np.ndarray, n: int, q: float) -> np.ndarray:
+    """(n,) the q-quantile (nearest rank) of ``values`` per ``group`` id; NaN for none."""
+    out = np.full(n, np.nan)
+    if not len(values):
+        return out
+    order = np.lexsort((values, group))
+    g = group[order]
+    starts = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    counts = np.diff(np.r_[starts, len(g)])
+    out[g[starts]] = values[order][starts + np.round(q * (counts - 1)).astype(int)]
+    return out
+
+
+def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
+                      gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """(K,) the lower of the two contact bands' |n_Gx| (CONTACT_QUANTILE) for poses X_WG.
+
+    A band is the enclosed points (between the pads, see WsgGeometry.region_G)
+    within config.contact_band of the outermost enclosed point on that side;
+    0 where a side has no point.
+    """
+    K = len(X_WG)
+    ci, pi, p_G = pairs_in_box(X_WG, scene, *gripper.region_G(config.opening))
+    n_x = np.abs(np.einsum("kj,kj->k", X_WG[ci, :3, 0], scene.normals[pi]))
+    x_min, x_max = _segment_minmax(p_G[:, 0], ci, K)
+    left = p_G[:, 0] < x_min[ci] + config.contact_band
+    right = p_G[:, 0] > x_max[ci] - config.contact_band
+    q_l = _group_quantile(n_x[left], ci[left], K, CONTACT_QUANTILE)
+    q_r = _group_quantile(n_x[right], ci[right], K, CONTACT_QUANTILE)
+    return np.nan_to_num(np.minimum(q_l, q_r), nan=0.0)
+
+
+def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
+                   gripper: WsgGeometry = WSG_50) -> tuple[np.ndarray, np.ndarray]:
+    """(valley, crease), each (K,), for poses X_WG (K, 4, 4): the signs of two objects
+    side by side between the fingers, both of which the closing fingers would squeeze.
+
+    The column between the fingers (palm to fingertips, grown by
+    config.double_pick_margin across the pads) is cut into VALLEY_BIN slices along the
+    closing axis x_G; each slice's top is its point nearest the palm. Over one convex
+    object the tops rise then fall, and their normals' x_G component only grows.
+    valley: m, how far a slice lies below the highest top on each side of it (an
+        empty slice is as deep as the fingertips): a gap between two objects.
+    crease: how far the tops' n_x drops below its largest value to the left: where two
+        objects touch, the normals of their facing sides point at each other.
+    """
+    K = len(X_WG)
+    lo, hi = gripper.region_G(config.opening)
+    lo = np.array([lo[0], gripper.palm_half_extents[1], lo[2] - config.double_pick_margin])
+    hi = np.array([hi[0], hi[1], hi[2] + config.double_pick_margin])
+    n_bins = int(np.ceil((hi[0] - lo[0]) / VALLEY_BIN))
+    ci, pi, p_G = pairs_in_box(X_WG, scene, lo, hi)
+    if n_bins < 3 or not len(ci):
+        return np.zeros(K), np.zeros(K)
+    slot = ci * n_bins + np.minimum(((p_G[:, 0] - lo[0]) / VALLEY_BIN).astype(int), n_bins - 1)
+    order = np.lexsort((p_G[:, 1], slot))  # per slice, the top (smallest y) first
+    first = order[np.r_[True, slot[order][1:] != slot[order][:-1]]]
+    top = np.full(K * n_bins, hi[1])  # y in G grows from the palm to the fingertips
+    n_x = np.full(K * n_bins, np.nan)
+    top[slot[first]] = p_G[first, 1]
+    n_x[slot[first]] = np.einsum("kj,kj->k", X_WG[ci[first], :3, 0], scene.normals[pi[first]])
+    top, n_x = top.reshape(K, n_bins), n_x.reshape(K, n_bins)
+    left = np.minimum.accumulate(top, axis=1)
+    right = np.minimum.accumulate(top[:, ::-1], axis=1)[:, ::-1]
+    sides = np.maximum(left[:, :-2], right[:, 2:])  # the lower of the two sides' highest tops
+    valley = np.maximum((top[:, 1:-1] - sides).max(axis=1), 0.0)
+    rising = np.fmax.accumulate(np.where(np.isnan(n_x), -np.inf, n_x), axis=1)
+    with np.errstate(invalid="ignore"):
+        crease = np.nan_to_num(rising[:, :-1] - n_x[:, 1:], nan=0.0, posinf=0.0, neginf=0.0)
+    return valley, np.maximum(crease.max(axis=1), 0.0)
+
+
+def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
+               gripper: WsgGeometry = WSG_50) -> tuple[np.ndarray, np.ndarray]:
+    """(arm, half_length), each (K,) m: where the held object's middle lies along the pads'
+    width axis z_G, and its half-length there, for centred poses X_WG (K, 4, 4).
+
+    The object is the surface within the closing span (|x_G| <= width / 2) and the
+    fingers' height (palm to fingertips), found slice by slice (VALLEY_BIN) along z_G
+    out to +-ARM_REACH from the pads, as far as the slices stay occupied (one empty
+    slice is bridged). Gravity pulls at the middle, so a grasp ``arm`` off it must hold
+    a torque about x_G by friction alone: long objects held near an end turn and slip.
+    """
+    K = len(X_WG)
+    lo, hi = gripper.region_G(config.opening)
+    n_half = int(round(ARM_REACH / VALLEY_BIN))
+    lo = np.array([lo[0], gripper.palm_half_extents[1], -(n_half + 0.5) * VALLEY_BIN])
+    hi = np.array([hi[0], hi[1], (n_half + 0.5) * VALLEY_BIN])
+    ci, _, p_G = pairs_in_box(X_WG, scene, lo, hi)
+    inside = np.abs(p_G[:, 0]) <= 0.5 * widths[ci] + TOL_SPAN
+    ci, p_G = ci[inside], p_G[inside]
+    n = 2 * n_half + 1
+    occupied = np.zeros((K, n), dtype=bool)
+    occupied[ci, np.clip(np.round(p_G[:, 2] / VALLEY_BIN).astype(int) + n_half, 0, n - 1)] = True
+    bridged = occupied.copy()  # one empty slice between two occupied ones is bridged
+    bridged[:, 1:-1] |= occupied[:, :-2] & occupied[:, 2:]
+    # The run of occupied slices through the pads' centre slice, each way.
+    up = np.cumprod(bridged[:, n_half:], axis=1).sum(axis=1)
+    down = np.cumprod(bridged[:, n_half::-1], axis=1).sum(axis=1)
+    z_hi, z_lo = (up - 0.5) * VALLEY_BIN, -(down - 0.5) * VALLEY_BIN
+    arm = np.where(up > 0, np.abs(0.5 * (z_hi + z_lo)), 0.0)
+    return arm, np.where(up > 0, 0.5 * (z_hi - z_lo), 0.0)
