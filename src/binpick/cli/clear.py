@@ -11,12 +11,14 @@ from pathlib import Path
 from binpick.cli.common import (
     Progress,
     add_executor_options,
+    add_ranker_options,
     add_scenario_options,
     add_viewer_options,
     int_from,
     make_meshcat_from_args,
     positive_float,
     positive_int,
+    ranker_overrides,
     ray_options_from_args,
     scenario_from_args,
     wait_for_viewer,
@@ -47,6 +49,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--rounds", type=int_from(1, 100_000), default=1,
                    help="piles (episodes) to run")
     add_executor_options(p, workers_default=1)
+    add_ranker_options(p)
     p.add_argument("--planner", choices=("fsm", "bt"), default=None,
                    help="task planner: the state machine or the behaviour tree (default: "
                         "the scenario's station.planner.kind, fsm)")
@@ -71,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     if args.object_set is not None:
         overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
                           "scene.objects.mix": {}})
+    overrides.update(ranker_overrides(args))
     scenario = scenario_from_args(args, overrides, default="station")
     if args.show_tree and scenario.station.planner.kind != "bt":
         raise ScenarioError("--show-tree needs the behaviour tree: add --planner bt "

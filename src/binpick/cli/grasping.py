@@ -14,12 +14,14 @@ import json
 import sys
 
 from binpick.cli.common import (
+    add_ranker_options,
     add_scenario_options,
     add_scene_input,
     add_viewer_options,
     int_from,
     make_meshcat_from_args,
     positive_int,
+    ranker_overrides,
     wait_for_viewer,
 )
 from binpick.io import check_writable, write_text
@@ -54,12 +56,15 @@ def add_parsers(sub) -> None:
                    default=None, help="sampler to run (repeatable; default: the scenario's)")
     p.add_argument("--top-k", type=positive_int, default=None, help="grasps to keep")
     p.add_argument("--alpha", type=float, default=None, help="hand-vertical weight")
+    add_ranker_options(p)
     add_viewer_options(p)
     p.add_argument("--out", default=None, help="write the top-K grasps as JSON")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from binpick.errors import ScenarioError
     from binpick.grasping.scoring import plan_grasp
     from binpick.grasping.synthetic import sample_scene_cloud
@@ -76,8 +81,10 @@ def run(args: argparse.Namespace) -> int:
                             f"but the scene is {kinds[state.scenario.scene.planar]}; expected "
                             "a scenario of the scene's kind")
     seed = scenario.seed if args.seed is None else args.seed
+    ranking = {path.split(".")[1]: v for path, v in ranker_overrides(args).items()}
     overrides = {k: v for k, v in (("samplers", tuple(args.samplers or ()) or None),
-                                   ("top_k", args.top_k), ("alpha", args.alpha))
+                                   ("top_k", args.top_k), ("alpha", args.alpha),
+                                   *ranking.items())
                  if v is not None}
     config = dataclasses.replace(scenario.grasp, **overrides).validate()
     bins = station_bins(state.scenario.scene.bin)
@@ -105,16 +112,23 @@ def run(args: argparse.Namespace) -> int:
     if len(top):
         _say(f"{'rank':>4} {'sampler':10s} {'total':>8} {'antipodal':>9} {'vertical':>8} "
               f"{'points':>6} {'width_mm':>8}  p_WG (m)")
+        learned = np.isfinite(result.top_p_success).any()
+        if learned:
+            _say(f"ranked by the learned model {config.model} (p: its success probability) "
+                 f"in {1e3 * result.timings.get('rank', 0):.1f} ms")
         for k in range(len(top)):
             p = top.X_WG[k, :3, 3]
             _say(f"{k:4d} {result.top_sampler[k]:10s} {top.total[k]:8.2f} "
                   f"{top.antipodal[k]:9.2f} {top.vertical[k]:8.2f} {top.n_between[k]:6d} "
-                  f"{1e3 * top.width[k]:8.1f}  [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}]")
+                  f"{1e3 * top.width[k]:8.1f}  [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}]"
+                  + (f"  p {result.top_p_success[k]:.2f}" if learned else ""))
     if args.out:
         rows = [{"rank": k, "sampler": str(result.top_sampler[k]), "X_WG": top.X_WG[k].tolist(),
                  "total": float(top.total[k]), "antipodal": float(top.antipodal[k]),
                  "vertical": float(top.vertical[k]), "n_between": int(top.n_between[k]),
-                 "width": float(top.width[k])} for k in range(len(top))]
+                 "width": float(top.width[k]),
+                 **({"p_success": float(result.top_p_success[k])}
+                    if np.isfinite(result.top_p_success[k]) else {})} for k in range(len(top))]
         write_text(args.out, json.dumps({"status": result.status, "top": rows,
                                          "counts": result.counts}, indent=1))
         _say(f"wrote {args.out}")

@@ -19,9 +19,11 @@ import numpy as np
 
 from binpick.grasping.cost import CandidateCosts, GraspScene
 from binpick.grasping.hand_geometry import (
+    ARM_REACH,
+    VALLEY_BIN,
+    HandPairs,
     column_profile,
     contact_alignment,
-    pairs_in_box,
     torque_arm,
 )
 from binpick.models.gripper import WSG_50, WsgGeometry
@@ -55,16 +57,21 @@ def grasp_features(costs: CandidateCosts, scene: GraspScene, config: GraspConfig
         return np.zeros((0, len(FEATURES)))
     X = costs.X_WG
     n_between = costs.n_between.astype(float)
-    alignment = contact_alignment(X, scene, config, gripper)
-    valley, crease = column_profile(X, scene, config, gripper)
-    arm, half = torque_arm(X, costs.width, scene, config, gripper)
     lo, hi = gripper.region_G(config.opening)
-    spread_z, spread_y, depth = _between_stats(X, scene, lo, hi)
+    # Every box below lies within this one: the cloud is queried once for all of them.
+    reach = (round(ARM_REACH / VALLEY_BIN) + 0.5) * VALLEY_BIN
+    pairs = HandPairs.find(X, scene, [lo[0], gripper.palm_half_extents[1], -reach],
+                           [hi[0], hi[1] + BELOW, reach])
+    alignment = contact_alignment(X, scene, config, gripper, pairs)
+    valley, crease = column_profile(X, scene, config, gripper, pairs)
+    arm, half = torque_arm(X, costs.width, scene, config, gripper, pairs)
+    spread_z, spread_y, depth = _between_stats(K, pairs.inside(lo, hi), lo)
     hz = hi[2]
-    beside = sum(_count_in(X, scene, np.array([lo[0], lo[1], z0]), np.array([hi[0], hi[1], z1]))
+    beside = sum(_count_in(K, pairs.inside(np.array([lo[0], lo[1], z0]),
+                                           np.array([hi[0], hi[1], z1])))
                  for z0, z1 in ((hz, hz + BESIDE), (-hz - BESIDE, -hz)))
-    below = _count_in(X, scene, np.array([lo[0], hi[1], lo[2]]),
-                      np.array([hi[0], hi[1] + BELOW, hi[2]]))
+    below = _count_in(K, pairs.inside(np.array([lo[0], hi[1], lo[2]]),
+                                      np.array([hi[0], hi[1] + BELOW, hi[2]])))
     p_pad = X[:, :3, 3] + np.einsum("kij,j->ki", X[:, :3, :3], 0.5 * (lo + hi))
     floor = scene.xyz[:, 2].min() if len(scene.xyz) else 0.0
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -85,16 +92,15 @@ def grasp_features(costs: CandidateCosts, scene: GraspScene, config: GraspConfig
     return np.column_stack([np.asarray(columns[name], float) for name in FEATURES])
 
 
-def _count_in(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(K,) int, cloud points inside the box [lo, hi] of each candidate's G."""
-    ci, _, _ = pairs_in_box(X_WG, scene, lo, hi)
-    return np.bincount(ci, minlength=len(X_WG))
+def _count_in(K: int, pairs) -> np.ndarray:
+    """(K,) int, the pairs (ci, pi, p_G) of each candidate."""
+    return np.bincount(pairs[0], minlength=K)
 
 
-def _between_stats(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray):
-    """(spread_z, spread_y, depth), each (K,) m, of the points between the pads."""
-    K = len(X_WG)
-    ci, _, p_G = pairs_in_box(X_WG, scene, lo, hi)
+def _between_stats(K: int, pairs, lo: np.ndarray):
+    """(spread_z, spread_y, depth), each (K,) m, of the pairs (ci, pi, p_G) between the
+    pads, whose box starts at ``lo``."""
+    ci, _, p_G = pairs
     n = np.maximum(np.bincount(ci, minlength=K), 1)
     mean = np.stack([np.bincount(ci, p_G[:, j], K) for j in (1, 2)], axis=1) / n[:, None]
     sq = np.stack([np.bincount(ci, p_G[:, j] ** 2, K) for j in (1, 2)], axis=1) / n[:, None]

@@ -10,6 +10,8 @@ learned ranker.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from binpick.grasping.cost import GraspScene, _segment_minmax
@@ -26,15 +28,46 @@ ARM_REACH = 0.16
 # m: points this far outside the enclosed width still count as the held object's.
 TOL_SPAN = 0.003
 
-def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray):
+@dataclass(frozen=True)
+class HandPairs:
+    """Every (candidate, point) pair inside the box [lo, hi] of the candidates' G, found
+    once (``pairs_in_box``) so that several smaller boxes are filtered from it instead
+    of each querying the whole cloud again (the learned ranker's features)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    ci: np.ndarray
+    pi: np.ndarray
+    p_G: np.ndarray
+
+    @classmethod
+    def find(cls, X_WG: np.ndarray, scene: GraspScene, lo, hi) -> HandPairs:
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        return cls(lo, hi, *pairs_in_box(X_WG, scene, lo, hi))
+
+    def inside(self, lo: np.ndarray, hi: np.ndarray):
+        """(ci, pi, p_G) of the pairs inside [lo, hi], which must lie within this box."""
+        if np.any(lo < self.lo - 1e-12) or np.any(hi > self.hi + 1e-12):
+            raise ValueError(f"box [{lo}, {hi}] reaches outside the pairs' box "
+                             f"[{self.lo}, {self.hi}]")
+        keep = np.all((self.p_G >= lo) & (self.p_G <= hi), axis=1)
+        return self.ci[keep], self.pi[keep], self.p_G[keep]
+
+
+def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray,
+                 pairs: HandPairs | None = None):
     """(ci, pi, p_G): every (candidate, point) pair with the point inside the box [lo, hi]
     of the candidate's G, candidates X_WG (K, 4, 4); ci sorted, p_G (P, 3) in G.
+    pairs: found before for these candidates in a box holding this one; filtered, not
+    queried again.
 
     The points within the box's bounding ball (one (N, 3) x (3, K) product) are the
     only ones transformed into G: the post-checks see tens of candidates. A long box
     is cut along its longest side into pieces about as long as its second side, so
     the balls stay tight.
     """
+    if pairs is not None:
+        return pairs.inside(lo, hi)
     half = 0.5 * (hi - lo)
     longest, second = np.argsort(half)[::-1][:2]
     n = int(np.ceil(half[longest] / max(half[second], 1e-9) - 1e-9))
@@ -81,7 +114,8 @@ def _group_quantile(values: np.ndarray, group: np.ndarray, n: int, q: float) -> 
 
 
 def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
-                      gripper: WsgGeometry = WSG_50) -> np.ndarray:
+                      gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
+                      ) -> np.ndarray:
     """(K,) the lower of the two contact bands' |n_Gx| (CONTACT_QUANTILE) for poses X_WG.
 
     A band is the enclosed points (between the pads, see WsgGeometry.region_G)
@@ -89,7 +123,7 @@ def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     0 where a side has no point.
     """
     K = len(X_WG)
-    ci, pi, p_G = pairs_in_box(X_WG, scene, *gripper.region_G(config.opening))
+    ci, pi, p_G = pairs_in_box(X_WG, scene, *gripper.region_G(config.opening), pairs)
     n_x = np.abs(np.einsum("kj,kj->k", X_WG[ci, :3, 0], scene.normals[pi]))
     x_min, x_max = _segment_minmax(p_G[:, 0], ci, K)
     left = p_G[:, 0] < x_min[ci] + config.contact_band
@@ -100,7 +134,8 @@ def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
 
 
 def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
-                   gripper: WsgGeometry = WSG_50) -> tuple[np.ndarray, np.ndarray]:
+                   gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """(valley, crease), each (K,), for poses X_WG (K, 4, 4): the signs of two objects
     side by side between the fingers, both of which the closing fingers would squeeze.
 
@@ -118,7 +153,7 @@ def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     lo = np.array([lo[0], gripper.palm_half_extents[1], lo[2] - config.double_pick_margin])
     hi = np.array([hi[0], hi[1], hi[2] + config.double_pick_margin])
     n_bins = int(np.ceil((hi[0] - lo[0]) / VALLEY_BIN))
-    ci, pi, p_G = pairs_in_box(X_WG, scene, lo, hi)
+    ci, pi, p_G = pairs_in_box(X_WG, scene, lo, hi, pairs)
     if n_bins < 3 or not len(ci):
         return np.zeros(K), np.zeros(K)
     slot = ci * n_bins + np.minimum(((p_G[:, 0] - lo[0]) / VALLEY_BIN).astype(int), n_bins - 1)
@@ -140,7 +175,8 @@ def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
 
 
 def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
-               gripper: WsgGeometry = WSG_50) -> tuple[np.ndarray, np.ndarray]:
+               gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """(arm, half_length), each (K,) m: where the held object's middle lies along the pads'
     width axis z_G, and its half-length there, for centred poses X_WG (K, 4, 4).
 
@@ -155,7 +191,7 @@ def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: 
     n_half = int(round(ARM_REACH / VALLEY_BIN))
     lo = np.array([lo[0], gripper.palm_half_extents[1], -(n_half + 0.5) * VALLEY_BIN])
     hi = np.array([hi[0], hi[1], (n_half + 0.5) * VALLEY_BIN])
-    ci, _, p_G = pairs_in_box(X_WG, scene, lo, hi)
+    ci, _, p_G = pairs_in_box(X_WG, scene, lo, hi, pairs)
     inside = np.abs(p_G[:, 0]) <= 0.5 * widths[ci] + TOL_SPAN
     ci, p_G = ci[inside], p_G[inside]
     n = 2 * n_half + 1

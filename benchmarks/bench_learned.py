@@ -1,0 +1,178 @@
+"""Learned against geometric grasp ranking on held-out piles, in the same run.
+
+The test piles are the clutter benchmark's: 10-object piles of the `all` set and
+of the `ycb` set, `clutter_bench` at seed 0 (every round its own pile seed). Each
+pile is cleared twice, once ranked by the geometric cost and once by the learned
+model (``grasp.ranker: learned``), with everything else the same. The model's
+card lists the pile seeds it was trained and validated on; the benchmark refuses
+to run when a test pile is among them.
+
+The learning curve (``--curve-data``) trains models on growing subsets of the
+labelled piles and scores each on the same validation piles (ROC-AUC, and how
+often the model's top-1 of a pile state succeeded against the geometric cost's),
+offline from the labels.
+
+Attempt tables go to results/learned/<code version>/<run>/; the summary goes to
+benchmarks/results/learned.{json,md}. Rows name their commit.
+
+    python benchmarks/bench_learned.py [--model PATH] [--rounds 20] [--workers 2]
+                                       [--sets all ycb] [--curve-data DIR ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _provenance import code_version  # noqa: E402
+from binpick.experiments import dataset, metrics
+from binpick.experiments.clutter import round_seed, run_round
+from binpick.experiments.runner import RunSettings, run_rounds
+from binpick.grasping.learned import load_model, shipped_model
+from binpick.loader import load_scenario, replace_path, to_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+RUNS_DIR = ROOT / "results" / "learned"
+OBJECTS = 10
+CURVE_SIZES = (250, 500, 1000, 2000, 4000, 8000)
+
+
+def test_scenario(object_set: str, ranker: str, model: Path):
+    scenario = load_scenario("clutter_bench")
+    for path, value in (("scene.objects.count", OBJECTS), ("scene.objects.set", object_set),
+                        ("grasp.ranker", ranker)):
+        scenario = replace_path(scenario, path, value)
+    if ranker == "learned":
+        scenario = replace_path(scenario, "grasp.model", str(model))
+    return scenario.validate()
+
+
+def check_held_out(model_info: dict, seed: int, rounds: int) -> None:
+    """SystemExit if a test pile's seed is one the model trained or validated on."""
+    seen = set(model_info.get("piles", {}).get("train_seeds", [])) | set(
+        model_info.get("piles", {}).get("validation_seeds", []))
+    test = {round_seed(seed, r) for r in range(rounds)}
+    if seen & test:
+        raise SystemExit(f"the model saw {len(seen & test)} of the test piles (seeds "
+                         f"{sorted(seen & test)[:5]}); train it on other piles")
+
+
+def run_one(object_set: str, ranker: str, model: Path, rounds: int, workers: int,
+            code: dict) -> dict:
+    scenario = test_scenario(object_set, ranker, model)
+    label = f"{ranker}, {object_set} set"
+    slug = f"{ranker}_{object_set}_{OBJECTS}obj_{rounds}r_seed{scenario.seed}"
+    folder = RUNS_DIR / code["version"] / slug
+    settings = RunSettings(to_dict(scenario), rounds, ",".join(scenario.grasp.samplers),
+                           code_version=code["version"])
+    t0 = time.perf_counter()
+    summaries = run_rounds(settings, folder, run_round, workers=workers,
+                           resume=(folder / "run.json").exists(),
+                           progress=lambda d, n, s: print(f"  {label}: round {d}/{n}",
+                                                          flush=True))
+    table = dataset.consolidate(folder)
+    summary = metrics.summarize(table, summaries)
+    p = [dict(t).get("p_success") for t in table.column("cost_terms").to_pylist()]
+    summary.update(label=label, ranker=ranker, set=object_set, objects_per_pile=OBJECTS,
+                   wall_s=time.perf_counter() - t0, folder=str(folder.relative_to(ROOT)),
+                   code=code, date=time.strftime("%Y-%m-%d"), seed=scenario.seed,
+                   rounds=rounds, mean_p_success=(sum(v for v in p if v is not None)
+                                                  / max(sum(v is not None for v in p), 1)),
+                   schema_version=dataset.SCHEMA_VERSION)
+    print(metrics.markdown(label, summary), flush=True)
+    return summary
+
+
+def learning_curve(folders: list[Path], seed: int, out: Path) -> list[dict]:
+    """Models trained on growing subsets of ``folders``' training piles, each scored on
+    the same validation piles."""
+    from binpick.experiments.training import read_labelled, split_by_pile, train_model
+
+    data = read_labelled(folders)
+    train, _ = split_by_pile(data, 0.2, seed)
+    sizes = [n for n in CURVE_SIZES if n < len(train)] + [len(train)]
+    rows = []
+    for n in sizes:
+        card = train_model(folders, out / f"curve_{n}", seed=seed, limit=n)
+        v = card.validation
+        rows.append({"train_labels": card.labels["train"], "piles": card.piles["train"],
+                     "auc": v["auc"], "auc_geometric": v["auc_geometric"],
+                     "top1_model": v["top1"]["model"], "top1_geometric": v["top1"]["geometric"],
+                     "top1_oracle": v["top1"]["oracle"], "states": v["top1"]["states"],
+                     "validation_labels": card.labels["validation"]})
+        print(f"  curve: {n} labels: AUC {v['auc']:.3f}", flush=True)
+    return rows
+
+
+def markdown(results: list[dict], curve: list[dict], meta: dict) -> str:
+    header, rule = metrics.MARKDOWN_HEADER.split("\n")
+    lines = [f"Learned against geometric ranking on held-out piles: `clutter_bench`, "
+             f"{OBJECTS}-object piles, seed {meta['seed']} (pile seeds none of the model's "
+             f"training or validation piles), floating WSG 50, all three samplers. Model: "
+             f"{meta['model']} ({meta['model_labels']} labelled grasps from "
+             f"{meta['model_piles']} piles). The learned ranker re-ranks the best "
+             f"{meta['rank_pool']} distinct checked candidates within their tiers. Each row "
+             "is one run, of the commit and on the date it names.", "",
+             header + " commit | date |", rule + "---|---|"]
+    for r in results:
+        code = r["code"]["version"]
+        lines.append(metrics.markdown_row(r["label"], r) + f" {code[:7] + code[12:]} | "
+                     f"{r['date']} |")
+    if curve:
+        lines += ["", "Learning curve, offline: models trained on the first N labelled grasps "
+                  "(whole piles in a seeded order) and scored on the same validation piles. "
+                  "Top-1: how often the best-scored candidate of a pile state succeeded in "
+                  "physics.", "",
+                  "| training labels | piles | ROC-AUC (geometric rank) | top-1 model | "
+                  "top-1 geometric | top-1 best possible | pile states |",
+                  "|---:|---:|---|---:|---:|---:|---:|"]
+        for c in curve:
+            lines.append(f"| {c['train_labels']} | {c['piles']} | {c['auc']:.3f} "
+                         f"({c['auc_geometric']:.3f}) | {100 * c['top1_model']:.1f}% | "
+                         f"{100 * c['top1_geometric']:.1f}% | {100 * c['top1_oracle']:.1f}% | "
+                         f"{c['states']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--model", type=Path, default=shipped_model(),
+                   help="the learned ranker's model (default: the shipped one)")
+    p.add_argument("--rounds", type=int, default=20, help="test piles per set")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--sets", nargs="+", default=["all", "ycb"])
+    p.add_argument("--rankers", nargs="+", default=["geometric", "learned"])
+    p.add_argument("--curve-data", nargs="+", type=Path, default=[],
+                   help="labelled folders (binpick data) for the learning curve")
+    p.add_argument("--out", type=Path, default=RESULTS)
+    args = p.parse_args()
+    model = load_model(args.model)
+    base = load_scenario("clutter_bench")
+    check_held_out(model.info, base.seed, args.rounds)
+    code = code_version()
+    meta = {"seed": base.seed, "model": str(model.path.relative_to(ROOT)
+                                            if model.path.is_relative_to(ROOT) else model.path),
+            "model_labels": model.info.get("labels", {}).get("train", "?"),
+            "model_piles": model.info.get("piles", {}).get("train", "?"),
+            "rank_pool": base.grasp.rank_pool}
+    curve = learning_curve(args.curve_data, 0, RUNS_DIR / code["version"]) \
+        if args.curve_data else []
+    results = []
+    for object_set in args.sets:
+        for ranker in args.rankers:
+            results.append(run_one(object_set, ranker, model.path, args.rounds, args.workers,
+                                   code))
+            args.out.mkdir(parents=True, exist_ok=True)
+            (args.out / "learned.json").write_text(json.dumps(
+                {"meta": meta, "runs": results, "curve": curve}, indent=1))
+            (args.out / "learned.md").write_text(markdown(results, curve, meta))
+    print(markdown(results, curve, meta))
+
+
+if __name__ == "__main__":
+    main()
