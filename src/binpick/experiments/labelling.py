@@ -24,12 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from binpick.experiments import dataset
-from binpick.experiments.clutter import (
-    _bins,
-    camera_obstacles,
-    remove_lifted,
-    round_seed,
-)
+from binpick.experiments.clutter import camera_obstacles, remove_lifted, round_seed
 from binpick.experiments.grasp_trial import GraspOutcome, far_objects, run_grasp_trial
 from binpick.experiments.judge import GraspStatus
 from binpick.experiments.target import grasp_target
@@ -38,6 +33,7 @@ from binpick.grasping.features import FEATURE_VERSION, FEATURES, grasp_features
 from binpick.grasping.grasp_cloud import cloud_in_gripper
 from binpick.grasping.scoring import plan_grasp, top_k_unique
 from binpick.loader import from_dict
+from binpick.models.bins import station_bins
 from binpick.models.gripper import WSG_50
 from binpick.perception.pipeline import perceive
 from binpick.perception.render import build_rendered_scene
@@ -95,7 +91,7 @@ def label_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     if state.quality.lost:
         state = state.without(state.quality.lost)
     rng = scenario.rng(Stream.LABEL_PICK)
-    bins, obstacles = _bins(scenario), camera_obstacles(scenario)
+    bins, obstacles = station_bins(scenario.scene.bin), camera_obstacles(scenario)
     rendered = build_rendered_scene(state, scenario=scenario) if len(state) else None
     alive = list(range(len(state)))
     wall = summary["wall"]
@@ -172,7 +168,7 @@ def label_grasp(state: SceneState, X_WG: np.ndarray, scenario: Scenario
     reach are welded where they lie."""
     frozen = []
     if scenario.labelling.freeze_far:
-        bin_ = _bins(scenario)[scenario.scene.bin_index]
+        bin_ = station_bins(scenario.scene.bin)[scenario.scene.bin_index]
         # The way in starts above the rim (or the pile) by the trial's clearance; going
         # 0.2 m above the grasp as well only freezes fewer objects.
         top = (max(bin_.p_WB[2] + bin_.rim_height, float(X_WG[2, 3]) + 0.2)
@@ -200,7 +196,10 @@ def summarize(table, rounds: list[dict], *, wall_s: float, workers: int) -> dict
         "stops": {s: sum(r.get("stop") == s for r in rounds)
                   for s in sorted({r.get("stop", "") for r in rounds})},
         "wall_s": wall_s, "workers": workers,
+        # This invocation's rate (a resumed run counts the rows it did not make too), and
+        # the rate per busy worker, from the rounds' own walls (true across resumes).
         "labels_per_wall_s": n / wall_s if wall_s > 0 else math.nan,
+        "labels_per_worker_s": n / max(sum(r.get("wall_s", 0.0) for r in rounds), 1e-9),
         "worker_wall_s": walls,
         "feature_version": FEATURE_VERSION, "features": list(FEATURES),
     }
@@ -219,7 +218,8 @@ def markdown(summary: dict) -> str:
              "| success by pick | " + ", ".join(f"{k} {a}/{b}" for k, (a, b)
                                                in summary["success_by_pick"].items()) + " |",
              f"| labels per wall second | {summary['labels_per_wall_s']:.2f} "
-             f"({summary['workers']} workers) |",
+             f"({summary['workers']} workers; {summary['labels_per_worker_s']:.2f} per busy "
+             "worker) |",
              "| worker time | " + ", ".join(f"{k} {100 * v / busy:.0f}%"
                                            for k, v in walls.items()) + " |"]
     return "\n".join(lines) + "\n"

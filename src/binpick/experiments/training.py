@@ -29,6 +29,7 @@ from binpick.experiments.runner import SCHEMA_VERSION_FIELD
 from binpick.grasping.features import FEATURE_VERSION, FEATURES
 from binpick.grasping.learned import MODEL_FILE, lightgbm, model_document
 from binpick.io import atomic_write, write_text
+from binpick.spec.grasp import GraspConfig
 
 log = logging.getLogger(__name__)
 
@@ -158,20 +159,41 @@ def calibration(y: np.ndarray, p: np.ndarray, bins: int = CALIBRATION_BINS) -> d
             "ece": ece}
 
 
+def check_tiers(X: np.ndarray, config: GraspConfig | None = None) -> np.ndarray:
+    """(N,) the demotion tier the post-checks give each feature row (N, len(FEATURES)),
+    from the raw check values the features hold: 1 tilted or tight, else 2 when a cloud
+    check fails, else 0 (``scoring._post_check``'s order). Labelled rows record a tier
+    only for the candidates the plan checked; this gives every row one, offline. config:
+    the checks' thresholds (default: GraspConfig's)."""
+    config = config or GraspConfig()
+    f = {name: X[:, i] for i, name in enumerate(FEATURES)}
+    pose = (f["hand_tilt_cos"] < np.cos(config.max_hand_tilt)) | (
+        f["clearance"] < 2 * config.pad_clearance)
+    cloud = ((f["contact_alignment"] < np.cos(config.contact_angle))
+             | (f["valley"] >= config.double_pick_valley)
+             | (f["crease"] >= config.double_pick_crease)
+             | (f["torque_arm"] > np.maximum(config.arm_tolerance,
+                                             config.arm_fraction * f["half_length"])))
+    return np.where(pose, 1, np.where(cloud, 2, 0))
+
+
 def top1(data: LabelledSet, score: np.ndarray) -> dict:
-    """Success of the best-scored row of each pile state (pile, stage), against the
-    geometric cost's best (the lowest rank) and the best possible (any success)."""
+    """Success of the best-scored row of each pile state (pile, stage): by the score
+    alone, by the score within the check tiers (how the learned ranker orders), by the
+    geometric cost (the lowest rank), and the best possible (any success)."""
     key = data.pile * 1000 + data.stage
+    tier = check_tiers(data.X)
     states = np.unique(key)
-    picked = geometric = possible = 0
+    picked = tiered = geometric = possible = 0
     for s in states:
         rows = np.flatnonzero(key == s)
         picked += int(data.y[rows[np.argmax(score[rows])]])
+        tiered += int(data.y[rows[np.lexsort((-score[rows], tier[rows]))[0]]])
         geometric += int(data.y[rows[np.argmin(data.rank[rows])]])
         possible += int(data.y[rows].max())
     n = len(states)
-    return {"states": n, "model": picked / n, "geometric": geometric / n,
-            "oracle": possible / n}
+    return {"states": n, "model": picked / n, "model_within_tiers": tiered / n,
+            "geometric": geometric / n, "oracle": possible / n}
 
 
 @dataclass
@@ -207,7 +229,8 @@ class ModelCard:
             f"| validation Brier score | {v['brier']:.3f} |",
             f"| validation calibration error | {v['calibration']['ece']:.3f} |",
             f"| top-1 success over {t1['states']} pile states | model "
-            f"{100 * t1['model']:.1f}%, geometric {100 * t1['geometric']:.1f}%, best possible "
+            f"{100 * t1['model']:.1f}% (within tiers {100 * t1['model_within_tiers']:.1f}%), "
+            f"geometric {100 * t1['geometric']:.1f}%, best possible "
             f"{100 * t1['oracle']:.1f}% |",
             "| most used features | " + ", ".join(list(self.importance)[:6]) + " |",
         ]
