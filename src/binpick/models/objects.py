@@ -24,10 +24,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from binpick.errors import ScenarioError
+from binpick.models.families import FAMILIES, family_shapes
 from binpick.models.shapes import KINDS, Shape, ShapeKind, solid_inertia
 from binpick.models.user_objects import USER_SET, user_names, user_objects
 from binpick.models.ycb import YCB, YCB_OBJECTS, YcbObject
-from binpick.spec import ObjectSelection, PrimitiveSizes
+from binpick.spec import FamilySizes, ObjectSelection, PrimitiveSizes
 
 __all__ = [
     "FIXED", "FOAM_MODULUS", "NAMES", "PRIMITIVES", "SETS", "YCB", "LibraryEntry",
@@ -173,23 +174,39 @@ def _random_primitive(kind: str, sizes: PrimitiveSizes, rng: np.random.Generator
     return _primitive(kind, shape, sizes.density, color, f"random {kind}, size {dims} m")
 
 
+def _family_object(name: str, sizes: FamilySizes, rng: np.random.Generator) -> ObjectSpec:
+    """An object of the procedural family ``name``, its parameters drawn from ``sizes``."""
+    shapes, mass, inertia, params = family_shapes(name, sizes, rng)
+    color = tuple(float(c) for c in rng.uniform(0.2, 0.95, 3)) + (1.0,)
+    text = ", ".join(f"{k} {1e3 * v:.0f} mm" for k, v in params.items())
+    return ObjectSpec(name=name, mass=mass, inertia=inertia, collision=shapes, color=color,
+                      description=f"random {name.replace('_', '-')}: {text}")
+
+
 PRIMITIVES = tuple(k for k, cls in KINDS.items() if cls.procedural)  # one per kind, named after it
 FIXED = YCB + ("foam_brick",)
+# The families are a set of their own, outside "all": the published "all" figures stay
+# those of the same objects.
 SETS: dict[str, tuple[str, ...]] = {
     "ycb": YCB,
     "primitives": PRIMITIVES,
     "all": FIXED + PRIMITIVES,
+    "families": FAMILIES,
 }
-NAMES = FIXED + PRIMITIVES
+NAMES = FIXED + PRIMITIVES + FAMILIES
 
 _FIXED_CACHE: dict[str, ObjectSpec] = {}
 
 
 def make_object(name: str, rng: np.random.Generator,
-                sizes: PrimitiveSizes | None = None) -> ObjectSpec:
-    """The library object ``name``; primitives draw their dimensions from ``rng``."""
+                sizes: PrimitiveSizes | None = None,
+                families: FamilySizes | None = None) -> ObjectSpec:
+    """The library object ``name``; primitives and family objects draw their dimensions
+    from ``rng``."""
     if name in PRIMITIVES:
         return _random_primitive(name, sizes or PrimitiveSizes(), rng)
+    if name in FAMILIES:
+        return _family_object(name, families or FamilySizes(), rng)
     if not _FIXED_CACHE:
         _FIXED_CACHE.update(_fixed_objects())
     if name in _FIXED_CACHE:
@@ -255,13 +272,14 @@ def check_names(names, path: str) -> None:
 
 def draw_objects(selection: ObjectSelection, rng: np.random.Generator,
                  sizes: PrimitiveSizes | None = None,
-                 mass_of: Callable[[ObjectSpec], float] | None = None) -> list[ObjectSpec]:
+                 mass_of: Callable[[ObjectSpec], float] | None = None,
+                 families: FamilySizes | None = None) -> list[ObjectSpec]:
     """Draw ``selection.count`` objects; ``mass_of`` may override each object's mass (kg)."""
     selection.validate()
     weights = selection_weights(selection)
     names = list(weights)
     picks = rng.choice(len(names), size=selection.count, p=np.array([weights[n] for n in names]))
-    objects = [make_object(names[i], rng, sizes) for i in picks]
+    objects = [make_object(names[i], rng, sizes, families) for i in picks]
     if mass_of is not None:
         objects = [o.scaled(mass_of(o)) for o in objects]
     return objects
@@ -284,6 +302,8 @@ def library() -> list[LibraryEntry]:
     for name in all_names():
         member_of = tuple(s for s, members in sets.items() if name in members)
         desc = (f"procedural {name}, dimensions drawn from scene.primitives"
-                if name in PRIMITIVES else make_object(name, rng).description)
+                if name in PRIMITIVES else
+                f"procedural {name.replace('_', '-')}, parameters drawn from scene.families"
+                if name in FAMILIES else make_object(name, rng).description)
         out.append(LibraryEntry(name, member_of, desc))
     return out

@@ -67,7 +67,7 @@ def draw_scene_objects(scenario: Scenario) -> list[ObjectSpec]:
         return physics.masses.get(o.name, o.mass) * physics.mass_scale
 
     rng = scenario.rng(Stream.OBJECTS)
-    return draw_objects(spec.objects, rng, spec.primitives, mass_of)
+    return draw_objects(spec.objects, rng, spec.primitives, mass_of, spec.families)
 
 
 def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,

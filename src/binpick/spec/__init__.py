@@ -17,12 +17,20 @@ from binpick.spec.perception import (
 )
 from binpick.spec.physics import PhysicsSpec
 from binpick.spec.scenario import Scenario
-from binpick.spec.scene import BinSpec, ObjectSelection, PrimitiveSizes, SceneSpec, SettleSpec
+from binpick.spec.scene import (
+    BinSpec,
+    FamilySizes,
+    ObjectSelection,
+    PrimitiveSizes,
+    SceneSpec,
+    SettleSpec,
+)
 from binpick.spec.station import ArmSpec, PlannerSpec, StationSpec
 
 __all__ = [
     "SAMPLERS", "ArmSpec", "BenchmarkSpec", "BinSpec", "CameraRigSpec", "CameraSpec", "CropSpec",
-    "ExecutionSpec", "GraspConfig", "LabellingSpec", "NoiseSpec", "NormalSpec", "ObjectSelection",
+    "ExecutionSpec", "FamilySizes", "GraspConfig", "LabellingSpec", "NoiseSpec", "NormalSpec",
+    "ObjectSelection",
     "PerceptionSpec", "PhysicsSpec", "PlannerSpec", "PrimitiveSizes", "Scenario", "SceneSpec",
     "SettleSpec", "StationSpec",
 ]

@@ -105,6 +105,39 @@ class SettleSpec:
 
 
 @dataclass(frozen=True)
+class FamilySizes:
+    """Parameter ranges of the procedural shape families (``models.families``), m and
+    kg/m^3. Each object draws every parameter uniformly in its (low, high) range, so a
+    benchmark can tune on one range and test on another.
+
+    arm: the length of an L's or a T's two legs (each drawn on its own).
+    width: a leg's width, across which a gripper closes; also a ring's band.
+    height: the thickness of a plate (L, T) or a ring, along its axis.
+    ring_radius: a ring's radius to the middle of its band.
+    density: sets the mass.
+    """
+
+    arm: tuple[float, float] = (0.05, 0.10)
+    width: tuple[float, float] = (0.025, 0.045)
+    height: tuple[float, float] = (0.02, 0.05)
+    ring_radius: tuple[float, float] = (0.035, 0.06)
+    density: float = 500.0
+
+    def validate(self, path: str = "scene.families") -> None:
+        for name in ("arm", "width", "height", "ring_radius"):
+            lo, hi = getattr(self, name)
+            positive(lo, f"{path}.{name}[0]")
+            positive(hi, f"{path}.{name}[1]")
+            if lo > hi or hi > 1.0:
+                raise ScenarioError(f"{path}.{name}=[{lo}, {hi}]; expected 0 < low <= high "
+                                    "<= 1 (m)")
+        if self.width[0] >= 2 * self.ring_radius[0]:
+            raise ScenarioError(f"{path}.width's low {self.width[0]} m must be under twice "
+                                f"ring_radius's low {self.ring_radius[0]} m: a ring needs a hole")
+        positive(self.density, f"{path}.density")
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """A random cluttered scene: what is dropped, where, and when it is at rest.
 
@@ -116,6 +149,7 @@ class SceneSpec:
 
     objects: ObjectSelection = field(default_factory=ObjectSelection)
     primitives: PrimitiveSizes = field(default_factory=PrimitiveSizes)
+    families: FamilySizes = field(default_factory=FamilySizes)
     bin: BinSpec = field(default_factory=BinSpec)
     settle: SettleSpec = field(default_factory=SettleSpec)
     planar: bool = False
@@ -126,6 +160,7 @@ class SceneSpec:
     def validate(self, path: str = "scene") -> None:
         self.objects.validate(f"{path}.objects")
         self.primitives.validate(f"{path}.primitives")
+        self.families.validate(f"{path}.families")
         self.bin.validate(f"{path}.bin")
         self.settle.validate(f"{path}.settle")
         if self.bin_index not in (0, 1):
