@@ -49,7 +49,7 @@ def test_a_ring_is_closed_round_an_open_hole():
     boxes, params = family_boxes("ring", SIZES, np.random.default_rng(0))
     assert len(boxes) == RING_SEGMENTS
     inner = params["radius"] - params["width"] / 2
-    for size, centre, yaw in boxes:
+    for size, centre, _ in boxes:
         # The segment's inner face touches the inner circle; its ends meet the neighbours'.
         assert np.linalg.norm(centre[:2]) - size[0] / 2 == pytest.approx(inner)
         assert size[1] == pytest.approx(2 * inner * np.tan(np.pi / RING_SEGMENTS))
