@@ -52,6 +52,12 @@ RUNS = {
     "friction 0.5, all set": (10, "all", ALL, {"physics.static_friction": 0.5,
                                                "physics.dynamic_friction": 0.4}),
     "depth noise on, all set": (10, "all", ALL, {"perception.noise.enabled": True}),
+    # The procedural families (scene.families' default ranges), and larger, thicker ones:
+    # neither range was used while tuning the planner.
+    "all three, families set": (10, "families", ALL, {}),
+    "all three, families, large": (10, "families", ALL, {
+        "scene.families.arm": (0.10, 0.14), "scene.families.width": (0.045, 0.06),
+        "scene.families.height": (0.04, 0.06), "scene.families.ring_radius": (0.06, 0.08)}),
 }
 QUICK = ("all three, all set", "all three, ycb set")
 

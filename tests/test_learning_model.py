@@ -154,3 +154,17 @@ def test_the_learned_ranker_without_a_model_is_a_clear_error(tmp_path):
         plan_grasp(cloud, dataclasses.replace(CFG, ranker="learned",
                                               model=str(tmp_path / "none")),
                    np.random.default_rng(0))
+
+
+def test_the_shipped_model_loads_and_ranks_a_plan():
+    from binpick.grasping.learned import shipped_model
+
+    model = load_model(shipped_model())
+    assert model.info["feature_version"] == model.info.get("feature_version", -1) >= 1
+    assert model.info["piles"]["train"] > 0 and model.info["labels"]["train"] > 0
+    cloud = box_grid_cloud((0.05, 0.12, 0.06), center=(0.0, 0.0, 0.03))
+    plan = plan_grasp(cloud, dataclasses.replace(CFG, ranker="learned",
+                                                 model=str(shipped_model())),
+                      np.random.default_rng(0))
+    assert plan.ok and np.all((plan.top_p_success > 0) & (plan.top_p_success < 1))
+    assert shipped_model().stat().st_size < 5e6  # a few MB at most in the repository
