@@ -57,12 +57,12 @@ def clouds(folders: list[Path], n_points: int, seed: int) -> np.ndarray:
     return np.stack(out)
 
 
-def train_pointnet(P_train, y_train, P_val, epochs: int, seed: int):
+def train_pointnet(P_train, y_train, P_val, epochs: int, seed: int, threads: int):
     import torch
     from torch import nn
 
     torch.manual_seed(seed)
-    torch.set_num_threads(2)
+    torch.set_num_threads(threads)
 
     class PointNet(nn.Module):
         def __init__(self):
@@ -113,6 +113,7 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=40)
     ap.add_argument("--points", type=int, default=256)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=2, help="PyTorch's CPU threads")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
     code = code_version()
@@ -123,7 +124,7 @@ def main() -> None:
         card = train_model(args.data, Path(tmp), seed=args.seed)
     P = clouds(args.data, args.points, args.seed)
     p_net, losses, seconds = train_pointnet(P[train], data.y[train], P[val], args.epochs,
-                                            args.seed)
+                                            args.seed, args.threads)
     rows = [
         {"model": "LightGBM on features", "auc": card.validation["auc"],
          "brier": card.validation["brier"], "top1": card.validation["top1"]["model_within_tiers"],
