@@ -168,3 +168,20 @@ def test_the_shipped_model_loads_and_ranks_a_plan():
                       np.random.default_rng(0))
     assert plan.ok and np.all((plan.top_p_success > 0) & (plan.top_p_success < 1))
     assert shipped_model().stat().st_size < 5e6  # a few MB at most in the repository
+
+
+def test_the_learned_ranker_drops_grasps_the_model_expects_to_fail(trained):
+    base, _, _ = trained
+    cloud = box_grid_cloud((0.05, 0.12, 0.06), center=(0.0, 0.0, 0.03))
+    config = dataclasses.replace(CFG, ranker="learned", model=str(base / "model"))
+    keep_all = plan_grasp(cloud, dataclasses.replace(config, min_p_success=0.0),
+                          np.random.default_rng(0))
+    p_all = keep_all.top_p_success
+    threshold = float(np.median(p_all))  # between the plan's own scores
+    some = plan_grasp(cloud, dataclasses.replace(config, min_p_success=threshold),
+                      np.random.default_rng(0))
+    assert np.all(some.top_p_success >= threshold) and 0 < len(some.top) <= len(keep_all.top)
+    assert p_all.max() < 0.999999
+    none = plan_grasp(cloud, dataclasses.replace(config, min_p_success=0.999999),
+                      np.random.default_rng(0))
+    assert not none.ok and str(none.status) == "no_grasp"

@@ -251,8 +251,10 @@ def learned_order(ranked: CandidateCosts, pool: np.ndarray, scene: GraspScene,
                   config: GraspConfig, gripper: WsgGeometry) -> tuple[np.ndarray, np.ndarray]:
     """(top, p): the top_k of the candidates ``pool`` (indices into ``ranked``, all
     checked) by the model's success probability p, within their demotion tiers (the
-    rounds' fallback order stays), ties kept in geometric order."""
+    rounds' fallback order stays), ties kept in geometric order; those with p under
+    config.min_p_success are dropped."""
     model = load_model(config.model)
     p = model.predict(grasp_features(ranked.take(pool), scene, config, gripper))
-    order = np.lexsort((np.arange(len(pool)), -p, ranked.tier[pool]))[:config.top_k]
+    order = np.lexsort((np.arange(len(pool)), -p, ranked.tier[pool]))
+    order = order[p[order] >= config.min_p_success][:config.top_k]
     return pool[order], p[order]

@@ -89,6 +89,9 @@ class GraspConfig:
         the best rank_pool distinct ones (every post-check run on them) by the success
         probability of the model file ``model`` (``grasping.learned``), within their
         demotion tiers. Collision and width checks stay hard constraints either way.
+        min_p_success: the learned ranker drops candidates whose success probability is
+        under this: with a calibrated model, such a grasp more likely fails than not, and
+        a push (or the round's end) is the better next step. 0 keeps every one.
     """
 
     alpha: float = 20.0
@@ -132,6 +135,7 @@ class GraspConfig:
     ranker: str = "geometric"
     model: str = ""
     rank_pool: int = 40
+    min_p_success: float = 0.5
 
     def validate(self, path: str = "grasp", max_separation: float | None = None) -> GraspConfig:
         """Raise ScenarioError naming the first bad field; return self.
@@ -199,6 +203,9 @@ class GraspConfig:
             raise ScenarioError(f"{path}.ranker=learned needs {path}.model: the path of a "
                                 "model file (binpick train writes one)")
         int_at_least(self.rank_pool, 1, f"{path}.rank_pool", 1000)
+        if not (math.isfinite(self.min_p_success) and 0.0 <= self.min_p_success < 1.0):
+            raise ScenarioError(f"{path}.min_p_success={self.min_p_success}; expected a "
+                                "probability in [0, 1)")
         positive(self.dedup_distance, f"{path}.dedup_distance")
         nonneg(self.dedup_rot_scale, f"{path}.dedup_rot_scale")
         return self
