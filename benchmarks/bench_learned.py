@@ -65,8 +65,12 @@ def check_held_out(model_info: dict, seed: int, rounds: int) -> None:
 def run_one(object_set: str, ranker: str, model: Path, rounds: int, workers: int,
             code: dict) -> dict:
     scenario = test_scenario(object_set, ranker, model)
-    label = f"{ranker}, {object_set} set"
-    slug = f"{ranker}_{object_set}_{OBJECTS}obj_{rounds}r_seed{scenario.seed}"
+    kind = ranker
+    if ranker == "learned" and scenario.grasp.min_p_success > 0:
+        kind = f"learned (p >= {scenario.grasp.min_p_success:g})"
+    label = f"{kind}, {object_set} set"
+    slug = "".join(c if c.isalnum() else "_" for c in kind) + \
+        f"_{object_set}_{OBJECTS}obj_{rounds}r_seed{scenario.seed}"
     folder = RUNS_DIR / code["version"] / slug
     settings = RunSettings(to_dict(scenario), rounds, ",".join(scenario.grasp.samplers),
                            code_version=code["version"])
@@ -86,6 +90,15 @@ def run_one(object_set: str, ranker: str, model: Path, rounds: int, workers: int
                    schema_version=dataset.SCHEMA_VERSION)
     print(metrics.markdown(label, summary), flush=True)
     return summary
+
+
+def merge_with_saved(results: list[dict], saved_file: Path) -> list[dict]:
+    """This run's rows replace saved rows of the same label; the others stay, each with
+    its own commit and date (a row never mixes runs). Sorted by set, then label."""
+    saved = json.loads(saved_file.read_text())["runs"] if saved_file.exists() else []
+    fresh = {r["label"] for r in results}
+    rows = [r for r in saved if r["label"] not in fresh] + results
+    return sorted(rows, key=lambda r: (r["set"], r["ranker"] != "geometric", r["label"]))
 
 
 def learning_curve(folders: list[Path], seed: int, out: Path) -> list[dict]:
@@ -116,8 +129,9 @@ def markdown(results: list[dict], curve: list[dict], meta: dict) -> str:
              f"training or validation piles), floating WSG 50, all three samplers. Model: "
              f"{meta['model']} ({meta['model_labels']} labelled grasps from "
              f"{meta['model_piles']} piles). The learned ranker re-ranks the best "
-             f"{meta['rank_pool']} distinct checked candidates within their tiers. Each row "
-             "is one run, of the commit and on the date it names.", "",
+             f"{meta['rank_pool']} distinct checked candidates within their tiers; "
+             "\"p >= x\" rows drop those the model gives a success probability under x. "
+             "Each row is one run, of the commit and on the date it names.", "",
              header + " commit | date |", rule + "---|---|"]
     for r in results:
         code = r["code"]["version"]
@@ -160,18 +174,23 @@ def main() -> None:
             "model_labels": model.info.get("labels", {}).get("train", "?"),
             "model_piles": model.info.get("piles", {}).get("train", "?"),
             "rank_pool": base.grasp.rank_pool}
+    saved_file = args.out / "learned.json"
+    saved_curve = json.loads(saved_file.read_text()).get("curve", []) \
+        if saved_file.exists() else []
     curve = learning_curve(args.curve_data, 0, RUNS_DIR / code["version"]) \
-        if args.curve_data else []
-    results = []
+        if args.curve_data else saved_curve
+    results, merged = [], []
     for object_set in args.sets:
         for ranker in args.rankers:
             results.append(run_one(object_set, ranker, model.path, args.rounds, args.workers,
                                    code))
+            # Written after every run: a long benchmark keeps what it measured so far.
+            merged = merge_with_saved(results, saved_file)
             args.out.mkdir(parents=True, exist_ok=True)
-            (args.out / "learned.json").write_text(json.dumps(
-                {"meta": meta, "runs": results, "curve": curve}, indent=1))
-            (args.out / "learned.md").write_text(markdown(results, curve, meta))
-    print(markdown(results, curve, meta))
+            saved_file.write_text(json.dumps({"meta": meta, "runs": merged, "curve": curve},
+                                             indent=1))
+            (args.out / "learned.md").write_text(markdown(merged, curve, meta))
+    print(markdown(merged, curve, meta))
 
 
 if __name__ == "__main__":
