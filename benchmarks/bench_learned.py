@@ -92,6 +92,49 @@ def run_one(object_set: str, ranker: str, model: Path, rounds: int, workers: int
     return summary
 
 
+def planning_times(model: Path, piles: int) -> dict:
+    """Median and p95 ms of perception + planning and of the learned ranker's own step,
+    geometric against learned on the same clouds (the first ``piles`` test piles, as
+    dropped), in this process alone: the round tables' plan times share the machine with
+    the other workers."""
+    import dataclasses
+
+    import numpy as np
+
+    from binpick.experiments.clutter import camera_obstacles
+    from binpick.grasping.scoring import plan_grasp
+    from binpick.models.bins import station_bins
+    from binpick.perception.pipeline import perceive
+    from binpick.perception.render import build_rendered_scene
+    from binpick.scene.drop import generate
+
+    times: dict[str, list[float]] = {"perceive": [], "geometric": [], "learned": [], "rank": []}
+    base = test_scenario("all", "learned", model)
+    for r in range(piles):
+        scenario = dataclasses.replace(base, seed=round_seed(base.seed, r))
+        state = generate(scenario)
+        rendered = build_rendered_scene(state, scenario=scenario)
+        bins, obstacles = station_bins(scenario.scene.bin), camera_obstacles(scenario)
+        for _ in range(3):  # three perceptions per pile, as a round repeats them
+            t0 = time.perf_counter()
+            cloud = perceive(state, scenario=scenario, rendered=rendered).cloud
+            times["perceive"].append(time.perf_counter() - t0)
+            for ranker in ("geometric", "learned"):
+                config = dataclasses.replace(scenario.grasp, ranker=ranker)
+                t0 = time.perf_counter()
+                plan = plan_grasp(cloud, config, np.random.default_rng(r), bins=bins,
+                                  obstacles=obstacles)
+                times[ranker].append(time.perf_counter() - t0)
+                if ranker == "learned":
+                    times["rank"].append(plan.timings.get("rank", 0.0))
+
+    def stats(v):
+        return {"median_ms": 1e3 * float(np.median(v)), "p95_ms": 1e3 * float(np.quantile(v, 0.95)),
+                "n": len(v)}
+
+    return {k: stats(v) for k, v in times.items()}
+
+
 def merge_with_saved(results: list[dict], saved_file: Path) -> list[dict]:
     """This run's rows replace saved rows of the same label; the others stay, each with
     its own commit and date (a row never mixes runs). Sorted by set, then label."""
@@ -150,6 +193,15 @@ def markdown(results: list[dict], curve: list[dict], meta: dict) -> str:
                          f"({c['auc_geometric']:.3f}) | {100 * c['top1_model']:.1f}% | "
                          f"{100 * c['top1_geometric']:.1f}% | {100 * c['top1_oracle']:.1f}% | "
                          f"{c['states']} |")
+    timing = meta.get("timing")
+    if timing:
+        lines += ["", f"Planning time on {timing['perceive']['n']} clouds of the test piles, "
+                  f"measured alone (commit {meta['timing_code'][:7]}): perception "
+                  f"{timing['perceive']['median_ms']:.0f} ms median; grasp planning "
+                  f"{timing['geometric']['median_ms']:.0f} ms geometric, "
+                  f"{timing['learned']['median_ms']:.0f} ms learned, of which the model's "
+                  f"features and trees take {timing['rank']['median_ms']:.0f} ms "
+                  f"(p95 {timing['rank']['p95_ms']:.0f} ms)."]
     return "\n".join(lines) + "\n"
 
 
@@ -163,6 +215,9 @@ def main() -> None:
     p.add_argument("--rankers", nargs="+", default=["geometric", "learned"])
     p.add_argument("--curve-data", nargs="+", type=Path, default=[],
                    help="labelled folders (binpick data) for the learning curve")
+    p.add_argument("--timing-piles", type=int, default=0,
+                   help="also time planning alone on this many test piles (no rounds run "
+                        "with --rounds 0)")
     p.add_argument("--out", type=Path, default=RESULTS)
     args = p.parse_args()
     model = load_model(args.model)
@@ -175,11 +230,23 @@ def main() -> None:
             "model_piles": model.info.get("piles", {}).get("train", "?"),
             "rank_pool": base.grasp.rank_pool}
     saved_file = args.out / "learned.json"
-    saved_curve = json.loads(saved_file.read_text()).get("curve", []) \
-        if saved_file.exists() else []
+    saved = json.loads(saved_file.read_text()) if saved_file.exists() else {}
+    saved_curve = saved.get("curve", [])
+    for key in ("timing", "timing_code"):
+        if key in saved.get("meta", {}):
+            meta[key] = saved["meta"][key]
+    if args.timing_piles:
+        meta["timing"] = planning_times(model.path, args.timing_piles)
+        meta["timing_code"] = code["version"]
     curve = learning_curve(args.curve_data, 0, RUNS_DIR / code["version"]) \
         if args.curve_data else saved_curve
-    results, merged = [], []
+    results, merged = [], merge_with_saved([], saved_file)
+    if args.rounds == 0:  # timing only
+        args.sets = []
+        args.out.mkdir(parents=True, exist_ok=True)
+        saved_file.write_text(json.dumps({"meta": meta, "runs": merged, "curve": curve},
+                                         indent=1))
+        (args.out / "learned.md").write_text(markdown(merged, curve, meta))
     for object_set in args.sets:
         for ranker in args.rankers:
             results.append(run_one(object_set, ranker, model.path, args.rounds, args.workers,
