@@ -96,7 +96,9 @@ def test_bounding_radius_contains_every_collision_shape(name):
         R = RollPitchYaw(*s.rpy_OS).ToRotationMatrix().matrix()
         reach.append(np.linalg.norm(p_S @ R.T + s.p_OS, axis=1).max())
     assert max(reach) <= o.bounding_radius + 1e-12
-    assert max(reach) > 0.9 * o.bounding_radius  # and not loose
+    # And not loose: the bound adds each shape's own sphere to its offset, so a ring's
+    # turned flat segments (corners short of their spheres) reach 89% of it.
+    assert max(reach) > (0.85 if name == "ring" else 0.9) * o.bounding_radius
 
 
 def test_foam_brick_is_a_soft_28_gram_solid_box():
@@ -115,7 +117,8 @@ def test_bad_dimensions_are_refused():
 
 def test_sets_cover_the_library_and_every_name_is_documented():
     assert set(SETS["all"]) == set(SETS["ycb"]) | set(SETS["primitives"]) | {"foam_brick"}
-    assert set(NAMES) == set(SETS["all"]) and len(NAMES) == len(set(NAMES))
+    # The procedural families are their own set, outside "all".
+    assert set(NAMES) == set(SETS["all"]) | set(SETS["families"]) and len(NAMES) == len(set(NAMES))
     entries = library()
     assert [e.name for e in entries] == list(NAMES)
     assert all(e.sets and e.description for e in entries)

@@ -64,7 +64,10 @@ def check_poses(X: np.ndarray, path: str) -> None:
     X = np.asarray(X, float).reshape(-1, 4, 4)
     finite = np.all(np.isfinite(X), axis=(1, 2))
     bottom = np.all(X[:, 3] == [0.0, 0.0, 0.0, 1.0], axis=1)
-    R = np.where(finite[:, None, None], X[:, :3, :3], 0.0)
+    # Entries past 1 cannot be a rotation's (and squared, a huge one overflows): zeroed,
+    # they fail the orthonormality test below.
+    sane = finite & np.all(np.abs(np.nan_to_num(X[:, :3, :3])) <= 2.0, axis=(1, 2))
+    R = np.where(sane[:, None, None], X[:, :3, :3], 0.0)
     error = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
     rotation = (error <= ORTHONORMAL_TOLERANCE) & (np.linalg.det(R) > 0)
     for bad, what in ((~finite, "holds NaN or infinite values"),
