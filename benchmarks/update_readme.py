@@ -30,8 +30,10 @@ def main() -> None:
         if "+dirty." in body:  # see _provenance.py: the figures are of no commit
             print(f"{name}: WARNING, {source.relative_to(ROOT)} ran on uncommitted code; "
                   "re-run it from a clean checkout before publishing")
-        text = re.sub(rf"(<!-- {name}-table -->\n).*?(\n<!-- /{name}-table -->)",
-                      lambda m, body=body: m.group(1) + body + m.group(2), text, flags=re.S)
+        # The body between the markers may be empty (a table not yet quoted).
+        text = re.sub(rf"(<!-- {name}-table -->\n)(?:.*?\n)?(<!-- /{name}-table -->)",
+                      lambda m, body=body: m.group(1) + body + "\n" + m.group(2), text,
+                      flags=re.S)
         print(f"{name}: quoted {source.relative_to(ROOT)}")
     readme.write_text(text)
 
