@@ -30,7 +30,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _provenance import code_version  # noqa: E402
 from binpick.experiments import dataset, metrics
-from binpick.experiments.clutter import round_seed, run_round
+from binpick.experiments.clutter import round_scenario, round_seed, run_round
 from binpick.experiments.runner import RunSettings, run_rounds
 from binpick.grasping.learned import load_model, shipped_model
 from binpick.loader import load_scenario, replace_path, to_dict
@@ -111,7 +111,7 @@ def planning_times(model: Path, piles: int) -> dict:
     times: dict[str, list[float]] = {"perceive": [], "geometric": [], "learned": [], "rank": []}
     base = test_scenario("all", "learned", model)
     for r in range(piles):
-        scenario = dataclasses.replace(base, seed=round_seed(base.seed, r))
+        scenario = round_scenario(base, r)
         state = generate(scenario)
         rendered = build_rendered_scene(state, scenario=scenario)
         bins, obstacles = station_bins(scenario.scene.bin), camera_obstacles(scenario)

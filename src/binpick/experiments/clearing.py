@@ -33,7 +33,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import ConstantVectorSource
 
 from binpick.experiments import dataset
-from binpick.experiments.clutter import round_seed
+from binpick.experiments.clutter import round_scenario
 from binpick.experiments.judge import AttemptJudge
 from binpick.experiments.stats import percentile, wilson
 from binpick.experiments.target import NO_TARGET, GraspTarget, grasp_target
@@ -380,8 +380,8 @@ def clear_round(scenario: Scenario, round_index: int, out: Path, *, meshcat=None
     """One clearing episode (a round): drop a pile into ``scene.bin_index``, clear it back
     and forth for ``station.sim_time``; each attempt is written to ``out`` as it ends.
     Returns the round's summary (also written as its marker)."""
-    seed = round_seed(scenario.seed, round_index)
-    scenario = dataclasses.replace(scenario, seed=seed)
+    scenario = round_scenario(scenario, round_index)
+    seed = scenario.seed
     t0 = time.perf_counter()
     state = generate(scenario)
     summary = {"round": round_index, "scene_seed": seed, "scene_status": state.quality.status,

@@ -69,15 +69,19 @@ def round_seed(seed: int, round_index: int) -> int:
     return int(np.random.SeedSequence([seed, round_index]).generate_state(1)[0] & 0x7FFFFFFF)
 
 
+def round_scenario(scenario: Scenario, round_index: int) -> Scenario:
+    """``scenario`` with the seed of its round ``round_index`` (``round_seed``)."""
+    return dataclasses.replace(scenario, seed=round_seed(scenario.seed, round_index))
+
+
 def run_round(scenario_data: dict, round_index: int, out: Path, *,
               replay: Path | None = None) -> dict:
     """Run one round and write its attempts and marker into ``out``; returns its summary.
     replay: a folder to record each grasp and push trial into, as its own HTML replay
     (``r<round>_a<attempt>.html``)."""
     keep_freed_memory()  # this may be a fresh worker process
-    scenario = from_dict(Scenario, scenario_data).validate()
-    seed = round_seed(scenario.seed, round_index)
-    scenario = dataclasses.replace(scenario, seed=seed)
+    scenario = round_scenario(from_dict(Scenario, scenario_data).validate(), round_index)
+    seed = scenario.seed
     bench = scenario.benchmark
     t0 = time.perf_counter()
     state = generate(scenario)

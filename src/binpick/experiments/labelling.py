@@ -16,7 +16,6 @@ feature of ``grasping.features`` as ``f.<name>``.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from binpick.experiments import dataset
-from binpick.experiments.clutter import camera_obstacles, remove_lifted, round_seed
+from binpick.experiments.clutter import camera_obstacles, remove_lifted, round_scenario
 from binpick.experiments.grasp_trial import GraspOutcome, far_objects, run_grasp_trial
 from binpick.experiments.judge import GraspStatus
 from binpick.experiments.target import grasp_target
@@ -73,9 +72,8 @@ def choose_candidates(order: np.ndarray, spec: LabellingSpec,
 def label_round(scenario_data: dict, round_index: int, out: Path) -> dict:
     """Label one pile and write its rows and marker into ``out``; returns its summary."""
     keep_freed_memory()  # this may be a fresh worker process
-    scenario = from_dict(Scenario, scenario_data).validate()
-    seed = round_seed(scenario.seed, round_index)
-    scenario = dataclasses.replace(scenario, seed=seed)
+    scenario = round_scenario(from_dict(Scenario, scenario_data).validate(), round_index)
+    seed = scenario.seed
     spec = scenario.labelling
     t0 = time.perf_counter()
     state = generate(scenario)
