@@ -13,6 +13,7 @@ from binpick.cli.common import (
     add_ranker_options,
     add_scenario_options,
     int_from,
+    object_set_overrides,
     positive_int,
     ranker_overrides,
     ray_options_from_args,
@@ -56,9 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from binpick.experiments.runner import RunSettings, run_rounds
 
     overrides: dict[str, object] = {"scene.objects.count": args.objects}
-    if args.object_set is not None:
-        overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
-                          "scene.objects.mix": {}})
+    overrides.update(object_set_overrides(args))
     if args.sampler is not None:
         overrides["grasp.samplers"] = SAMPLERS if args.sampler == "all" else (args.sampler,)
     overrides.update(ranker_overrides(args))

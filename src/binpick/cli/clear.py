@@ -16,6 +16,7 @@ from binpick.cli.common import (
     add_viewer_options,
     int_from,
     make_meshcat_from_args,
+    object_set_overrides,
     positive_float,
     positive_int,
     ranker_overrides,
@@ -71,9 +72,7 @@ def run(args: argparse.Namespace) -> int:
     overrides: dict[str, object] = {"scene.objects.count": args.objects,
                                     "station.sim_time": args.sim_time,
                                     "station.planner.kind": args.planner}
-    if args.object_set is not None:
-        overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
-                          "scene.objects.mix": {}})
+    overrides.update(object_set_overrides(args))
     overrides.update(ranker_overrides(args))
     scenario = scenario_from_args(args, overrides, default="station")
     if args.show_tree and scenario.station.planner.kind != "bt":

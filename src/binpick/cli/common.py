@@ -73,6 +73,15 @@ def add_scene_input(p: argparse.ArgumentParser, **kw) -> None:
                         "they are embedded in --record replays")
 
 
+def object_set_overrides(args: argparse.Namespace) -> dict[str, object]:
+    """The scenario overrides of --set: that set alone (the scenario's names and mix
+    would otherwise take precedence over it)."""
+    if args.object_set is None:
+        return {}
+    return {"scene.objects.set": args.object_set, "scene.objects.names": (),
+            "scene.objects.mix": {}}
+
+
 def add_ranker_options(p: argparse.ArgumentParser) -> None:
     """--ranker and --model: how feasible grasp candidates are ranked."""
     p.add_argument("--ranker", choices=("geometric", "learned"), default=None,

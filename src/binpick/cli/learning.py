@@ -13,6 +13,7 @@ from binpick.cli.common import (
     add_executor_options,
     add_scenario_options,
     int_from,
+    object_set_overrides,
     positive_int,
     ray_options_from_args,
     scenario_from_args,
@@ -74,9 +75,7 @@ def run_data(args: argparse.Namespace) -> int:
                                     "labelling.random": args.random}
     if args.no_freeze:
         overrides["labelling.freeze_far"] = False
-    if args.object_set is not None:
-        overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
-                          "scene.objects.mix": {}})
+    overrides.update(object_set_overrides(args))
     scenario = scenario_from_args(args, overrides, default="clutter_bench")
     out = Path(args.out)
     settings = RunSettings(to_dict(scenario), args.piles, "labelling")

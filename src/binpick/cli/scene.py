@@ -12,6 +12,7 @@ from binpick.cli.common import (
     add_scenario_options,
     add_viewer_options,
     make_meshcat_from_args,
+    object_set_overrides,
     positive_int,
     scenario_from_args,
     wait_for_viewer,
@@ -45,9 +46,7 @@ def _scene(args: argparse.Namespace) -> int:
         "scene.objects.count": args.objects,
         "physics.contact_model": args.contact,
     }
-    if args.object_set is not None:
-        overrides.update({"scene.objects.set": args.object_set, "scene.objects.names": (),
-                          "scene.objects.mix": {}})
+    overrides.update(object_set_overrides(args))
     if args.planar:
         overrides["scene.planar"] = True
     default = DEFAULT_PLANAR_SCENARIO if args.planar else DEFAULT_SCENARIO
