@@ -121,7 +121,7 @@ def main() -> None:
     train, val = split_by_pile(data, 0.2, args.seed)
     va = data.take(val)
     with tempfile.TemporaryDirectory() as tmp:
-        card = train_model(args.data, Path(tmp), seed=args.seed)
+        card = train_model(data, Path(tmp), seed=args.seed)
     P = clouds(args.data, args.points, args.seed)
     p_net, losses, seconds = train_pointnet(P[train], data.y[train], P[val], args.epochs,
                                             args.seed, args.threads)

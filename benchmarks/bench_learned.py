@@ -154,7 +154,7 @@ def learning_curve(folders: list[Path], seed: int, out: Path) -> list[dict]:
     sizes = [n for n in CURVE_SIZES if n < len(train)] + [len(train)]
     rows = []
     for n in sizes:
-        card = train_model(folders, out / f"curve_{n}", seed=seed, limit=n)
+        card = train_model(data, out / f"curve_{n}", seed=seed, limit=n)
         v = card.validation
         rows.append({"train_labels": card.labels["train"], "piles": card.piles["train"],
                      "auc": v["auc"], "auc_geometric": v["auc_geometric"],

@@ -29,7 +29,7 @@ from binpick.experiments.training import (  # noqa: E402
 def trained(tmp_path_factory):
     base = tmp_path_factory.mktemp("learn")
     data = labelled_folder(base / "data")
-    card = train_model([data], base / "model", seed=3)
+    card = train_model(read_labelled([data]), base / "model", seed=3)
     return base, data, card
 
 
@@ -50,7 +50,7 @@ def test_training_on_a_tiny_set_learns_the_rule_and_writes_its_card(trained):
 
 def test_training_reproduces_bit_for_bit_with_the_same_seed(trained, tmp_path):
     base, data, _ = trained
-    train_model([data], tmp_path / "again", seed=3)
+    train_model(read_labelled([data]), tmp_path / "again", seed=3)
     assert (tmp_path / "again" / MODEL_FILE).read_bytes() == \
         (base / "model" / MODEL_FILE).read_bytes()
 

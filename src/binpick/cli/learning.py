@@ -111,12 +111,12 @@ def run_data(args: argparse.Namespace) -> int:
 
 def run_train(args: argparse.Namespace) -> int:
     from binpick.errors import ScenarioError
-    from binpick.experiments.training import train_model
+    from binpick.experiments.training import read_labelled, train_model
 
     if not 0.0 < args.validation < 1.0:
         raise ScenarioError(f"--validation {args.validation}; expected a fraction in (0, 1)")
-    card = train_model([Path(d) for d in args.data], Path(args.out), seed=args.seed,
-                       validation=args.validation, limit=args.limit)
+    card = train_model(read_labelled([Path(d) for d in args.data]), Path(args.out),
+                       seed=args.seed, validation=args.validation, limit=args.limit)
     from binpick.viz.learning import save_training_figure
 
     save_training_figure(card, Path(args.out) / "training.png")

@@ -237,12 +237,12 @@ class ModelCard:
         return "\n".join(lines) + "\n"
 
 
-def train_model(folders: list[Path], out: Path, *, seed: int = 0, validation: float = 0.2,
+def train_model(data: LabelledSet, out: Path, *, seed: int = 0, validation: float = 0.2,
                 limit: int | None = None) -> ModelCard:
-    """Train on the labelled grasps of ``folders`` and write ``out``/MODEL_FILE and the
-    card (``model_card.json``, ``model_card.md``); returns the card."""
+    """Train on the labelled grasps ``data`` (``read_labelled``) and write
+    ``out``/MODEL_FILE and the card (``model_card.json``, ``model_card.md``); returns
+    the card."""
     lgb = lightgbm()
-    data = read_labelled(folders)
     train, val = split_by_pile(data, validation, seed)
     if limit is not None and limit < len(train):
         # Whole training piles in a seeded order, then the rows of the last one cut.
