@@ -51,3 +51,9 @@ def describe(code: dict) -> str:
         text += (f" (uncommitted changes to {', '.join(dirty)})" if len(dirty) <= 3 else
                  f" (uncommitted changes to {len(dirty)} files, listed in the JSON)")
     return text
+
+
+def short_version(code: dict) -> str:
+    """The version for a table cell: the commit's first 7 characters, plus "+dirty..."
+    when the code differed from it."""
+    return code["version"][:7] + code["version"][12:]

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _provenance import code_version  # noqa: E402
+from _provenance import code_version, short_version  # noqa: E402
 from binpick.experiments import dataset, metrics
 from binpick.experiments.clutter import run_round, stop_rule
 from binpick.experiments.runner import RunSettings, run_rounds
@@ -113,9 +113,8 @@ def markdown(results: list[dict], meta: dict) -> str:
              "Each row is one run, of the commit and on the date it names.", "",
              header + " commit | date |", rule + "---|---|"]
     for r in results:
-        code = r["code"]["version"]
         lines.append(metrics.markdown_row(f"{r['label']}, {r['objects_per_pile']} objects", r)
-                     + f" {code[:7] + code[12:]} | {r['date']} |")
+                     + f" {short_version(r['code'])} | {r['date']} |")
     lines += failure_tables(results)
     inferred = sorted({r["code"]["version"][:7] for r in results if "how_known" in r["code"]})
     if inferred:

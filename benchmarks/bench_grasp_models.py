@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _provenance import code_version  # noqa: E402
+from _provenance import code_version, short_version  # noqa: E402
 from binpick.experiments import dataset
 from binpick.experiments.training import read_labelled, roc_auc, split_by_pile, top1, train_model
 
@@ -140,7 +140,7 @@ def main() -> None:
             "date": time.strftime("%Y-%m-%d"), "pointnet_losses": losses}
     lines = [f"Grasp-success models on the same split by pile seed: {meta['train']} training and "
              f"{meta['validation']} validation labels ({meta['states']} validation pile states), "
-             f"commit {code['version'][:7] + code['version'][12:]}, {meta['date']}. Top-1: "
+             f"commit {short_version(code)}, {meta['date']}. Top-1: "
              "success of the best-scored candidate of each pile state, within the check tiers "
              f"(the geometric cost: {100 * meta['geometric_top1']:.1f}%, the best possible: "
              f"{100 * meta['oracle_top1']:.1f}%; the geometric rank's ROC-AUC "

@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _provenance import code_version  # noqa: E402
+from _provenance import code_version, short_version  # noqa: E402
 from binpick.experiments import dataset, metrics
 from binpick.experiments.clutter import round_scenario, round_seed, run_round
 from binpick.experiments.runner import RunSettings, run_rounds
@@ -177,8 +177,7 @@ def markdown(results: list[dict], curve: list[dict], meta: dict) -> str:
              "Each row is one run, of the commit and on the date it names.", "",
              header + " commit | date |", rule + "---|---|"]
     for r in results:
-        code = r["code"]["version"]
-        lines.append(metrics.markdown_row(r["label"], r) + f" {code[:7] + code[12:]} | "
+        lines.append(metrics.markdown_row(r["label"], r) + f" {short_version(r['code'])} | "
                      f"{r['date']} |")
     if curve:
         lines += ["", "Learning curve, offline: models trained on the first N labelled grasps "
