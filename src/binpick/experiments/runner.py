@@ -62,6 +62,20 @@ class RunSettings:
             raise ScenarioError(f"rounds={self.rounds}; expected a positive number of rounds")
 
 
+def read_run_file(folder: Path) -> dict:
+    """The settings in ``folder``'s run.json; CorruptResultsError naming the file when it
+    cannot be read or holds no JSON object."""
+    run_file = Path(folder) / RUN_FILE
+    try:
+        saved = json.loads(run_file.read_text())
+    except (ValueError, OSError) as e:
+        raise dataset.CorruptResultsError(f"{str(run_file)!r} is unreadable: {e}") from None
+    if not isinstance(saved, dict):
+        raise dataset.CorruptResultsError(f"{str(run_file)!r} holds {type(saved).__name__}; "
+                                          "expected the run's settings (a JSON object)")
+    return saved
+
+
 def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, dict]:
     """Create or check the results folder; returns the rounds already finished."""
     out = Path(out)
@@ -70,13 +84,7 @@ def prepare_folder(out: Path, settings: RunSettings, resume: bool) -> dict[int, 
         raise OutputError(f"{str(out)!r} already holds a run; pass --resume to continue it, "
                           f"or choose another --out")
     if resume and run_file.exists():
-        try:
-            saved = json.loads(run_file.read_text())
-        except ValueError as e:
-            raise dataset.CorruptResultsError(f"{str(run_file)!r} is unreadable: {e}") from None
-        if not isinstance(saved, dict):
-            raise dataset.CorruptResultsError(f"{str(run_file)!r} holds {type(saved).__name__}; "
-                                              "expected the run's settings (a JSON object)")
+        saved = read_run_file(out)
         found = saved.pop(SCHEMA_VERSION_FIELD, 1)  # run.json records it since version 2
         if found != dataset.SCHEMA_VERSION:
             raise dataset.version_mismatch(f"results folder {str(out)!r}", found)

@@ -25,7 +25,7 @@ import pyarrow as pa
 from binpick.errors import OutputError, ScenarioError
 from binpick.experiments import dataset
 from binpick.experiments.labelling import FEATURE_PREFIX
-from binpick.experiments.runner import SCHEMA_VERSION_FIELD
+from binpick.experiments.runner import RUN_FILE, SCHEMA_VERSION_FIELD, read_run_file
 from binpick.grasping.features import FEATURE_VERSION, FEATURES
 from binpick.grasping.learned import MODEL_FILE, lightgbm, model_document
 from binpick.io import atomic_write, write_text
@@ -72,14 +72,10 @@ def read_labelled(folders: list[Path]) -> LabelledSet:
     tables, sources = [], []
     for folder in folders:
         folder = Path(folder)
-        run = folder / "run.json"
-        if not run.is_file():
-            raise OutputError(f"{str(folder)!r} holds no binpick run (no run.json); expected "
+        if not (folder / RUN_FILE).is_file():
+            raise OutputError(f"{str(folder)!r} holds no binpick run (no {RUN_FILE}); expected "
                               "a folder written by `binpick data`")
-        try:
-            settings = json.loads(run.read_text())
-        except ValueError as e:
-            raise dataset.CorruptResultsError(f"{str(run)!r} is unreadable: {e}") from None
+        settings = read_run_file(folder)
         if settings.get("sampler") != "labelling":
             raise OutputError(f"{str(folder)!r} is a {settings.get('sampler')!r} run, not "
                               "labelled grasps; expected a folder written by `binpick data`")

@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 from binpick.errors import OutputError
 from binpick.experiments import dataset, metrics
 from binpick.experiments.clearing import summarize_clearing
-from binpick.experiments.runner import RUN_FILE
+from binpick.experiments.runner import RUN_FILE, read_run_file
 
 STATION = "station"  # run.json's sampler for clearing runs
 
@@ -71,11 +71,8 @@ def load_run(folder: str | Path) -> RunData:
     if not run_file.is_file():
         raise NotARunError(f"{str(folder)!r} holds no binpick run (no {RUN_FILE}); expected the "
                            "--out folder of binpick bench or binpick clear")
-    try:
-        settings = json.loads(run_file.read_text())
-    except (ValueError, OSError) as e:
-        raise dataset.CorruptResultsError(f"{str(run_file)!r} is unreadable: {e}") from None
-    if not isinstance(settings, dict) or "scenario" not in settings:
+    settings = read_run_file(folder)
+    if "scenario" not in settings:
         raise dataset.CorruptResultsError(f"{str(run_file)!r} does not hold a run's settings")
     table = _read_rows(folder)
     if len(table) == 0:
