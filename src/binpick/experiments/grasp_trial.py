@@ -158,13 +158,12 @@ def _with_frozen(state: SceneState, X_WG, frozen: Sequence[int], **kwargs) -> Gr
     frozen = sorted(set(int(i) for i in frozen))
     if frozen and not (0 <= frozen[0] and frozen[-1] < n):
         raise ScenarioError(f"frozen={frozen}; expected object indices in [0, {n})")
-    free = [i for i in range(n) if i not in set(frozen)]
     X_WO = np.asarray(state.X_WO, float)
     fixtures = [(state.objects[i], X_WO[i]) for i in frozen]
     outcome = run_grasp_trial(state.without(frozen), X_WG, fixtures=fixtures, **kwargs)
-    back = np.array(free, dtype=int)
+    back = np.setdiff1d(np.arange(n), frozen)  # the free objects' indices in ``state``
     X_final = X_WO.copy()
-    if len(outcome.X_WO_final) == len(free):
+    if len(outcome.X_WO_final) == len(back):
         X_final[back] = outcome.X_WO_final
     return dataclasses.replace(
         outcome, lifted=tuple(int(back[i]) for i in outcome.lifted),
