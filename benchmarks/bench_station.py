@@ -10,6 +10,7 @@ results/station/<code version>/<run>/ and a killed run resumes there.
 
     python benchmarks/bench_station.py [--rounds 10] [--objects 10] [--sim-time 600]
                                        [--workers 2] [--set all] [--planner fsm|bt]
+                                       [--ranker geometric|learned] [--min-p P]
 
 To compare the planners on the same seeds and the same machine load, run one
 process per planner at the same time (each with ``--workers 1``).
@@ -35,6 +36,7 @@ from binpick.experiments import dataset
 from binpick.experiments.clearing import run_clear_round, summarize_clearing
 from binpick.experiments.runner import RunSettings, run_rounds
 from binpick.experiments.stats import wilson
+from binpick.grasping.learned import shipped_model
 from binpick.loader import load_scenario, replace_path, to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,18 +52,29 @@ def main() -> int:
     ap.add_argument("--sim-time", type=float, default=600.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--planner", choices=("fsm", "bt"), default="fsm")
+    ap.add_argument("--ranker", choices=("geometric", "learned"), default="geometric",
+                    help="learned: the shipped model (src/binpick/grasping/trained)")
+    ap.add_argument("--min-p", type=float, default=None,
+                    help="the learned ranker's grasp.min_p_success (default: the scenario's)")
     args = ap.parse_args()
     code = code_version()
     scenario = replace_path(load_scenario("station"), "scene.objects.count", args.objects)
     scenario = replace_path(scenario, "scene.objects.set", args.object_set)
     scenario = replace_path(scenario, "station.sim_time", args.sim_time)
-    scenario = replace_path(scenario, "station.planner.kind", args.planner).validate()
+    scenario = replace_path(scenario, "station.planner.kind", args.planner)
     label = f"{args.objects} objects ({args.object_set}), {int(args.sim_time)} s"
     if args.planner != "fsm":
         label += f", {args.planner}"
+    if args.ranker == "learned":
+        scenario = replace_path(scenario, "grasp.ranker", "learned")
+        scenario = replace_path(scenario, "grasp.model", str(shipped_model()))
+        if args.min_p is not None:
+            scenario = replace_path(scenario, "grasp.min_p_success", args.min_p)
+        label += f", learned p >= {scenario.grasp.min_p_success:g}"
+    scenario = scenario.validate()
     folder = RUNS / code["version"] / (f"{args.object_set}_{args.objects}obj_{args.rounds}r_"
                                        f"{int(args.sim_time)}s_seed{scenario.seed}_"
-                                       f"{args.planner}")
+                                       f"{args.planner}_{args.ranker}")
     settings = RunSettings(to_dict(scenario), args.rounds, "station",
                            code_version=code["version"])
     t0 = time.perf_counter()
@@ -76,7 +89,7 @@ def main() -> int:
                    wall_total_s=time.perf_counter() - t0,
                    folder=str(folder.relative_to(ROOT)),
                    settings={"rounds": args.rounds, "objects": args.objects,
-                             "planner": args.planner,
+                             "planner": args.planner, "ranker": args.ranker,
                              "set": args.object_set, "sim_time_s": args.sim_time,
                              "seed": scenario.seed},
                    attempt_rows=len(table))
