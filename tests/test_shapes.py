@@ -64,6 +64,43 @@ def _level_convex(p, s):
     return np.max(p @ eq[:, :3].T + eq[:, 3], axis=1)
 
 
+def _hull_level(points):
+    from scipy.spatial import ConvexHull
+
+    eq = ConvexHull(points).equations
+    return lambda p: np.max(p @ eq[:, :3].T + eq[:, 3], axis=1)
+
+
+def _superquadric_points(a, b, c, e1, e2):
+    """The superquadric's surface on a (17 x 32) grid of its two angles: the hull kind is
+    the convex hull of exactly these points."""
+    def f(x, e):  # cos(pi / 2) is exactly 0 here
+        x = np.round(x, 12)
+        return np.copysign(np.abs(x) ** e, x)
+
+    eta, omega = np.meshgrid(np.linspace(-np.pi / 2, np.pi / 2, 17),
+                             np.arange(32) * 2 * np.pi / 32 - np.pi, indexing="ij")
+    return np.column_stack([(a * f(np.cos(eta), e1) * f(np.cos(omega), e2)).ravel(),
+                            (b * f(np.cos(eta), e1) * f(np.sin(omega), e2)).ravel(),
+                            (c * f(np.sin(eta), e1)).ravel()])
+
+
+def _polyhedron_points(a, b, c, n, seed):
+    u = np.random.default_rng(int(seed)).normal(size=(int(n), 3))
+    return u / np.linalg.norm(u, axis=1, keepdims=True) * np.array([a, b, c])
+
+
+_LEVELS: dict = {}
+
+
+def _level_generated(points_of):
+    def level(p, s):
+        if s not in _LEVELS:
+            _LEVELS[s] = _hull_level(points_of(*s))
+        return _LEVELS[s](p)
+    return level
+
+
 _CUBOID = _convex_file([(x, y, z) for x in (-0.03, 0.03) for y in (-0.02, 0.02)
                         for z in (-0.01, 0.01)])
 _OCTAHEDRON = _convex_file([(0.03, 0, 0), (-0.03, 0, 0), (0, 0.02, 0), (0, -0.02, 0),
@@ -71,6 +108,8 @@ _OCTAHEDRON = _convex_file([(0.03, 0, 0), (-0.03, 0, 0), (0, 0.02, 0), (0, -0.02
 
 SDF = {
     "convex": lambda p, s: _level_convex(p, s),
+    "superquadric": _level_generated(_superquadric_points),
+    "polyhedron": _level_generated(_polyhedron_points),
     "box": _sdf_box,
     "sphere": lambda p, s: np.linalg.norm(p, axis=1) - s[0],
     "cylinder": _sdf_cylinder,
@@ -85,6 +124,9 @@ SHAPES = [
     Shape("capsule", (0.02, 0.06)), Shape("capsule", (0.03, 0.01)),
     Shape("ellipsoid", (0.05, 0.03, 0.02)), Shape("ellipsoid", (0.02, 0.02, 0.06)),
     Shape("convex", (1.0,), mesh=_CUBOID), Shape("convex", (1.5,), mesh=_OCTAHEDRON),
+    Shape("superquadric", (0.03, 0.04, 0.05, 0.5, 1.5)),
+    Shape("superquadric", (0.04, 0.03, 0.02, 1.0, 0.25)),
+    Shape("polyhedron", (0.03, 0.04, 0.05, 20.0, 3.0)),
 ]
 # Kinds whose sampler is uniform by area (the ellipsoid's maps a uniform sphere sample).
 UNIFORM = ("box", "sphere", "cylinder", "capsule")
@@ -148,10 +190,37 @@ def test_uniform_sampling_obeys_the_divergence_theorem(shape):
 def test_volume_and_inertia_match_drake(shape):
     assert shape.volume == pytest.approx(CalcVolume(shape.drake_shape()), rel=1e-12)
     M = CalcSpatialInertia(shape.drake_shape(), 700.0)  # about S's origin, in S
-    I = M.CalcRotationalInertia().CopyToFullMatrix3()
-    ours = solid_inertia(shape, M.get_mass())
-    np.testing.assert_allclose(ours[:3], np.diag(I), rtol=1e-12)
-    assert ours[3:] == (0.0, 0.0, 0.0) and np.allclose(I - np.diag(np.diag(I)), 0.0)
+    p_SCm = M.get_com()
+    I = M.Shift(p_SCm).CalcRotationalInertia().CopyToFullMatrix3()  # about the centroid
+    xx, yy, zz, xy, xz, yz = solid_inertia(shape, M.get_mass())
+    ours = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    np.testing.assert_allclose(ours, I, rtol=1e-9, atol=1e-9 * np.abs(I).max())
+    if shape.kind == "polyhedron":  # the one kind not symmetric about S's origin
+        np.testing.assert_allclose(shape.geometry.centroid, p_SCm, atol=1e-12)
+    else:
+        np.testing.assert_allclose(p_SCm, 0.0, atol=1e-12)
+        np.testing.assert_allclose(ours - np.diag(np.diag(ours)), 0.0,
+                                   atol=1e-12 * np.abs(I).max())
+
+
+@pytest.mark.parametrize("e1, e2", [(1.0, 1.0), (0.2, 0.2), (0.5, 1.5), (2.0, 2.0),
+                                    (1.7, 0.4)])
+def test_superquadric_hull_is_within_two_percent_of_the_smooth_volume(e1, e2):
+    from scipy.special import beta
+
+    a, b, c = 0.03, 0.04, 0.05
+    smooth = 2 * a * b * c * e1 * e2 * beta(e1 / 2 + 1, e1) * beta(e2 / 2, e2 / 2)
+    hull = Shape("superquadric", (a, b, c, e1, e2)).volume
+    assert 0.98 * smooth <= hull <= smooth * (1 + 1e-9)  # inscribed: never larger
+
+
+def test_hull_kinds_refuse_parameters_outside_their_range_when_made():
+    with pytest.raises(ScenarioError, match="convex range"):
+        Shape("superquadric", (0.03, 0.03, 0.03, 2.5, 1.0))
+    with pytest.raises(ScenarioError, match="whole number of vertices"):
+        Shape("polyhedron", (0.03, 0.03, 0.03, 3.5, 1.0))
+    with pytest.raises(ScenarioError, match="whole number > 0"):
+        Shape("polyhedron", (0.03, 0.03, 0.03, 12.0, 0.5))
 
 
 @pytest.mark.parametrize("shape", SHAPES, ids=_id)
@@ -172,8 +241,8 @@ def test_extents_support_and_bounding_radius_are_tight(shape):
     p, _ = shape.sample_surface(20_000, rng)
     h = shape.half_extents
     assert np.all(np.abs(p) <= h + 1e-12)
-    for i, e in enumerate(np.eye(3)):
-        assert shape.support(e) == pytest.approx(h[i], rel=1e-12)
+    for i, e in enumerate(np.eye(3)):  # h is centred on S's origin: the farther side
+        assert max(shape.support(e), shape.support(-e)) == pytest.approx(h[i], rel=1e-12)
     u = np.vstack([_units(rng, 200), np.eye(3), -np.eye(3)])
     support = np.array([shape.support(v) for v in u])
     reach = (p @ u.T).max(axis=0)  # the samples' own support

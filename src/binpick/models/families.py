@@ -1,16 +1,21 @@
-"""Procedural shape families: seeded objects built from boxes, in parameter ranges.
+"""Procedural shape families: seeded objects in parameter ranges.
 
-Unlike the primitives (one shape each), a family's objects are compound and
-mostly concave, which is what makes them hard for antipodal grasps:
+Three are compound and concave, built from boxes, which is what makes them hard
+for antipodal grasps:
 - ``l_box``: a flat L, two legs at a right angle;
 - ``t_box``: a flat T, a stem from the middle of a bar;
 - ``ring``: a flat ring of ``RING_SEGMENTS`` boxes around a hole.
+Two are convex, with no flat faces to rest on or grasp across:
+- ``superquadric``: from box-like through ellipsoid to double pyramid (exponents
+  in (0, 2], the convex range);
+- ``polyhedron``: the hull of random points on an ellipsoid, a random rock.
 Each object draws its parameters uniformly from ``FamilySizes`` (one range per
 parameter), so the same seed gives the same object, and a benchmark can tune on
 one range and test on another. The boxes never overlap (a ring's segments meet
 at their inner corners), so the mass follows the density exactly and the
 inertia is summed over the boxes about the common centre of mass, which is the
-object frame's origin.
+object frame's origin; a convex object's one hull is posed so that its centre
+of volume is that origin.
 """
 
 from __future__ import annotations
@@ -20,7 +25,9 @@ import numpy as np
 from binpick.models.shapes import Shape
 from binpick.spec import FamilySizes
 
-FAMILIES = ("l_box", "t_box", "ring")
+BOX_FAMILIES = ("l_box", "t_box", "ring")
+HULL_FAMILIES = ("superquadric", "polyhedron")
+FAMILIES = BOX_FAMILIES + HULL_FAMILIES
 RING_SEGMENTS = 8
 
 
@@ -56,10 +63,33 @@ def family_boxes(name: str, sizes: FamilySizes, rng: np.random.Generator
     raise ValueError(f"unknown family {name!r}; expected one of {', '.join(FAMILIES)}")
 
 
+def hull_shape(name: str, sizes: FamilySizes, rng: np.random.Generator
+               ) -> tuple[Shape, dict[str, float]]:
+    """(the shape in its own frame, parameters) of one ``superquadric`` or ``polyhedron``:
+    three semi-axes from half of ``sizes.extent`` each."""
+    a, b, c = (0.5 * float(v) for v in rng.uniform(*sizes.extent, 3))
+    params = {"a": a, "b": b, "c": c}
+    if name == "superquadric":
+        e1, e2 = (float(v) for v in rng.uniform(*sizes.exponent, 2))
+        return Shape(name, (a, b, c, e1, e2)), {**params, "e1": e1, "e2": e2}
+    if name == "polyhedron":
+        lo, hi = sizes.vertices
+        n = int(rng.integers(lo, hi + 1))
+        seed = int(rng.integers(1, 2**53))
+        return Shape(name, (a, b, c, float(n), float(seed))), {**params, "vertices": n}
+    raise ValueError(f"unknown family {name!r}; expected one of {', '.join(HULL_FAMILIES)}")
+
+
 def family_shapes(name: str, sizes: FamilySizes, rng: np.random.Generator
                   ) -> tuple[tuple[Shape, ...], float, tuple[float, ...], dict[str, float]]:
     """(shapes posed about the centre of mass, mass kg, inertia about it (6,), parameters)
     of one object of family ``name``."""
+    if name in HULL_FAMILIES:
+        shape, params = hull_shape(name, sizes, rng)
+        mass = sizes.density * shape.volume
+        centre = shape.geometry.centroid
+        posed = Shape(shape.kind, shape.size, tuple(float(v) for v in -centre))
+        return (posed,), float(mass), tuple(float(v) for v in shape.inertia(mass)), params
     boxes, params = family_boxes(name, sizes, rng)
     size = np.array([b[0] for b in boxes])
     centre = np.array([b[1] for b in boxes])

@@ -92,8 +92,8 @@ class ObjectSpec:
         if not self.collision:
             raise ScenarioError(f"{path}.collision is empty; expected at least one shape")
         for i, shape in enumerate(self.collision):
-            for name in ("size", "p_OS", "rpy_OS"):
-                v = getattr(shape, name)
+            lengths = [shape.size[k] for k in KINDS[shape.kind].length_dims()]
+            for name, v in (("size", lengths), ("p_OS", shape.p_OS), ("rpy_OS", shape.rpy_OS)):
                 if not all(math.isfinite(x) and abs(x) <= MAX_LENGTH for x in v):
                     raise ScenarioError(f"{path}.collision[{i}].{name}={list(v)}; expected "
                                         f"finite values within {MAX_LENGTH} (m, rad)")

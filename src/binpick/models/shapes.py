@@ -69,6 +69,18 @@ class Geometry(ABC):
     def size(self) -> tuple[float, ...]:
         return tuple(getattr(self, f.name) for f in fields(self))
 
+    @classmethod
+    def length_dims(cls) -> tuple[int, ...]:
+        """Which of ``size``'s entries are lengths (m); the others are counts, exponents or
+        seeds, which ``check_size`` checks."""
+        return tuple(range(len(cls.dims())))
+
+    @classmethod
+    def check_size(cls, size: tuple[float, ...]) -> None:
+        """ScenarioError for a ``size`` (positive and finite already) the kind cannot take;
+        any positive size is a valid box, cylinder, sphere, capsule or ellipsoid."""
+        return None
+
     @property
     @abstractmethod
     def volume(self) -> float:
@@ -606,33 +618,46 @@ def read_obj_vertices(path: str | Path) -> np.ndarray:
     return vertices
 
 
-class ConvexGeometry(Geometry):
-    """The convex hull of a mesh's vertices (an OBJ file), scaled by ``scale``; S is the
-    mesh's own frame (the hull need not be centred on, or symmetric about, its origin)."""
+class HullGeometry(Geometry):
+    """The convex hull of a point set in S (the hull need not be centred on, or symmetric
+    about, S's origin). Subclasses say where the points come from."""
 
-    kind = "convex"
     procedural = False
 
-    def __init__(self, path: str, scale: float = 1.0):
+    def _set_vertices(self, vertices: np.ndarray, label: str) -> None:
         from scipy.spatial import ConvexHull
 
-        self.path, self.scale = str(path), float(scale)
-        self.vertices = read_obj_vertices(path) * self.scale
+        self.vertices = np.asarray(vertices, float).reshape(-1, 3)
         try:
             self.hull = ConvexHull(self.vertices)
         except Exception as e:  # scipy's QhullError: flat or degenerate point sets
-            raise ScenarioError(f"convex mesh {self.path!r} has no volume: {e}") from None
+            raise ScenarioError(f"{label} has no volume: {e}") from None
         # Unit outward normals n and offsets b: inside where n . p + b <= 0.
         self.normals, self.offsets = self.hull.equations[:, :3], self.hull.equations[:, 3]
         self.points = self.vertices[self.hull.vertices]
 
-    @classmethod
-    def dims(cls) -> tuple[str, ...]:
-        return ("scale",)
+    def obj_text(self) -> str:
+        """The hull as Wavefront OBJ text (its vertices and triangles)."""
+        v = "\n".join(f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in self.vertices)
+        f = "\n".join(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in self._outward_simplices())
+        return f"{v}\n{f}\n"
 
-    @property
-    def size(self) -> tuple[float, ...]:
-        return (self.scale,)
+    def _outward_simplices(self) -> np.ndarray:
+        """(T, 3) the hull's triangles, each wound counter-clockwise seen from outside."""
+        tri = self.hull.simplices.copy()
+        t = self.vertices[tri]
+        n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        flip = np.einsum("ij,ij->i", n, self.normals) < 0
+        tri[flip] = tri[flip][:, ::-1]
+        return tri
+
+    def _in_memory_convex(self, name: str):
+        """A Drake Convex built from this hull's OBJ text, with no file on disk."""
+        from pydrake.common import MemoryFile
+
+        g = _drake()
+        obj = MemoryFile(self.obj_text(), ".obj", f"{name}.obj")
+        return g.Convex(g.InMemoryMesh(mesh_file=obj))
 
     @property
     def volume(self) -> float:
@@ -720,6 +745,28 @@ class ConvexGeometry(Geometry):
         face = np.argmax(np.where(entering, t, -np.inf), axis=1)
         return _outside_only(t_in, hit, self.normals[face], start_inside)
 
+    def corner_points(self) -> np.ndarray:
+        return self.points.copy()
+
+
+class ConvexGeometry(HullGeometry):
+    """The convex hull of a mesh's vertices (an OBJ file), scaled by ``scale``; S is the
+    mesh's own frame."""
+
+    kind = "convex"
+
+    def __init__(self, path: str, scale: float = 1.0):
+        self.path, self.scale = str(path), float(scale)
+        self._set_vertices(read_obj_vertices(path) * self.scale, f"convex mesh {self.path!r}")
+
+    @classmethod
+    def dims(cls) -> tuple[str, ...]:
+        return ("scale",)
+
+    @property
+    def size(self) -> tuple[float, ...]:
+        return (self.scale,)
+
     def drake_shape(self):
         return _drake().Convex(self.path, self.scale)
 
@@ -727,11 +774,115 @@ class ConvexGeometry(Geometry):
     def random_size(cls, lo, hi, rng):
         raise ScenarioError("convex meshes are imported, not drawn: use binpick objects add")
 
-    def corner_points(self) -> np.ndarray:
-        return self.points.copy()
-
 
 KINDS[ConvexGeometry.kind] = ConvexGeometry
+
+# Parameter grid of a superquadric's hull: fine enough that the hull's volume is within
+# 2% of the smooth shape's (1.6% for an ellipsoid, 0.7% at exponent 0.2).
+_SQ_ETA, _SQ_OMEGA = 17, 32
+
+
+def _signed_power(x: np.ndarray, e: float) -> np.ndarray:
+    # cos(pi/2) is 6e-17, not 0, and a small exponent lifts it to ~1e-4: snap it first,
+    # so the hull stays symmetric.
+    x = np.where(np.abs(x) < 1e-12, 0.0, x)
+    return np.sign(x) * np.abs(x) ** e
+
+
+class SuperquadricGeometry(HullGeometry):
+    """A superquadric with semi-axes (a, b, c) m and shape exponents e1 (along z) and e2
+    (around z): 1 is an ellipsoid, near 0 a box, 2 a double pyramid. Only the convex range
+    0 < e <= 2 is a kind: beyond 2 the surface pinches inward. The geometry is the hull of
+    a fixed grid of surface points, so it is exactly what Drake simulates and renders."""
+
+    kind = "superquadric"
+
+    def __init__(self, a: float, b: float, c: float, e1: float, e2: float):
+        self.check_size((a, b, c, e1, e2))
+        self.a, self.b, self.c, self.e1, self.e2 = (float(v) for v in (a, b, c, e1, e2))
+        eta = np.linspace(-np.pi / 2, np.pi / 2, _SQ_ETA)[:, None]
+        omega = np.linspace(-np.pi, np.pi, _SQ_OMEGA, endpoint=False)[None, :]
+        ce, se = _signed_power(np.cos(eta), self.e1), _signed_power(np.sin(eta), self.e1)
+        p = np.stack(np.broadcast_arrays(self.a * ce * _signed_power(np.cos(omega), self.e2),
+                                         self.b * ce * _signed_power(np.sin(omega), self.e2),
+                                         self.c * se + 0.0 * omega), axis=-1).reshape(-1, 3)
+        # The poles repeat once per omega; near-duplicate points make qhull's facets slivers.
+        self._set_vertices(np.unique(np.round(p, 12), axis=0), "superquadric")
+
+    @classmethod
+    def dims(cls) -> tuple[str, ...]:
+        return ("a", "b", "c", "e1", "e2")
+
+    @classmethod
+    def length_dims(cls) -> tuple[int, ...]:
+        return (0, 1, 2)
+
+    @classmethod
+    def check_size(cls, size):
+        e1, e2 = size[3:]
+        if not (0.0 < e1 <= 2.0 and 0.0 < e2 <= 2.0):
+            raise ScenarioError(f"superquadric exponents ({e1}, {e2}); expected 0 < e <= 2 "
+                                "(the convex range)")
+
+    @property
+    def size(self) -> tuple[float, ...]:
+        return (self.a, self.b, self.c, self.e1, self.e2)
+
+    def drake_shape(self):
+        return self._in_memory_convex("superquadric")
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        raise ScenarioError("superquadrics are drawn by their family (scene.families)")
+
+
+class PolyhedronGeometry(HullGeometry):
+    """A random convex polyhedron: the hull of ``n`` points drawn uniformly on the surface
+    of an ellipsoid with semi-axes (a, b, c) m by a Generator seeded with ``seed``, so the
+    five numbers describe the shape exactly. Every point is a vertex (an ellipsoid is
+    strictly convex); the centre of volume is near, not at, S's origin."""
+
+    kind = "polyhedron"
+    MAX_VERTICES = 64
+
+    def __init__(self, a: float, b: float, c: float, n: float, seed: float):
+        self.check_size((a, b, c, n, seed))
+        self.a, self.b, self.c = float(a), float(b), float(c)
+        self.n, self.seed = int(n), int(seed)
+        u = _unit(np.random.default_rng(self.seed).normal(size=(self.n, 3)))
+        self._set_vertices(u * np.array([self.a, self.b, self.c]), "polyhedron")
+
+    @classmethod
+    def dims(cls) -> tuple[str, ...]:
+        return ("a", "b", "c", "n", "seed")
+
+    @property
+    def size(self) -> tuple[float, ...]:
+        return (self.a, self.b, self.c, float(self.n), float(self.seed))
+
+    @classmethod
+    def length_dims(cls) -> tuple[int, ...]:
+        return (0, 1, 2)
+
+    @classmethod
+    def check_size(cls, size):
+        n, seed = size[3:]
+        if not (float(n).is_integer() and 4 <= n <= cls.MAX_VERTICES):
+            raise ScenarioError(f"polyhedron n={n}; expected a whole number of vertices in "
+                                f"[4, {cls.MAX_VERTICES}]")
+        if not (float(seed).is_integer() and 0 < seed < 2**53):
+            raise ScenarioError(f"polyhedron seed={seed}; expected a whole number > 0")
+
+    def drake_shape(self):
+        return self._in_memory_convex("polyhedron")
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        raise ScenarioError("polyhedra are drawn by their family (scene.families)")
+
+
+KINDS[SuperquadricGeometry.kind] = SuperquadricGeometry
+KINDS[PolyhedronGeometry.kind] = PolyhedronGeometry
 
 
 # ------------------------------------------------------------------ posed shapes
@@ -763,6 +914,7 @@ class Shape:
             )
         if not all(math.isfinite(s) and s > 0 for s in self.size):
             raise ScenarioError(f"{self.kind} size {self.size}; expected dimensions > 0 (metres)")
+        KINDS[self.kind].check_size(self.size)
         if (self.kind == ConvexGeometry.kind) != bool(self.mesh):
             raise ScenarioError(f"{self.kind} shape with mesh={self.mesh!r}; a convex shape "
                                 "names its mesh file, and only a convex shape has one")

@@ -114,6 +114,11 @@ class FamilySizes:
     width: a leg's width, across which a gripper closes; also a ring's band.
     height: the thickness of a plate (L, T) or a ring, along its axis.
     ring_radius: a ring's radius to the middle of its band.
+    extent: a superquadric's or a polyhedron's size along each of its three axes (each
+        drawn on its own).
+    exponent: a superquadric's two shape exponents: near 0 box-like, 1 an ellipsoid,
+        2 a double pyramid; within (0, 2], where it is convex.
+    vertices: how many points on an ellipsoid a polyhedron is the hull of (a count).
     density: sets the mass.
     """
 
@@ -121,10 +126,21 @@ class FamilySizes:
     width: tuple[float, float] = (0.025, 0.045)
     height: tuple[float, float] = (0.02, 0.05)
     ring_radius: tuple[float, float] = (0.035, 0.06)
+    extent: tuple[float, float] = (0.04, 0.09)
+    exponent: tuple[float, float] = (0.2, 2.0)
+    vertices: tuple[int, int] = (8, 24)
     density: float = 500.0
 
     def validate(self, path: str = "scene.families") -> None:
-        for name in ("arm", "width", "height", "ring_radius"):
+        lo, hi = self.exponent
+        if not (0.0 < lo <= hi <= 2.0):
+            raise ScenarioError(f"{path}.exponent=[{lo}, {hi}]; expected 0 < low <= high <= 2 "
+                                "(a superquadric is convex only there)")
+        lo, hi = self.vertices
+        if not (isinstance(lo, int) and isinstance(hi, int) and 4 <= lo <= hi <= 64):
+            raise ScenarioError(f"{path}.vertices=[{lo}, {hi}]; expected whole numbers with "
+                                "4 <= low <= high <= 64")
+        for name in ("arm", "width", "height", "ring_radius", "extent"):
             lo, hi = getattr(self, name)
             positive(lo, f"{path}.{name}[0]")
             positive(hi, f"{path}.{name}[1]")
