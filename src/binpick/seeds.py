@@ -32,6 +32,8 @@ class Stream(enum.IntEnum):
     STATION_NOISE = 40  # the station's depth noise, per bin and attempt
     STATION_GRASP = 41  # the station's grasp sampling, per bin and attempt
     STATION_PLAN = 42  # the station's IK restarts and push choices, per attempt
+    TURNOVER_OBJECTS = 43  # the all-day run's reserve of objects to add
+    TURNOVER = 44  # which objects it retires, and where added ones are dropped
     TUNE_SEARCH = 50  # `binpick tune --method random`: the sampled parameter sets
     LABEL_PICK = 60  # `binpick data`: which lower-ranked candidates a stage labels
 

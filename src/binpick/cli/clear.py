@@ -54,6 +54,12 @@ def add_parsers(sub) -> None:
     p.add_argument("--planner", choices=("fsm", "bt"), default=None,
                    help="task planner: the state machine or the behaviour tree (default: "
                         "the scenario's station.planner.kind, fsm)")
+    p.add_argument("--turnover", type=positive_float, default=None, metavar="SECONDS",
+                   help="every SECONDS simulated, add new objects to the bin being cleared "
+                        "and retire some from the other (station.turnover; default off)")
+    p.add_argument("--turnover-set", default=None, metavar="SET",
+                   help="the set (or object) the added objects are drawn from (default: "
+                        "the scenario's station.turnover.objects, the families)")
     p.add_argument("--show-tree", action="store_true",
                    help="print the behaviour tree with each node's last status at the end "
                         "(with --planner bt)")
@@ -71,7 +77,11 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.record, "--record")
     overrides: dict[str, object] = {"scene.objects.count": args.objects,
                                     "station.sim_time": args.sim_time,
-                                    "station.planner.kind": args.planner}
+                                    "station.planner.kind": args.planner,
+                                    "station.turnover.interval": args.turnover}
+    if args.turnover_set is not None:
+        overrides.update(object_set_overrides(args, args.turnover_set,
+                                              "station.turnover.objects"))
     overrides.update(object_set_overrides(args))
     overrides.update(ranker_overrides(args))
     scenario = scenario_from_args(args, overrides, default="station")
@@ -127,6 +137,9 @@ def run(args: argparse.Namespace) -> int:
          f"[{100 * lo:.0f}, {100 * hi:.0f}] ({rate['successes']}/{rate['trials']}), "
          f"{summary['pushes']} pushes, {summary['lost']} lost, RTF {summary['rtf']:.2f}, "
          f"stop: {', '.join(summary['stop'])}")
+    if scenario.station.turnover.on:
+        _say(f"turnover every {scenario.station.turnover.interval:g} s: {summary['added']} "
+             f"objects added, {summary['retired']} retired")
     _say(f"{len(table)} attempts -> {out / dataset.TABLE_NAME}; summary -> "
          f"{out / 'summary.json'}")
     if args.record:

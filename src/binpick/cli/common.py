@@ -73,13 +73,14 @@ def add_scene_input(p: argparse.ArgumentParser, **kw) -> None:
                         "they are embedded in --record replays")
 
 
-def object_set_overrides(args: argparse.Namespace) -> dict[str, object]:
-    """The scenario overrides of --set: that set alone (the scenario's names and mix
-    would otherwise take precedence over it)."""
-    if args.object_set is None:
+def object_set_overrides(args: argparse.Namespace, value: str | None = None,
+                         field: str = "scene.objects") -> dict[str, object]:
+    """The scenario overrides of --set (or of ``value`` for the selection at ``field``):
+    that set alone (the scenario's names and mix would otherwise take precedence)."""
+    value = args.object_set if value is None else value
+    if value is None:
         return {}
-    return {"scene.objects.set": args.object_set, "scene.objects.names": (),
-            "scene.objects.mix": {}}
+    return {f"{field}.set": value, f"{field}.names": (), f"{field}.mix": {}}
 
 
 def add_ranker_options(p: argparse.ArgumentParser) -> None:
@@ -165,10 +166,12 @@ def check_against_models(scenario: Scenario) -> None:
     """The checks that need the models (bins, cameras, gripper), before any long work."""
     # Deferred: the station modules load pydrake (see the note in binpick.cli.scene).
     from binpick.models.gripper import WSG_50
-    from binpick.models.objects import check_names
+    from binpick.models.objects import check_names, selection_weights
     from binpick.station.cameras import check_rig_clear_of_bins
 
     check_names(scenario.physics.masses, "physics.masses")
+    if scenario.station.turnover.on:
+        selection_weights(scenario.station.turnover.objects, "station.turnover.objects")
     scenario.grasp.validate(max_separation=WSG_50.max_separation)
     check_rig_clear_of_bins(scenario)
 

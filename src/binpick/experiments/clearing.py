@@ -14,6 +14,9 @@ objects' poses, which the planner never reads):
 - blew_up: the simulation failed or the state became non-finite; the run
   stops there with everything so far kept. An object flung out of the cell
   is lost (counted), not a blow-up.
+
+With ``station.turnover`` on, the run also adds objects to the source bin and
+retires some from the target bin as it goes (``experiments.turnover``).
 """
 
 from __future__ import annotations
@@ -37,9 +40,11 @@ from binpick.experiments.clutter import round_scenario
 from binpick.experiments.judge import AttemptJudge
 from binpick.experiments.stats import percentile, wilson
 from binpick.experiments.target import NO_TARGET, GraspTarget, grasp_target
+from binpick.experiments.turnover import PARKED, Turnover, TurnoverEvent
 from binpick.grasping.boxes import OrientedBox
 from binpick.loader import from_dict
 from binpick.models.gripper import WSG_50
+from binpick.models.objects import ObjectSpec
 from binpick.planning.arm_planner import ArmPlanner
 from binpick.planning.clearing_tree import TreePlanner
 from binpick.planning.grasp_selector import GraspSelector
@@ -48,11 +53,13 @@ from binpick.planning.state_machine import TaskPlanner
 from binpick.planning.task_state import Event, EventLog, RobotView
 from binpick.planning.transit import TransitChecker
 from binpick.runtime import keep_freed_memory
-from binpick.scene.drop import generate
+from binpick.scene.drop import draw_scene_objects, generate
 from binpick.scene.state import SceneState
+from binpick.seeds import Stream
 from binpick.spec import Scenario
 from binpick.station.builder import Station, StationBuilder
 from binpick.station.cameras import camera_body_boxes
+from binpick.station.gravity_hold import GravityHold, add_gravity_hold
 from binpick.station.iiwa import GravityCompensation
 from binpick.station.meshcat import look_at_station, save_recording, start_recording
 
@@ -62,6 +69,7 @@ log = logging.getLogger(__name__)
 PLANNERS = {"fsm": TaskPlanner, "bt": TreePlanner}
 # m: an object resting this far above a bin's rim is not "in" it (it is in the hand).
 IN_BIN_ABOVE_RIM = 0.05
+LOST = -1  # the bins-of code of an object in neither bin (PARKED: waiting off the cell)
 
 
 class ClearOutcome(enum.StrEnum):
@@ -82,6 +90,7 @@ class ClearingStation:
     station: Station
     planner: TaskPlanner | TreePlanner
     arm_planner: ArmPlanner
+    hold: GravityHold | None = None  # holds the turnover's parked objects (when it is on)
 
 
 @dataclass(frozen=True)
@@ -121,6 +130,7 @@ class ClearingResult:
     lost_at_end: int = 0  # in neither bin nor the hand
     in_hand_at_end: int = 0
     directions: list[Direction] = field(default_factory=list)
+    turnovers: list[TurnoverEvent] = field(default_factory=list)
 
 
 def planning_station(scenario: Scenario) -> Station:
@@ -132,10 +142,12 @@ def planning_station(scenario: Scenario) -> Station:
 
 
 def build_clearing_station(scenario: Scenario, state: SceneState, *,
+                           reserve: tuple[ObjectSpec, ...] = (),
                            meshcat=None) -> ClearingStation:
-    """The robot cell with ``state``'s objects (poses are set by ``run_clearing``)."""
+    """The robot cell with ``state``'s objects, then the turnover's ``reserve`` (poses are
+    set by ``run_clearing``)."""
     sb = StationBuilder(scenario)
-    sb.add_objects(state.objects)
+    sb.add_objects(list(state.objects) + list(reserve))
     rig = sb.add_cameras()
     arm = sb.add_arm()
     arm.check_q(np.array(scenario.station.arm.home), "station.arm.home")
@@ -170,10 +182,11 @@ def build_clearing_station(scenario: Scenario, state: SceneState, *,
     builder.Connect(gravity.get_output_port(0), plant.get_actuation_input_port(arm.iiwa))
     no_push = builder.AddSystem(ConstantVectorSource(np.zeros(2)))  # fingers: PD only
     builder.Connect(no_push.get_output_port(), plant.get_actuation_input_port(arm.wsg.instance))
+    hold = add_gravity_hold(builder, plant, sb.bodies) if scenario.station.turnover.on else None
     if meshcat is not None:
         sb.add_meshcat(meshcat)
         look_at_station(meshcat)
-    return ClearingStation(sb.build(), planner, arm_planner)
+    return ClearingStation(sb.build(), planner, arm_planner, hold)
 
 
 ProgressFn = Callable[[float, float, dict], None]
@@ -181,14 +194,17 @@ ProgressFn = Callable[[float, float, dict], None]
 
 def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, meshcat=None,
                  record: str | None = None, progress: ProgressFn | None = None,
-                 on_attempt: Callable[[JudgedAttempt], None] | None = None) -> ClearingResult:
+                 on_attempt: Callable[[JudgedAttempt], None] | None = None,
+                 reserve: tuple[ObjectSpec, ...] = ()) -> ClearingResult:
     """Simulate the station clearing ``state``'s pile for ``sim_time`` simulated seconds.
 
     progress(t, sim_time, tally) is called about once per planner period; on_attempt
-    gets every judged attempt as it ends (for writing results as they come).
+    gets every judged attempt as it ends (for writing results as they come). With
+    ``station.turnover`` on, ``reserve`` holds the objects it may add (indices after the
+    pile's).
     """
     t_wall = time.perf_counter()
-    cell = build_clearing_station(scenario, state, meshcat=meshcat)
+    cell = build_clearing_station(scenario, state, reserve=reserve, meshcat=meshcat)
     station, planner = cell.station, cell.planner
     plant = station.plant
     simulator = Simulator(station.diagram)
@@ -197,12 +213,20 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
     planner_context = planner.GetMyContextFromRoot(context)
     for body, X in zip(station.bodies, np.asarray(state.X_WO, float)):
         plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
+    turnover = None
+    if cell.hold is not None:
+        radii = np.array([o.bounding_radius for o in list(state.objects) + list(reserve)])
+        turnover = Turnover(scenario.station.turnover, plant, cell.hold, station.bodies, radii,
+                            len(state), station.bins, scenario.scene.objects.count,
+                            scenario.rng(Stream.TURNOVER))
+        turnover.park_reserve(context)
     station.arm.set_q(plant_context, cell.arm_planner.home)
     station.arm.wsg.set_opening(plant_context, cell.arm_planner.q_open)
     simulator.Initialize()
     if meshcat is not None:
         start_recording(station.diagram)
-    judge = _GroundTruth(station, state)
+    judge = _GroundTruth(station, state, list(state.objects) + list(reserve), plant_context,
+                         turnover)
     events = EventLog(planner)
     result = ClearingResult()
     period = scenario.station.planner.period
@@ -237,6 +261,9 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
             picks_in_direction += event.kind == "pick"
             if on_attempt is not None:
                 on_attempt(judged)
+        if turnover is not None and turnover.due(t, task.mode):
+            changed = turnover.apply(context, judge.bins_of(plant_context), task.source, t)
+            result.turnovers += [changed] if changed else []
         if task.source != source:
             emptied = not np.any(judge.bins_of(plant_context) == source)
             result.directions.append(Direction(source, t_source, t, picks_in_direction,
@@ -259,7 +286,7 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
         held = judge.contacts.held(plant_context)  # carried when the time ran out: not lost
         result.bins_at_end = (int(np.sum(where == 0)), int(np.sum(where == 1)))
         result.in_hand_at_end = len(held)
-        result.lost_at_end = int(np.sum(where < 0)) - int(sum(where[i] < 0 for i in held))
+        result.lost_at_end = int(np.sum(where == LOST)) - int(sum(where[i] == LOST for i in held))
     if isinstance(planner, TreePlanner):
         result.tree = planner.render(planner_context)
     if meshcat is not None and record:
@@ -280,25 +307,28 @@ class _GroundTruth:
     """Where the objects are, and whether the robot touched a bin or a camera: the shared
     attempt judge reads the contacts and blow-ups, with the whole robot as its gripper."""
 
-    def __init__(self, station: Station, state: SceneState):
+    def __init__(self, station: Station, state: SceneState, objects: list[ObjectSpec],
+                 plant_context, turnover: Turnover | None = None):
         self.station, self.plant = station, station.plant
         self.bodies = list(station.bodies)
         self.bins = station.bins
+        self.turnover = turnover
         arm, plant = station.arm, self.plant
         robot = [plant.get_body(i) for inst in (arm.iiwa, arm.wsg.instance)
                  for i in plant.GetBodyIndices(inst)]
         source = self.bins[state.scenario.scene.bin_index]
         ex = state.scenario.execution
+        X_WO0 = np.array([plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
+                          for b in self.bodies]).reshape(-1, 4, 4)  # the reserve's parked
         self.contacts = AttemptJudge(plant, robot, arm.wsg.finger_bodies, self.bodies, source,
-                                     source.p_WB[2] + source.rim_height,
-                                     np.asarray(state.X_WO, float).reshape(-1, 4, 4),
+                                     source.p_WB[2] + source.rim_height, X_WO0,
                                      ex.lift_height, ex.lifted_fraction, WSG_50.min_pad_width)
         fixtures = [plant.GetBodyByName(f"bin{b}_body") for b in (0, 1)]
         if station.cameras is not None:
             fixtures += [plant.GetBodyByName(n) for names in station.cameras.names.values()
                          for n in names]
         self.fixtures = {b.index() for b in fixtures}
-        self.objects, self.opening = state.objects, state.scenario.grasp.opening
+        self.objects, self.opening = objects, state.scenario.grasp.opening
         self.touched = ""  # the motion phase of the attempt's first touch ("" if none)
         self.X_start = None
 
@@ -321,13 +351,15 @@ class _GroundTruth:
         return grasp_target(self.objects, self.X_start, X_WG, p_W, self.opening)
 
     def bins_of(self, plant_context) -> np.ndarray:
-        """(N,) the bin each object rests in (0 or 1), or -1."""
+        """(N,) the bin each object rests in (0 or 1), LOST, or PARKED (turnover)."""
         p = self.positions(plant_context)
-        where = np.full(len(p), -1)
+        where = np.full(len(p), LOST)
         for k, bin_ in enumerate(self.bins):
             z = p[:, 2] - bin_.p_WB[2]
             inside = bin_.contains_xy(p) & (z > -0.01) & (z < bin_.rim_height + IN_BIN_ABOVE_RIM)
             where[inside] = k
+        if self.turnover is not None:
+            where[self.turnover.parked] = PARKED
         return where
 
     def blew_up(self, plant_context) -> str:
@@ -344,7 +376,7 @@ class _GroundTruth:
         after = self.bins_of(plant_context)
         moved = () if event.kind == "push" else tuple(
             int(i) for i in np.flatnonzero((before == event.source) & (after == event.target)))
-        lost = tuple(int(i) for i in np.flatnonzero(after < 0))
+        lost = tuple(int(i) for i in np.flatnonzero(after == LOST))
         n_before = int(np.sum(before == event.source))
         if event.kind == "push":
             outcome, reason = ClearOutcome.PUSH, "push"
@@ -394,8 +426,12 @@ def clear_round(scenario: Scenario, round_index: int, out: Path, *, meshcat=None
         return summary
     if state.quality.lost:  # objects that fell out while settling are not in the pile
         state = state.without(state.quality.lost)
-    names = [o.name for o in state.objects]
-    summary.update(objects=len(state), object_names=names)
+    reserve = tuple(draw_scene_objects(scenario, scenario.station.turnover.objects,
+                                       Stream.TURNOVER_OBJECTS, "station.turnover.objects")
+                    if scenario.station.turnover.on else ())
+    summary.update(objects=len(state), object_names=[o.name for o in state.objects],
+                   reserve_names=[o.name for o in reserve])
+    names = [o.name for o in list(state.objects) + list(reserve)]
     sampler = ",".join(scenario.grasp.samplers)
     counter = {"attempt": 0}
 
@@ -415,7 +451,7 @@ def clear_round(scenario: Scenario, round_index: int, out: Path, *, meshcat=None
         counter["attempt"] += 1
 
     result = run_clearing(scenario, state, scenario.station.sim_time, meshcat=meshcat,
-                          record=record, progress=progress, on_attempt=write)
+                          record=record, progress=progress, on_attempt=write, reserve=reserve)
     summary.update(round_summary(result, names))
     summary["wall_s"] = time.perf_counter() - t0
     dataset.write_round_marker(out, round_index, summary)
@@ -452,6 +488,11 @@ def round_summary(result: ClearingResult, names: list[str]) -> dict:
         "plan_wall_s": plan,
         "directions": [dataclasses.asdict(d) for d in result.directions],
         "by_object": by_object,
+        "added": sum(len(e.added) for e in result.turnovers),
+        "retired": sum(len(e.retired) for e in result.turnovers),
+        "turnovers": [{"t": e.t, "source": e.source,
+                       "added": [names[i] for i in e.added],
+                       "retired": [names[i] for i in e.retired]} for e in result.turnovers],
         "stop": result.stop,
         "stop_reason": result.stop_reason,
         "tree": result.tree,
@@ -484,6 +525,8 @@ def summarize_clearing(rounds: list[dict]) -> dict:
         "planning_wall_s": {"median": percentile(plan, 50), "p95": percentile(plan, 95)},
         "sim_time_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.nan,
         "by_object": _merge_counts(r.get("by_object", {}) for r in rounds),
+        "added": sum(r.get("added", 0) for r in rounds),
+        "retired": sum(r.get("retired", 0) for r in rounds),
         "stop": [r.get("stop", "") for r in rounds],
     }
 

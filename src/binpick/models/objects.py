@@ -242,20 +242,22 @@ def _expand(key: str, path: str) -> tuple[str, ...]:
     )
 
 
-def selection_weights(selection: ObjectSelection) -> dict[str, float]:
-    """Probability of each object name under ``selection`` (sums to 1)."""
+def selection_weights(selection: ObjectSelection,
+                      path: str = "scene.objects") -> dict[str, float]:
+    """Probability of each object name under ``selection`` (sums to 1); unknown names are
+    refused with the selection's ``path``."""
     weights: dict[str, float] = {}
     if selection.mix:
         for key, w in selection.mix.items():
-            names = _expand(key, f"scene.objects.mix.{key}")
+            names = _expand(key, f"{path}.mix.{key}")
             for n in names:  # a set's weight is shared among its members
                 weights[n] = weights.get(n, 0.0) + w / len(names)
     elif selection.names:
         for i, key in enumerate(selection.names):
-            for n in _expand(key, f"scene.objects.names[{i}]"):
+            for n in _expand(key, f"{path}.names[{i}]"):
                 weights[n] = weights.get(n, 0.0) + 1.0
     else:
-        for n in _expand(selection.set, "scene.objects.set"):
+        for n in _expand(selection.set, f"{path}.set"):
             weights[n] = 1.0
     total = sum(weights.values())
     return {n: w / total for n, w in weights.items() if w > 0}
@@ -273,10 +275,12 @@ def check_names(names, path: str) -> None:
 def draw_objects(selection: ObjectSelection, rng: np.random.Generator,
                  sizes: PrimitiveSizes | None = None,
                  mass_of: Callable[[ObjectSpec], float] | None = None,
-                 families: FamilySizes | None = None) -> list[ObjectSpec]:
-    """Draw ``selection.count`` objects; ``mass_of`` may override each object's mass (kg)."""
-    selection.validate()
-    weights = selection_weights(selection)
+                 families: FamilySizes | None = None,
+                 path: str = "scene.objects") -> list[ObjectSpec]:
+    """Draw ``selection.count`` objects; ``mass_of`` may override each object's mass (kg).
+    ``path`` names the selection in errors."""
+    selection.validate(path)
+    weights = selection_weights(selection, path)
     names = list(weights)
     picks = rng.choice(len(names), size=selection.count, p=np.array([weights[n] for n in names]))
     objects = [make_object(names[i], rng, sizes, families) for i in picks]

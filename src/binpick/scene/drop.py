@@ -29,7 +29,7 @@ from binpick.scene.placement import (
 )
 from binpick.scene.state import QualityReport, SceneState, SceneTimings
 from binpick.seeds import Stream
-from binpick.spec import Scenario
+from binpick.spec import ObjectSelection, Scenario
 from binpick.station.builder import Station, StationBuilder
 from binpick.station.meshcat import save_recording, start_recording
 
@@ -58,16 +58,19 @@ def build_scene_station(scenario: Scenario, objects: list[ObjectSpec], *,
     return sb.build()
 
 
-def draw_scene_objects(scenario: Scenario) -> list[ObjectSpec]:
-    """The scenario's objects, drawn from its seed, with mass overrides applied."""
+def draw_scene_objects(scenario: Scenario, selection: ObjectSelection | None = None,
+                       stream: Stream = Stream.OBJECTS,
+                       path: str = "scene.objects") -> list[ObjectSpec]:
+    """The scenario's objects (or ``selection``'s, named ``path`` in errors), drawn from
+    its seed's ``stream``, with the scene's sizes and the physics' mass overrides."""
     spec, physics = scenario.scene, scenario.physics
     check_names(physics.masses, "physics.masses")
 
     def mass_of(o: ObjectSpec) -> float:
         return physics.masses.get(o.name, o.mass) * physics.mass_scale
 
-    rng = scenario.rng(Stream.OBJECTS)
-    return draw_objects(spec.objects, rng, spec.primitives, mass_of, spec.families)
+    return draw_objects(selection or spec.objects, scenario.rng(stream), spec.primitives,
+                        mass_of, spec.families, path)
 
 
 def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,

@@ -25,12 +25,12 @@ from binpick.spec.scene import (
     SceneSpec,
     SettleSpec,
 )
-from binpick.spec.station import ArmSpec, PlannerSpec, StationSpec
+from binpick.spec.station import ArmSpec, PlannerSpec, StationSpec, TurnoverSpec
 
 __all__ = [
     "SAMPLERS", "ArmSpec", "BenchmarkSpec", "BinSpec", "CameraRigSpec", "CameraSpec", "CropSpec",
     "ExecutionSpec", "FamilySizes", "GraspConfig", "LabellingSpec", "NoiseSpec", "NormalSpec",
     "ObjectSelection",
     "PerceptionSpec", "PhysicsSpec", "PlannerSpec", "PrimitiveSizes", "Scenario", "SceneSpec",
-    "SettleSpec", "StationSpec",
+    "SettleSpec", "StationSpec", "TurnoverSpec",
 ]

@@ -12,6 +12,7 @@ from typing import Literal
 
 from binpick.errors import ScenarioError
 from binpick.spec.checks import finite, int_at_least, nonneg, positive
+from binpick.spec.scene import ObjectSelection
 
 N_JOINTS = 7
 PlannerKind = Literal["fsm", "bt"]
@@ -105,6 +106,42 @@ class PlannerSpec:
             int_at_least(n, 1, f"{path}.drop_grid[{i}]")
 
 
+def _reserve() -> ObjectSelection:
+    return ObjectSelection(count=10, set="families")
+
+
+@dataclass(frozen=True)
+class TurnoverSpec:
+    """The all-day run changes its objects: every ``interval`` the station adds new objects
+    to the bin it is clearing and retires some from the other (``experiments.turnover``).
+
+    interval: s, between turnovers; 0 turns it off (the default).
+    add: objects dropped into the source bin each time, while it holds fewer than
+        ``scene.objects.count``.
+    retire: objects taken out of the target bin each time; they go back to the reserve.
+    objects: the reserve the added objects come from, drawn once per round; ``count`` is
+        its size (retired objects rejoin it, so a long run reuses them in turn).
+    """
+
+    interval: float = 0.0
+    add: int = 2
+    retire: int = 2
+    objects: ObjectSelection = field(default_factory=_reserve)
+
+    def validate(self, path: str = "station.turnover") -> None:
+        nonneg(self.interval, f"{path}.interval")
+        int_at_least(self.add, 0, f"{path}.add")
+        int_at_least(self.retire, 0, f"{path}.retire")
+        self.objects.validate(f"{path}.objects")
+        if self.interval > 0 and self.add + self.retire == 0:
+            raise ScenarioError(f"{path}: interval={self.interval} s but add and retire are "
+                                "both 0; expected something to change (or interval 0)")
+
+    @property
+    def on(self) -> bool:
+        return self.interval > 0
+
+
 @dataclass(frozen=True)
 class StationSpec:
     """The robot cell: arm and planner. The pile starts in ``scene.bin_index``.
@@ -114,9 +151,11 @@ class StationSpec:
 
     arm: ArmSpec = field(default_factory=ArmSpec)
     planner: PlannerSpec = field(default_factory=PlannerSpec)
+    turnover: TurnoverSpec = field(default_factory=TurnoverSpec)
     sim_time: float = 600.0
 
     def validate(self, path: str = "station") -> None:
         self.arm.validate(f"{path}.arm")
         self.planner.validate(f"{path}.planner")
+        self.turnover.validate(f"{path}.turnover")
         positive(self.sim_time, f"{path}.sim_time")

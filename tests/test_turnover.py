@@ -1,0 +1,115 @@
+"""The all-day run changes its objects: parking, adding and retiring (station.turnover)."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+
+from binpick.errors import ScenarioError
+from binpick.experiments.clearing import clear_round
+from binpick.experiments.turnover import PARKED, Turnover
+from binpick.loader import load_scenario, replace_path
+from binpick.models.objects import make_object
+from binpick.planning.task_state import Mode
+from binpick.station.builder import StationBuilder
+from binpick.station.gravity_hold import add_gravity_hold
+
+
+def _with(scenario, **fields):
+    for path, value in fields.items():
+        scenario = replace_path(scenario, path.replace("__", "."), value)
+    return scenario.validate()
+
+
+def test_parked_objects_stay_put_and_added_ones_land_in_the_source_bin():
+    scenario = _with(load_scenario("station"), station__turnover__interval=1.0,
+                     station__turnover__add=2, station__turnover__retire=1)
+    rng = np.random.default_rng(0)
+    objects = [make_object(n, rng) for n in ("box", "sphere", "l_box", "polyhedron")]
+    sb = StationBuilder(scenario)
+    sb.add_objects(objects)
+    sb.finalize()
+    hold = add_gravity_hold(sb.builder, sb.plant, sb.bodies)
+    scene = sb.build()
+    plant, bins = scene.plant, scene.bins
+    sim = Simulator(scene.diagram)
+    root = sim.get_mutable_context()
+    ctx = plant.GetMyMutableContextFromRoot(root)
+    # Objects 0 and 1 rest in bin 1 (the target); 2 and 3 are the reserve.
+    for i in (0, 1):
+        p = bins[1].X_WB.multiply(np.array([0.08 * (2 * i - 1), 0.0, 0.05]))
+        plant.SetFreeBodyPose(ctx, scene.bodies[i], RigidTransform(p))
+    radii = np.array([o.bounding_radius for o in objects])
+    turnover = Turnover(scenario.station.turnover, plant, hold, scene.bodies, radii, 2, bins,
+                        10, np.random.default_rng(1))
+    turnover.park_reserve(root)
+    sim.Initialize()
+    sim.AdvanceTo(0.5)
+
+    def positions():
+        return np.array([plant.EvalBodyPoseInWorld(ctx, b).translation() for b in scene.bodies])
+
+    # Held against gravity: not a micrometre of sag after 0.5 s.
+    parked_at = positions()[2:]
+    np.testing.assert_allclose(parked_at, [turnover.park_pose(i).translation() for i in (2, 3)],
+                               atol=1e-9)
+    assert hold.held(hold.GetMyContextFromRoot(root)).tolist() == [False, False, True, True]
+    assert not turnover.due(0.5, Mode.SETTLE) and not turnover.due(1.0, Mode.PICK)
+    assert turnover.due(1.0, Mode.SETTLE)
+    where = np.array([1, 1, PARKED, PARKED])
+    event = turnover.apply(root, where, source=0, t=1.0)
+    assert len(event.retired) == 1 and event.retired[0] in (0, 1)
+    assert event.added == (2, 3)  # the queue's front first
+    gone = event.retired[0]
+    sim.AdvanceTo(2.5)
+    p = positions()
+    np.testing.assert_allclose(p[gone], turnover.park_pose(gone).translation(), atol=1e-12)
+    assert turnover.parked.tolist() == [i == gone for i in range(4)]
+    assert hold.held(hold.GetMyContextFromRoot(root)).tolist() == turnover.parked.tolist()
+    assert bins[0].contains_xy(p[[2, 3]]).all()  # dropped into bin 0 and resting there
+    z = bins[0].to_bin_frame(p[[2, 3]])[:, 2]
+    assert np.all((z > 0) & (z < bins[0].rim_height))
+    assert turnover.next_t == pytest.approx(2.0)
+    # The retired object is back in the queue; the reserve is used in turn.
+    assert list(turnover.queue) == [gone]
+
+
+def test_bad_turnover_fields_name_the_field():
+    base = load_scenario("station")
+    with pytest.raises(ScenarioError, match="station.turnover.interval"):
+        _with(base, station__turnover__interval=-1.0)
+    with pytest.raises(ScenarioError, match="add and retire are both 0"):
+        _with(base, station__turnover__interval=5.0, station__turnover__add=0,
+              station__turnover__retire=0)
+    with pytest.raises(ScenarioError, match="station.turnover.objects.count"):
+        _with(base, station__turnover__objects__count=0)
+    with pytest.raises(ScenarioError, match="station.turnover.objects.set"):
+        from binpick.scene.drop import draw_scene_objects
+
+        bad = _with(base, station__turnover__objects__set="nonsense")
+        draw_scene_objects(bad, bad.station.turnover.objects, path="station.turnover.objects")
+
+
+def test_a_clearing_run_adds_and_retires_objects_and_keeps_count(tmp_path):
+    scenario = _with(load_scenario("station"), scene__objects__count=3,
+                     scene__objects__set="primitives", station__sim_time=26.0,
+                     station__turnover__interval=8.0, station__turnover__objects__count=3)
+    summary = clear_round(scenario, 0, tmp_path)
+    assert summary["added"] >= 1 and summary["retired"] >= 1, summary["turnovers"]
+    assert len(summary["reserve_names"]) == 3
+    in_play = sum(summary["bins_at_end"]) + summary["in_hand_at_end"] + summary["lost"]
+    assert in_play == 3 + summary["added"] - summary["retired"]
+    for event in summary["turnovers"]:
+        assert event["t"] >= 8.0 and event["source"] in (0, 1)
+
+
+def test_clear_refuses_an_unknown_turnover_set_before_any_work(tmp_path):
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "binpick.cli", "clear", "--turnover", "60",
+                           "--turnover-set", "nonsense", "--out", str(tmp_path / "run")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert "station.turnover.objects.set='nonsense'" in done.stderr
+    assert not (tmp_path / "run").exists()
