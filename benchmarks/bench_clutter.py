@@ -57,7 +57,8 @@ RUNS = {
     "all three, families set": (10, "families", ALL, {}),
     "all three, families, large": (10, "families", ALL, {
         "scene.families.arm": (0.10, 0.14), "scene.families.width": (0.045, 0.06),
-        "scene.families.height": (0.04, 0.06), "scene.families.ring_radius": (0.06, 0.08)}),
+        "scene.families.height": (0.04, 0.06), "scene.families.ring_radius": (0.06, 0.08),
+        "scene.families.extent": (0.07, 0.095)}),
 }
 QUICK = ("all three, all set", "all three, ycb set")
 
