@@ -11,6 +11,7 @@ results/station/<code version>/<run>/ and a killed run resumes there.
     python benchmarks/bench_station.py [--rounds 10] [--objects 10] [--sim-time 600]
                                        [--workers 2] [--set all] [--planner fsm|bt]
                                        [--ranker geometric|learned] [--min-p P]
+                                       [--turnover SECONDS]
 
 To compare the planners on the same seeds and the same machine load, run one
 process per planner at the same time (each with ``--workers 1``).
@@ -56,6 +57,8 @@ def main() -> int:
                     help="learned: the shipped model (src/binpick/grasping/trained)")
     ap.add_argument("--min-p", type=float, default=None,
                     help="the learned ranker's grasp.min_p_success (default: the scenario's)")
+    ap.add_argument("--turnover", type=float, default=0.0, metavar="SECONDS",
+                    help="add and retire objects every SECONDS (station.turnover; 0: off)")
     args = ap.parse_args()
     code = code_version()
     scenario = replace_path(load_scenario("station"), "scene.objects.count", args.objects)
@@ -71,10 +74,13 @@ def main() -> int:
         if args.min_p is not None:
             scenario = replace_path(scenario, "grasp.min_p_success", args.min_p)
         label += f", learned p >= {scenario.grasp.min_p_success:g}"
+    if args.turnover > 0:
+        scenario = replace_path(scenario, "station.turnover.interval", args.turnover)
+        label += f", turnover every {args.turnover:g} s"
     scenario = scenario.validate()
     folder = RUNS / code["version"] / (f"{args.object_set}_{args.objects}obj_{args.rounds}r_"
                                        f"{int(args.sim_time)}s_seed{scenario.seed}_"
-                                       f"{args.planner}_{args.ranker}")
+                                       f"{args.planner}_{args.ranker}_turnover{args.turnover:g}")
     settings = RunSettings(to_dict(scenario), args.rounds, "station",
                            code_version=code["version"])
     t0 = time.perf_counter()
@@ -90,6 +96,7 @@ def main() -> int:
                    folder=str(folder.relative_to(ROOT)),
                    settings={"rounds": args.rounds, "objects": args.objects,
                              "planner": args.planner, "ranker": args.ranker,
+                             "turnover_s": args.turnover,
                              "set": args.object_set, "sim_time_s": args.sim_time,
                              "seed": scenario.seed},
                    attempt_rows=len(table))
@@ -128,8 +135,10 @@ def markdown(runs: list[dict]) -> str:
             f"{s['rtf']:.2f} | {s['sim_time_s'] / 60:.0f} | {_ends(s['stop'])} | "
             f"{describe(s['code'])} |")
     for s in runs:
+        changed = (f" ({s['added']} objects added and {s['retired']} retired along the way)"
+                   if s.get("added") or s.get("retired") else "")
         lines += ["", f"Picks of \"{s['label']}\" by the object they aimed at (nearest the "
-                  "pads at the start):", "", "| object | success / picks | outcomes |",
+                  f"pads at the start){changed}:", "", "| object | success / picks | outcomes |",
                   "|---|---|---|"]
         for name, counts in s["by_object"].items():
             outcomes = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))

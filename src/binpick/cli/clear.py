@@ -138,8 +138,10 @@ def run(args: argparse.Namespace) -> int:
          f"{summary['pushes']} pushes, {summary['lost']} lost, RTF {summary['rtf']:.2f}, "
          f"stop: {', '.join(summary['stop'])}")
     if scenario.station.turnover.on:
+        picks = ", ".join(f"{name} {c.get('success', 0)}/{sum(c.values())}"
+                          for name, c in summary["by_object"].items())
         _say(f"turnover every {scenario.station.turnover.interval:g} s: {summary['added']} "
-             f"objects added, {summary['retired']} retired")
+             f"objects added, {summary['retired']} retired; picks by object: {picks or '-'}")
     _say(f"{len(table)} attempts -> {out / dataset.TABLE_NAME}; summary -> "
          f"{out / 'summary.json'}")
     if args.record:
