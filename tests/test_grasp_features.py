@@ -72,3 +72,23 @@ def test_features_do_not_depend_on_the_config_of_the_checks():
     np.testing.assert_array_equal(grasp_features(costs, scene, CFG),
                                   grasp_features(costs, scene, off))
     assert grasp_features(costs.take(np.zeros(0, int)), scene, CFG).shape == (0, len(FEATURES))
+
+
+def test_pairs_in_box_finds_exactly_the_points_a_brute_force_transform_finds():
+    rng = np.random.default_rng(9)
+    cloud = box_grid_cloud(BOX, center=(0.0, 0.0, 0.5 * BOX[2]))
+    scene = GraspScene.build(cloud)
+    X = np.stack([top_down((x, y, z), yaw=a) for x, y, z, a in
+                  rng.uniform([-0.05, -0.08, 0.0, -np.pi], [0.05, 0.08, 0.08, np.pi], (30, 4))])
+    for lo, hi in ([[-0.06, 0.0, -0.17], [0.06, 0.16, 0.17]],
+                   [[-0.02, 0.02, -0.01], [0.02, 0.05, 0.01]]):
+        lo, hi = np.array(lo), np.array(hi)
+        p_G_all = np.einsum("kji,nkj->nki", X[:, :3, :3],
+                            scene.xyz[:, None, :] - X[None, :, :3, 3])  # (N, K, 3)
+        pi, ci = np.nonzero(np.all((p_G_all >= lo) & (p_G_all <= hi), axis=2))
+        order = np.lexsort((pi, ci))
+        got_ci, got_pi, got_p = pairs_in_box(X, scene, lo, hi)
+        assert len(got_ci) > 0
+        np.testing.assert_array_equal(got_ci, ci[order])
+        np.testing.assert_array_equal(got_pi, pi[order])
+        np.testing.assert_allclose(got_p, p_G_all[pi[order], ci[order]], atol=1e-15)

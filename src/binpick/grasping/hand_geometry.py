@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from binpick.grasping.cost import GraspScene, _segment_minmax
+from binpick.grasping.cost import TOL, GraspScene, _cells_G, _segment_minmax
 from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.spec.grasp import GraspConfig
 
@@ -50,52 +50,43 @@ class HandPairs:
         if np.any(lo < self.lo - 1e-12) or np.any(hi > self.hi + 1e-12):
             raise ValueError(f"box [{lo}, {hi}] reaches outside the pairs' box "
                              f"[{self.lo}, {self.hi}]")
-        keep = np.all((self.p_G >= lo) & (self.p_G <= hi), axis=1)
+        # One axis at a time, the most selective first: each test reads only the pairs
+        # the ones before it kept (the same pairs, in the same order, as testing all three).
+        keep = np.arange(len(self.ci))
+        for axis in np.argsort((hi - lo) / np.maximum(self.hi - self.lo, 1e-12)):
+            v = self.p_G[keep, axis]
+            keep = keep[(v >= lo[axis]) & (v <= hi[axis])]
         return self.ci[keep], self.pi[keep], self.p_G[keep]
 
 
 def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray,
                  pairs: HandPairs | None = None):
     """(ci, pi, p_G): every (candidate, point) pair with the point inside the box [lo, hi]
-    of the candidate's G, candidates X_WG (K, 4, 4); ci sorted, p_G (P, 3) in G.
+    of the candidate's G, candidates X_WG (K, 4, 4); sorted by ci, then pi (an index of
+    scene.xyz); p_G (P, 3) in G.
     pairs: found before for these candidates in a box holding this one; filtered, not
     queried again.
 
-    The points within the box's bounding ball (one (N, 3) x (3, K) product) are the
-    only ones transformed into G: the post-checks see tens of candidates. A long box
-    is cut along its longest side into pieces about as long as its second side, so
-    the balls stay tight.
+    The scene's voxel cells are tested first, in G: a point lies in the box only if its
+    cell's centroid lies within the cell's radius of it, so only the points of cells
+    that pass are transformed and tested exactly.
     """
     if pairs is not None:
         return pairs.inside(lo, hi)
-    half = 0.5 * (hi - lo)
-    longest, second = np.argsort(half)[::-1][:2]
-    n = int(np.ceil(half[longest] / max(half[second], 1e-9) - 1e-9))
-    if n < 2:
-        return pairs_in_piece(X_WG, scene, lo, hi)
-    edges = np.linspace(lo[longest], hi[longest], n + 1)
-    pieces = []
-    for a, b in zip(edges[:-1], edges[1:]):
-        lo_j, hi_j = lo.copy(), hi.copy()
-        lo_j[longest], hi_j[longest] = a, b
-        pieces.append(pairs_in_piece(X_WG, scene, lo_j, hi_j))
-    ci, pi, p_G = (np.concatenate(v) for v in zip(*pieces))
-    _, first = np.unique(ci * len(scene.xyz) + pi, return_index=True)  # sorted by ci
-    return ci[first], pi[first], p_G[first]
-
-
-def pairs_in_piece(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray):
-    """``pairs_in_box`` for one piece, through its bounding ball."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    cells, K = scene.cells, len(X_WG)
     R, p = X_WG[:, :3, :3], X_WG[:, :3, 3]
-    centre = p + R @ (0.5 * (lo + hi))  # (K, 3)
-    r2 = float(np.sum((0.5 * (hi - lo)) ** 2))
-    xyz = scene.xyz
-    d2 = (np.einsum("ij,ij->i", xyz, xyz)[:, None] - 2.0 * (xyz @ centre.T)
-          + np.einsum("ij,ij->i", centre, centre)[None, :])  # (N, K)
-    pi, ci = np.nonzero(d2 <= r2 + 1e-9)
-    order = np.argsort(ci, kind="stable")
+    sub = cells.near(p + R @ (0.5 * (lo + hi)),
+                     float(np.linalg.norm(0.5 * (hi - lo))) + cells.radius + TOL.prefilter_pad)
+    p_GK = _cells_G(R, -np.einsum("kji,kj->ki", R, p), cells.p_WK[:, sub])  # (K, 3, S)
+    pad = (cells.radii[sub] + np.float32(TOL.prefilter_pad))[None, None, :]
+    near = np.all((p_GK >= lo.astype(np.float32)[None, :, None] - pad)
+                  & (p_GK <= hi.astype(np.float32)[None, :, None] + pad), axis=1)
+    ci, pj = cells.pairs(near, np.arange(K), sub)
+    pi = cells.order[pj]
+    order = np.lexsort((pi, ci))
     ci, pi = ci[order], pi[order]
-    p_G = np.einsum("kji,kj->ki", R[ci], xyz[pi] - p[ci])
+    p_G = np.einsum("kji,kj->ki", R[ci], scene.xyz[pi] - p[ci])
     inside = np.all((p_G >= lo) & (p_G <= hi), axis=1)
     return ci[inside], pi[inside], p_G[inside]
 
