@@ -127,13 +127,15 @@ def markdown(results: list[dict], meta: dict) -> str:
 
 # The runs whose attempts the failure analysis pools: default settings, 10-object piles.
 ANALYSED = ("all three, ycb set", "all three, primitives set", "all three, all set (10)")
+# The runs of the procedural families, each analysed by family on its own.
+FAMILY_RUNS = ("all three, families set", "all three, families, large")
 FAILURES = ("slip", "miss", "double_pick", "collision_abort", "blew_up", "planner_error")
 
 
-def _pooled(results: list[dict], key: str) -> dict[str, dict[str, int]]:
+def _pooled(results: list[dict], key: str, labels=ANALYSED) -> dict[str, dict[str, int]]:
     pooled: dict[str, dict[str, int]] = {}
     for r in results:
-        if r["label"] in ANALYSED:
+        if r["label"] in labels:
             for name, counts in r.get(key, {}).items():
                 row = pooled.setdefault(name, {})
                 for outcome, n in counts.items():
@@ -169,6 +171,13 @@ def failure_tables(results: list[dict]) -> list[str]:
     lines += ["", "The same attempts by the objects still in the bin:", "",
               head.format("objects in the bin"), rule]
     lines += [row(name, buckets[name]) for name in ("7-10", "4-6", "1-3") if name in buckets]
+    for label in FAMILY_RUNS:
+        by_family = _pooled(results, "outcomes_by_target", (label,))
+        if by_family:
+            lines += ["", f"Outcomes by the family each grasp aimed at, \"{label}\":", "",
+                      head.format("family"), rule]
+            lines += [row(name, c) for name, c in sorted(by_family.items(),
+                                                         key=lambda kv: -sum(kv[1].values()))]
     return lines
 
 
