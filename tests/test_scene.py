@@ -185,3 +185,22 @@ def test_redrop_positions_are_inside_above_the_pile_and_away_from_it():
     assert np.all(p[:, 2] > max(0.08 + 0.05, bin_.rim_height))
     assert p[1, 2] > p[0, 2]  # the second starts above the first
     assert p[0, 0] > 0.05  # the free side of the bin (the pile is at x <= 0)
+
+
+def test_an_object_flung_out_of_the_cell_is_dropped_again_not_a_blow_up(monkeypatch):
+    from pydrake.multibody.math import SpatialVelocity
+
+    from binpick.scene import drop
+
+    start = drop._set_start_poses
+
+    def fling_the_first(scene, plant_context, objects, target, scenario):
+        start(scene, plant_context, objects, target, scenario)
+        # A contact artefact throws thin compliant parts like this: 40 m/s straight up.
+        scene.plant.SetFreeBodySpatialVelocity(
+            plant_context, scene.bodies[0],
+            SpatialVelocity(np.zeros(3), np.array([0.0, 0.0, 40.0])))
+
+    monkeypatch.setattr(drop, "_set_start_poses", fling_the_first)
+    q = generate(small()).quality
+    assert not q.blew_up and 0 in q.redropped and q.inside_bin and not q.lost, q

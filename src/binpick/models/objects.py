@@ -178,7 +178,8 @@ def _family_object(name: str, sizes: FamilySizes, rng: np.random.Generator) -> O
     """An object of the procedural family ``name``, its parameters drawn from ``sizes``."""
     shapes, mass, inertia, params = family_shapes(name, sizes, rng)
     color = tuple(float(c) for c in rng.uniform(0.2, 0.95, 3)) + (1.0,)
-    text = ", ".join(f"{k} {1e3 * v:.0f} mm" for k, v in params.items())
+    text = ", ".join(f"{k} {v:.2f}" if k in ("e1", "e2") else f"{k} {v}" if k == "vertices"
+                     else f"{k} {1e3 * v:.0f} mm" for k, v in params.items())
     return ObjectSpec(name=name, mass=mass, inertia=inertia, collision=shapes, color=color,
                       description=f"random {name.replace('_', '-')}: {text}")
 

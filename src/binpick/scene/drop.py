@@ -181,7 +181,9 @@ def _simulate_to_rest(simulator: Simulator, scene: Station, plant_context,
         p_WO = np.array([plant.EvalBodyPoseInWorld(plant_context, b).translation()
                          for b in scene.bodies])
         if np.any(np.linalg.norm(p_WO, axis=1) > WORLD_RADIUS):
-            return _Settle(False, t, math.inf, True, "an object left the world")
+            # Flung out of the cell (a contact artefact of thin compliant parts): not a
+            # broken simulation. It is outside the bin, so the caller drops it again.
+            return _Settle(False, t, math.inf, False, "an object was flung out of the cell")
         V = np.array([plant.EvalBodySpatialVelocityInWorld(plant_context, b).get_coeffs()
                       for b in scene.bodies])
         speeds = np.maximum(np.linalg.norm(V[:, 3:], axis=1),
