@@ -66,6 +66,8 @@ def main() -> int:
     scenario = replace_path(scenario, "station.sim_time", args.sim_time)
     scenario = replace_path(scenario, "station.planner.kind", args.planner)
     label = f"{args.objects} objects ({args.object_set}), {int(args.sim_time)} s"
+    if args.rounds != 10:  # rows of other lengths keep their own line in the table
+        label += f", {args.rounds} rounds"
     if args.planner != "fsm":
         label += f", {args.planner}"
     if args.ranker == "learned":
