@@ -17,14 +17,8 @@ from binpick.spec.perception import (
 )
 from binpick.spec.physics import PhysicsSpec
 from binpick.spec.scenario import Scenario
-from binpick.spec.scene import (
-    BinSpec,
-    FamilySizes,
-    ObjectSelection,
-    PrimitiveSizes,
-    SceneSpec,
-    SettleSpec,
-)
+from binpick.spec.scene import BinSpec, FamilySizes, PrimitiveSizes, SceneSpec, SettleSpec
+from binpick.spec.selection import ObjectSelection
 from binpick.spec.station import ArmSpec, PlannerSpec, StationSpec, TurnoverSpec
 
 __all__ = [

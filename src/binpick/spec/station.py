@@ -12,7 +12,7 @@ from typing import Literal
 
 from binpick.errors import ScenarioError
 from binpick.spec.checks import finite, int_at_least, nonneg, positive
-from binpick.spec.scene import ObjectSelection
+from binpick.spec.selection import ObjectSelection
 
 N_JOINTS = 7
 PlannerKind = Literal["fsm", "bt"]
