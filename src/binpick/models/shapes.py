@@ -782,6 +782,22 @@ KINDS[ConvexGeometry.kind] = ConvexGeometry
 _SQ_ETA, _SQ_OMEGA = 17, 32
 
 
+class _FamilyHull(HullGeometry):
+    """A hull of three semi-axes (a, b, c) m and two more numbers of its own kind, built
+    in memory and drawn only by its shape family (``models.families``)."""
+
+    @classmethod
+    def length_dims(cls) -> tuple[int, ...]:
+        return (0, 1, 2)
+
+    def drake_shape(self):
+        return self._in_memory_convex(self.kind)
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        raise ScenarioError(f"{cls.kind} shapes are drawn by their family (scene.families)")
+
+
 def _signed_power(x: np.ndarray, e: float) -> np.ndarray:
     # cos(pi/2) is 6e-17, not 0, and a small exponent lifts it to ~1e-4: snap it first,
     # so the hull stays symmetric.
@@ -789,7 +805,7 @@ def _signed_power(x: np.ndarray, e: float) -> np.ndarray:
     return np.sign(x) * np.abs(x) ** e
 
 
-class SuperquadricGeometry(HullGeometry):
+class SuperquadricGeometry(_FamilyHull):
     """A superquadric with semi-axes (a, b, c) m and shape exponents e1 (along z) and e2
     (around z): 1 is an ellipsoid, near 0 a box, 2 a double pyramid. Only the convex range
     0 < e <= 2 is a kind: beyond 2 the surface pinches inward. The geometry is the hull of
@@ -814,10 +830,6 @@ class SuperquadricGeometry(HullGeometry):
         return ("a", "b", "c", "e1", "e2")
 
     @classmethod
-    def length_dims(cls) -> tuple[int, ...]:
-        return (0, 1, 2)
-
-    @classmethod
     def check_size(cls, size):
         e1, e2 = size[3:]
         if not (0.0 < e1 <= 2.0 and 0.0 < e2 <= 2.0):
@@ -828,15 +840,8 @@ class SuperquadricGeometry(HullGeometry):
     def size(self) -> tuple[float, ...]:
         return (self.a, self.b, self.c, self.e1, self.e2)
 
-    def drake_shape(self):
-        return self._in_memory_convex("superquadric")
 
-    @classmethod
-    def random_size(cls, lo, hi, rng):
-        raise ScenarioError("superquadrics are drawn by their family (scene.families)")
-
-
-class PolyhedronGeometry(HullGeometry):
+class PolyhedronGeometry(_FamilyHull):
     """A random convex polyhedron: the hull of ``n`` points drawn uniformly on the surface
     of an ellipsoid with semi-axes (a, b, c) m by a Generator seeded with ``seed``, so the
     five numbers describe the shape exactly. Every point is a vertex (an ellipsoid is
@@ -861,10 +866,6 @@ class PolyhedronGeometry(HullGeometry):
         return (self.a, self.b, self.c, float(self.n), float(self.seed))
 
     @classmethod
-    def length_dims(cls) -> tuple[int, ...]:
-        return (0, 1, 2)
-
-    @classmethod
     def check_size(cls, size):
         n, seed = size[3:]
         if not (float(n).is_integer() and 4 <= n <= cls.MAX_VERTICES):
@@ -872,13 +873,6 @@ class PolyhedronGeometry(HullGeometry):
                                 f"[4, {cls.MAX_VERTICES}]")
         if not (float(seed).is_integer() and 0 < seed < 2**53):
             raise ScenarioError(f"polyhedron seed={seed}; expected a whole number > 0")
-
-    def drake_shape(self):
-        return self._in_memory_convex("polyhedron")
-
-    @classmethod
-    def random_size(cls, lo, hi, rng):
-        raise ScenarioError("polyhedra are drawn by their family (scene.families)")
 
 
 KINDS[SuperquadricGeometry.kind] = SuperquadricGeometry
