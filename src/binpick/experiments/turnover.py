@@ -28,7 +28,7 @@ from pydrake.multibody.math import SpatialVelocity
 
 from binpick.models.bins import BinGeometry
 from binpick.planning.task_state import Mode
-from binpick.scene.placement import random_rotations, redrop_positions_B
+from binpick.scene.drop import drop_over_free_space
 from binpick.spec import TurnoverSpec
 from binpick.station.gravity_hold import GravityHold
 
@@ -115,14 +115,7 @@ class Turnover:
               bin_: BinGeometry) -> None:
         """Start objects ``which`` at rest over the freest part of ``bin_``, above the
         objects (``occupied`` mask) already in it."""
-        plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        p_WO = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).translation()
-                         for b in self.bodies]).reshape(-1, 3)
-        p_B = redrop_positions_B(self.radii[which], bin_.to_bin_frame(p_WO[occupied]),
-                                 self.radii[occupied], bin_, self.rng, ADD_GAP)
-        for i, p, R in zip(which, p_B, random_rotations(len(which), self.rng)):
-            body = self.bodies[i]
-            self.plant.SetFreeBodyPose(plant_context, body,
-                                       bin_.X_WB.multiply(RigidTransform(R, p)))
-            self.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
-            self.parked[i] = False
+        drop_over_free_space(self.plant, self.plant.GetMyMutableContextFromRoot(context),
+                             self.bodies, self.radii, which, np.flatnonzero(occupied), bin_,
+                             self.rng, ADD_GAP)
+        self.parked[which] = False

@@ -212,22 +212,32 @@ def _outside(scene: Station, plant_context, target: BinGeometry) -> np.ndarray:
 def _redrop(scene: Station, plant_context, objects: list[ObjectSpec], which: np.ndarray,
             target: BinGeometry, scenario: Scenario, rng: np.random.Generator) -> None:
     """Start objects ``which`` again, at rest, above the freest part of ``target``."""
-    plant = scene.plant
-    p_WO = np.array([plant.EvalBodyPoseInWorld(plant_context, b).translation()
-                     for b in scene.bodies]).reshape(-1, 3)
     radii = np.array([o.bounding_radius for o in objects])
     stay = np.setdiff1d(np.arange(len(objects)), which)
-    p_B = redrop_positions_B(radii[which], target.to_bin_frame(p_WO[stay]), radii[stay],
-                             target, rng, scenario.scene.drop_gap, scenario.scene.planar)
-    if scenario.scene.planar:
+    drop_over_free_space(scene.plant, plant_context, scene.bodies, radii, which, stay, target,
+                         rng, scenario.scene.drop_gap,
+                         scene.planar_joints if scenario.scene.planar else None)
+
+
+def drop_over_free_space(plant, plant_context, bodies, radii: np.ndarray, which: np.ndarray,
+                         occupied: np.ndarray, target: BinGeometry, rng: np.random.Generator,
+                         gap: float, planar_joints=None) -> None:
+    """Start ``bodies[which]`` at rest, with random orientations, over the freest part of
+    ``target`` and above ``bodies[occupied]`` (index arrays; radii (N,) m, each body's
+    bounding radius). planar_joints: each body's PlanarJoint in a planar scene."""
+    p_WO = np.array([plant.EvalBodyPoseInWorld(plant_context, b).translation()
+                     for b in bodies]).reshape(-1, 3)
+    p_B = redrop_positions_B(radii[which], target.to_bin_frame(p_WO[occupied]),
+                             radii[occupied], target, rng, gap, planar_joints is not None)
+    if planar_joints is not None:
         for i, p, theta in zip(which, p_B, rng.uniform(-math.pi, math.pi, len(which))):
-            joint = scene.planar_joints[i]
+            joint = planar_joints[i]
             joint.set_pose(plant_context, np.array([p[0], p[2]]), float(theta))
             joint.set_translational_velocity(plant_context, np.zeros(2))
             joint.set_angular_velocity(plant_context, 0.0)
         return
     for i, p, R in zip(which, p_B, random_rotations(len(which), rng)):
-        body = scene.bodies[i]
+        body = bodies[i]
         plant.SetFreeBodyPose(plant_context, body, target.X_WB.multiply(RigidTransform(R, p)))
         plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
 
