@@ -213,9 +213,10 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
     planner_context = planner.GetMyContextFromRoot(context)
     for body, X in zip(station.bodies, np.asarray(state.X_WO, float)):
         plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
+    objects = list(state.objects) + list(reserve)  # the plant's bodies, in order
     turnover = None
     if cell.hold is not None:
-        radii = np.array([o.bounding_radius for o in list(state.objects) + list(reserve)])
+        radii = np.array([o.bounding_radius for o in objects])
         turnover = Turnover(scenario.station.turnover, plant, cell.hold, station.bodies, radii,
                             len(state), station.bins, scenario.scene.objects.count,
                             scenario.rng(Stream.TURNOVER))
@@ -225,8 +226,7 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
     simulator.Initialize()
     if meshcat is not None:
         start_recording(station.diagram)
-    judge = _GroundTruth(station, state, list(state.objects) + list(reserve), plant_context,
-                         turnover)
+    judge = _GroundTruth(station, state, objects, plant_context, turnover)
     events = EventLog(planner)
     result = ClearingResult()
     period = scenario.station.planner.period
