@@ -204,3 +204,31 @@ def test_an_object_flung_out_of_the_cell_is_dropped_again_not_a_blow_up(monkeypa
     monkeypatch.setattr(drop, "_set_start_poses", fling_the_first)
     q = generate(small()).quality
     assert not q.blew_up and 0 in q.redropped and q.inside_bin and not q.lost, q
+
+
+def test_settle_state_lets_an_object_fall_once_its_support_is_gone():
+    from binpick.models.bins import station_bins
+    from binpick.models.objects import ObjectSpec
+    from binpick.models.shapes import Shape, solid_inertia
+    from binpick.scene.drop import settle_state
+    from binpick.scene.state import QualityReport
+
+    scenario = load_scenario("clutter_bench")
+    floor = station_bins(scenario.scene.bin)[0].X_WB.GetAsMatrix4()
+
+    def box(name, size, mass):
+        shape = Shape("box", size)
+        return ObjectSpec(name, mass, solid_inertia(shape, mass), (shape,))
+
+    base, top = box("base", (0.10, 0.10, 0.05), 0.3), box("top", (0.05, 0.05, 0.05), 0.1)
+    X_WO = np.array([floor, floor])
+    X_WO[0, 2, 3] += 0.025  # the base on the floor, the top box resting on it
+    X_WO[1, 2, 3] += 0.075
+    stack = SceneState(scenario, [base, top], X_WO, QualityReport(True, True, 0.0))
+    resting = settle_state(stack)
+    assert resting.quality.at_rest and resting.quality.passed
+    assert abs(resting.X_WO[1, 2, 3] - X_WO[1, 2, 3]) < 2e-3  # a stack at rest stays put
+
+    fallen = settle_state(stack.without([0]))  # the base carried away
+    assert fallen.quality.at_rest and not fallen.quality.lost
+    assert abs(fallen.X_WO[0, 2, 3] - (floor[2, 3] + 0.025)) < 2e-3  # on the floor now

@@ -42,7 +42,7 @@ from binpick.perception.render import build_rendered_scene
 from binpick.planning.fallback import fallback_tiers
 from binpick.planning.push import push_stroke
 from binpick.runtime import keep_freed_memory
-from binpick.scene.drop import generate
+from binpick.scene.drop import generate, settle_state
 from binpick.scene.state import QualityReport, SceneState, SceneTimings
 from binpick.seeds import Stream
 from binpick.spec import Scenario
@@ -189,6 +189,11 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
                 if pushed.status is PushStatus.BLEW_UP:
                     summary["stop"] = RoundStop.BLEW_UP.value
                     break
+                if bench.settle_between:
+                    state, alive = _settled(state, alive, summary)
+                    if state.quality.blew_up:
+                        summary["stop"] = RoundStop.BLEW_UP.value
+                        break
                 continue
             k = next((first[t] for t in fallback_tiers(failures, bench.max_consecutive_failures)
                       if first[t] is not None), None)
@@ -228,6 +233,11 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
         if outcome.status is GraspStatus.BLEW_UP:
             summary["stop"] = RoundStop.BLEW_UP.value
             break
+        if bench.settle_between and len(state) and (outcome.lifted or not state.quality.at_rest):
+            state, alive = _settled(state, alive, summary)
+            if state.quality.blew_up:
+                summary["stop"] = RoundStop.BLEW_UP.value
+                break
     summary["wall_s"] = time.perf_counter() - t0
     summary["objects_left"] = len(state)
     dataset.write_round_marker(out, round_index, summary)
@@ -284,6 +294,22 @@ def _row(scenario, round_index, attempt, state, X_WG, cost, terms, outcome, reas
         perceive_wall_s=perceive_s, select_wall_s=select_s, execute_wall_s=execute_s,
         sim_time_s=sim_s, cloud_G=cloud_G,
     )
+
+
+def _settled(state: SceneState, alive: list[int], summary: dict
+             ) -> tuple[SceneState, list[int]]:
+    """The pile simulated to rest (``settle_state``) and the rendered indices of the
+    objects still in it; objects that fell out of the bin leave the pile, counted in
+    the summary's ``settle_lost``. After a blow-up, the state says so (quality.blew_up)."""
+    settled = settle_state(state)
+    summary["settles"] = summary.get("settles", 0) + 1
+    summary["settle_sim_s"] = summary.get("settle_sim_s", 0.0) + settled.timings.sim_time
+    if settled.quality.blew_up:
+        return settled, alive
+    lost = set(settled.quality.lost)
+    if lost:
+        summary["settle_lost"] = summary.get("settle_lost", 0) + len(lost)
+    return settled.without(lost), [a for i, a in enumerate(alive) if i not in lost]
 
 
 def after_push_state(state: SceneState, pushed: PushOutcome) -> SceneState:

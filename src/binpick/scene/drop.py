@@ -19,6 +19,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
+from binpick.errors import ScenarioError
 from binpick.models.bins import BinGeometry, capacity_check, station_bins
 from binpick.models.objects import ObjectSpec, check_names, draw_objects
 from binpick.scene.placement import (
@@ -132,6 +133,38 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
         scenario=scenario, objects=objects, X_WO=X_WO, quality=quality, q_planar=q_planar,
         timings=SceneTimings(build_wall, simulate_wall, simulator.get_context().get_time()),
     )
+
+
+def settle_state(state: SceneState, scenario: Scenario | None = None) -> SceneState:
+    """``state``'s objects simulated from their poses, at rest, until they rest again.
+
+    A pile a trial has just disturbed is not a pile a camera would see: an object that
+    leant on the one lifted away still stands in the trial's last frame, and falls only
+    once the next trial begins. Settling first makes every perception see a physical
+    pile. Objects are not re-dropped: one that falls out is in ``quality.lost``.
+    """
+    t0 = time.perf_counter()
+    scenario = scenario or state.scenario
+    spec = scenario.scene
+    if spec.planar:
+        raise ScenarioError("scene.planar=True: settle_state handles 3D scenes only")
+    target = station_bins(spec.bin)[spec.bin_index]
+    scene = build_scene_station(scenario, state.objects)
+    simulator = Simulator(scene.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
+    for body, X_WO in zip(scene.bodies, np.asarray(state.X_WO, float)):
+        scene.plant.SetFreeBodyPose(plant_context, body, RigidTransform(X_WO))
+    simulator.Initialize()
+    build_wall = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    settle = _simulate_to_rest(simulator, scene, plant_context, scenario, None)
+    X_WO = np.array([scene.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
+                     for b in scene.bodies]).reshape(len(scene.bodies), 4, 4)
+    quality = _quality(scene, context, target, X_WO, settle, spec.max_penetration)
+    return dataclasses.replace(
+        state, X_WO=X_WO, quality=quality, q_planar=None,
+        timings=SceneTimings(build_wall, time.perf_counter() - t1, settle.sim_time))
 
 
 def _set_start_poses(scene: Station, plant_context, objects, target: BinGeometry,

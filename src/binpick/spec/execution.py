@@ -84,6 +84,9 @@ class BenchmarkSpec:
     failed grasps, and the failure count). With no push left, the round ends.
     max_attempts_per_object: a cap on grasp attempts, per object of the pile.
     push_distance: m, the length of a push's sweep.
+    settle_between: after a trial that lifted an object, left the pile moving, or
+        pushed, simulate the pile to rest (``scene.settle``) before perceiving again,
+        so an object that leant on the one carried away has fallen when the camera looks.
     """
 
     max_consecutive_failures: int = 3
@@ -91,6 +94,7 @@ class BenchmarkSpec:
     max_pushes: int = 2
     push_min_points: int = 200
     push_distance: float = 0.09
+    settle_between: bool = True
 
     def validate(self, path: str = "benchmark") -> None:
         if self.max_consecutive_failures <= 0:
