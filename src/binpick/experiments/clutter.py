@@ -190,7 +190,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
                     summary["stop"] = RoundStop.BLEW_UP.value
                     break
                 if bench.settle_between:
-                    state, alive = _settled(state, alive, summary)
+                    state, alive = settled_pile(state, alive, summary)
                     if state.quality.blew_up:
                         summary["stop"] = RoundStop.BLEW_UP.value
                         break
@@ -234,7 +234,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
             summary["stop"] = RoundStop.BLEW_UP.value
             break
         if bench.settle_between and len(state) and (outcome.lifted or not state.quality.at_rest):
-            state, alive = _settled(state, alive, summary)
+            state, alive = settled_pile(state, alive, summary)
             if state.quality.blew_up:
                 summary["stop"] = RoundStop.BLEW_UP.value
                 break
@@ -296,8 +296,8 @@ def _row(scenario, round_index, attempt, state, X_WG, cost, terms, outcome, reas
     )
 
 
-def _settled(state: SceneState, alive: list[int], summary: dict
-             ) -> tuple[SceneState, list[int]]:
+def settled_pile(state: SceneState, alive: list[int], summary: dict
+                 ) -> tuple[SceneState, list[int]]:
     """The pile simulated to rest (``settle_state``) and the rendered indices of the
     objects still in it; objects that fell out of the bin leave the pile, counted in
     the summary's ``settle_lost``. After a blow-up, the state says so (quality.blew_up)."""

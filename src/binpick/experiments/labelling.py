@@ -23,7 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from binpick.experiments import dataset
-from binpick.experiments.clutter import camera_obstacles, remove_lifted, round_scenario
+from binpick.experiments.clutter import (
+    camera_obstacles,
+    remove_lifted,
+    round_scenario,
+    settled_pile,
+)
 from binpick.experiments.grasp_trial import GraspOutcome, far_objects, run_grasp_trial
 from binpick.experiments.judge import GraspStatus
 from binpick.experiments.target import grasp_target
@@ -153,6 +158,11 @@ def label_round(scenario_data: dict, round_index: int, out: Path) -> dict:
         gone = set(best_success.lifted) | set(best_success.outside)
         alive = [a for i, a in enumerate(alive) if i not in gone]
         state = remove_lifted(state, best_success, drop_outside=True)
+        if scenario.benchmark.settle_between and len(state):
+            state, alive = settled_pile(state, alive, summary)
+            if state.quality.blew_up:
+                summary["stop"] = "blew_up"
+                break
     summary["stop"] = summary["stop"] or "stages"
     summary["wall_s"] = time.perf_counter() - t0
     dataset.write_round_marker(out, round_index, summary)

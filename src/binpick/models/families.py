@@ -98,9 +98,7 @@ def family_shapes(name: str, sizes: FamilySizes, rng: np.random.Generator
     com = (m[:, None] * centre).sum(axis=0) / m.sum()
     d = centre - com
     # Each box's own principal inertia, turned by its yaw, plus the parallel-axis term.
-    own = m[:, None] / 12.0 * np.stack([size[:, 1] ** 2 + size[:, 2] ** 2,
-                                        size[:, 0] ** 2 + size[:, 2] ** 2,
-                                        size[:, 0] ** 2 + size[:, 1] ** 2], axis=1)
+    own = np.array([Shape("box", tuple(sz)).inertia(mk)[:3] for sz, mk in zip(size, m)])
     c, s = np.cos(yaw), np.sin(yaw)
     R = np.zeros((len(boxes), 3, 3))
     R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0

@@ -86,7 +86,8 @@ class BenchmarkSpec:
     push_distance: m, the length of a push's sweep.
     settle_between: after a trial that lifted an object, left the pile moving, or
         pushed, simulate the pile to rest (``scene.settle``) before perceiving again,
-        so an object that leant on the one carried away has fallen when the camera looks.
+        so an object that leant on the one carried away has fallen when the camera looks
+        (clutter rounds, and the labelling's stages after their first success).
     """
 
     max_consecutive_failures: int = 3
