@@ -58,7 +58,8 @@ class SettleSpec:
 
     Every object's speed (m/s, translational; rad/s times a 0.05 m lever for
     rotation) must stay below ``speed_threshold`` for ``hold_time`` seconds.
-    The simulation also stops at ``timeout`` simulated seconds.
+    The simulation also stops at ``timeout`` simulated seconds: 8 s, because a sphere
+    rolling slowly across the top of a pile can take 6-7 s to come to rest.
     redrops: rounds of re-dropping the objects that ended outside the bin over its
         freest part, each followed by a new settle of the whole pile (``timeout`` each);
         only a pile with objects still outside after them is reported as spilled.
@@ -66,7 +67,7 @@ class SettleSpec:
 
     speed_threshold: float = 0.01
     hold_time: float = 0.1
-    timeout: float = 4.0
+    timeout: float = 8.0
     check_period: float = 0.02
     redrops: int = 3
 
