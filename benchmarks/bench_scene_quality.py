@@ -94,10 +94,18 @@ def main() -> int:
     rows = []
     for s in args.sets:
         for n in args.counts:
-            r = [runs[(s, n, seed)] for seed in range(args.seeds)]
+            drawn = [runs[(s, n, seed)] for seed in range(args.seeds)]
+            # A draw over capacity is refused before any simulation: it is no scene, so
+            # the rates count the dropped scenes and the refusals are a column of their own.
+            r = [x for x in drawn if x["status"] != "over_capacity"]
+            if not r:
+                rows.append({"set": s, "objects": n, "trials": 0,
+                             "refused": len(drawn)})
+                continue
             rate = {k: dataclasses.asdict(wilson(sum(x[k] for x in r), len(r)))
                     for k in ("inside", "at_rest", "penetration_ok", "passed")}
-            rows.append({"set": s, "objects": n, "trials": len(r), **rate,
+            rows.append({"set": s, "objects": n, "trials": len(r),
+                         "refused": len(drawn) - len(r), **rate,
                          "needed_redrop": sum(x["redropped"] > 0 for x in r),
                          "redropped_objects": sum(x["redropped"] for x in r),
                          "max_redrop_rounds": max(x["redrop_rounds"] for x in r),
@@ -125,19 +133,29 @@ def markdown(result: dict) -> str:
     lines = [f"Scene quality of `clutter_3d` piles over {result['seeds']} seeds per row "
              f"(hydroelastic, the scenario's physics), {describe(result['code'])}; Wilson 95% "
              "intervals. A scene passes when every object is inside the bin, all are at rest, "
-             "and the deepest penetration is within 2 mm; a draw over the bin's capacity is "
-             "refused before it is dropped (over_capacity; its wall time counts as 0).", "",
-             "| set | objects | all inside | at rest | penetration <= 2 mm | passed | needed a "
-             "re-drop (objects) | median wall s | max pen. mm | failed seeds |",
-             "|---|---:|---|---|---|---|---:|---:|---:|---|"]
+             "and the deepest penetration is within 2 mm. A draw over the bin's capacity is "
+             "refused before it is dropped, with an error naming the count: such a draw is "
+             "no scene, so it is counted as refused, not in the rates.", "",
+             "| set | objects | scenes (refused) | all inside | at rest | penetration <= 2 mm | "
+             "passed | needed a re-drop (objects) | median wall s | max pen. mm | "
+             "failed seeds |",
+             "|---|---:|---:|---|---|---|---|---:|---:|---:|---|"]
+    refused_all = []
     for r in result["rows"]:
+        if not r["trials"]:
+            refused_all.append(f"{r['objects']} objects of `{r['set']}`")
+            continue
         failed = ", ".join(f"{k} ({v})" for k, v in list(r["failures"].items())[:6])
         more = len(r["failures"]) - 6
-        lines.append(f"| {r['set']} | {r['objects']} | {_rate(r['inside'])} | "
+        lines.append(f"| {r['set']} | {r['objects']} | {r['trials']} ({r['refused']}) | "
+                     f"{_rate(r['inside'])} | "
                      f"{_rate(r['at_rest'])} | {_rate(r['penetration_ok'])} | "
                      f"{_rate(r['passed'])} | {r['needed_redrop']} ({r['redropped_objects']}) | "
                      f"{r['median_wall_s']:.2f} | {r['max_penetration_mm']:.2f} | "
                      f"{failed or '-'}{f' and {more} more' if more > 0 else ''} |")
+    if refused_all:
+        lines += ["", "Refused for every seed (over the bin's capacity): "
+                  + ", ".join(refused_all) + "."]
     lines += ["", "Largest pile each set fits (the capacity check passes for every seed's "
               "draw): " + ", ".join(f"{s} {n}" for s, n in result["largest_pile"].items()) + "."]
     return "\n".join(lines) + "\n"
