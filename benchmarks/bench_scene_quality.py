@@ -29,6 +29,7 @@ from binpick.experiments.pool import imap_unordered
 from binpick.experiments.stats import wilson
 from binpick.loader import load_scenario, replace_path, to_dict
 from binpick.models.bins import capacity_check, station_bins
+from binpick.runtime import keep_freed_memory
 from binpick.scene.drop import draw_scene_objects, generate
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -43,6 +44,7 @@ def scenario_for(object_set: str, count: int, seed: int):
 def one_scene(object_set: str, count: int, seed: int) -> dict:
     """One scene's checks (a worker job); a draw over the bin's capacity is refused before
     any simulation and counted as such."""
+    keep_freed_memory()  # as `binpick scene` does; this may be a fresh worker process
     try:
         state = generate(scenario_for(object_set, count, seed))
     except ScenarioError as e:
