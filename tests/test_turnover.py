@@ -113,3 +113,21 @@ def test_clear_refuses_an_unknown_turnover_set_before_any_work(tmp_path):
     assert done.returncode == 2, done.stderr
     assert "station.turnover.objects.set='nonsense'" in done.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_an_attempt_names_the_objects_it_lost():
+    from binpick.experiments.clearing import LOST, ClearOutcome, _GroundTruth
+    from binpick.planning.task_state import Event, RobotView
+
+    judge = _GroundTruth.__new__(_GroundTruth)  # the judging alone: no plant needed
+    rng = np.random.default_rng(0)
+    judge.objects = [make_object(n, rng) for n in ("box", "sphere", "foam_brick")]
+    judge.touched, judge.X_start, judge.turnover = "", None, None
+    before = np.array([0, 0, LOST])  # the brick was lost earlier
+    judge.bins_of = lambda _: np.array([LOST, 0, LOST])  # the box falls between the bins
+    event = Event(0, "pick", 0, 1, 0.0, 5.0, RobotView.PLACED, phase="carry")
+    judged = judge.judge(event, before, None)
+    assert judged.outcome is ClearOutcome.SLIP
+    assert judged.reason.endswith("; left both bins: box")
+    judge.bins_of = lambda _: np.array([0, 0, LOST])
+    assert "left both bins" not in judge.judge(event, before, None).reason

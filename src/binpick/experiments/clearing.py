@@ -400,6 +400,9 @@ class _GroundTruth:
             outcome, reason = ClearOutcome.SLIP, "placed, but nothing arrived in the target bin"
         if self.touched and outcome is ClearOutcome.SUCCESS:
             reason += f" (the arm touched a bin or camera during {self.touched})"
+        newly_lost = np.flatnonzero((after == LOST) & (before != LOST))
+        if len(newly_lost):  # so a run's lost objects can be traced to their attempts
+            reason += "; left both bins: " + ", ".join(self.objects[i].name for i in newly_lost)
         return JudgedAttempt(event, outcome, reason, moved, lost, n_before,
                              self.target_of(event))
 
