@@ -119,8 +119,7 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
     if meshcat is not None and record:
         save_recording(scene.diagram, meshcat, record)
 
-    X_WO = np.array([scene.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
-                     for b in scene.bodies])
+    X_WO = _body_poses(scene.plant, plant_context, scene.bodies)
     quality = dataclasses.replace(
         _quality(scene, context, target, X_WO, settle, spec.max_penetration),
         redropped=tuple(sorted(redropped)), redrop_rounds=rounds)
@@ -159,12 +158,17 @@ def settle_state(state: SceneState, scenario: Scenario | None = None) -> SceneSt
     build_wall = time.perf_counter() - t0
     t1 = time.perf_counter()
     settle = _simulate_to_rest(simulator, scene, plant_context, scenario, None)
-    X_WO = np.array([scene.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
-                     for b in scene.bodies]).reshape(len(scene.bodies), 4, 4)
+    X_WO = _body_poses(scene.plant, plant_context, scene.bodies)
     quality = _quality(scene, context, target, X_WO, settle, spec.max_penetration)
     return dataclasses.replace(
         state, X_WO=X_WO, quality=quality, q_planar=None,
         timings=SceneTimings(build_wall, time.perf_counter() - t1, settle.sim_time))
+
+
+def _body_poses(plant, plant_context, bodies) -> np.ndarray:
+    """(N, 4, 4) X_WO of ``bodies`` ((0, 4, 4) for none)."""
+    return np.array([plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
+                     for b in bodies]).reshape(-1, 4, 4)
 
 
 def _set_start_poses(scene: Station, plant_context, objects, target: BinGeometry,
@@ -211,8 +215,7 @@ def _simulate_to_rest(simulator: Simulator, scene: Station, plant_context,
         state = plant.GetPositionsAndVelocities(plant_context)
         if not np.all(np.isfinite(state)):
             return _Settle(False, t, math.inf, True, "non-finite state")
-        p_WO = np.array([plant.EvalBodyPoseInWorld(plant_context, b).translation()
-                         for b in scene.bodies])
+        p_WO = _body_poses(plant, plant_context, scene.bodies)[:, :3, 3]
         if np.any(np.linalg.norm(p_WO, axis=1) > WORLD_RADIUS):
             # Flung out of the cell (a contact artefact of thin compliant parts): not a
             # broken simulation. It is outside the bin, so the caller drops it again.
@@ -237,8 +240,7 @@ def _inside(target: BinGeometry, p_WO: np.ndarray) -> np.ndarray:
 
 
 def _outside(scene: Station, plant_context, target: BinGeometry) -> np.ndarray:
-    p_WO = np.array([scene.plant.EvalBodyPoseInWorld(plant_context, b).translation()
-                     for b in scene.bodies]).reshape(-1, 3)
+    p_WO = _body_poses(scene.plant, plant_context, scene.bodies)[:, :3, 3]
     return np.flatnonzero(~_inside(target, p_WO))
 
 
@@ -258,8 +260,7 @@ def drop_over_free_space(plant, plant_context, bodies, radii: np.ndarray, which:
     """Start ``bodies[which]`` at rest, with random orientations, over the freest part of
     ``target`` and above ``bodies[occupied]`` (index arrays; radii (N,) m, each body's
     bounding radius). planar_joints: each body's PlanarJoint in a planar scene."""
-    p_WO = np.array([plant.EvalBodyPoseInWorld(plant_context, b).translation()
-                     for b in bodies]).reshape(-1, 3)
+    p_WO = _body_poses(plant, plant_context, bodies)[:, :3, 3]
     p_B = redrop_positions_B(radii[which], target.to_bin_frame(p_WO[occupied]),
                              radii[occupied], target, rng, gap, planar_joints is not None)
     if planar_joints is not None:
