@@ -89,6 +89,8 @@ def test_pairs_in_box_finds_exactly_the_points_a_brute_force_transform_finds():
         order = np.lexsort((pi, ci))
         got_ci, got_pi, got_p = pairs_in_box(X, scene, lo, hi)
         assert len(got_ci) > 0
-        np.testing.assert_array_equal(got_ci, ci[order])
-        np.testing.assert_array_equal(got_pi, pi[order])
-        np.testing.assert_allclose(got_p, p_G_all[pi[order], ci[order]], atol=1e-15)
+        assert np.all(np.diff(got_ci) >= 0)  # grouped by candidate, points in cell order
+        mine = np.lexsort((got_pi, got_ci))
+        np.testing.assert_array_equal(got_ci[mine], ci[order])
+        np.testing.assert_array_equal(got_pi[mine], pi[order])
+        np.testing.assert_allclose(got_p[mine], p_G_all[pi[order], ci[order]], atol=1e-15)

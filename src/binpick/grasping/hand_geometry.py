@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from binpick.grasping.cost import TOL, GraspScene, _cells_G, _segment_minmax
+from binpick.grasping.cost import TOL, GraspScene, _cells_G, _points_G, _segment_minmax
 from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.spec.grasp import GraspConfig
 
@@ -62,10 +62,10 @@ class HandPairs:
 def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray,
                  pairs: HandPairs | None = None):
     """(ci, pi, p_G): every (candidate, point) pair with the point inside the box [lo, hi]
-    of the candidate's G, candidates X_WG (K, 4, 4); sorted by ci, then pi (an index of
-    scene.xyz); p_G (P, 3) in G.
+    of the candidate's G, candidates X_WG (K, 4, 4); sorted by ci, then by the cloud's
+    voxel cell (pi is an index of scene.xyz); p_G (P, 3) in G.
     pairs: found before for these candidates in a box holding this one; filtered, not
-    queried again.
+    queried again (the same pairs, in the same order).
 
     The scene's voxel cells are tested first, in G: a point lies in the box only if its
     cell's centroid lies within the cell's radius of it, so only the points of cells
@@ -78,17 +78,21 @@ def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.nda
     R, p = X_WG[:, :3, :3], X_WG[:, :3, 3]
     sub = cells.near(p + R @ (0.5 * (lo + hi)),
                      float(np.linalg.norm(0.5 * (hi - lo))) + cells.radius + TOL.prefilter_pad)
-    p_GK = _cells_G(R, -np.einsum("kji,kj->ki", R, p), cells.p_WK[:, sub])  # (K, 3, S)
+    p_GW = -np.einsum("kji,kj->ki", R, p)
+    p_GK = _cells_G(R, p_GW, cells.p_WK[:, sub])  # (K, 3, S)
     pad = (cells.radii[sub] + np.float32(TOL.prefilter_pad))[None, None, :]
     near = np.all((p_GK >= lo.astype(np.float32)[None, :, None] - pad)
                   & (p_GK <= hi.astype(np.float32)[None, :, None] + pad), axis=1)
+    # Pairs come sorted by candidate, each candidate's points in cell order: the order
+    # every consumer needs, with no sort of the (often 10^5) pairs.
     ci, pj = cells.pairs(near, np.arange(K), sub)
-    pi = cells.order[pj]
-    order = np.lexsort((pi, ci))
-    ci, pi = ci[order], pi[order]
-    p_G = np.einsum("kji,kj->ki", R[ci], scene.xyz[pi] - p[ci])
-    inside = np.all((p_G >= lo) & (p_G <= hi), axis=1)
-    return ci[inside], pi[inside], p_G[inside]
+    X_GW = np.concatenate([R.transpose(0, 2, 1).reshape(K, 9), p_GW], axis=1)
+    x, y, z, _ = _points_G(X_GW, ci, cells.xyz[pj])
+    inside = (x >= lo[0]) & (x <= hi[0])
+    inside &= (y >= lo[1]) & (y <= hi[1])
+    inside &= (z >= lo[2]) & (z <= hi[2])
+    return (ci[inside], cells.order[pj[inside]],
+            np.column_stack([x[inside], y[inside], z[inside]]))
 
 
 def _group_quantile(values: np.ndarray, group: np.ndarray, n: int, q: float) -> np.ndarray:
