@@ -31,6 +31,7 @@ from pydrake.multibody.tree import (
 
 from binpick.models.bins import BinGeometry
 from binpick.models.objects import ObjectSpec
+from binpick.models.camera_mesh import camera_mesh
 from binpick.models.resolve import resolve_url
 from binpick.spec import PhysicsSpec
 
@@ -91,12 +92,14 @@ def add_object(plant: MultibodyPlant, spec: ObjectSpec, physics: PhysicsSpec,
                                          np.array(spec.color))
     if spec.visual is not None:
         X_OV = RigidTransform(RollPitchYaw(*spec.visual.rpy_OV), np.array(spec.visual.p_OV))
-        mesh = Mesh(str(resolve_url(spec.visual.url)))
+        path = resolve_url(spec.visual.url)
         # No colour: the glTF brings its own materials, and Drake warns if we override them.
-        visual = GeometryInstance(X_OV, mesh, "visual")
+        visual = GeometryInstance(X_OV, Mesh(str(path)), "visual")
         visual.set_illustration_properties(IllustrationProperties())
-        visual.set_perception_properties(PerceptionProperties())
         plant.RegisterVisualGeometry(body, visual)
+        seen = GeometryInstance(X_OV, camera_mesh(path), "camera_visual")  # far fewer triangles
+        seen.set_perception_properties(PerceptionProperties())
+        plant.RegisterVisualGeometry(body, seen)
     if free:
         plant.AddJoint(QuaternionFloatingJoint(f"{instance_name}_free", plant.world_frame(),
                                                body.body_frame(), physics.angular_damping, 0.0))
