@@ -97,8 +97,8 @@ def test_the_cameras_see_the_light_copy_where_they_saw_the_scanned_mesh(monkeypa
     X_WO = np.eye(4)
     X_WO[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # lying on its side
     X_WO[:3, 3] = station_bins(scenario.scene.bin)[0].X_WB.multiply(np.array([0.02, 0, 0.034]))
-    state = SceneState(scenario, [make_object("005_tomato_soup_can", np.random.default_rng(0))], X_WO[None],
-                       QualityReport(True, True, 0.0))
+    can = make_object("005_tomato_soup_can", np.random.default_rng(0))
+    state = SceneState(scenario, [can], X_WO[None], QualityReport(True, True, 0.0))
     light = [im.depth for im in build_rendered_scene(state).capture(0)]
     monkeypatch.setattr(register, "camera_mesh", lambda path: Mesh(str(path)))
     full = [im.depth for im in build_rendered_scene(state).capture(0)]

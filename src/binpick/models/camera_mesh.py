@@ -116,7 +116,8 @@ def read_gltf_triangles(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
                 for prim in doc["meshes"][node["mesh"]]["primitives"]:
                     parts.append(_primitive(doc, buffers, prim, X))
     except (OSError, ValueError, KeyError, IndexError, TypeError) as e:
-        raise ModelError(f"cannot read the glTF mesh {str(path)!r}: {type(e).__name__}: {e}")
+        raise ModelError(f"cannot read the glTF mesh {str(path)!r}: "
+                         f"{type(e).__name__}: {e}") from None
     if not parts:
         raise ModelError(f"the glTF mesh {str(path)!r} has no triangles in its scene")
     offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])

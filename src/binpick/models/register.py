@@ -30,8 +30,8 @@ from pydrake.multibody.tree import (
 )
 
 from binpick.models.bins import BinGeometry
-from binpick.models.objects import ObjectSpec
 from binpick.models.camera_mesh import camera_mesh
+from binpick.models.objects import ObjectSpec
 from binpick.models.resolve import resolve_url
 from binpick.spec import PhysicsSpec
 
