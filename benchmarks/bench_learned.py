@@ -116,6 +116,9 @@ def planning_times(model: Path, piles: int) -> dict:
         rendered = build_rendered_scene(state, scenario=scenario)
         bins, obstacles = station_bins(scenario.scene.bin), camera_obstacles(scenario)
         for _ in range(3):  # three perceptions per pile, as a round repeats them
+            # Posing the objects again, as a round does, makes the cameras render anew:
+            # an unchanged context would hand back the last images from Drake's cache.
+            rendered.show_only(range(len(state)), state.X_WO)
             t0 = time.perf_counter()
             cloud = perceive(state, scenario=scenario, rendered=rendered).cloud
             times["perceive"].append(time.perf_counter() - t0)
