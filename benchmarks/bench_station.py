@@ -11,7 +11,7 @@ results/station/<code version>/<run>/ and a killed run resumes there.
     python benchmarks/bench_station.py [--rounds 10] [--objects 10] [--sim-time 600]
                                        [--workers 2] [--set all] [--planner fsm|bt]
                                        [--ranker geometric|learned] [--min-p P]
-                                       [--turnover SECONDS]
+                                       [--turnover SECONDS] [--set-field PATH=VALUE ...]
 
 To compare the planners on the same seeds and the same machine load, run one
 process per planner at the same time (each with ``--workers 1``).
@@ -30,6 +30,8 @@ import json
 import sys
 import time
 from pathlib import Path
+
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _provenance import code_version, describe  # noqa: E402
@@ -59,6 +61,9 @@ def main() -> int:
                     help="the learned ranker's grasp.min_p_success (default: the scenario's)")
     ap.add_argument("--turnover", type=float, default=0.0, metavar="SECONDS",
                     help="add and retire objects every SECONDS (station.turnover; 0: off)")
+    ap.add_argument("--set-field", action="append", default=[], metavar="PATH=VALUE",
+                    help="override a scenario field, e.g. station.arm.speed_fraction=0.8 "
+                         "(repeatable; named in the row's label)")
     args = ap.parse_args()
     code = code_version()
     scenario = replace_path(load_scenario("station"), "scene.objects.count", args.objects)
@@ -79,10 +84,16 @@ def main() -> int:
     if args.turnover > 0:
         scenario = replace_path(scenario, "station.turnover.interval", args.turnover)
         label += f", turnover every {args.turnover:g} s"
+    for item in args.set_field:
+        path, _, value = item.partition("=")
+        scenario = replace_path(scenario, path, yaml.safe_load(value))
+        label += f", {path.rsplit('.', 1)[-1]} {value}"
     scenario = scenario.validate()
+    fields = "_".join(f.replace("=", "") for f in args.set_field)
     folder = RUNS / code["version"] / (f"{args.object_set}_{args.objects}obj_{args.rounds}r_"
                                        f"{int(args.sim_time)}s_seed{scenario.seed}_"
-                                       f"{args.planner}_{args.ranker}_turnover{args.turnover:g}")
+                                       f"{args.planner}_{args.ranker}_turnover{args.turnover:g}"
+                                       + (f"_{fields}" if fields else ""))
     settings = RunSettings(to_dict(scenario), args.rounds, "station",
                            code_version=code["version"])
     t0 = time.perf_counter()
@@ -100,6 +111,7 @@ def main() -> int:
                              "planner": args.planner, "ranker": args.ranker,
                              "turnover_s": args.turnover,
                              "set": args.object_set, "sim_time_s": args.sim_time,
+                             "fields": args.set_field,
                              "seed": scenario.seed},
                    attempt_rows=len(table))
     RESULTS.mkdir(parents=True, exist_ok=True)
