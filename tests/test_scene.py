@@ -232,3 +232,24 @@ def test_settle_state_lets_an_object_fall_once_its_support_is_gone():
     fallen = settle_state(stack.without([0]))  # the base carried away
     assert fallen.quality.at_rest and not fallen.quality.lost
     assert abs(fallen.X_WO[0, 2, 3] - (floor[2, 3] + 0.025)) < 2e-3  # on the floor now
+
+
+def test_a_presettled_pile_is_judged_at_the_scenarios_own_physics(settled, monkeypatch):
+    from binpick.scene import drop
+
+    contacts = []
+    build = drop.build_scene_station
+    monkeypatch.setattr(drop, "build_scene_station", lambda scenario, objects, **kw: (
+        contacts.append(scenario.physics.contact_model) or build(scenario, objects, **kw)))
+    state = generate(small(settle={"presettle": True}))
+    # The cheap fall first, then the scenario's hydroelastic settle, whose report it is.
+    assert contacts == ["hydroelastic_with_fallback", "point"]
+    assert state.quality.passed and state.quality.at_rest, state.quality
+    assert state.timings.sim_time > 0
+    assert np.array_equal(generate(small(settle={"presettle": True})).X_WO, state.X_WO)
+    assert not np.allclose(state.X_WO, settled.X_WO)  # another pile, as documented
+
+
+def test_presettle_is_refused_for_planar_scenes():
+    with pytest.raises(ScenarioError, match="presettle"):
+        load_scenario({"scene": {"planar": True, "settle": {"presettle": True}}})

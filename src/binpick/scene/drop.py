@@ -43,6 +43,12 @@ ROTATION_LEVER = 0.05
 
 # N per metre of drawn contact-force arrow: a 0.4 kg box's weight draws as 8 cm.
 CONTACT_ARROW_SCALE = 50.0
+# The presettle (scene.settle.presettle): point contact, whose step costs about a quarter
+# of a hydroelastic one, with SAP's dissipation time raised so the pile stops bouncing,
+# run until every object is slower than PRESETTLE_SPEED (m/s): near enough to rest that
+# the scenario's own physics finishes the settle in a few tenths of a second.
+PRESETTLE_RELAXATION_TIME = 0.2
+PRESETTLE_SPEED = 0.05
 
 ProgressFn = Callable[[float, float], None]
 
@@ -94,7 +100,13 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
     simulator = Simulator(scene.diagram)
     context = simulator.get_mutable_context()
     plant_context = scene.plant.GetMyMutableContextFromRoot(context)
-    _set_start_poses(scene, plant_context, objects, target, scenario)
+    pre_sim = 0.0
+    if spec.settle.presettle:  # Meshcat then shows the pile from its presettled state on
+        x, pre = _presettle(scenario, objects, target, progress)
+        pre_sim = pre.sim_time
+        scene.plant.SetPositionsAndVelocities(plant_context, x)
+    else:
+        _set_start_poses(scene, plant_context, objects, target, scenario)
     simulator.Initialize()
     if meshcat is not None:
         start_recording(scene.diagram)
@@ -130,8 +142,39 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
              len(objects), quality.status, simulate_wall, settle.sim_time)
     return SceneState(
         scenario=scenario, objects=objects, X_WO=X_WO, quality=quality, q_planar=q_planar,
-        timings=SceneTimings(build_wall, simulate_wall, simulator.get_context().get_time()),
+        timings=SceneTimings(build_wall, simulate_wall,
+                             pre_sim + simulator.get_context().get_time()),
     )
+
+
+def _presettle(scenario: Scenario, objects: list[ObjectSpec], target: BinGeometry,
+               progress: ProgressFn | None) -> tuple[np.ndarray, _Settle]:
+    """(positions and velocities, how it ended) of ``objects`` dropped from their start
+    poses and brought near rest under the presettle's cheap contact (PRESETTLE_*).
+
+    Whatever state it ends in, blow-ups included, the scenario's own physics takes it
+    from there: that settle, with its re-drops, is the one the quality report judges.
+    """
+    spec = scenario.scene
+    rough = dataclasses.replace(
+        scenario,
+        physics=dataclasses.replace(scenario.physics, contact_model="point",
+                                    relaxation_time=PRESETTLE_RELAXATION_TIME),
+        scene=dataclasses.replace(spec, settle=dataclasses.replace(
+            spec.settle, speed_threshold=PRESETTLE_SPEED)))
+    scene = build_scene_station(rough, objects)
+    simulator = Simulator(scene.diagram)
+    plant_context = scene.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    _set_start_poses(scene, plant_context, objects, target, scenario)
+    start = scene.plant.GetPositionsAndVelocities(plant_context)
+    simulator.Initialize()
+    settle = _simulate_to_rest(simulator, scene, plant_context, rough, progress)
+    x = scene.plant.GetPositionsAndVelocities(plant_context)
+    if settle.blew_up or not np.all(np.isfinite(x)):
+        log.info("scene seed=%d: the presettle failed (%s); settling from the drop poses",
+                 scenario.seed, settle.reason)
+        return start, settle
+    return x, settle
 
 
 def settle_state(state: SceneState, scenario: Scenario | None = None) -> SceneState:

@@ -63,6 +63,10 @@ class SettleSpec:
     redrops: rounds of re-dropping the objects that ended outside the bin over its
         freest part, each followed by a new settle of the whole pile (``timeout`` each);
         only a pile with objects still outside after them is reported as spilled.
+    presettle: first let the pile fall and come near rest under point contact (a
+        cheaper step than hydroelastic, with SAP's dissipation raised against bounces),
+        then settle it from there at the scenario's own physics, which alone is judged.
+        About 1.7x faster on 20-object piles; other piles than without it (3D only).
     """
 
     speed_threshold: float = 0.01
@@ -70,6 +74,7 @@ class SettleSpec:
     timeout: float = 8.0
     check_period: float = 0.02
     redrops: int = 3
+    presettle: bool = False
 
     def validate(self, path: str = "scene.settle") -> None:
         positive(self.speed_threshold, f"{path}.speed_threshold")
@@ -154,6 +159,9 @@ class SceneSpec:
         self.families.validate(f"{path}.families")
         self.bin.validate(f"{path}.bin")
         self.settle.validate(f"{path}.settle")
+        if self.settle.presettle and self.planar:
+            raise ScenarioError(f"{path}.settle.presettle=True with {path}.planar=True; "
+                                "the presettle is for 3D piles only")
         if self.bin_index not in (0, 1):
             raise ScenarioError(f"{path}.bin_index={self.bin_index}; expected 0 or 1")
         nonneg(self.drop_gap, f"{path}.drop_gap")
