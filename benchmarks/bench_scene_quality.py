@@ -6,10 +6,11 @@ from ``--seeds`` seeds (hydroelastic contact, the scenario's own physics) and
 counts the scenes that pass each check, with Wilson 95% intervals, how many
 needed re-drops (``scene.settle.redrops``), and the settle wall time. It also
 finds the largest pile each set fits (the capacity check, over the same
-seeds' draws). Writes benchmarks/results/scene_quality.{json,md}.
+seeds' draws). Writes benchmarks/results/scene_quality.{json,md}; with
+``--presettle`` (scene.settle.presettle) scene_quality_presettled.{json,md}.
 
     python benchmarks/bench_scene_quality.py [--sets all ycb primitives]
-        [--counts 10 20 30] [--seeds 50] [--workers 2]
+        [--counts 10 20 30] [--seeds 50] [--workers 2] [--presettle]
 """
 
 from __future__ import annotations
@@ -35,18 +36,19 @@ from binpick.scene.drop import draw_scene_objects, generate
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def scenario_for(object_set: str, count: int, seed: int):
+def scenario_for(object_set: str, count: int, seed: int, presettle: bool = False):
     base = replace_path(load_scenario("clutter_3d"), "scene.objects.count", count)
     base = replace_path(base, "scene.objects.set", object_set)
+    base = replace_path(base, "scene.settle.presettle", presettle)
     return dataclasses.replace(base, seed=seed).validate()
 
 
-def one_scene(object_set: str, count: int, seed: int) -> dict:
+def one_scene(object_set: str, count: int, seed: int, presettle: bool = False) -> dict:
     """One scene's checks (a worker job); a draw over the bin's capacity is refused before
     any simulation and counted as such."""
     keep_freed_memory()  # as `binpick scene` does; this may be a fresh worker process
     try:
-        state = generate(scenario_for(object_set, count, seed))
+        state = generate(scenario_for(object_set, count, seed, presettle))
     except ScenarioError as e:
         return {"seed": seed, "status": "over_capacity", "inside": False, "at_rest": False,
                 "penetration_ok": False, "passed": False, "max_penetration_mm": 0.0,
@@ -82,10 +84,12 @@ def main() -> int:
     ap.add_argument("--counts", type=int, nargs="+", default=[10, 20, 30])
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--presettle", action="store_true",
+                    help="presettle every pile under point contact (scene.settle.presettle)")
     args = ap.parse_args()
     code = code_version()
-    jobs = {(s, n, seed): (s, n, seed) for s in args.sets for n in args.counts
-            for seed in range(args.seeds)}
+    jobs = {(s, n, seed): (s, n, seed, args.presettle) for s in args.sets
+            for n in args.counts for seed in range(args.seeds)}
     runs: dict = {}
     t0 = time.perf_counter()
     for i, (key, result) in enumerate(imap_unordered(one_scene, jobs, args.workers), 1):
@@ -116,13 +120,15 @@ def main() -> int:
                          "failures": {x["seed"]: x["status"] for x in r if not x["passed"]}})
     result = {"benchmark": "scene quality", "code": code, "date": time.strftime("%Y-%m-%d"),
               "seeds": args.seeds, "wall_total_s": time.perf_counter() - t0,
+              "presettle": args.presettle,
               "scenario": to_dict(scenario_for("all", 10, 0))["physics"],
               "largest_pile": {s: largest_pile(s, args.seeds) for s in args.sets},
               "rows": rows}
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "scene_quality.json").write_text(json.dumps(result, indent=1))
+    name = "scene_quality_presettled" if args.presettle else "scene_quality"
+    (RESULTS / f"{name}.json").write_text(json.dumps(result, indent=1))
     md = markdown(result)
-    (RESULTS / "scene_quality.md").write_text(md)
+    (RESULTS / f"{name}.md").write_text(md)
     print(md)
     return 0
 
@@ -133,7 +139,10 @@ def _rate(d: dict) -> str:
 
 def markdown(result: dict) -> str:
     lines = [f"Scene quality of `clutter_3d` piles over {result['seeds']} seeds per row "
-             f"(hydroelastic, the scenario's physics), {describe(result['code'])}; Wilson 95% "
+             + ("(presettled under point contact, then settled and judged at the scenario's "
+                "hydroelastic physics), " if result.get("presettle") else
+                "(hydroelastic, the scenario's physics), ")
+             + f"{describe(result['code'])}; Wilson 95% "
              "intervals. A scene passes when every object is inside the bin, all are at rest, "
              "and the deepest penetration is within 2 mm. A draw over the bin's capacity is "
              "refused before it is dropped, with an error naming the count: such a draw is "
