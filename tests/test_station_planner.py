@@ -171,3 +171,20 @@ def test_after_a_failure_the_same_spot_waits_and_another_object_is_tried():
     sim.AdvanceTo(1.6)  # a miss on grasp 0, the way home, a new plan
     second = _state(planner, context).pending
     assert second is not None and np.allclose(np.reshape(second.X_WG, (4, 4)), X[2])
+
+
+def test_a_cartesian_line_slows_down_to_keep_the_joints_within_their_limit():
+    from binpick.planning.motion import MotionBuilder
+
+    q0 = np.zeros(7)
+    tau = np.linspace(0.0, 1.0, 9)  # IK points spaced by the time law, as solve_line does
+    qs = [q0 + np.r_[0.5 * s, np.zeros(6)] for s in 3 * tau**2 - 2 * tau**3]  # 0.5 rad
+    fast = MotionBuilder(0.0, q0, 0.0, v_limit=np.full(7, 10.0), cartesian_speed=0.25)
+    slow = MotionBuilder(0.0, q0, 0.0, v_limit=np.full(7, 0.2), cartesian_speed=0.25)
+    for b in (fast, slow):
+        b.line("lift", qs, 0.1)
+    fast, slow = fast.build(), slow.build()
+    assert fast.end_time == pytest.approx(1.5 * 0.1 / 0.25)  # the Cartesian time law
+    t = np.linspace(0.0, slow.end_time, 400)
+    speed = np.array([np.abs(slow.v_at(ti)).max() for ti in t])
+    assert slow.end_time > fast.end_time and speed.max() <= 0.2 * 1.05

@@ -10,7 +10,8 @@ absolute simulated time, plus named phases. Moves are built in sequence by
   SDF velocity limit;
 - Cartesian lines (approach, lift, push): IK at points along the line spaced
   by a smooth time law s = 3 tau^2 - 2 tau^3, joined by a cubic Hermite
-  spline, peak speed ``cartesian_speed``;
+  spline, peak speed ``cartesian_speed``, slower where a joint would pass the
+  same speed limit as the joint moves;
 - holds, and finger ramps (close, open) at a speed.
 """
 
@@ -124,10 +125,13 @@ class MotionBuilder:
         the fractions ``line_fractions(length)`` (the first is the current q): equal time
         steps then trace the smooth time law, peaking at cartesian_speed."""
         t0 = self.t
-        duration = max(1.5 * length / self.cartesian_speed, MIN_SEGMENT)
         tau = np.linspace(0.0, 1.0, len(qs))
         Q = np.array(qs, float)
-        V = np.gradient(Q, tau, axis=0) / duration  # dq/dt = dq/dtau / T
+        dQ = np.gradient(Q, tau, axis=0)
+        # Slower where the joints would pass their limit (a line near a singular pose).
+        duration = max(1.5 * length / self.cartesian_speed, MIN_SEGMENT,
+                       float(np.max(np.abs(dQ) / self.v_limit)))
+        V = dQ / duration  # dq/dt = dq/dtau / T
         V[0] = V[-1] = 0.0  # the time law starts and ends at rest
         for k in range(1, len(qs)):
             self._knot(t0 + duration * tau[k], Q[k], V[k])
