@@ -39,9 +39,12 @@ class ArmSpec:
     # (rotor_inertia x 160^2 in the SDF: 1.4-4.5 kg m^2), which dominates the links'.
     kp: tuple[float, ...] = (1700.0, 4000.0, 2900.0, 1600.0, 1300.0, 1300.0, 1300.0)
     kd: tuple[float, ...] = (100.0, 240.0, 170.0, 100.0, 75.0, 75.0, 75.0)
-    speed_fraction: float = 0.6
+    # 0.8 and 0.35 m/s (from 0.6 and 0.25): 417 against 309 objects moved per simulated
+    # hour on the same 4 x 300 s rounds side by side, pick success 85% against 81%,
+    # collision aborts 6% against 8% (bench_station, 3f72d94).
+    speed_fraction: float = 0.8
     home: tuple[float, ...] = (-0.785, 0.1, 0.0, -1.7, 0.0, 1.35, 0.0)
-    cartesian_speed: float = 0.25
+    cartesian_speed: float = 0.35
     ik_min_distance: float = 0.003
     edge_step: float = 0.05
     tracking_tolerance: float = 0.05
