@@ -55,7 +55,10 @@ class Page:
         port = self._devtools_port(timeout)
         targets = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{port}/json").read())
         page = next(t for t in targets if t["type"] == "page")
-        self.socket = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=timeout)
+        # No Origin header: Chromium 111 and later refuse DevTools connections from an
+        # origin they were not started to allow, and a client without one is let in.
+        self.socket = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=timeout,
+                                                  suppress_origin=True)
         self.errors: list[str] = []
         self._id = 0
         for domain in ("Page", "Runtime", "Log"):
