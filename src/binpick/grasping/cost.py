@@ -317,6 +317,13 @@ def _cells_G(R_WG: np.ndarray, p_GW: np.ndarray, p_WK: np.ndarray) -> np.ndarray
     return p_GK
 
 
+def _frames_GW(R_WG: np.ndarray, p_WG: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(p_GW (M, 3), X_GW (M, 12)) of candidates R_WG (M, 3, 3), p_WG (M, 3): W's origin
+    in G, and each X_GW row [R_GW row-major, p_GW] as ``_points_G`` reads it."""
+    p_GW = -np.einsum("mji,mj->mi", R_WG, p_WG)  # -R_WG^T p_WG
+    return p_GW, np.concatenate([R_WG.transpose(0, 2, 1).reshape(len(R_WG), 9), p_GW], axis=1)
+
+
 def _points_G(X_GW: np.ndarray, ci: np.ndarray, p_W: np.ndarray):
     """x, y, z in G of points p_W (K, 3) for pairs with candidates ci (sorted), and each
     pair's X_GW row; X_GW (M, 12) = [R_GW row-major, p_GW]."""
@@ -339,8 +346,7 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     X = np.asarray(X_WG, dtype=float)
     M = len(X)
     R_WG, p_WG = np.ascontiguousarray(X[:, :3, :3]), np.ascontiguousarray(X[:, :3, 3])
-    p_GW = -np.einsum("mji,mj->mi", R_WG, p_WG)  # W's origin in G: -R_WG^T p_WG
-    X_GW = np.concatenate([R_WG.transpose(0, 2, 1).reshape(M, 9), p_GW], axis=1)
+    p_GW, X_GW = _frames_GW(R_WG, p_WG)
     geo = _Geometry(gripper, config)
     chunks = [slice(s, min(s + config.chunk_size, M)) for s in range(0, M, config.chunk_size)]
 

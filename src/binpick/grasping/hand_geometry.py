@@ -14,7 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from binpick.grasping.cost import TOL, GraspScene, _cells_G, _points_G, _segment_minmax
+from binpick.grasping.cost import (
+    TOL,
+    GraspScene,
+    _cells_G,
+    _frames_GW,
+    _points_G,
+    _segment_minmax,
+)
 from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.spec.grasp import GraspConfig
 
@@ -78,7 +85,7 @@ def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.nda
     R, p = X_WG[:, :3, :3], X_WG[:, :3, 3]
     sub = cells.near(p + R @ (0.5 * (lo + hi)),
                      float(np.linalg.norm(0.5 * (hi - lo))) + cells.radius + TOL.prefilter_pad)
-    p_GW = -np.einsum("kji,kj->ki", R, p)
+    p_GW, X_GW = _frames_GW(R, p)
     p_GK = _cells_G(R, p_GW, cells.p_WK[:, sub])  # (K, 3, S)
     pad = (cells.radii[sub] + np.float32(TOL.prefilter_pad))[None, None, :]
     near = np.all((p_GK >= lo.astype(np.float32)[None, :, None] - pad)
@@ -86,7 +93,6 @@ def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.nda
     # Pairs come sorted by candidate, each candidate's points in cell order: the order
     # every consumer needs, with no sort of the (often 10^5) pairs.
     ci, pj = cells.pairs(near, np.arange(K), sub)
-    X_GW = np.concatenate([R.transpose(0, 2, 1).reshape(K, 9), p_GW], axis=1)
     x, y, z, _ = _points_G(X_GW, ci, cells.xyz[pj])
     inside = (x >= lo[0]) & (x <= hi[0])
     inside &= (y >= lo[1]) & (y <= hi[1])

@@ -20,6 +20,7 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
 from binpick.errors import ScenarioError
+from binpick.loader import replace_path
 from binpick.models.bins import BinGeometry, capacity_check, station_bins
 from binpick.models.objects import ObjectSpec, check_names, draw_objects
 from binpick.scene.placement import (
@@ -43,12 +44,12 @@ ROTATION_LEVER = 0.05
 
 # N per metre of drawn contact-force arrow: a 0.4 kg box's weight draws as 8 cm.
 CONTACT_ARROW_SCALE = 50.0
-# The presettle (scene.settle.presettle): point contact, whose step costs about a quarter
-# of a hydroelastic one, with SAP's dissipation time raised so the pile stops bouncing,
-# run until every object is slower than PRESETTLE_SPEED (m/s): near enough to rest that
-# the scenario's own physics finishes the settle in a few tenths of a second.
-PRESETTLE_RELAXATION_TIME = 0.2
-PRESETTLE_SPEED = 0.05
+# The presettle (scene.settle.presettle), as overrides of the scenario: point contact,
+# whose step costs about a quarter of a hydroelastic one, with SAP's dissipation time
+# raised to 0.2 s so the pile stops bouncing, run until every object is under 0.05 m/s:
+# near enough to rest that the scenario's own physics finishes in a few tenths of a second.
+PRESETTLE = {"physics.contact_model": "point", "physics.relaxation_time": 0.2,
+             "scene.settle.speed_threshold": 0.05}
 
 ProgressFn = Callable[[float, float], None]
 
@@ -150,18 +151,14 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
 def _presettle(scenario: Scenario, objects: list[ObjectSpec], target: BinGeometry,
                progress: ProgressFn | None) -> tuple[np.ndarray, _Settle]:
     """(positions and velocities, how it ended) of ``objects`` dropped from their start
-    poses and brought near rest under the presettle's cheap contact (PRESETTLE_*).
+    poses and brought near rest under the presettle's cheap contact (PRESETTLE).
 
     Whatever state it ends in, blow-ups included, the scenario's own physics takes it
     from there: that settle, with its re-drops, is the one the quality report judges.
     """
-    spec = scenario.scene
-    rough = dataclasses.replace(
-        scenario,
-        physics=dataclasses.replace(scenario.physics, contact_model="point",
-                                    relaxation_time=PRESETTLE_RELAXATION_TIME),
-        scene=dataclasses.replace(spec, settle=dataclasses.replace(
-            spec.settle, speed_threshold=PRESETTLE_SPEED)))
+    rough = scenario
+    for path, value in PRESETTLE.items():
+        rough = replace_path(rough, path, value)
     scene = build_scene_station(rough, objects)
     simulator = Simulator(scene.diagram)
     plant_context = scene.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
@@ -169,12 +166,11 @@ def _presettle(scenario: Scenario, objects: list[ObjectSpec], target: BinGeometr
     start = scene.plant.GetPositionsAndVelocities(plant_context)
     simulator.Initialize()
     settle = _simulate_to_rest(simulator, scene, plant_context, rough, progress)
-    x = scene.plant.GetPositionsAndVelocities(plant_context)
-    if settle.blew_up or not np.all(np.isfinite(x)):
+    if settle.blew_up:  # a solver failure or a non-finite state (_simulate_to_rest)
         log.info("scene seed=%d: the presettle failed (%s); settling from the drop poses",
                  scenario.seed, settle.reason)
         return start, settle
-    return x, settle
+    return scene.plant.GetPositionsAndVelocities(plant_context), settle
 
 
 def settle_state(state: SceneState, scenario: Scenario | None = None) -> SceneState:
