@@ -66,7 +66,8 @@ class SettleSpec:
     presettle: first let the pile fall and come near rest under point contact (a
         cheaper step than hydroelastic, with SAP's dissipation raised against bounces),
         then settle it from there at the scenario's own physics, which alone is judged.
-        About 1.7x faster on 20-object piles; other piles than without it (3D only).
+        About 1.9x faster on 20-object piles (bench_scene); other piles than without it
+        (3D only).
     """
 
     speed_threshold: float = 0.01
