@@ -42,9 +42,10 @@ def _solid_inertia_in_O(spec):
     for s in spec.collision:
         m = spec.mass * s.volume / total
         R = RollPitchYaw(*s.rpy_OS).ToRotationMatrix().matrix()
-        I_S = CalcSpatialInertia(s.drake_shape(), m / s.volume).CalcRotationalInertia()
-        p = np.array(s.p_OS)
-        I_O += R @ I_S.CopyToFullMatrix3() @ R.T + m * (p @ p * np.eye(3) - np.outer(p, p))
+        M_S = CalcSpatialInertia(s.drake_shape(), m / s.volume)  # about S's origin
+        I_Scm = M_S.Shift(M_S.get_com()).CalcRotationalInertia()  # about its centroid
+        p = np.array(s.p_OS) + R @ M_S.get_com()  # the centroid in O (mesh slabs sit off S)
+        I_O += R @ I_Scm.CopyToFullMatrix3() @ R.T + m * (p @ p * np.eye(3) - np.outer(p, p))
     return I_O
 
 
@@ -81,9 +82,44 @@ def test_same_seed_same_primitive_and_unknown_names_are_named():
 def test_ycb_inertia_agrees_with_its_collision_geometry(name):
     # The published inertia and the project's collision shapes come from different places;
     # if a shape were turned (a can along the wrong axis) or misplaced, they would disagree.
+    # A turned shape is off by a factor of 3 or more; the mustard's solid scan is 0.67 of
+    # its published inertia about its long axis (the real bottle's mass sits in its wall).
     o = make_object(name, None)
     ratio = np.diag(_solid_inertia_in_O(o)) / np.array(o.inertia[:3])
-    assert np.all((ratio > 0.75) & (ratio < 1.1)), ratio
+    assert np.all((ratio > 0.65) & (ratio < 1.1)), ratio
+
+
+@pytest.mark.parametrize("name", YCB)
+def test_ycb_collision_surface_is_the_surface_the_cameras_see(name):
+    # The cameras render the visual mesh and the fingers meet the collision shapes: where
+    # they part, a grasp planned on the cloud closes on air or runs into an unseen corner
+    # (the SDF's mustard box stood 25 mm proud of the scan). Both ways, in mm.
+    from scipy.spatial import cKDTree
+
+    from binpick.models.camera_mesh import read_gltf_triangles
+
+    o = make_object(name, None)
+    rng = np.random.default_rng(0)
+    V, F = read_gltf_triangles(resolve_url(o.visual.url))
+    R_OV = RollPitchYaw(*o.visual.rpy_OV).ToRotationMatrix().matrix()
+    t = (V @ R_OV.T + o.visual.p_OV)[F]
+    area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    k = rng.choice(len(F), 100_000, p=area / area.sum())
+    u, v = rng.uniform(size=(2, len(k)))
+    u, v = np.where(u + v > 1, 1 - u, u), np.where(u + v > 1, 1 - v, v)
+    seen = t[k, 0] + u[:, None] * (t[k, 1] - t[k, 0]) + v[:, None] * (t[k, 2] - t[k, 0])
+    parts, turns = [], [RollPitchYaw(*s.rpy_OS).ToRotationMatrix().matrix() for s in o.collision]
+    for s, R in zip(o.collision, turns):
+        p_S, _ = s.sample_surface(int(4e6 * s.surface_area), rng)
+        parts.append(p_S @ R.T + s.p_OS)
+    touched = np.concatenate(parts)
+    inner = np.zeros(len(touched), dtype=bool)  # faces where overlapping pieces meet
+    for s, R in zip(o.collision, turns):
+        inner |= s.contains((touched - s.p_OS) @ R, shrink=5e-4, strict=True)
+    touched = touched[~inner]
+    for a, b in ((touched, seen), (seen, touched)):
+        d = 1e3 * cKDTree(b).query(a)[0]
+        assert np.percentile(d, 95) < 6.0 and d.max() < 9.0, (np.percentile(d, 95), d.max())
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -14,6 +14,7 @@ from pydrake.geometry import CalcVolume
 from pydrake.multibody.tree import CalcSpatialInertia
 
 from binpick.errors import ScenarioError
+from binpick.models.mesh_slabs import SLAB_OVERLAP
 from binpick.models.shapes import KINDS, Shape, solid_inertia
 
 
@@ -106,8 +107,28 @@ _CUBOID = _convex_file([(x, y, z) for x in (-0.03, 0.03) for y in (-0.02, 0.02)
 _OCTAHEDRON = _convex_file([(0.03, 0, 0), (-0.03, 0, 0), (0, 0.02, 0), (0, -0.02, 0),
                             (0, 0, 0.04), (0, 0, -0.04)])
 
+# A column of vertices 6 cm tall, in 1 cm layers: its slabs are boxes (the middle one
+# of three, like the whole column, centred on S's origin as the generic checks expect).
+_COLUMN = _convex_file([(x, y, z) for x in (-0.03, 0.03) for y in (-0.02, 0.02)
+                        for z in np.linspace(-0.03, 0.03, 7).tolist()])
+
+
+def _level_slab(p, s):
+    # The hull of the column's layers inside the slab, grown by the overlap (from the
+    # vertex list itself, not through the module's reading of it).
+    path, slab, slabs = s
+    if s not in _LEVELS:
+        V = np.loadtxt(path, usecols=(1, 2, 3))
+        cuts = np.linspace(V[:, 2].min(), V[:, 2].max(), int(slabs) + 1)
+        keep = (V[:, 2] >= cuts[int(slab) - 1] - SLAB_OVERLAP) & \
+            (V[:, 2] <= cuts[int(slab)] + SLAB_OVERLAP)
+        _LEVELS[s] = _hull_level(V[keep])
+    return _LEVELS[s](p)
+
+
 SDF = {
     "convex": lambda p, s: _level_convex(p, s),
+    "mesh_slab": _level_slab,
     "superquadric": _level_generated(_superquadric_points),
     "polyhedron": _level_generated(_polyhedron_points),
     "box": _sdf_box,
@@ -127,6 +148,7 @@ SHAPES = [
     Shape("superquadric", (0.03, 0.04, 0.05, 0.5, 1.5)),
     Shape("superquadric", (0.04, 0.03, 0.02, 1.0, 0.25)),
     Shape("polyhedron", (0.03, 0.04, 0.05, 20.0, 3.0)),
+    Shape("mesh_slab", (2.0, 3.0), mesh=_COLUMN), Shape("mesh_slab", (1.0, 1.0), mesh=_COLUMN),
 ]
 # Kinds whose sampler is uniform by area (the ellipsoid's maps a uniform sphere sample).
 UNIFORM = ("box", "sphere", "cylinder", "capsule")
@@ -134,12 +156,12 @@ UNIFORM = ("box", "sphere", "cylinder", "capsule")
 
 def _id(shape):
     # Stable ids (pytest-xdist workers must collect the same names): the mesh's role.
-    meshes = {_CUBOID: "cuboid", _OCTAHEDRON: "octahedron"}
+    meshes = {_CUBOID: "cuboid", _OCTAHEDRON: "octahedron", _COLUMN: "column"}
     return f"{shape.kind}{shape.size}" + (f"-{meshes[shape.mesh]}" if shape.mesh else "")
 
 
 def _f(shape, p):
-    size = (shape.mesh, shape.size[0]) if shape.mesh else shape.size
+    size = (shape.mesh, *shape.size) if shape.mesh else shape.size
     return SDF[shape.kind](np.atleast_2d(p), size)
 
 
@@ -195,7 +217,7 @@ def test_volume_and_inertia_match_drake(shape):
     xx, yy, zz, xy, xz, yz = solid_inertia(shape, M.get_mass())
     ours = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
     np.testing.assert_allclose(ours, I, rtol=1e-9, atol=1e-9 * np.abs(I).max())
-    if shape.kind == "polyhedron":  # the one kind not symmetric about S's origin
+    if shape.kind in ("polyhedron", "mesh_slab"):  # the kinds not centred on S's origin
         np.testing.assert_allclose(shape.geometry.centroid, p_SCm, atol=1e-12)
     else:
         np.testing.assert_allclose(p_SCm, 0.0, atol=1e-12)

@@ -330,10 +330,12 @@ class _GroundTruth:
         self.fixtures = {b.index() for b in fixtures}
         self.objects, self.opening = objects, state.scenario.grasp.opening
         self.touched = ""  # the motion phase of the attempt's first touch ("" if none)
+        self.touched_pair = ""  # what touched what then, by body names
+        self.robot_contacts = ""  # the robot's contacts at the last watch, by body names
         self.X_start = None
 
     def start_attempt(self, plant_context) -> None:
-        self.touched = ""
+        self.touched = self.touched_pair = self.robot_contacts = ""
         self.X_start = np.array([self.plant.EvalBodyPoseInWorld(plant_context, b).GetAsMatrix4()
                                  for b in self.bodies]).reshape(-1, 4, 4)
 
@@ -369,8 +371,20 @@ class _GroundTruth:
         return "" if np.all(np.isfinite(x)) else "non-finite state"
 
     def watch_contacts(self, plant_context, phase: str) -> None:
-        if not self.touched and self.contacts.touches(plant_context, self.fixtures):
-            self.touched = phase or "?"
+        """Note the robot's contacts now, and the attempt's first touch of a fixture."""
+        gripper = self.contacts.gripper
+        pairs = [(a, b) if a in gripper else (b, a)
+                 for a, b in self.contacts.body_pairs(plant_context)
+                 if (a in gripper) != (b in gripper)]  # robot against something else
+        self.robot_contacts = self._names(pairs)
+        touching = [pair for pair in pairs if pair[1] in self.fixtures]
+        if not self.touched and touching:
+            self.touched, self.touched_pair = phase or "?", self._names(touching)
+
+    def _names(self, pairs) -> str:
+        """'robot body on other body' for (robot, other) BodyIndex pairs, sorted."""
+        name = lambda i: self.plant.get_body(i).name()  # noqa: E731
+        return ", ".join(sorted({f"{name(a)} on {name(b)}" for a, b in pairs}))
 
     def judge(self, event: Event, before: np.ndarray, plant_context) -> JudgedAttempt:
         after = self.bins_of(plant_context)
@@ -388,8 +402,10 @@ class _GroundTruth:
             outcome, reason = ClearOutcome.SUCCESS, "one object moved to the target bin"
         elif self.touched or event.view is RobotView.TRACKING:
             outcome = ClearOutcome.COLLISION_ABORT
-            reason = (f"the arm touched a bin or camera during {self.touched}" if self.touched
-                      else f"tracking error during {event.phase}")
+            reason = (f"the arm touched a bin or camera during {self.touched} "
+                      f"({self.touched_pair})" if self.touched
+                      else f"tracking error during {event.phase}"
+                      + (f" (touching: {self.robot_contacts})" if self.robot_contacts else ""))
         elif event.view is RobotView.MISS:
             outcome, reason = ClearOutcome.MISS, "the fingers closed on nothing"
         elif event.view is RobotView.DROP:
@@ -399,7 +415,8 @@ class _GroundTruth:
         else:
             outcome, reason = ClearOutcome.SLIP, "placed, but nothing arrived in the target bin"
         if self.touched and outcome is ClearOutcome.SUCCESS:
-            reason += f" (the arm touched a bin or camera during {self.touched})"
+            reason += (f" (the arm touched a bin or camera during {self.touched}: "
+                       f"{self.touched_pair})")
         newly_lost = np.flatnonzero((after == LOST) & (before != LOST))
         if len(newly_lost):  # so a run's lost objects can be traced to their attempts
             reason += "; left both bins: " + ", ".join(self.objects[i].name for i in newly_lost)

@@ -79,7 +79,7 @@ class ObjectSpec:
     @property
     def bounding_radius(self) -> float:
         """m, radius of a sphere about O's origin that contains every collision shape."""
-        return max(float(np.linalg.norm(s.p_OS)) + s.bounding_radius for s in self.collision)
+        return max(s.bounding_radius_O for s in self.collision)
 
     @property
     def volume(self) -> float:

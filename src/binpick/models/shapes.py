@@ -25,7 +25,7 @@ import numpy as np
 
 from binpick.errors import ScenarioError
 
-ShapeKind = str  # a key of KINDS: box, cylinder, sphere, capsule, ellipsoid, convex (a mesh)
+ShapeKind = str  # a key of KINDS: box, cylinder, sphere, capsule, ellipsoid, convex, ...
 
 KINDS: dict[str, type[Geometry]] = {}
 
@@ -59,6 +59,7 @@ class Geometry(ABC):
 
     kind: ClassVar[str]
     procedural: ClassVar[bool] = True  # a library primitive drawn with random sizes
+    uses_mesh: ClassVar[bool] = False  # built from the Shape's mesh file
 
     @classmethod
     def dims(cls) -> tuple[str, ...]:
@@ -754,6 +755,7 @@ class ConvexGeometry(HullGeometry):
     mesh's own frame."""
 
     kind = "convex"
+    uses_mesh = True
 
     def __init__(self, path: str, scale: float = 1.0):
         self.path, self.scale = str(path), float(scale)
@@ -776,6 +778,52 @@ class ConvexGeometry(HullGeometry):
 
 
 KINDS[ConvexGeometry.kind] = ConvexGeometry
+
+
+class MeshSlabGeometry(HullGeometry):
+    """Piece ``slab`` of ``slabs``: the convex hull of a visual mesh's vertices in one of
+    equal slabs along the mesh's z (``models.mesh_slabs``); S is the mesh's frame."""
+
+    kind = "mesh_slab"
+    uses_mesh = True
+
+    def __init__(self, mesh: str, slab: float, slabs: float):
+        from binpick.models.mesh_slabs import slab_hull_points
+
+        self.mesh, self.slab, self.slabs = str(mesh), int(slab), int(slabs)
+        self._set_vertices(slab_hull_points(self.mesh, self.slab, self.slabs),
+                           f"slab {self.slab} of {self.slabs} of {self.mesh!r}")
+
+    @classmethod
+    def dims(cls) -> tuple[str, ...]:
+        return ("slab", "slabs")
+
+    @property
+    def size(self) -> tuple[float, ...]:
+        return (float(self.slab), float(self.slabs))
+
+    @classmethod
+    def length_dims(cls) -> tuple[int, ...]:
+        return ()
+
+    @classmethod
+    def check_size(cls, size: tuple[float, ...]) -> None:
+        from binpick.models.mesh_slabs import MAX_SLABS
+
+        slab, slabs = size
+        if slab != int(slab) or slabs != int(slabs) or not 1 <= slab <= slabs <= MAX_SLABS:
+            raise ScenarioError(f"mesh_slab size {size}; expected whole numbers (slab, slabs) "
+                                f"with 1 <= slab <= slabs <= {MAX_SLABS}")
+
+    def drake_shape(self):
+        return self._in_memory_convex(f"{self.kind}{self.slab}of{self.slabs}")
+
+    @classmethod
+    def random_size(cls, lo, hi, rng):
+        raise ScenarioError("mesh slabs are cut from an object's visual mesh, not drawn")
+
+
+KINDS[MeshSlabGeometry.kind] = MeshSlabGeometry
 
 # Parameter grid of a superquadric's hull: fine enough that the hull's volume is within
 # 2% of the smooth shape's (1.6% for an ellipsoid, 0.7% at exponent 0.2).
@@ -889,7 +937,8 @@ class Shape:
     kind: a key of KINDS. size: that kind's dimensions (``KINDS[kind].dims()``), m.
     Cylinder and capsule axes are S's z.
     p_OS: m, position of the shape frame S in O. rpy_OS: rad, roll-pitch-yaw of S in O.
-    mesh: for kind "convex", the OBJ file whose vertices' hull it is (size: its scale).
+    mesh: for kind "convex", the OBJ file whose vertices' hull it is (size: its scale);
+        for kind "mesh_slab", the glTF or OBJ (path or package:// URL) it is cut from.
     """
 
     kind: ShapeKind
@@ -909,15 +958,15 @@ class Shape:
         if not all(math.isfinite(s) and s > 0 for s in self.size):
             raise ScenarioError(f"{self.kind} size {self.size}; expected dimensions > 0 (metres)")
         KINDS[self.kind].check_size(self.size)
-        if (self.kind == ConvexGeometry.kind) != bool(self.mesh):
-            raise ScenarioError(f"{self.kind} shape with mesh={self.mesh!r}; a convex shape "
-                                "names its mesh file, and only a convex shape has one")
+        if KINDS[self.kind].uses_mesh != bool(self.mesh):
+            raise ScenarioError(f"{self.kind} shape with mesh={self.mesh!r}; convex and "
+                                "mesh_slab shapes name their mesh file, and only they have one")
 
     @cached_property
     def geometry(self) -> Geometry:
         """This kind's Geometry with these dimensions (in S)."""
         if self.mesh:
-            return ConvexGeometry(self.mesh, *self.size)
+            return KINDS[self.kind](self.mesh, *self.size)
         return KINDS[self.kind](*self.size)
 
     # Forwarded to the geometry; see Geometry for each one's contract.
@@ -940,6 +989,18 @@ class Shape:
     def half_extents(self) -> np.ndarray:
         """(3,) m, half-sizes of the shape's bounding box in S."""
         return self.geometry.half_extents
+
+    @property
+    def bounding_radius_O(self) -> float:
+        """m, radius of a sphere about O's origin that contains the shape: exact for hulls
+        (a mesh slab lies far from its mesh's origin), |p_OS| plus its own radius otherwise."""
+        points = getattr(self.geometry, "points", None)
+        if points is None:
+            return float(np.linalg.norm(self.p_OS)) + self.bounding_radius
+        from pydrake.math import RollPitchYaw
+
+        R_OS = RollPitchYaw(self.rpy_OS).ToRotationMatrix().matrix()
+        return float(np.max(np.linalg.norm(points @ R_OS.T + np.asarray(self.p_OS), axis=1)))
 
     def inertia(self, mass: float) -> tuple[float, ...]:
         """(Ixx, Iyy, Izz, 0, 0, 0) kg m^2 of a uniform solid about its centre, in S."""

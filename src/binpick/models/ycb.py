@@ -2,9 +2,10 @@
 the poses of drake_models' visual meshes.
 
 Frames follow drake_models' SDFs (+y toward the bottom); every length is in
-metres, in the object frame O. The collision geometry is the project's own
-(boxes and cylinders, hydroelastic-friendly). ``binpick.models.objects``
-turns these rows into ObjectSpecs.
+metres, in the object frame O. The collision geometry is the project's own:
+boxes and cylinders where the scan is one, and convex slabs of the scan itself
+(``models.mesh_slabs``) where a box would stand proud of what the cameras see.
+``binpick.models.objects`` turns these rows into ObjectSpecs.
 """
 
 from __future__ import annotations
@@ -43,6 +44,12 @@ def _box(x, y, z, p_OS=(0.0, 0.0, 0.0)) -> Shape:
     return Shape("box", (x, y, z), p_OS)
 
 
+def _visual_slabs(name: str, slabs: int, p_OV, rpy_OV) -> tuple[Shape, ...]:
+    """Convex pieces of the object's visual mesh, posed where the visual is."""
+    return tuple(Shape("mesh_slab", (float(k), float(slabs)), p_OV, rpy_OV,
+                       mesh=MESH_URL.format(name)) for k in range(1, slabs + 1))
+
+
 YCB_OBJECTS: tuple[YcbObject, ...] = (
     YcbObject(
         "003_cracker_box", 0.411, (0.001736, 0.001098, 0.002481),
@@ -59,11 +66,11 @@ YCB_OBJECTS: tuple[YcbObject, ...] = (
         "YCB tomato soup can, radius 0.032 m, length 0.100 m, 0.349 kg"),
     YcbObject(
         "006_mustard_bottle", 0.603, (0.002009, 0.000633, 0.002302),
-        # Body box plus a cylinder for the cap, which the body box leaves out.
-        (_box(0.09, 0.1603, 0.0522, (0.0, 0.015, 0.0)),
-         Shape("cylinder", (0.014, 0.03), (0.0, -0.08, 0.0), _ALONG_Y)),
+        # The scan's own shape in three convex slabs (waist, shoulders, cap): the SDF's
+        # box stands up to 22 mm proud of the surface the cameras see.
+        _visual_slabs("006_mustard_bottle", 3, (0.0049, 0.092, 0.027), (_HALF_PI, -0.40, 0.0)),
         (0.0049, 0.092, 0.027), (_HALF_PI, -0.40, 0.0),
-        "YCB mustard bottle, body 0.090 x 0.160 x 0.052 m plus cap, 0.603 kg"),
+        "YCB mustard bottle, 0.098 x 0.067 x 0.191 m with its cap, 0.603 kg"),
     YcbObject(
         "009_gelatin_box", 0.097, (0.000050, 0.000072, 0.000108),
         (_box(0.0832, 0.0671, 0.024),), (-0.0029, 0.024, -0.015), (-0.0085, -0.002, 1.34),
