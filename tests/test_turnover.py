@@ -131,3 +131,35 @@ def test_an_attempt_names_the_objects_it_lost():
     assert judged.reason.endswith("; left both bins: box")
     judge.bins_of = lambda _: np.array([0, 0, LOST])
     assert "left both bins" not in judge.judge(event, before, None).reason
+
+
+def test_a_collision_abort_names_what_touched_what():
+    from types import SimpleNamespace
+
+    from binpick.experiments.clearing import ClearOutcome, _GroundTruth
+    from binpick.planning.task_state import Event, RobotView
+
+    names = {1: "iiwa_link_6", 2: "left_finger", 7: "bin1_body", 9: "006_mustard_bottle"}
+    judge = _GroundTruth.__new__(_GroundTruth)  # the judging alone: no plant needed
+    judge.plant = SimpleNamespace(get_body=lambda i: SimpleNamespace(name=lambda: names[i]))
+    pairs = {(2, 9)}
+    judge.contacts = SimpleNamespace(gripper={1, 2}, body_pairs=lambda _: pairs)
+    judge.fixtures = {7}
+    judge.objects = [make_object("box", np.random.default_rng(0))]
+    judge.bodies, judge.turnover = [], None
+    judge.start_attempt(None)
+    judge.bins_of = lambda _: np.array([0])
+    judge.watch_contacts(None, "approach")  # the finger lands on an object: no fixture
+    assert judge.touched == ""
+    event = Event(0, "pick", 0, 1, 0.0, 5.0, RobotView.TRACKING, phase="approach")
+    judged = judge.judge(event, np.array([0]), None)
+    assert judged.outcome is ClearOutcome.COLLISION_ABORT
+    assert judged.reason == ("tracking error during approach "
+                             "(touching: left_finger on 006_mustard_bottle)")
+    pairs.update({(7, 1)})  # then link 6 meets the bin's wall: the first touch is kept
+    judge.watch_contacts(None, "carry")
+    pairs.clear()
+    judge.watch_contacts(None, "home")
+    event = Event(0, "pick", 0, 1, 0.0, 5.0, RobotView.PLACED, phase="home")
+    assert judge.judge(event, np.array([0]), None).reason == (
+        "the arm touched a bin or camera during carry (iiwa_link_6 on bin1_body)")
