@@ -188,3 +188,20 @@ def test_a_cartesian_line_slows_down_to_keep_the_joints_within_their_limit():
     t = np.linspace(0.0, slow.end_time, 400)
     speed = np.array([np.abs(slow.v_at(ti)).max() for ti in t])
     assert slow.end_time > fast.end_time and speed.max() <= 0.2 * 1.05
+
+
+def test_a_short_joint_move_keeps_within_the_acceleration_limit():
+    # Timed by speed alone, a 0.2 rad move of a 2.5 rad/s joint takes 0.12 s and peaks
+    # at 6 dq / T^2 = 83 rad/s^2: the wrist's PD lagged past the tracking tolerance.
+    from binpick.planning.motion import MotionBuilder
+
+    q0 = np.zeros(7)
+    q1 = np.r_[np.zeros(5), 0.2, 0.0]
+    for a_limit in (np.inf, 12.0):
+        b = MotionBuilder(0.0, q0, 0.0, v_limit=np.full(7, 2.5), a_limit=a_limit)
+        b.joint_move("transit", [q1])
+        motion = b.build()
+        t = np.linspace(motion.start_time, motion.end_time, 2001)
+        v = np.array([motion.v_at(x) for x in t])
+        a = np.abs(np.gradient(v, t, axis=0)).max()
+        assert (a > 50.0) if a_limit == np.inf else (a <= 1.02 * a_limit)

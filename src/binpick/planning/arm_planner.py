@@ -86,7 +86,8 @@ class ArmPlanner:
         self.q_open = min(0.5 * scenario.grasp.opening, WSG_50.finger_travel)
 
     def builder(self, t: float, q: np.ndarray, opening: float) -> MotionBuilder:
-        return MotionBuilder(t, q, opening, self.v_limit, self.arm_spec.cartesian_speed)
+        return MotionBuilder(t, q, opening, self.v_limit, self.arm_spec.cartesian_speed,
+                             self.arm_spec.acceleration_limit)
 
     # ------------------------------------------------------------------ picks
     def pick(self, t: float, q: np.ndarray, X_WG: RigidTransform, target: BinGeometry,

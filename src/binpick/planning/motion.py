@@ -7,11 +7,12 @@ absolute simulated time, plus named phases. Moves are built in sequence by
 
 - joint moves: one cubic per move with zero end velocities, timed so the peak
   joint speed (1.5x the mean for a cubic) is ``speed_fraction`` of the joint's
-  SDF velocity limit;
+  SDF velocity limit, and the peak acceleration at most the arm's
+  ``acceleration_limit`` (short moves would otherwise whip the wrist);
 - Cartesian lines (approach, lift, push): IK at points along the line spaced
   by a smooth time law s = 3 tau^2 - 2 tau^3, joined by a cubic Hermite
   spline, peak speed ``cartesian_speed``, slower where a joint would pass the
-  same speed limit as the joint moves;
+  same speed or acceleration limit as the joint moves;
 - holds, and finger ramps (close, open) at a speed.
 """
 
@@ -80,8 +81,9 @@ class MotionBuilder:
     """Appends moves to a motion starting at time ``t0`` from ``q0`` (7,), ``opening0``."""
 
     def __init__(self, t0: float, q0: np.ndarray, opening0: float, v_limit: np.ndarray,
-                 cartesian_speed: float = 0.25):
+                 cartesian_speed: float = 0.25, a_limit: float = np.inf):
         self.v_limit = np.asarray(v_limit, float)
+        self.a_limit = float(a_limit)
         self.cartesian_speed = cartesian_speed
         self._t = [float(t0)]
         self._q = [np.asarray(q0, float)]
@@ -115,7 +117,9 @@ class MotionBuilder:
         t0 = self.t
         for q in waypoints:
             dq = np.abs(np.asarray(q, float) - self.q)
-            duration = max(1.5 * float(np.max(dq / self.v_limit)), MIN_SEGMENT)
+            # A cubic peaks at 1.5x the mean speed and 6 dq / T^2 acceleration.
+            duration = max(1.5 * float(np.max(dq / self.v_limit)),
+                           float(np.sqrt(6.0 * np.max(dq) / self.a_limit)), MIN_SEGMENT)
             self._knot(self.t + duration, q)
         self._hold_opening()
         self._phase(name, t0)
@@ -128,9 +132,11 @@ class MotionBuilder:
         tau = np.linspace(0.0, 1.0, len(qs))
         Q = np.array(qs, float)
         dQ = np.gradient(Q, tau, axis=0)
-        # Slower where the joints would pass their limit (a line near a singular pose).
+        ddQ = np.gradient(dQ, tau, axis=0) if len(qs) > 2 else np.zeros_like(dQ)
+        # Slower where the joints would pass their limits (a line near a singular pose).
         duration = max(1.5 * length / self.cartesian_speed, MIN_SEGMENT,
-                       float(np.max(np.abs(dQ) / self.v_limit)))
+                       float(np.max(np.abs(dQ) / self.v_limit)),
+                       float(np.sqrt(np.max(np.abs(ddQ)) / self.a_limit)))
         V = dQ / duration  # dq/dt = dq/dtau / T
         V[0] = V[-1] = 0.0  # the time law starts and ends at rest
         for k in range(1, len(qs)):

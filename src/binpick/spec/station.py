@@ -28,6 +28,10 @@ class ArmSpec:
     home: (7,) rad, the pose between the bins where no camera sees the arm; the
         arm perceives from here.
     cartesian_speed: m/s, peak speed of the straight-line approach, lift and push.
+    acceleration_limit: rad/s^2, the peak joint acceleration of every move. The joint
+        PD lags by about a / 1000 rad at acceleration a (its 30 rad/s), so 12 keeps the
+        lag near 0.012 rad, a quarter of the tracking tolerance; short transits timed
+        by speed alone reached 56 rad/s^2 and tripped it with nothing in the way.
     ik_min_distance: m, the smallest distance IK allows between the robot and the
         bins, cameras and ground (below the grasp planner's collision margin).
     edge_step: rad, the collision checker's step along a joint-space edge.
@@ -45,6 +49,7 @@ class ArmSpec:
     speed_fraction: float = 0.8
     home: tuple[float, ...] = (-0.785, 0.1, 0.0, -1.7, 0.0, 1.35, 0.0)
     cartesian_speed: float = 0.35
+    acceleration_limit: float = 12.0
     ik_min_distance: float = 0.003
     edge_step: float = 0.05
     tracking_tolerance: float = 0.05
@@ -62,7 +67,8 @@ class ArmSpec:
         if not (math.isfinite(self.speed_fraction) and 0.0 < self.speed_fraction <= 1.0):
             raise ScenarioError(f"{path}.speed_fraction={self.speed_fraction}; "
                                 "expected a fraction in (0, 1]")
-        for name in ("cartesian_speed", "edge_step", "tracking_tolerance"):
+        for name in ("cartesian_speed", "acceleration_limit", "edge_step",
+                     "tracking_tolerance"):
             positive(getattr(self, name), f"{path}.{name}")
         nonneg(self.ik_min_distance, f"{path}.ik_min_distance")
 
