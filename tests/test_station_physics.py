@@ -92,6 +92,30 @@ def test_every_hand_feasible_top_down_pose_solves_and_transits_are_checked(
             assert transit.path(r.q, q_other, home, 0.05) is not None
 
 
+def test_carries_between_the_bins_keep_their_clearance(scenario, ik, transit):
+    from binpick.planning.arm_planner import CARRY_CLEARANCE
+
+    home = np.array(scenario.station.arm.home)
+    rng = np.random.default_rng(0)
+    carry_z = scenario.station.planner.carry_height
+    above = [[ik.solve(top_down(b.X_WB.multiply(np.array([x, y, 0.0])) + [0, 0, carry_z],
+                                b.yaw_WB), [home], 0.0, rng) for x, y in ((-0.1, -0.15),
+                                                                          (0.1, 0.15))]
+             for b in ik.station.bins]
+    for a in above[0]:
+        for b in above[1]:
+            assert a.ok and b.ok
+            path = transit.path(a.q, b.q, home, 0.0, CARRY_CLEARANCE)
+            assert path is not None
+            transit.checker.SetPaddingAllRobotEnvironmentPairs(CARRY_CLEARANCE)
+            try:
+                assert all(transit.edge_free(q0, q1, 0.0)
+                           for q0, q1 in zip([a.q] + path[:-1], path))
+            finally:
+                transit.checker.SetPaddingAllRobotEnvironmentPairs(0.0)
+    assert transit.checker.MaybeGetUniformRobotEnvironmentPadding() == 0.0  # restored
+
+
 def test_the_optimised_transit_reaches_the_goal_by_checked_edges(scenario, ik, transit):
     """The fallback after straight and via home: KinematicTrajectoryOptimization."""
     home = np.array(scenario.station.arm.home)

@@ -100,7 +100,7 @@ def test_a_clearing_run_adds_and_retires_objects_and_keeps_count(tmp_path):
     in_play = sum(summary["bins_at_end"]) + summary["in_hand_at_end"] + summary["lost"]
     assert in_play == 3 + summary["added"] - summary["retired"]
     for event in summary["turnovers"]:
-        assert event["t"] >= 8.0 and event["source"] in (0, 1)
+        assert event["t"] >= 8.0 - 1e-9 and event["source"] in (0, 1)  # t sums 0.1 s steps
 
 
 def test_clear_refuses_an_unknown_turnover_set_before_any_work(tmp_path):

@@ -45,6 +45,10 @@ ABOVE = 0.15
 # m: the lift raises the grasp by the source bin's rim height plus this, so that even
 # an object that reached down to the floor clears the rim while it is carried.
 RIM_CLEARANCE = 0.05
+# m: the carry and the way home from a drop keep this clear of the bins and cameras
+# where they can: the arm tracks within 1-2 cm at speed, and checked at zero, link 6
+# grazed a camera mid-carry and knocked the held object out of the cell.
+CARRY_CLEARANCE = 0.02
 # m: rises straight up the way home tries when the straight move is not free (a hand
 # stopped low in a bin after a drop or a tracking error).
 HOME_RISES = (0.1, 0.2)
@@ -121,8 +125,8 @@ class ArmPlanner:
         if drop is None:
             return PlannedMotion(None, PlanFailure.IK, "drop pose")
         to_pre = self.transit_to(q, pre.q, X_pre, self.q_open)
-        carry = self.transit.path(lift[-1], drop, self.home, 0.0)
-        back = self.transit.path(drop, self.home, self.home, self.q_open)
+        carry = self.transit.path(lift[-1], drop, self.home, 0.0, CARRY_CLEARANCE)
+        back = self.transit.path(drop, self.home, self.home, self.q_open, CARRY_CLEARANCE)
         for name, path in (("transit", to_pre), ("carry", carry), ("home", back)):
             if path is None:
                 return PlannedMotion(None, PlanFailure.NO_PATH, name)

@@ -45,8 +45,18 @@ class TransitChecker:
         return bool(self.checker.CheckConfigCollisionFree(self.arm.full_q(q, q_open)))
 
     def path(self, q_a: np.ndarray, q_b: np.ndarray, q_home: np.ndarray,
-             q_open: float) -> list[np.ndarray] | None:
-        """Waypoints after ``q_a`` that reach ``q_b`` by checked edges, or None."""
+             q_open: float, clearance: float = 0.0) -> list[np.ndarray] | None:
+        """Waypoints after ``q_a`` that reach ``q_b`` by checked edges, or None. With a
+        ``clearance`` (m), edges that keep that far from everything are preferred; the
+        unpadded path is the fallback."""
+        if clearance > 0.0:
+            self.checker.SetPaddingAllRobotEnvironmentPairs(clearance)
+            try:
+                padded = self.path(q_a, q_b, q_home, q_open)
+            finally:
+                self.checker.SetPaddingAllRobotEnvironmentPairs(0.0)
+            if padded is not None:
+                return padded
         if self.edge_free(q_a, q_b, q_open):
             return [q_b]
         if self.edge_free(q_a, q_home, q_open) and self.edge_free(q_home, q_b, q_open):
