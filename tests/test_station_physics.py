@@ -92,6 +92,35 @@ def test_every_hand_feasible_top_down_pose_solves_and_transits_are_checked(
             assert transit.path(r.q, q_other, home, 0.05) is not None
 
 
+def test_a_pick_enters_its_bin_down_the_approach_axis(scenario, ik, transit):
+    # The joint-space transit ends above the rim; a straight line takes the hand down
+    # to the pre-grasp, so the transit cannot sweep it through the pile.
+    from binpick.planning.arm_planner import ENTRY_CLEARANCE
+
+    bins = ik.station.bins
+    planner = ArmPlanner(scenario, ik, transit, bins)
+    home = np.array(scenario.station.arm.home)
+    rng = np.random.default_rng(0)
+    rim_z = bins[0].p_WB[2] + bins[0].rim_height
+    X = _grid(bins[0], heights=(0.03,))
+    X = X[_hand_feasible(X, bins)][::6]
+    for Xk in X:
+        planned = planner.pick(0.0, home, RigidTransform(Xk), bins[1], bins[1].p_WB, rng)
+        assert planned.ok, planned.detail
+        motion = planned.motion
+        phases = {name: (t0, t1) for name, t0, t1 in motion.phases}
+        assert list(phases)[:3] == ["transit", "enter", "approach"]
+        t_enter, t_approach = phases["enter"][0], phases["approach"][0]
+        tip_z = [ik.X_WG(motion.q_at(t)).multiply(np.array([0, WSG_50.fingertip_y, 0]))[2]
+                 for t in (t_enter, t_approach)]
+        assert tip_z[0] == pytest.approx(rim_z + ENTRY_CLEARANCE, abs=2e-3)
+        assert tip_z[1] < rim_z  # the pre-grasp is in the bin
+        p = [ik.X_WG(motion.q_at(t)).translation()
+             for t in np.linspace(t_enter, t_approach, 9)]
+        off_axis = np.cross(np.subtract(p, p[0]), Xk[:3, 1])  # the line follows y_G
+        assert np.abs(off_axis).max() < 4e-3  # IK holds each pose within 1 mm per axis
+
+
 def test_carries_between_the_bins_keep_their_clearance(scenario, ik, transit):
     from binpick.planning.arm_planner import CARRY_CLEARANCE
 

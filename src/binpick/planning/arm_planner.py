@@ -2,7 +2,11 @@
 
 A pick of grasp X_WG from the home pose is one Motion with the phases
 
-    transit   home -> pre-grasp (back along -y_G by the planner's pregrasp_distance)
+    transit   home -> the entry: the pre-grasp pose backed off along -y_G until the
+              fingertips clear the source bin's rim by ENTRY_CLEARANCE
+    enter     straight line down the approach axis to the pre-grasp (back along -y_G
+              by the planner's pregrasp_distance); the joint-space transit never
+              sweeps the hand through the pile, which the planning model cannot see
     approach  straight line to X_WG
     close     the fingers close past contact (the grip force saturates at the limit)
     lift      straight up by the rim height plus RIM_CLEARANCE (at least to the carry
@@ -49,6 +53,10 @@ RIM_CLEARANCE = 0.05
 # where they can: the arm tracks within 1-2 cm at speed, and checked at zero, link 6
 # grazed a camera mid-carry and knocked the held object out of the cell.
 CARRY_CLEARANCE = 0.02
+# m: a pick's joint-space transit ends with the fingertips this far above the source
+# bin's rim; a straight line down the approach axis takes them on to the pre-grasp.
+# Transits straight to the pre-grasp swept the fingers through neighbouring objects.
+ENTRY_CLEARANCE = 0.03
 # m: rises straight up the way home tries when the straight move is not free (a hand
 # stopped low in a bin after a drop or a tracking error).
 HOME_RISES = (0.1, 0.2)
@@ -115,6 +123,7 @@ class ArmPlanner:
             return PlannedMotion(None, PlanFailure.IK, "approach line")
         source = min(self.bins, key=lambda b: np.linalg.norm(
             np.subtract(b.p_WB[:2], X_WG.translation()[:2])))
+        X_entry, enter = self._entry(pre.q, X_pre, source)
         z_lift = max(X_grasp.translation()[2] + source.rim_height + RIM_CLEARANCE,
                      self.planner_spec.carry_height)
         X_lift = RigidTransform(R, np.r_[X_grasp.translation()[:2], z_lift])
@@ -124,7 +133,10 @@ class ArmPlanner:
         drop = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift])
         if drop is None:
             return PlannedMotion(None, PlanFailure.IK, "drop pose")
-        to_pre = self.transit_to(q, pre.q, X_pre, self.q_open)
+        to_pre = self.transit_to(q, enter[0], X_entry, self.q_open)
+        if to_pre is None and len(enter) > 1:  # no way to the entry: straight to the pre-grasp
+            X_entry, enter = X_pre, [pre.q]
+            to_pre = self.transit_to(q, pre.q, X_pre, self.q_open)
         carry = self.transit.path(lift[-1], drop, self.home, 0.0, CARRY_CLEARANCE)
         back = self.transit.path(drop, self.home, self.home, self.q_open, CARRY_CLEARANCE)
         for name, path in (("transit", to_pre), ("carry", carry), ("home", back)):
@@ -133,6 +145,9 @@ class ArmPlanner:
         ex = self.execution
         b = self.builder(t, q, self.q_open)
         b.joint_move("transit", to_pre)
+        if len(enter) > 1:
+            b.line("enter", enter, float(np.linalg.norm(X_pre.translation()
+                                                          - X_entry.translation())))
         b.line("approach", approach, self.scenario.grasp.pregrasp_distance)
         b.fingers("close", -FINGER_OVERCLOSE, ex.closing_speed, ex.close_settle_time)
         b.line("lift", lift, z_lift - X_grasp.translation()[2])
@@ -140,6 +155,20 @@ class ArmPlanner:
         b.fingers("release", self.q_open, ex.closing_speed, RELEASE_SETTLE)
         b.joint_move("home", back)
         return PlannedMotion(b.build())
+
+    def _entry(self, q_pre: np.ndarray, X_pre: RigidTransform,
+               source: BinGeometry) -> tuple[RigidTransform, list[np.ndarray]]:
+        """(X_entry, the line's q from the entry down to q_pre): the pre-grasp pose backed
+        off along -y_G until the fingertips clear the rim by ENTRY_CLEARANCE. Already
+        clear, a hand that does not point down, or no IK along the way: (X_pre, [q_pre])."""
+        y_G = X_pre.rotation().col(1)
+        tip_z = X_pre.translation()[2] + WSG_50.fingertip_y * y_G[2]
+        rise = source.p_WB[2] + source.rim_height + ENTRY_CLEARANCE - tip_z
+        if rise <= 0.0 or y_G[2] > -0.5:  # clear already, or a hand far from vertical
+            return X_pre, [q_pre]
+        X_entry = RigidTransform(X_pre.rotation(), X_pre.translation() + rise / -y_G[2] * -y_G)
+        up = solve_line(self.ik, q_pre, X_pre, X_entry, self.q_open)  # solved from q_pre,
+        return (X_pre, [q_pre]) if up is None else (X_entry, up[::-1])  # so it ends there
 
     def transit_to(self, q_from: np.ndarray, q_to: np.ndarray, X_to: RigidTransform,
                    q_open: float) -> list[np.ndarray] | None:
