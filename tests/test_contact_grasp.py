@@ -132,7 +132,7 @@ def test_boxy_superellipsoid_diameter_is_its_farthest_boundary_point_pair():
 
 
 def test_raycast_enters_a_union_of_posed_shapes_at_its_first_surface():
-    # The mustard bottle: a body box and a cap cylinder turned onto O's y, at offsets.
+    # The mustard bottle: three convex slabs of its scan, posed at the visual's offset.
     from binpick.models.objects import make_object
     from test_shapes import SDF
 
@@ -152,7 +152,12 @@ def test_raycast_enters_a_union_of_posed_shapes_at_its_first_surface():
         for s in spec.collision:
             R = RollPitchYaw(*s.rpy_OS).ToRotationMatrix().matrix()
             X_WS = X_WO @ np.block([[R, np.array(s.p_OS)[:, None]], [np.zeros((1, 3)), 1.0]])
-            out.append(SDF[s.kind]((p_W - X_WS[:3, 3]) @ X_WS[:3, :3], s.size))
+            p_S = (p_W - X_WS[:3, 3]) @ X_WS[:3, :3]
+            if s.kind == "mesh_slab":  # its hull's own planes (test_shapes checks the hull)
+                g = s.geometry
+                out.append(np.max(p_S @ g.normals.T + g.offsets, axis=1))
+            else:
+                out.append(SDF[s.kind](p_S, s.size))
         return np.min(out, axis=0)
 
     t, p, n = first_hit(spec, X_WO, o, d)
