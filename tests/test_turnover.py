@@ -163,3 +163,21 @@ def test_a_collision_abort_names_what_touched_what():
     event = Event(0, "pick", 0, 1, 0.0, 5.0, RobotView.PLACED, phase="home")
     assert judge.judge(event, np.array([0]), None).reason == (
         "the arm touched a bin or camera during carry (iiwa_link_6 on bin1_body)")
+
+
+def test_an_object_resting_on_the_pile_above_the_rim_is_in_the_bin():
+    # A sphere released onto a standing cracker box rests 5 cm over the rim: in the bin,
+    # not lost; held that high it is in the hand.
+    from types import SimpleNamespace
+
+    from binpick.experiments.clearing import LOST, _GroundTruth
+    from binpick.models.bins import station_bins
+
+    bins = station_bins(load_scenario("station").scene.bin)
+    rim_z = bins[1].p_WB[2] + bins[1].rim_height
+    judge = _GroundTruth.__new__(_GroundTruth)  # the judging alone: no plant needed
+    judge.bins, judge.turnover = bins, None
+    over = np.r_[bins[1].p_WB[:2], rim_z + 0.05]
+    judge.positions = lambda _: np.array([over, over, np.r_[0.3, -0.3, 0.03]])
+    judge.contacts = SimpleNamespace(held=lambda _: {1})
+    np.testing.assert_array_equal(judge.bins_of(None), [1, LOST, LOST])

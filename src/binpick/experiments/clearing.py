@@ -67,8 +67,11 @@ log = logging.getLogger(__name__)
 
 # The task planners, by ``station.planner.kind``.
 PLANNERS = {"fsm": TaskPlanner, "bt": TreePlanner}
-# m: an object resting this far above a bin's rim is not "in" it (it is in the hand).
+# m: an object held this far above a bin's rim is not "in" it (it is in the hand); one
+# not held is, up to STACK_ABOVE_RIM: it rests on the bin's pile (a sphere released
+# onto a standing cracker box stayed 5 cm over the rim and was counted lost).
 IN_BIN_ABOVE_RIM = 0.05
+STACK_ABOVE_RIM = 0.4
 LOST = -1  # the bins-of code of an object in neither bin (PARKED: waiting off the cell)
 
 
@@ -356,9 +359,11 @@ class _GroundTruth:
         """(N,) the bin each object rests in (0 or 1), LOST, or PARKED (turnover)."""
         p = self.positions(plant_context)
         where = np.full(len(p), LOST)
+        above = np.full(len(p), STACK_ABOVE_RIM)
+        above[list(self.contacts.held(plant_context))] = IN_BIN_ABOVE_RIM
         for k, bin_ in enumerate(self.bins):
             z = p[:, 2] - bin_.p_WB[2]
-            inside = bin_.contains_xy(p) & (z > -0.01) & (z < bin_.rim_height + IN_BIN_ABOVE_RIM)
+            inside = bin_.contains_xy(p) & (z > -0.01) & (z < bin_.rim_height + above)
             where[inside] = k
         if self.turnover is not None:
             where[self.turnover.parked] = PARKED
