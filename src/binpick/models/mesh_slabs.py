@@ -45,6 +45,8 @@ def slab_hull_points(mesh: str, slab: int, slabs: int) -> np.ndarray:
     import fast_simplification
     from scipy.spatial import ConvexHull
 
+    from binpick.models.shapes import outward_triangles
+
     if not 1 <= slab <= slabs <= MAX_SLABS:
         raise ScenarioError(f"mesh slab {slab} of {slabs}: expected 1 <= slab <= slabs <= "
                             f"{MAX_SLABS}")
@@ -59,11 +61,8 @@ def slab_hull_points(mesh: str, slab: int, slabs: int) -> np.ndarray:
         points = hull.points[hull.vertices]
         index = np.zeros(len(hull.points), dtype=np.int64)
         index[hull.vertices] = np.arange(len(hull.vertices))
-        faces = index[hull.simplices]
-        t = points[faces]  # wound outward, as the decimator expects of a closed surface
-        inward = np.einsum("ij,ij->i", np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]),
-                           hull.equations[:, :3]) < 0
-        faces[inward] = faces[inward][:, ::-1]
+        # Wound outward, as the decimator expects of a closed surface.
+        faces = outward_triangles(points, index[hull.simplices], hull.equations[:, :3])
         V_d, _ = fast_simplification.simplify(
             points, faces, target_reduction=1.0 - SLAB_HULL_FACES / len(faces))
         hull = ConvexHull(V_d)

@@ -619,6 +619,17 @@ def read_obj_vertices(path: str | Path) -> np.ndarray:
     return vertices
 
 
+def outward_triangles(vertices: np.ndarray, triangles: np.ndarray,
+                      normals: np.ndarray) -> np.ndarray:
+    """(T, 3) ``triangles`` (vertex indices) each wound counter-clockwise seen from
+    outside, given each one's outward unit normal (T, 3) (a hull's face equations)."""
+    tri = np.array(triangles, copy=True)
+    t = np.asarray(vertices)[tri]
+    flip = np.einsum("ij,ij->i", np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), normals) < 0
+    tri[flip] = tri[flip][:, ::-1]
+    return tri
+
+
 class HullGeometry(Geometry):
     """The convex hull of a point set in S (the hull need not be centred on, or symmetric
     about, S's origin). Subclasses say where the points come from."""
@@ -645,12 +656,7 @@ class HullGeometry(Geometry):
 
     def _outward_simplices(self) -> np.ndarray:
         """(T, 3) the hull's triangles, each wound counter-clockwise seen from outside."""
-        tri = self.hull.simplices.copy()
-        t = self.vertices[tri]
-        n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-        flip = np.einsum("ij,ij->i", n, self.normals) < 0
-        tri[flip] = tri[flip][:, ::-1]
-        return tri
+        return outward_triangles(self.vertices, self.hull.simplices, self.normals)
 
     def _in_memory_convex(self, name: str):
         """A Drake Convex built from this hull's OBJ text, with no file on disk."""
@@ -994,13 +1000,13 @@ class Shape:
     def bounding_radius_O(self) -> float:
         """m, radius of a sphere about O's origin that contains the shape: exact for hulls
         (a mesh slab lies far from its mesh's origin), |p_OS| plus its own radius otherwise."""
-        points = getattr(self.geometry, "points", None)
-        if points is None:
+        if not isinstance(self.geometry, HullGeometry):
             return float(np.linalg.norm(self.p_OS)) + self.bounding_radius
         from pydrake.math import RollPitchYaw
 
         R_OS = RollPitchYaw(self.rpy_OS).ToRotationMatrix().matrix()
-        return float(np.max(np.linalg.norm(points @ R_OS.T + np.asarray(self.p_OS), axis=1)))
+        p_O = self.geometry.points @ R_OS.T + np.asarray(self.p_OS)
+        return float(np.max(np.linalg.norm(p_O, axis=1)))
 
     def inertia(self, mass: float) -> tuple[float, ...]:
         """(Ixx, Iyy, Izz, 0, 0, 0) kg m^2 of a uniform solid about its centre, in S."""

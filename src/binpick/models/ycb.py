@@ -67,7 +67,7 @@ YCB_OBJECTS: tuple[YcbObject, ...] = (
     YcbObject(
         "006_mustard_bottle", 0.603, (0.002009, 0.000633, 0.002302),
         # The scan's own shape in three convex slabs (waist, shoulders, cap): the SDF's
-        # box stands up to 22 mm proud of the surface the cameras see.
+        # box stands up to 25 mm proud of the surface the cameras see.
         _visual_slabs("006_mustard_bottle", 3, (0.0049, 0.092, 0.027), (_HALF_PI, -0.40, 0.0)),
         (0.0049, 0.092, 0.027), (_HALF_PI, -0.40, 0.0),
         "YCB mustard bottle, 0.098 x 0.067 x 0.191 m with its cap, 0.603 kg"),

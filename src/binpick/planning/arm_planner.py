@@ -123,7 +123,6 @@ class ArmPlanner:
             return PlannedMotion(None, PlanFailure.IK, "approach line")
         source = min(self.bins, key=lambda b: np.linalg.norm(
             np.subtract(b.p_WB[:2], X_WG.translation()[:2])))
-        X_entry, enter = self._entry(pre.q, X_pre, source)
         z_lift = max(X_grasp.translation()[2] + source.rim_height + RIM_CLEARANCE,
                      self.planner_spec.carry_height)
         X_lift = RigidTransform(R, np.r_[X_grasp.translation()[:2], z_lift])
@@ -133,6 +132,7 @@ class ArmPlanner:
         drop = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift])
         if drop is None:
             return PlannedMotion(None, PlanFailure.IK, "drop pose")
+        X_entry, enter = self._entry(pre.q, X_pre, source)  # once the rest is reachable
         to_pre = self.transit_to(q, enter[0], X_entry, self.q_open)
         if to_pre is None and len(enter) > 1:  # no way to the entry: straight to the pre-grasp
             X_entry, enter = X_pre, [pre.q]
