@@ -171,6 +171,15 @@ def failure_tables(results: list[dict]) -> list[str]:
     lines += ["", "The same attempts by the objects still in the bin:", "",
               head.format("objects in the bin"), rule]
     lines += [row(name, buckets[name]) for name in ("7-10", "4-6", "1-3") if name in buckets]
+    tiered = tuple(r["label"] for r in results
+                   if r["label"] in ANALYSED and r.get("outcomes_by_tier"))
+    if tiered:  # rows run before the tiers were recorded have none
+        by_tier = _pooled(results, "outcomes_by_tier", tiered)
+        lines += ["", "Attempts by the post-check tier of their grasp and the check that "
+                  "demoted it (0: passed every check; 1: demoted for the hand's pose alone; "
+                  f"2: by a check of the cloud), pooled over the runs {', '.join(tiered)}:",
+                  "", head.format("tier"), rule]
+        lines += [row(name, by_tier[name]) for name in sorted(by_tier)]
     for label in FAMILY_RUNS:
         by_family = _pooled(results, "outcomes_by_target", (label,))
         if by_family:

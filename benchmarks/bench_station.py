@@ -35,7 +35,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _provenance import code_version, describe  # noqa: E402
-from binpick.experiments import dataset
+from binpick.experiments import dataset, metrics
 from binpick.experiments.clearing import run_clear_round, summarize_clearing
 from binpick.experiments.runner import RunSettings, run_rounds
 from binpick.experiments.stats import wilson
@@ -113,7 +113,7 @@ def main() -> int:
                              "set": args.object_set, "sim_time_s": args.sim_time,
                              "fields": args.set_field,
                              "seed": scenario.seed},
-                   attempt_rows=len(table))
+                   attempt_rows=len(table), by_tier=metrics.outcomes_by_tier(table))
     RESULTS.mkdir(parents=True, exist_ok=True)
     saved_file = RESULTS / "station.json"
     with open(RESULTS / ".station.lock", "w") as lock:  # planners run side by side
@@ -158,6 +158,11 @@ def markdown(runs: list[dict]) -> str:
             outcomes = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
             lines.append(f"| {name} | {counts.get('success', 0)}/{sum(counts.values())} | "
                          f"{outcomes} |")
+        if s.get("by_tier"):
+            tiers = "; ".join(f"{tier} {c.get('success', 0)}/{sum(c.values())}"
+                              for tier, c in s["by_tier"].items())
+            lines += ["", f"The same picks by the post-check tier of their grasp and the check "
+                      f"that demoted it (0: passed every check): {tiers}."]
     return "\n".join(lines) + "\n"
 
 

@@ -105,6 +105,17 @@ def test_round_summaries_name_the_rule_and_count_pushes_and_rows_the_target(unin
     summary = metrics.summarize(table, summaries)
     assert summary["attempts"] == len(picks) and summary["pushes"] == len(pushes)
     assert set(summary["outcomes_by_target"]) == {"box"}
+    # Every attempt has the tier of its grasp (a lone box: each passes every check).
+    assert summary["outcomes_by_tier"] == metrics.outcomes_by_tier(table)
+    assert sum(sum(c.values()) for c in summary["outcomes_by_tier"].values()) == len(picks)
+    assert set(summary["outcomes_by_tier"]) == {"0"}
+
+
+def test_check_tier_names_the_tier_and_the_check():
+    assert metrics.check_tier({"cost_terms": [("demoted", 0.0), ("width", 0.05)]}) == "0"
+    assert metrics.check_tier({"cost_terms": {"demoted": 1.0, "demoted_tilted": 1.0}}) \
+        == "1 tilted"
+    assert metrics.check_tier({"cost_terms": None}) == "(unknown)"
 
 
 def _in_region(p_G, lo, hi, grow):

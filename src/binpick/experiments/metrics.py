@@ -31,6 +31,7 @@ def summarize(table: pa.Table, rounds: list[dict]) -> dict:
             by_object.setdefault(name, Counter())[r["outcome"]] += 1
     by_target, by_pile = _group(rows, lambda r: r.get("target") or "(unknown)"), _group(
         rows, lambda r: r["objects_before"])
+    by_tier = _group(rows, check_tier)
     return {
         "rounds": len(rounds),
         "attempts": attempts,
@@ -50,7 +51,24 @@ def summarize(table: pa.Table, rounds: list[dict]) -> dict:
         "outcomes_by_lifted_object": {k: dict(v) for k, v in sorted(by_object.items())},
         "outcomes_by_target": by_target,
         "outcomes_by_objects_before": {str(k): v for k, v in by_pile.items()},
+        "outcomes_by_tier": by_tier,
     }
+
+
+def check_tier(row: dict) -> str:
+    """The post-check tier of an attempt's grasp and the check that demoted it, e.g. "0"
+    (passed every check) or "1 tilted"; "(unknown)" for a row without the terms."""
+    terms = dict(row.get("cost_terms") or {})
+    if "demoted" not in terms:
+        return "(unknown)"
+    tier = int(terms["demoted"])
+    why = sorted(k.removeprefix("demoted_") for k in terms if k.startswith("demoted_"))
+    return f"{tier} {why[0]}" if tier and why else str(tier)
+
+
+def outcomes_by_tier(table: pa.Table) -> dict:
+    """Outcome counts of the grasp attempts of ``table`` per ``check_tier``."""
+    return _group([r for r in table.to_pylist() if r["outcome"] != PUSH], check_tier)
 
 
 def _group(rows: list[dict], key) -> dict:
