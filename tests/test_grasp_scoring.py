@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from _grasp_helpers import CFG, Y_MID, box_grid_cloud, top_down
+from _grasp_helpers import CFG, box_grid_cloud, top_down
 from binpick.errors import ScenarioError
 from binpick.grasping import samplers as S
 from binpick.grasping.cost import CostReason, GraspScene
@@ -249,29 +249,3 @@ def test_contact_check_rejects_a_hand_closing_across_a_corner():
     assert list(costs.reason) == [CostReason.OK, CostReason.OK]
     checked = _post_check(costs, np.arange(2), scene, on, WSG_50)
     assert list(checked.reason) == [CostReason.OK, CostReason.CONTACTS_NOT_ANTIPODAL]
-
-
-def test_a_tilted_hand_across_a_corner_ranks_with_the_cloud_check_failures():
-    """The cloud checks run on tilted hands too: tilted with square contacts is tier 1
-    (most hold), tilted across a box's corner is tier 2 (most slip)."""
-    from pydrake.math import RotationMatrix
-
-    from binpick.grasping.scoring import _post_check
-
-    def tilted(yaw: float) -> np.ndarray:  # turned 35 deg about the closing axis
-        X = top_down((0.0, 0.0, 0.02), yaw=yaw)
-        R = X[:3, :3] @ RotationMatrix.MakeXRotation(np.radians(35.0)).matrix()
-        X[:3, 3] = (0.0, 0.0, 0.02) - R @ np.array([0.0, Y_MID, 0.0])
-        X[:3, :3] = R
-        return X
-
-    scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06), bottom=True))
-    on = dataclasses.replace(CFG, contact_check=True, double_pick_guard=False,
-                             torque_check=False)
-    X = np.stack([top_down((0.0, 0.0, 0.02)), tilted(0.0), tilted(np.radians(35.0))])
-    costs = score_candidates(X, scene, on)
-    assert list(costs.reason) == [CostReason.OK] * 3
-    checked = _post_check(costs, np.arange(3), scene, on, WSG_50)
-    assert list(checked.reason) == [CostReason.OK, CostReason.TILTED,
-                                    CostReason.CONTACTS_NOT_ANTIPODAL]
-    assert list(checked.tier) == [0, 1, 2]

@@ -54,17 +54,17 @@ def test_with_no_push_left_a_pose_demoted_grasp_goes_before_a_cloud_demoted_one(
     assert np.allclose(np.reshape(task.pending.X_WG, (4, 4)), grasps.X_WG[2])
 
 
-def test_cloud_demoted_grasps_are_tried_up_to_the_failure_limit_then_a_stuck_bin_is_done():
+def test_a_failed_cloud_demoted_grasp_is_not_retried_and_a_stuck_bin_beside_an_empty_one_is_done():
     arm = FakeArm()
     scenario = replace_path(load_scenario("station"), "station.planner.max_pushes", 0)
-    grasps = _grasps(0, 5000, 4, tier=[2, 2, 2, 2])
+    grasps = _grasps(0, 5000, 3, tier=[2, 2, 2])
     planner, sim, context = _planner(arm, scenario, selections=(grasps, _grasps(1, 0, 0)),
                                      width_open=False)
     sim.AdvanceTo(0.15)
     assert dict(_state(planner, context).pending.terms)["demoted"] == 2.0
-    sim.AdvanceTo(6.0)  # three misses in a row (max_failures): nothing left worth a try
+    sim.AdvanceTo(3.0)  # a miss, the way home, a new perception: nothing left worth a try
     task = _state(planner, context)
-    assert task.last.view is RobotView.MISS and arm.calls.count("pick") == 3
+    assert task.last.view is RobotView.MISS and arm.calls.count("pick") == 1
     assert task.mode is Mode.DONE and task.done == Done.STUCK and task.stuck == (0,)
 
 

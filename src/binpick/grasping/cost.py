@@ -61,11 +61,11 @@ class CostReason(enum.StrEnum):
     PREGRASP_ENV_COLLISION = "pregrasp_env_collision"
     CLOUD_COLLISION = "cloud_collision"
     PREGRASP_CLOUD_COLLISION = "pregrasp_cloud_collision"
+    TILTED = "tilted"  # scoring's post-checks: the hand far from vertical
+    TIGHT = "tight"  # scoring's post-checks: too little room beside the pads
     CONTACTS_NOT_ANTIPODAL = "contacts_not_antipodal"  # scoring's contact check
     SECOND_OBJECT = "second_object"  # scoring's double-pick guard
     OFF_CENTRE = "off_centre"  # scoring's torque check: held far from the object's middle
-    TILTED = "tilted"  # scoring's pose checks: the hand far from vertical
-    TIGHT = "tight"  # scoring's pose checks: too little room beside the pads
 
 
 # The per-candidate terms an attempt record keeps (CandidateCosts.record).
@@ -250,9 +250,8 @@ class CandidateCosts:
     @property
     def tier(self) -> np.ndarray:
         """(M,) int: 0 for a candidate that passed every post-check, 1 for one demoted
-        for its pose alone (TILTED, TIGHT: its contacts pass the cloud checks, and most
-        hold), 2 for one that failed a check of the cloud around it (most slip or take
-        two)."""
+        for its pose alone (TILTED, TIGHT: most still hold), 2 for one that failed a
+        check of the cloud around it (most slip or take two)."""
         return _TIER_OF_CODE[self._code]
 
     def record(self, k: int) -> dict[str, float]:

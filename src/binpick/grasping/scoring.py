@@ -90,38 +90,33 @@ def pose_distance(X_a: np.ndarray, X_b: np.ndarray, rot_scale: float) -> np.ndar
 def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
                 config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
     """Costs with the finite candidates ``index`` that fail a post-check demoted, or
-    rejected when config.strict_checks.
-
-    The checks of the cloud run first, in order: the contact check
+    rejected when config.strict_checks: a hand tilted more than max_hand_tilt (TILTED),
+    less than pad_clearance beside what it grasps (TIGHT), the contact check
     (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
-    check (OFF_CENTRE); a candidate is marked with the first it fails. Those that pass
-    them all are then checked for their pose: a hand tilted more than max_hand_tilt
-    (TILTED), or less than pad_clearance beside what it grasps (TIGHT). A tilted hand
-    closing across a box's corner therefore ranks with the grasps that fail a cloud
-    check (tier 2), not with the tilted ones whose contacts hold (tier 1).
-    """
+    check (OFF_CENTRE), in that order."""
     mark = CandidateCosts.rejected if config.strict_checks else CandidateCosts.demoted
-    live = index  # the candidates no cloud check has failed yet
-    if config.contact_check and len(live):
-        bad = (contact_alignment(costs.X_WG[live], scene, config, gripper)
+    if len(index):  # the hand's own pose first: no pass over the cloud
+        bad = -costs.X_WG[index, 2, 1] < np.cos(config.max_hand_tilt)
+        costs = mark(costs, index[bad], CostReason.TILTED)
+        index = index[~bad]
+        bad = costs.width[index] > gripper.pad_width(config.opening) - 2 * config.pad_clearance
+        costs = mark(costs, index[bad], CostReason.TIGHT)
+        index = index[~bad]
+    if config.contact_check and len(index):
+        bad = (contact_alignment(costs.X_WG[index], scene, config, gripper)
                < np.cos(config.contact_angle))
-        costs = mark(costs, live[bad], CostReason.CONTACTS_NOT_ANTIPODAL)
-        live = live[~bad]
-    if config.double_pick_guard and len(live):
-        valley, crease = column_profile(costs.X_WG[live], scene, config, gripper)
+        costs = mark(costs, index[bad], CostReason.CONTACTS_NOT_ANTIPODAL)
+        index = index[~bad]
+    if config.double_pick_guard and len(index):
+        valley, crease = column_profile(costs.X_WG[index], scene, config, gripper)
         bad = (valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
-        costs = mark(costs, live[bad], CostReason.SECOND_OBJECT)
-        live = live[~bad]
-    if config.torque_check and len(live):
-        arm, half = torque_arm(costs.X_WG[live], costs.width[live], scene, config, gripper)
+        costs = mark(costs, index[bad], CostReason.SECOND_OBJECT)
+        index = index[~bad]
+    if config.torque_check and len(index):
+        arm, half = torque_arm(costs.X_WG[index], costs.width[index], scene, config, gripper)
         bad = arm > np.maximum(config.arm_tolerance, config.arm_fraction * half)
-        costs = mark(costs, live[bad], CostReason.OFF_CENTRE)
-        live = live[~bad]
-    tilted = -costs.X_WG[live, 2, 1] < np.cos(config.max_hand_tilt)
-    costs = mark(costs, live[tilted], CostReason.TILTED)
-    live = live[~tilted]
-    tight = costs.width[live] > gripper.pad_width(config.opening) - 2 * config.pad_clearance
-    return mark(costs, live[tight], CostReason.TIGHT)
+        costs = mark(costs, index[bad], CostReason.OFF_CENTRE)
+    return costs
 
 
 def _checked_top(ranked: CandidateCosts, scene: GraspScene, config: GraspConfig,
