@@ -1,7 +1,8 @@
 """Impact benchmark: do boxes dropped onto a bin floor bounce back faster than they fell?
 
 A box released over a bin lands on the floor at 1-2.5 m/s (a 5-30 cm drop).
-Each trial sets one box just above bin 0's floor in a random orientation,
+Each trial sets one box just above bin 0's floor in an orientation (uniformly
+random, or near flat as a box grasped top-down off a face is released),
 moving down at the impact speed, and records the fastest upward speed of its
 centre over the next 0.3 s. A real box of cardboard or tin rebounds at a
 fraction of its impact speed; anything faster is energy the contact solver
@@ -23,7 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
+from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
@@ -47,6 +48,8 @@ VARIANTS = {"scenario physics": {}, "time step 1 ms": {"physics.time_step": 1e-3
 REBOUND = 1.0  # m/s: an upward speed past this after the impact is counted
 WATCH = 0.3  # s simulated after the release
 GAP = 0.005  # m between the box's lowest corner and the floor at the start
+MAX_TILT = np.radians(5.0)  # of the "near flat" landings
+FAMILIES = ("any", "near flat")
 
 
 def box_spec(name: str, size):
@@ -55,11 +58,24 @@ def box_spec(name: str, size):
     return primitive_object("box", "box", size, BOX_MASS)
 
 
-def orientations(n: int, seed: int) -> list[RotationMatrix]:
-    """n uniformly random rotations (normalised Gaussian quaternions), seeded."""
-    q = np.random.default_rng(seed).normal(size=(n, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    return [RotationMatrix(Quaternion(w)) for w in q]
+def orientations(n: int, seed: int, family: str) -> list[RotationMatrix]:
+    """n seeded rotations: "any" uniformly random (normalised Gaussian quaternions), or
+    "near flat": a random face down, tilted by up to MAX_TILT about a random horizontal
+    axis, at a random yaw (how a box grasped top-down off a flat face is released)."""
+    rng = np.random.default_rng(seed)
+    if family == "any":
+        q = rng.normal(size=(n, 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        return [RotationMatrix(Quaternion(w)) for w in q]
+    faces = [RotationMatrix(), RotationMatrix.MakeXRotation(np.pi / 2),
+             RotationMatrix.MakeYRotation(np.pi / 2)]
+    out = []
+    for _ in range(n):
+        axis = np.r_[rng.normal(size=2), 0.0]
+        tilt = RotationMatrix(AngleAxis(rng.uniform(0, MAX_TILT), axis / np.linalg.norm(axis)))
+        yaw = RotationMatrix.MakeZRotation(rng.uniform(0, 2 * np.pi))
+        out.append(tilt.multiply(yaw).multiply(faces[rng.integers(3)]))
+    return out
 
 
 def trial_set(overrides: dict, spec, speed: float, rotations) -> dict:
@@ -103,18 +119,21 @@ def trial_set(overrides: dict, spec, speed: float, rotations) -> dict:
 
 
 def markdown(out: dict) -> str:
-    lines = [f"Boxes dropped flat-out onto bin 0's floor, {out['trials']} random orientations "
-             f"per row (seed {out['seed']}); a rebound is an upward speed over {REBOUND:g} m/s "
+    lines = [f"Boxes dropped onto bin 0's floor, {out['trials']} orientations per row (seed "
+             f"{out['seed']}): any (uniformly random), or near flat (a face down, tilted up "
+             f"to {np.degrees(MAX_TILT):.0f} deg, as a box grasped top-down off a face is "
+             f"released); a rebound is an upward speed over {REBOUND:g} m/s "
              f"within {WATCH:g} s, faster than any real box bounces. Wilson 95% intervals; wall "
              f"time per simulated second relative to the scenario's physics in the same run. "
              f"{describe(out['code'])}.", "",
-             "| box | impact m/s | physics | rebounds over 1 m/s | median / max upward m/s "
-             "| wall vs scenario |", "|---|---:|---|---|---|---:|"]
+             "| landing | box | impact m/s | physics | rebounds over 1 m/s | median / max "
+             "upward m/s | wall vs scenario |", "|---|---|---:|---|---|---|---:|"]
     for row in out["rows"]:
         base = next(r for r in out["rows"] if r["box"] == row["box"]
-                    and r["speed"] == row["speed"] and r["variant"] == "scenario physics")
+                    and r["landing"] == row["landing"] and r["speed"] == row["speed"]
+                    and r["variant"] == "scenario physics")
         lo, hi = row["ci95"]
-        lines.append(f"| {row['box']} | {row['speed']:g} | {row['variant']} | "
+        lines.append(f"| {row['landing']} | {row['box']} | {row['speed']:g} | {row['variant']} | "
                      f"{row['rebounds']}/{row['trials']} [{100 * lo:.0f}, {100 * hi:.0f}]% | "
                      f"{row['median_up']:.2f} / {row['max_up']:.1f} | "
                      f"{row['wall_per_sim_s'] / base['wall_per_sim_s']:.2f} |")
@@ -130,17 +149,18 @@ def main() -> int:
     if args.trials < 1 or any(not (0 < s < 20) for s in args.speeds):
         ap.error("--trials must be >= 1 and each speed in (0, 20) m/s")
     code = code_version()
-    rotations = orientations(args.trials, args.seed)
     rows = []
-    for name, size in BOXES.items():
-        spec = box_spec(name, size)
-        for speed in args.speeds:
-            for variant, overrides in VARIANTS.items():
-                row = trial_set(overrides, spec, speed, rotations)
-                row.update(box=name, speed=speed, variant=variant)
-                rows.append(row)
-                print(f"{name}, {speed:g} m/s, {variant}: {row['rebounds']}/{row['trials']} "
-                      f"rebounds, max {row['max_up']:.1f} m/s", flush=True)
+    for family in FAMILIES:
+        rotations = orientations(args.trials, args.seed, family)
+        for name, size in BOXES.items():
+            spec = box_spec(name, size)
+            for speed in args.speeds:
+                for variant, overrides in VARIANTS.items():
+                    row = trial_set(overrides, spec, speed, rotations)
+                    row.update(box=name, speed=speed, variant=variant, landing=family)
+                    rows.append(row)
+                    print(f"{family}, {name}, {speed:g} m/s, {variant}: {row['rebounds']}/"
+                          f"{row['trials']} rebounds, max {row['max_up']:.1f} m/s", flush=True)
     out = {"code": code, "seed": args.seed, "trials": args.trials, "rows": rows}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "impacts.json").write_text(json.dumps(out, indent=1))
