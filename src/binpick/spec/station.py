@@ -86,8 +86,8 @@ class PlannerSpec:
         switches bins; with no grasp after them in both bins the run is "stuck".
     push_min_points: a bin whose cloud holds fewer points than this counts as empty.
     push_distance: m, how far a push sweeps toward the bin centre.
-    carry_height: m, z in W of the hand while it carries an object between the bins.
-    drop_height: m, the release height above the target bin's floor.
+    carry_height: m, z in W of the hand while it carries an object between the bins and
+        releases it over the drop point (at least the lift's height).
     drop_grid: (nx, ny), the drop points over the target bin (least-used cell first).
     """
 
@@ -99,11 +99,10 @@ class PlannerSpec:
     push_min_points: int = 200
     push_distance: float = 0.09
     carry_height: float = 0.35
-    drop_height: float = 0.22
     drop_grid: tuple[int, int] = (2, 3)
 
     def validate(self, path: str = "station.planner") -> None:
-        for name in ("period", "push_distance", "carry_height", "drop_height"):
+        for name in ("period", "push_distance", "carry_height"):
             positive(getattr(self, name), f"{path}.{name}")
         nonneg(self.settle_time, f"{path}.settle_time")
         int_at_least(self.max_failures, 1, f"{path}.max_failures")
