@@ -31,7 +31,7 @@ from pydrake.systems.analysis import Simulator
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _provenance import code_version, describe  # noqa: E402
-from binpick.experiments.stats import wilson
+from binpick.experiments.stats import wilson_interval
 from binpick.loader import load_scenario, replace_path
 from binpick.models.objects import make_object, primitive_object
 from binpick.scene.drop import build_scene_station
@@ -112,8 +112,7 @@ def trial_set(overrides: dict, spec, speed: float, rotations) -> dict:
         rebound.append(fastest)
     r = np.array(rebound)
     hits = int(np.sum(r > REBOUND))
-    ci = wilson(hits, len(r))
-    return {"trials": len(r), "rebounds": hits, "ci95": [ci.low, ci.high],
+    return {"trials": len(r), "rebounds": hits, "ci95": list(wilson_interval(hits, len(r))),
             "median_up": float(np.median(r)), "max_up": float(np.max(r)),
             "wall_per_sim_s": wall / sim}
 

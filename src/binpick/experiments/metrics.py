@@ -68,7 +68,8 @@ def check_tier(row: dict) -> str:
 
 def outcomes_by_tier(table: pa.Table) -> dict:
     """Outcome counts of the grasp attempts of ``table`` per ``check_tier``."""
-    return _group([r for r in table.to_pylist() if r["outcome"] != PUSH], check_tier)
+    rows = table.select(["outcome", "cost_terms"]).to_pylist()  # not the clouds
+    return _group([r for r in rows if r["outcome"] != PUSH], check_tier)
 
 
 def _group(rows: list[dict], key) -> dict:
