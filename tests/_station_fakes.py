@@ -7,7 +7,7 @@ from pydrake.systems.analysis import Simulator
 from binpick.loader import load_scenario, replace_path
 from binpick.models.bins import station_bins
 from binpick.planning.arm_planner import PlanFailure, PlannedMotion
-from binpick.planning.grasp_selector import GraspSelection
+from binpick.planning.grasp_selector import BinSurface, GraspSelection
 from binpick.planning.motion import MotionBuilder
 
 HOME = np.array([-0.785, 0.1, 0.0, -1.7, 0.0, 1.35, 0.0])
@@ -27,7 +27,7 @@ class FakeArm:
     def _builder(self, t, q):
         return MotionBuilder(t, q, Q_OPEN, v_limit=np.ones(7))
 
-    def pick(self, t, q, X_WG, target, p_drop_W, rng):
+    def pick(self, t, q, X_WG, target, p_drop_W, rng, surface_z=None):
         self.calls.append("pick")
         if not self.reachable:
             return PlannedMotion(None, PlanFailure.IK, "scripted")
@@ -79,5 +79,6 @@ def make_planner(planner_type, arm, scenario=None, selections=(None, None), widt
     planner.GetInputPort("wsg_state").FixValue(context, [-opening, opening, 0.0, 0.0])
     for b in (0, 1):
         planner.GetInputPort(f"grasps_{b}").FixValue(context, selections[b] or grasps(b, 0, 0))
+        planner.GetInputPort(f"surface_{b}").FixValue(context, BinSurface.empty(b))
     sim.Initialize()
     return planner, sim, context

@@ -121,6 +121,49 @@ def test_a_pick_enters_its_bin_down_the_approach_axis(scenario, ik, transit):
         assert np.abs(off_axis).max() < 4e-3  # IK holds each pose within 1 mm per axis
 
 
+def test_a_pick_places_its_object_just_above_the_target_pile(scenario, ik, transit):
+    # The hand goes down until the object's lowest possible point (the source floor, as
+    # seen from the grasp) is PLACE_CLEARANCE over the pile, opens there, and goes back up.
+    from binpick.planning.arm_planner import MIN_PLACE_DROP, PLACE_CLEARANCE
+
+    bins = ik.station.bins
+    planner = ArmPlanner(scenario, ik, transit, bins)
+    home = np.array(scenario.station.arm.home)
+    X = _grid(bins[0], heights=(0.03,))
+    X = X[_hand_feasible(X, bins)][::12]
+    carry_z = scenario.station.planner.carry_height
+    for Xk in X:
+        floor_to_G = Xk[2, 3] - bins[0].p_WB[2]
+        for surface_z in (bins[1].p_WB[2], bins[1].p_WB[2] + 0.08):
+            planned = planner.pick(0.0, home, RigidTransform(Xk), bins[1], bins[1].p_WB,
+                                   np.random.default_rng(0), surface_z)
+            assert planned.ok, planned.detail
+            phases = [name for name, _, _ in planned.motion.phases]
+            assert phases[-5:] == ["carry", "place", "release", "retreat", "home"]
+            t_release = planned.motion.end_of("place")
+            z_release = ik.X_WG(planned.motion.q_at(t_release)).translation()[2]
+            assert z_release == pytest.approx(surface_z + floor_to_G + PLACE_CLEARANCE,
+                                              abs=2e-3)
+            assert z_release < carry_z - MIN_PLACE_DROP
+        # No view of the target, or a pile up to the carry: the fingers open at the carry.
+        for surface_z in (None, carry_z):
+            planned = planner.pick(0.0, home, RigidTransform(Xk), bins[1], bins[1].p_WB,
+                                   np.random.default_rng(0), surface_z)
+            phases = [name for name, _, _ in planned.motion.phases]
+            assert phases[-3:] == ["carry", "release", "home"]
+
+
+def test_the_bin_surface_is_the_highest_point_near_a_spot():
+    from binpick.planning.grasp_selector import BinSurface
+
+    xyz = np.array([[0.0, 0.0, 0.05], [0.05, 0.0, 0.12], [0.3, 0.0, 0.2]])
+    surface = BinSurface(1, xyz, floor_z=0.01)
+    assert surface.top_near([0.0, 0.0, 0.3], 0.1) == pytest.approx(0.12)
+    assert surface.top_near([0.0, 0.0, 0.3], 0.02) == pytest.approx(0.05)
+    assert surface.top_near([-0.5, 0.0, 0.0], 0.1) == pytest.approx(0.01)  # only floor
+    assert BinSurface.empty(0, 0.02).top_near([0.0, 0.0, 0.0], 1.0) == pytest.approx(0.02)
+
+
 def test_carries_between_the_bins_keep_their_clearance(scenario, ik, transit):
     from binpick.planning.arm_planner import CARRY_CLEARANCE
 

@@ -173,6 +173,7 @@ def build_clearing_station(scenario: Scenario, state: SceneState, *,
                             selector.GetInputPort(f"depth_{i}"))
         builder.Connect(planner.GetOutputPort("attempt"), selector.GetInputPort("attempt"))
         builder.Connect(selector.GetOutputPort("grasps"), planner.GetInputPort(f"grasps_{b}"))
+        builder.Connect(selector.GetOutputPort("surface"), planner.GetInputPort(f"surface_{b}"))
     builder.Connect(plant.get_state_output_port(arm.iiwa), planner.GetInputPort("iiwa_state"))
     builder.Connect(plant.get_state_output_port(arm.wsg.instance),
                     planner.GetInputPort("wsg_state"))

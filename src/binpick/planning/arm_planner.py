@@ -12,8 +12,18 @@ A pick of grasp X_WG from the home pose is one Motion with the phases
     lift      straight up by the rim height plus RIM_CLEARANCE (at least to the carry
               height), so the object's lowest possible point (the floor) clears the rims
     carry     joint-space transit to above a drop point of the other bin
+    place     down to just above the target pile: the object's lowest possible point
+              (the source floor, as seen from the grasp) PLACE_CLEARANCE over the
+              highest point the target bin's cameras see near the drop point
     release   the fingers open
+    retreat   back up to the carry pose
     home      transit back to the home pose
+
+The place keeps the falls short: released at the carry height, objects hit the
+floor at about 2 m/s, and near-flat landings at that speed rebound out of the
+bin in the simulator (``benchmarks/bench_impacts.py``). Without a view of the
+target pile, or with a hand that had to turn for the drop, the fingers open at
+the carry pose instead.
 
 Every joint-space transit is collision-checked (straight, else via home, else via
 the pose ABOVE its goal);
@@ -57,6 +67,15 @@ CARRY_CLEARANCE = 0.02
 # bin's rim; a straight line down the approach axis takes them on to the pre-grasp.
 # Transits straight to the pre-grasp swept the fingers through neighbouring objects.
 ENTRY_CLEARANCE = 0.03
+# m: a placed object's lowest possible point stops this far above the target pile.
+PLACE_CLEARANCE = 0.02
+# m: the target pile's height is its highest point within this of the drop point (about
+# half the longest object of the shipped sets, which a grasp holds near its middle).
+PLACE_RADIUS = 0.1
+# |cos| of the approach axis to the vertical above which a hand counts as vertical.
+VERTICAL_COS = 0.98
+# m: a place shorter than this is not worth its two moves: the fingers open at the carry.
+MIN_PLACE_DROP = 0.03
 # m: rises straight up the way home tries when the straight move is not free (a hand
 # stopped low in a bin after a drop or a tracking error).
 HOME_RISES = (0.1, 0.2)
@@ -103,8 +122,11 @@ class ArmPlanner:
 
     # ------------------------------------------------------------------ picks
     def pick(self, t: float, q: np.ndarray, X_WG: RigidTransform, target: BinGeometry,
-             p_drop_W: np.ndarray, rng: np.random.Generator) -> PlannedMotion:
-        """The whole pick-and-place of grasp ``X_WG`` from q (7,), ending at home."""
+             p_drop_W: np.ndarray, rng: np.random.Generator,
+             surface_z: float | None = None) -> PlannedMotion:
+        """The whole pick-and-place of grasp ``X_WG`` from q (7,), ending at home.
+        surface_z: m, z in W of the target pile's top near the drop point (None: the
+        fingers open at the carry height)."""
         grasp = self.ik.solve(X_WG, [q, self.home], self.q_open, rng)
         if not grasp.ok:
             return PlannedMotion(None, PlanFailure.IK, "grasp pose")
@@ -129,9 +151,17 @@ class ArmPlanner:
         lift = solve_line(self.ik, approach[-1], X_grasp, X_lift, 0.0)
         if lift is None:
             return PlannedMotion(None, PlanFailure.IK, "lift line")
-        drop = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift])
+        drop, kept = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift])
         if drop is None:
             return PlannedMotion(None, PlanFailure.IK, "drop pose")
+        # The object reaches at most down to the source floor below the grasp; a hand that
+        # kept its orientation holds it the same way over the target.
+        place = None
+        if surface_z is not None and kept:
+            z_place = (surface_z + X_grasp.translation()[2] - source.p_WB[2]
+                       + PLACE_CLEARANCE)
+            if z_place <= z_lift - MIN_PLACE_DROP:
+                place = self._place_q(drop, np.r_[np.asarray(p_drop_W)[:2], z_place])
         X_entry, enter = self._entry(pre.q, X_pre, source)  # once the rest is reachable
         to_pre = self.transit_to(q, enter[0], X_entry, self.q_open)
         if to_pre is None and len(enter) > 1:  # no way to the entry: straight to the pre-grasp
@@ -152,7 +182,11 @@ class ArmPlanner:
         b.fingers("close", -FINGER_OVERCLOSE, ex.closing_speed, ex.close_settle_time)
         b.line("lift", lift, z_lift - X_grasp.translation()[2])
         b.joint_move("carry", carry)
+        if place is not None:
+            b.joint_move("place", [place])
         b.fingers("release", self.q_open, ex.closing_speed, RELEASE_SETTLE)
+        if place is not None:
+            b.joint_move("retreat", [drop])
         b.joint_move("home", back)
         return PlannedMotion(b.build())
 
@@ -185,17 +219,30 @@ class ArmPlanner:
         return None if head is None else head + [q_to]
 
     def _drop_q(self, q_seed: np.ndarray, R_grasp: RotationMatrix, target: BinGeometry,
-                p_drop_W: np.ndarray) -> np.ndarray | None:
-        """q with G at ``p_drop_W`` (above the drop point, at the lift's height): the grasp's
-        own orientation if reachable (the object keeps its pose in the hand), else
-        top-down."""
+                p_drop_W: np.ndarray) -> tuple[np.ndarray | None, bool]:
+        """(q with G at ``p_drop_W``, above the drop point at the lift's height, or None;
+        whether G kept the grasp's orientation): the grasp's own orientation if reachable
+        (the object keeps its pose in the hand), else top-down."""
         p = np.asarray(p_drop_W, float)
-        for X in (RigidTransform(R_grasp, p),
-                  top_down(p, target.yaw_WB)):
+        # A flip turns the hand about its approach axis: the object's heights stay only if
+        # that axis is vertical.
+        vertical = abs(R_grasp.col(1)[2]) > VERTICAL_COS
+        for kept, X in ((True, RigidTransform(R_grasp, p)),
+                        (False, top_down(p, target.yaw_WB))):
             result = self.ik.solve(X, [q_seed, self.home], 0.0)
             if result.ok:
-                return result.q
-        return None
+                return result.q, kept and (vertical or not result.flipped)
+        return None, False
+
+    def _place_q(self, q_drop: np.ndarray, p_place_W: np.ndarray) -> np.ndarray | None:
+        """q with G at ``p_place_W`` (straight below the drop pose, in its orientation),
+        reached from q_drop by a free joint-space move, or None."""
+        R_drop = self.ik.X_WG(q_drop).rotation()
+        result = self.ik.solve(RigidTransform(R_drop, np.asarray(p_place_W, float)), [q_drop],
+                               0.0, flips=False)
+        if not result.ok or not self.transit.edge_free(q_drop, result.q, 0.0):
+            return None
+        return result.q
 
     # ------------------------------------------------------------- homing
     def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:

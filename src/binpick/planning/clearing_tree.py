@@ -170,8 +170,9 @@ def select_grasp(tier: int):
     """Plan the pick of the best untried reachable grasp of ``tier`` (a miss of every
     candidate of tier 0 is a no_path attempt)."""
     def step(b: Board) -> Status:
-        task, motion = b.skills.start_pick(b.task, b.grasps(b.source), b.q, b.t, b.t0, b.rng,
-                                           tier, record_no_path=tier == 0)
+        task, motion = b.skills.start_pick(
+            b.task, b.grasps(b.source), b.q, b.t, b.t0, b.rng, tier, record_no_path=tier == 0,
+            target_surface=lambda: b.system.surface(b.context, 1 - b.source))
         b.task = task
         if motion is None:
             return FAILURE

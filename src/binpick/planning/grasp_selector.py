@@ -2,7 +2,9 @@
 
 The system reads its bin's depth images and outputs the ranked grasps, and
 computes them only when the task planner evaluates the output port (then the
-cameras render). Its random draws come from a Generator seeded from the
+cameras render). A second output, the bin's surface (its cropped points, no
+normals and no grasps), tells the planner how high the pile stands where it
+places an object. Its random draws come from a Generator seeded from the
 scenario seed, the stream, the bin and the attempt number (an input from the
 planner), so the output is a pure function of the Context.
 """
@@ -20,6 +22,9 @@ from pydrake.systems.sensors import ImageDepth32F
 from binpick.grasping.boxes import OrientedBox
 from binpick.grasping.scoring import plan_grasp
 from binpick.models.bins import BinGeometry
+from binpick.perception.crop import crop_mask
+from binpick.perception.depth import back_project
+from binpick.perception.noise import add_depth_noise
 from binpick.perception.pipeline import bin_crop_box, process_images
 from binpick.seeds import Stream, generator
 from binpick.spec import Scenario
@@ -62,9 +67,35 @@ class GraspSelection:
                               0, np.zeros((0, 3)), np.zeros((0, 3)), 0.0)
 
 
+# Every SURFACE_STRIDE-th pixel of every SURFACE_STRIDE-th row becomes a surface point:
+# 1 cm apart at the bin, enough for the height of a pile, and 16x fewer than a cloud.
+SURFACE_STRIDE = 4
+
+
+@dataclass(frozen=True)
+class BinSurface:
+    """What a bin's cameras see of its pile: xyz (N, 3) m in W, the points inside the
+    crop box (which leaves out the floor); floor_z, m, the floor's top face in W."""
+
+    bin_index: int
+    xyz: np.ndarray
+    floor_z: float
+
+    def top_near(self, p_W: np.ndarray, radius: float) -> float:
+        """m, z in W of the highest point within ``radius`` (horizontally) of ``p_W``, or
+        of the floor where none is."""
+        p = np.asarray(p_W, float)
+        near = np.hypot(self.xyz[:, 0] - p[0], self.xyz[:, 1] - p[1]) <= radius
+        return float(max(self.floor_z, np.max(self.xyz[near, 2], initial=-np.inf)))
+
+    @staticmethod
+    def empty(bin_index: int = 0, floor_z: float = 0.0) -> BinSurface:
+        return BinSurface(bin_index, np.zeros((0, 3)), floor_z)
+
+
 class GraspSelector(LeafSystem):
     """Inputs: ``depth_<i>`` (ImageDepth32F) for each camera of the bin, ``attempt`` (1,).
-    Output: ``grasps`` (GraspSelection)."""
+    Outputs: ``grasps`` (GraspSelection), ``surface`` (BinSurface)."""
 
     def __init__(self, scenario: Scenario, bin_index: int, rig: CameraRig,
                  bins: tuple[BinGeometry, BinGeometry], obstacles: list[OrientedBox]):
@@ -75,22 +106,42 @@ class GraspSelector(LeafSystem):
         self._intrinsics = rig.intrinsics[bin_index]
         self._names = rig.names[bin_index]
         self._crop = bin_crop_box(scenario, bin_index)
+        self._floor_z = float(bins[bin_index].p_WB[2])
         self._depth_ports = [
             self.DeclareAbstractInputPort(f"depth_{i}", AbstractValue.Make(ImageDepth32F()))
             for i in range(len(self._X_WC))]
         self._attempt = self.DeclareVectorInputPort("attempt", BasicVector(1))
         self.DeclareAbstractOutputPort(
             "grasps", lambda: AbstractValue.Make(GraspSelection.empty(bin_index)), self._calc)
+        self.DeclareAbstractOutputPort(
+            "surface", lambda: AbstractValue.Make(BinSurface.empty(bin_index, self._floor_z)),
+            self._calc_surface)
 
-    def _calc(self, context, output) -> None:
-        t0 = time.perf_counter()
-        attempt = int(round(self._attempt.Eval(context)[0]))
+    def _images(self, context) -> list[CameraImage]:
         depth_range = self.scenario.perception.rig.depth_range
         images = []
         for i, port in enumerate(self._depth_ports):
             depth = np.array(port.Eval(context).data, dtype=np.float32, copy=True)[:, :, 0]
             images.append(CameraImage(depth, self._X_WC[i].copy(), self._intrinsics[i],
                                       self._names[i], i, depth_range))
+        return images
+
+    def _calc_surface(self, context, output) -> None:
+        noise = self.scenario.perception.noise
+        attempt = int(round(self._attempt.Eval(context)[0]))
+        rng = generator(self.scenario.seed, Stream.STATION_NOISE, self.bin_index, attempt, 1)
+        points = []
+        for image in self._images(context):
+            depth = add_depth_noise(image.depth, noise, rng) if noise.enabled else None
+            p_W = back_project(image, depth, SURFACE_STRIDE).p_W
+            points.append(p_W[crop_mask(p_W, *self._crop)])
+        output.set_value(BinSurface(self.bin_index, np.concatenate(points).reshape(-1, 3),
+                                    self._floor_z))
+
+    def _calc(self, context, output) -> None:
+        t0 = time.perf_counter()
+        attempt = int(round(self._attempt.Eval(context)[0]))
+        images = self._images(context)
         seed = self.scenario.seed
         perception = process_images(
             images, self.scenario.perception, self._crop,

@@ -108,7 +108,8 @@ class TaskPlanner(StationTaskSystem):
         q = self.arm_q(context)
 
         def pick(task: TaskState, tier: int, record_no_path: bool = True) -> TaskState | None:
-            task, motion = skills.start_pick(task, grasps, q, t, t0, rng, tier, record_no_path)
+            task, motion = skills.start_pick(task, grasps, q, t, t0, rng, tier, record_no_path,
+                                             lambda: self.surface(context, target))
             if motion is None:
                 return task
             self.set_state(state, replace(task, mode=Mode.PICK, t_mode=t), motion)

@@ -10,6 +10,7 @@ skill; what a skill does, and what it records, is the same for both.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -19,8 +20,8 @@ from binpick.grasping.grasp_cloud import cloud_in_gripper
 from binpick.grasping.scoring import pose_distance
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50
-from binpick.planning.arm_planner import ArmPlanner, PlanFailure, PlannedMotion
-from binpick.planning.grasp_selector import GraspSelection
+from binpick.planning.arm_planner import PLACE_RADIUS, ArmPlanner, PlanFailure, PlannedMotion
+from binpick.planning.grasp_selector import BinSurface, GraspSelection
 from binpick.planning.motion import Motion
 from binpick.planning.push import push_stroke
 from binpick.planning.task_state import Event, RobotView, TaskState
@@ -90,18 +91,25 @@ class TaskSkills:
     # ------------------------------------------------------------ picks
     def start_pick(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
                    t0: float, rng: np.random.Generator, tier: int,
-                   record_no_path: bool = True) -> tuple[TaskState, Motion | None]:
+                   record_no_path: bool = True,
+                   target_surface: Callable[[], BinSurface] | None = None,
+                   ) -> tuple[TaskState, Motion | None]:
         """The pick of the best untried reachable grasp of demotion ``tier`` (an attempt
         pending, its motion). With none: the task (with a no_path attempt counted as a
         failure when candidates were tried and ``record_no_path``) and None.
-        t0: perf_counter at the start of this decision (for the planning wall time)."""
+        t0: perf_counter at the start of this decision (for the planning wall time).
+        target_surface: what the target bin's cameras see, asked for (and rendered) only
+        when there is a grasp to plan; None releases at the carry height."""
         target = 1 - task.source
         cell, p_drop = self.drop_point(task, target)
+        candidates = self.untried(task, grasps, tier)[:MAX_CANDIDATES]
+        surface_z = (target_surface().top_near(p_drop, PLACE_RADIUS)
+                     if len(candidates) and target_surface is not None else None)
         tried, planned, k = 0, None, -1
-        for k in self.untried(task, grasps, tier)[:MAX_CANDIDATES]:
+        for k in candidates:
             tried += 1
             planned = self.planner.pick(t, q, RigidTransform(grasps.X_WG[k]),
-                                        self.bins[target], p_drop, rng)
+                                        self.bins[target], p_drop, rng, surface_z)
             if planned.ok:
                 break
         if planned is not None and planned.ok:

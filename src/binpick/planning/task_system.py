@@ -22,7 +22,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50
 from binpick.planning.arm_planner import ArmPlanner
-from binpick.planning.grasp_selector import GraspSelection
+from binpick.planning.grasp_selector import BinSurface, GraspSelection
 from binpick.planning.motion import Motion
 from binpick.planning.task_skills import TaskSkills
 from binpick.planning.task_state import Mode, TaskState
@@ -31,8 +31,8 @@ from binpick.spec import Scenario
 
 class StationTaskSystem(LeafSystem):
     """Inputs: ``iiwa_state`` (14,), ``wsg_state`` (4,), ``grasps_<b>`` (GraspSelection)
-    for each bin. Outputs: ``iiwa_desired_state`` (14,), ``wsg_desired_state`` (4,),
-    ``attempt`` (1,), the next attempt's number, which seeds the grasp selectors."""
+    and ``surface_<b>`` (BinSurface) for each bin. Outputs: ``iiwa_desired_state`` (14,),
+    ``wsg_desired_state`` (4,), ``attempt`` (1,), the next attempt's number, which seeds the grasp selectors."""
 
     def __init__(self, scenario: Scenario, planner: ArmPlanner,
                  bins: tuple[BinGeometry, BinGeometry], initial: TaskState):
@@ -46,6 +46,8 @@ class StationTaskSystem(LeafSystem):
         self._wsg = self.DeclareVectorInputPort("wsg_state", BasicVector(4))
         self._grasps = [self.DeclareAbstractInputPort(
             f"grasps_{b}", AbstractValue.Make(GraspSelection.empty(b))) for b in (0, 1)]
+        self._surfaces = [self.DeclareAbstractInputPort(
+            f"surface_{b}", AbstractValue.Make(BinSurface.empty(b))) for b in (0, 1)]
         self._task = self.DeclareAbstractState(AbstractValue.Make(initial))
         self._motion = self.DeclareAbstractState(
             AbstractValue.Make(Motion.hold(0.0, self.home, self.q_open, 1e6)))
@@ -103,6 +105,10 @@ class StationTaskSystem(LeafSystem):
     def grasps(self, context, bin_index: int) -> GraspSelection:
         """Bin ``bin_index``'s ranked grasps (the cameras render and the selector runs)."""
         return self._grasps[bin_index].Eval(context)
+
+    def surface(self, context, bin_index: int) -> BinSurface:
+        """What bin ``bin_index``'s cameras see of its pile (they render; no grasps)."""
+        return self._surfaces[bin_index].Eval(context)
 
     # ---------------------------------------------------------------- events
     def _initialize(self, context, state) -> None:
