@@ -32,7 +32,8 @@ from binpick.spec import Scenario
 class StationTaskSystem(LeafSystem):
     """Inputs: ``iiwa_state`` (14,), ``wsg_state`` (4,), ``grasps_<b>`` (GraspSelection)
     and ``surface_<b>`` (BinSurface) for each bin. Outputs: ``iiwa_desired_state`` (14,),
-    ``wsg_desired_state`` (4,), ``attempt`` (1,), the next attempt's number, which seeds the grasp selectors."""
+    ``wsg_desired_state`` (4,), ``attempt`` (1,): the next attempt's number, which seeds
+    the grasp selectors."""
 
     def __init__(self, scenario: Scenario, planner: ArmPlanner,
                  bins: tuple[BinGeometry, BinGeometry], initial: TaskState):
