@@ -86,8 +86,9 @@ class PlannerSpec:
         switches bins; with no grasp after them in both bins the run is "stuck".
     push_min_points: a bin whose cloud holds fewer points than this counts as empty.
     push_distance: m, how far a push sweeps toward the bin centre.
-    carry_height: m, z in W of the hand while it carries an object between the bins and
-        releases it over the drop point (at least the lift's height).
+    carry_height: m, z in W of the hand while it carries an object between the bins (at
+        least the lift's height); over the drop point it goes down to place the object
+        just above the target pile (``planning.arm_planner``).
     drop_grid: (nx, ny), the drop points over the target bin (least-used cell first).
     """
 
