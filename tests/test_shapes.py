@@ -160,9 +160,14 @@ def _id(shape):
     return f"{shape.kind}{shape.size}" + (f"-{meshes[shape.mesh]}" if shape.mesh else "")
 
 
-def _f(shape, p):
+def _f(shape, p, chunk=20_000):
+    """The ground truth's level at each point of p, in chunks: a hull's level is a
+    (points x faces) product, about 10 GB for the 1.2 M ray samples below at once
+    (two such workers ran the CI machine out of memory)."""
     size = (shape.mesh, *shape.size) if shape.mesh else shape.size
-    return SDF[shape.kind](np.atleast_2d(p), size)
+    p = np.atleast_2d(p)
+    return np.concatenate([SDF[shape.kind](p[i:i + chunk], size)
+                           for i in range(0, max(len(p), 1), chunk)])
 
 
 def _normal(shape, p, h=1e-7):
