@@ -163,7 +163,7 @@ def _id(shape):
 def _f(shape, p, chunk=20_000):
     """The ground truth's level at each point of p, in chunks: a hull's level is a
     (points x faces) product, about 10 GB for the 1.2 M ray samples below at once
-    (two such workers ran the CI machine out of memory)."""
+    (two test workers at once, beside a benchmark, ran the machine out of memory)."""
     size = (shape.mesh, *shape.size) if shape.mesh else shape.size
     p = np.atleast_2d(p)
     return np.concatenate([SDF[shape.kind](p[i:i + chunk], size)
