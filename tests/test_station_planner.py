@@ -14,6 +14,7 @@ from _station_fakes import HOME, FakeArm, make_planner
 from _station_fakes import grasps as _grasps
 from binpick.loader import load_scenario, replace_path
 from binpick.models.gripper import WSG_50
+from binpick.planning.clearing_tree import TreePlanner
 from binpick.planning.state_machine import TaskPlanner
 from binpick.planning.task_state import Done, Mode, RobotView
 
@@ -78,6 +79,23 @@ def test_empty_source_switches_bin_and_both_empty_is_done():
     sim.AdvanceTo(0.5)
     task = _state(planner, context)
     assert task.mode is Mode.DONE and task.done == Done.EMPTY
+
+
+@pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
+def test_a_small_object_is_not_an_empty_bin_and_too_few_points_do_not_push(kind):
+    # A 3 cm sphere alone shows about 100 points: fewer than a push needs, but an object.
+    arm = FakeArm()
+    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 100),
+                                                                _grasps(1, 5000)))
+    sim.AdvanceTo(0.15)
+    task = _state(planner, context)
+    assert task.source == 0 and task.mode is Mode.PICK and arm.calls == ["pick"]
+    arm = FakeArm()
+    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 100, 0),
+                                                                _grasps(1, 5000)))
+    sim.AdvanceTo(0.15)
+    task = _state(planner, context)
+    assert "push" not in arm.calls and task.source == 1 and task.stuck == (0,)
 
 
 def test_no_grasp_after_the_pushes_in_both_bins_is_stuck_without_raising():

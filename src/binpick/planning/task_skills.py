@@ -53,7 +53,7 @@ class TaskSkills:
     # ------------------------------------------------------------ sensing
     def is_empty(self, grasps: GraspSelection) -> bool:
         """The bin's cloud is too small to hold an object."""
-        return grasps.n_points < self.spec.push_min_points
+        return grasps.n_points < self.spec.empty_points
 
     @staticmethod
     def grip_closed(width: float) -> bool:
@@ -150,7 +150,10 @@ class TaskSkills:
     def start_push(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
                    t0: float, rng: np.random.Generator) -> tuple[TaskState, Motion | None]:
         """A push toward the bin centre from beside the cluster on the side away from it
-        (an attempt pending, its motion), or the task unchanged and None."""
+        (an attempt pending, its motion), or the task unchanged and None (also when the
+        cloud is too small to be worth a push)."""
+        if grasps.n_points < self.spec.push_min_points:
+            return task, None
         stroke = push_stroke(grasps.xyz, self.bins[task.source], self.spec.push_distance, rng)
         planned = (PlannedMotion(None, PlanFailure.NO_PATH, "no push clear of the walls")
                    if stroke is None else self.planner.push(t, q, stroke, rng))

@@ -84,7 +84,9 @@ class PlannerSpec:
     max_failures: failed attempts in a row on a bin before it pushes.
     max_pushes: pushes in a row on a bin (with no success between) before it
         switches bins; with no grasp after them in both bins the run is "stuck".
-    push_min_points: a bin whose cloud holds fewer points than this counts as empty.
+    empty_points: a bin whose cloud holds fewer points than this counts as empty (a
+        3 cm sphere alone shows about 100 points; an empty bin none).
+    push_min_points: a push needs at least this many points in the bin's cloud.
     push_distance: m, how far a push sweeps toward the bin centre.
     carry_height: m, z in W of the hand while it carries an object between the bins (at
         least the lift's height); over the drop point it goes down to place the object
@@ -97,6 +99,7 @@ class PlannerSpec:
     settle_time: float = 0.5
     max_failures: int = 3
     max_pushes: int = 2
+    empty_points: int = 30
     push_min_points: int = 200
     push_distance: float = 0.09
     carry_height: float = 0.35
@@ -108,6 +111,7 @@ class PlannerSpec:
         nonneg(self.settle_time, f"{path}.settle_time")
         int_at_least(self.max_failures, 1, f"{path}.max_failures")
         int_at_least(self.max_pushes, 0, f"{path}.max_pushes")
+        int_at_least(self.empty_points, 1, f"{path}.empty_points")
         int_at_least(self.push_min_points, 1, f"{path}.push_min_points")
         if len(self.drop_grid) != 2:
             raise ScenarioError(f"{path}.drop_grid={list(self.drop_grid)}; expected [nx, ny]")
