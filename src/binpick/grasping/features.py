@@ -60,18 +60,21 @@ def grasp_features(costs: CandidateCosts, scene: GraspScene, config: GraspConfig
     lo, hi = gripper.region_G(config.opening)
     # Every box below lies within this one: the cloud is queried once for all of them.
     reach = (round(ARM_REACH / VALLEY_BIN) + 0.5) * VALLEY_BIN
-    pairs = HandPairs.find(X, scene, [lo[0], gripper.palm_half_extents[1], -reach],
-                           [hi[0], hi[1] + BELOW, reach])
-    alignment = contact_alignment(X, scene, config, gripper, pairs)
-    valley, crease = column_profile(X, scene, config, gripper, pairs)
+    palm_y, hz = gripper.palm_half_extents[1], hi[2]
+    pairs = HandPairs.find(X, scene, [lo[0], palm_y, -reach], [hi[0], hi[1] + BELOW, reach])
+    # Only the torque arm looks far along the pads' width axis; the rest read this slab.
+    side = hz + max(BESIDE, config.double_pick_margin)
+    near = pairs.within([lo[0], palm_y, -side], [hi[0], hi[1] + BELOW, side])
+    between = near.within(lo, hi)
+    alignment = contact_alignment(X, scene, config, gripper, between)
+    valley, crease = column_profile(X, scene, config, gripper, near)
     arm, half = torque_arm(X, costs.width, scene, config, gripper, pairs)
-    spread_z, spread_y, depth = _between_stats(K, pairs.inside(lo, hi), lo)
-    hz = hi[2]
-    beside = sum(_count_in(K, pairs.inside(np.array([lo[0], lo[1], z0]),
-                                           np.array([hi[0], hi[1], z1])))
+    spread_z, spread_y, depth = _between_stats(K, between.inside(lo, hi), lo)
+    beside = sum(_count_in(K, near.inside(np.array([lo[0], lo[1], z0]),
+                                          np.array([hi[0], hi[1], z1])))
                  for z0, z1 in ((hz, hz + BESIDE), (-hz - BESIDE, -hz)))
-    below = _count_in(K, pairs.inside(np.array([lo[0], hi[1], lo[2]]),
-                                      np.array([hi[0], hi[1] + BELOW, hi[2]])))
+    below = _count_in(K, near.inside(np.array([lo[0], hi[1], lo[2]]),
+                                     np.array([hi[0], hi[1] + BELOW, hi[2]])))
     p_pad = X[:, :3, 3] + np.einsum("kij,j->ki", X[:, :3, :3], 0.5 * (lo + hi))
     floor = scene.xyz[:, 2].min() if len(scene.xyz) else 0.0
     with np.errstate(invalid="ignore", divide="ignore"):

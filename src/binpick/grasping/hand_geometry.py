@@ -52,17 +52,29 @@ class HandPairs:
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         return cls(lo, hi, *pairs_in_box(X_WG, scene, lo, hi))
 
+    def within(self, lo, hi) -> HandPairs:
+        """The pairs inside [lo, hi] (within this box), as pairs of their own: smaller
+        boxes filtered from it read fewer pairs."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        return HandPairs(lo, hi, *self.inside(lo, hi))
+
     def inside(self, lo: np.ndarray, hi: np.ndarray):
         """(ci, pi, p_G) of the pairs inside [lo, hi], which must lie within this box."""
         if np.any(lo < self.lo - 1e-12) or np.any(hi > self.hi + 1e-12):
             raise ValueError(f"box [{lo}, {hi}] reaches outside the pairs' box "
                              f"[{self.lo}, {self.hi}]")
-        # One axis at a time, the most selective first: each test reads only the pairs
-        # the ones before it kept (the same pairs, in the same order, as testing all three).
-        keep = np.arange(len(self.ci))
+        # One axis at a time, the most selective first, skipping those where the box spans
+        # all of this one's: each test reads only the pairs the ones before it kept (the
+        # same pairs, in the same order, as testing all three).
+        keep = None
         for axis in np.argsort((hi - lo) / np.maximum(self.hi - self.lo, 1e-12)):
-            v = self.p_G[keep, axis]
-            keep = keep[(v >= lo[axis]) & (v <= hi[axis])]
+            if lo[axis] <= self.lo[axis] and hi[axis] >= self.hi[axis]:
+                continue
+            v = self.p_G[:, axis] if keep is None else self.p_G[keep, axis]
+            hit = (v >= lo[axis]) & (v <= hi[axis])
+            keep = np.flatnonzero(hit) if keep is None else keep[hit]
+        if keep is None:
+            return self.ci, self.pi, self.p_G
         return self.ci[keep], self.pi[keep], self.p_G[keep]
 
 
