@@ -158,6 +158,11 @@ def markdown(runs: list[dict]) -> str:
             outcomes = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
             lines.append(f"| {name} | {counts.get('success', 0)}/{sum(counts.values())} | "
                          f"{outcomes} |")
+        if "directions_given_up" in s:
+            left = ", ".join(f"{k} {v}" for k, v in s["left_when_given_up"].items()) or "-"
+            lines += ["", f"Directions the planner ended with objects still in the source "
+                      f"bin (a switch or a stop, not the clock): {s['directions_given_up']} of "
+                      f"{s['directions']}; the objects left then: {left}."]
         if s.get("by_tier"):
             tiers = "; ".join(f"{tier} {c.get('success', 0)}/{sum(c.values())}"
                               for tier, c in s["by_tier"].items())

@@ -243,6 +243,11 @@ def test_one_box_moves_from_bin_0_to_bin_1(scenario, planner):
     assert first.moved == (0,) and first.event.source == 0 and first.event.target == 1
     assert first.event.plan_wall_s < 5.0  # a sanity bound, not a timing test
     assert result.lost_at_end == 0
+    d0, last = result.directions[0], result.directions[-1]
+    assert d0.source == 0 and d0.emptied and d0.left == () and not d0.by_clock
+    assert last.by_clock == (result.stop == "time")
+    if not last.emptied:
+        assert last.left == ("004_sugar_box",)
 
 
 def test_same_seed_same_attempts(scenario):

@@ -223,3 +223,20 @@ def test_a_short_joint_move_keeps_within_the_acceleration_limit():
         v = np.array([motion.v_at(x) for x in t])
         a = np.abs(np.gradient(v, t, axis=0)).max()
         assert (a > 50.0) if a_limit == np.inf else (a <= 1.02 * a_limit)
+
+
+def test_the_summary_names_what_was_left_when_a_direction_was_given_up():
+    from binpick.experiments.clearing import summarize_clearing
+
+    def d(emptied, left=(), by_clock=False):
+        return {"source": 0, "t_start": 0.0, "t_end": 1.0, "attempts": 3,
+                "emptied": emptied, "left": list(left), "by_clock": by_clock}
+
+    rounds = [{"directions": [d(True), d(False, ["003_cracker_box", "sphere"]),
+                              d(False, ["003_cracker_box"]), d(False, ["box"], by_clock=True)]},
+              {"directions": [{"source": 1, "t_start": 0.0, "t_end": 1.0, "attempts": 2,
+                               "emptied": False}]}]  # a round written before the fields
+    s = summarize_clearing(rounds)
+    assert s["directions"] == 5 and s["directions_emptied"] == 1
+    assert s["directions_given_up"] == 2
+    assert s["left_when_given_up"] == {"003_cracker_box": 2, "sphere": 1}

@@ -112,13 +112,17 @@ class JudgedAttempt:
 @dataclass(frozen=True)
 class Direction:
     """One direction of the run: clearing ``source`` into the other bin.
-    emptied: the source held no object when the planner switched (else it gave up)."""
+    emptied: the source held no object when the planner switched (else it gave up).
+    left: the objects still in the source at the end. by_clock: the run's time ran out
+    (or it blew up) before the planner switched or stopped."""
 
     source: int
     t_start: float
     t_end: float
     attempts: int
     emptied: bool
+    left: tuple[str, ...] = ()
+    by_clock: bool = False
 
 
 @dataclass
@@ -269,9 +273,8 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
             changed = turnover.apply(context, judge.bins_of(plant_context), task.source, t)
             result.turnovers += [changed] if changed else []
         if task.source != source:
-            emptied = not np.any(judge.bins_of(plant_context) == source)
-            result.directions.append(Direction(source, t_source, t, picks_in_direction,
-                                               bool(emptied)))
+            result.directions.append(judge.direction(plant_context, source, t_source, t,
+                                                     picks_in_direction))
             source, t_source, picks_in_direction = task.source, t, 0
         if progress is not None:
             progress(t, sim_time, _tally(result))
@@ -282,9 +285,8 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
     if not result.stop:
         result.stop = "time"
     if result.stop != ClearOutcome.BLEW_UP:
-        emptied = not np.any(judge.bins_of(plant_context) == source)
-        result.directions.append(Direction(source, t_source, t, picks_in_direction,
-                                           bool(emptied)))
+        result.directions.append(judge.direction(plant_context, source, t_source, t,
+                                                 picks_in_direction, result.stop == "time"))
     if result.stop != ClearOutcome.BLEW_UP:
         where = judge.bins_of(plant_context)
         held = judge.contacts.held(plant_context)  # carried when the time ran out: not lost
@@ -355,6 +357,13 @@ class _GroundTruth:
         p_W = np.asarray(event.cloud_G, float).reshape(-1, 6)[:, :3] @ X_WG[:3, :3].T \
             + X_WG[:3, 3]
         return grasp_target(self.objects, self.X_start, X_WG, p_W, self.opening)
+
+    def direction(self, plant_context, source: int, t_start: float, t_end: float,
+                  attempts: int, by_clock: bool = False) -> Direction:
+        """The direction that cleared ``source`` from t_start to t_end, as it ends now."""
+        left = np.flatnonzero(self.bins_of(plant_context) == source)
+        return Direction(source, t_start, t_end, attempts, not len(left),
+                         tuple(self.objects[i].name for i in left), by_clock)
 
     def bins_of(self, plant_context) -> np.ndarray:
         """(N,) the bin each object rests in (0 or 1), LOST, or PARKED (turnover)."""
@@ -535,6 +544,12 @@ def summarize_clearing(rounds: list[dict]) -> dict:
     plan = [s for r in rounds for s in r.get("plan_wall_s", [])]
     directions = [d for r in rounds for d in r.get("directions", [])]
     emptied = [d for d in directions if d["emptied"]]
+    # Directions the planner ended with objects left (the clock did not end them): what
+    # it could not pick, by name.
+    given_up = [d for d in directions if not d["emptied"] and not d.get("by_clock", True)]
+    left: dict[str, int] = {}
+    for name in (n for d in given_up for n in d.get("left", ())):
+        left[name] = left.get(name, 0) + 1
     rate = wilson(successes, picks)
     return {
         "rounds": len(rounds), "moved": moved, "attempts": picks,
@@ -548,6 +563,8 @@ def summarize_clearing(rounds: list[dict]) -> dict:
         "time_to_empty_s": [d["t_end"] - d["t_start"] for d in emptied],
         "attempts_to_empty": [d["attempts"] for d in emptied],
         "directions_emptied": len(emptied), "directions": len(directions),
+        "directions_given_up": len(given_up),
+        "left_when_given_up": dict(sorted(left.items(), key=lambda kv: (-kv[1], kv[0]))),
         "planning_wall_s": {"median": percentile(plan, 50), "p95": percentile(plan, 95)},
         "sim_time_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.nan,
         "by_object": _merge_counts(r.get("by_object", {}) for r in rounds),

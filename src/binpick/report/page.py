@@ -57,6 +57,8 @@ def headline(run: RunData) -> list[Figure]:
             Figure("moved per simulated hour", value=f"{s['moved_per_sim_hour']:.0f}"),
             Figure("directions emptied", value=f"{s['directions_emptied']}/{s['directions']}"),
             Figure("attempts to empty", value=", ".join(map(str, s["attempts_to_empty"])) or "-"),
+            Figure("left when a direction was given up", value=", ".join(
+                f"{k} {v}" for k, v in s.get("left_when_given_up", {}).items()) or "-"),
             Figure("pushes", value=str(s["pushes"])),
             Figure("drops", value=str(s["drops"])),
             Figure("double picks", value=str(s["double_picks"])),
