@@ -1,6 +1,7 @@
 """The learned ranker's features: one row per candidate, from the cloud around it."""
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
@@ -51,15 +52,19 @@ def test_the_shared_pairs_give_the_checks_their_own_values():
     X = costs.X_WG
     pairs = HandPairs.find(X, scene, [-0.06, 0.0, -0.17], [0.06, 0.16, 0.17])
     lo, hi = WSG_50.region_G(CFG.opening)
-    for a, b in zip(pairs_in_box(X, scene, lo, hi), pairs_in_box(X, scene, lo, hi, pairs)):
+    # The shared pairs are transformed per candidate, the checks' per pair: the same
+    # pairs in the same order, their coordinates equal to rounding.
+    own, shared = pairs_in_box(X, scene, lo, hi), pairs_in_box(X, scene, lo, hi, pairs)
+    for a, b in zip(own[:2], shared[:2]):
         np.testing.assert_array_equal(a, b)
-    np.testing.assert_array_equal(contact_alignment(X, scene, CFG),
-                                  contact_alignment(X, scene, CFG, pairs=pairs))
+    np.testing.assert_allclose(own[2], shared[2], rtol=0, atol=1e-12)
+    close = functools.partial(np.testing.assert_allclose, rtol=1e-9, atol=1e-12)
+    close(contact_alignment(X, scene, CFG), contact_alignment(X, scene, CFG, pairs=pairs))
     for a, b in zip(column_profile(X, scene, CFG), column_profile(X, scene, CFG, pairs=pairs)):
-        np.testing.assert_array_equal(a, b)
+        close(a, b)
     for a, b in zip(torque_arm(X, costs.width, scene, CFG),
                     torque_arm(X, costs.width, scene, CFG, pairs=pairs)):
-        np.testing.assert_array_equal(a, b)
+        close(a, b)
     with pytest.raises(ValueError, match="outside"):
         pairs.inside(np.array([-1.0, 0, 0]), np.array([0.0, 0.1, 0.1]))
 

@@ -50,7 +50,7 @@ class HandPairs:
     @classmethod
     def find(cls, X_WG: np.ndarray, scene: GraspScene, lo, hi) -> HandPairs:
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-        return cls(lo, hi, *pairs_in_box(X_WG, scene, lo, hi))
+        return cls(lo, hi, *pairs_in_box(X_WG, scene, lo, hi, per_candidate=True))
 
     def within(self, lo, hi) -> HandPairs:
         """The pairs inside [lo, hi] (within this box), as pairs of their own: smaller
@@ -79,12 +79,15 @@ class HandPairs:
 
 
 def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray,
-                 pairs: HandPairs | None = None):
+                 pairs: HandPairs | None = None, per_candidate: bool = False):
     """(ci, pi, p_G): every (candidate, point) pair with the point inside the box [lo, hi]
     of the candidate's G, candidates X_WG (K, 4, 4); sorted by ci, then by the cloud's
     voxel cell (pi is an index of scene.xyz); p_G (P, 3) in G.
     pairs: found before for these candidates in a box holding this one; filtered, not
     queried again (the same pairs, in the same order).
+    per_candidate: transform the points by one 3 x 3 product per candidate instead of
+    a copy of the frame per pair (several times faster on the long boxes of the learned
+    features; the same p_G to rounding, so the post-checks keep the per-pair form).
 
     The scene's voxel cells are tested first, in G: a point lies in the box only if its
     cell's centroid lies within the cell's radius of it, so only the points of cells
@@ -105,12 +108,25 @@ def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.nda
     # Pairs come sorted by candidate, each candidate's points in cell order: the order
     # every consumer needs, with no sort of the (often 10^5) pairs.
     ci, pj = cells.pairs(near, np.arange(K), sub)
-    x, y, z, _ = _points_G(X_GW, ci, cells.xyz[pj])
+    if per_candidate:
+        x, y, z = _points_G_per_candidate(X_WG, ci, cells.xyz[pj]).T
+    else:
+        x, y, z, _ = _points_G(X_GW, ci, cells.xyz[pj])
     inside = (x >= lo[0]) & (x <= hi[0])
     inside &= (y >= lo[1]) & (y <= hi[1])
     inside &= (z >= lo[2]) & (z <= hi[2])
     return (ci[inside], cells.order[pj[inside]],
             np.column_stack([x[inside], y[inside], z[inside]]))
+
+
+def _points_G_per_candidate(X_WG: np.ndarray, ci: np.ndarray, p_W: np.ndarray) -> np.ndarray:
+    """(P, 3) the points p_W (P, 3) in the G of their pair's candidate, ci sorted."""
+    p_G = np.empty_like(p_W)
+    bounds = np.searchsorted(ci, np.arange(len(X_WG) + 1))
+    for k in np.flatnonzero(np.diff(bounds)):
+        s, e = bounds[k], bounds[k + 1]
+        p_G[s:e] = (p_W[s:e] - X_WG[k, :3, 3]) @ X_WG[k, :3, :3]
+    return p_G
 
 
 def _group_quantile(values: np.ndarray, group: np.ndarray, n: int, q: float) -> np.ndarray:
