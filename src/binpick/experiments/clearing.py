@@ -26,6 +26,7 @@ import enum
 import logging
 import math
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -114,7 +115,8 @@ class Direction:
     """One direction of the run: clearing ``source`` into the other bin.
     emptied: the source held no object when the planner switched (else it gave up).
     left: the objects still in the source at the end. by_clock: the run's time ran out
-    (or it blew up) before the planner switched or stopped."""
+    before the planner switched or stopped (a run that blows up records no last
+    direction)."""
 
     source: int
     t_start: float
@@ -547,9 +549,7 @@ def summarize_clearing(rounds: list[dict]) -> dict:
     # Directions the planner ended with objects left (the clock did not end them): what
     # it could not pick, by name.
     given_up = [d for d in directions if not d["emptied"] and not d.get("by_clock", True)]
-    left: dict[str, int] = {}
-    for name in (n for d in given_up for n in d.get("left", ())):
-        left[name] = left.get(name, 0) + 1
+    left = Counter(name for d in given_up for name in d.get("left", ()))
     rate = wilson(successes, picks)
     return {
         "rounds": len(rounds), "moved": moved, "attempts": picks,
