@@ -1,5 +1,6 @@
 """Pushing with the floating gripper: a box pressed into a corner, ungraspable as it lies,
-is pushed toward the bin centre, and then a grasp passes every check."""
+is pushed toward the bin centre, and then a grasp passes every check; every cluster of a
+cloud is a push target."""
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -10,7 +11,7 @@ from binpick.grasping.scoring import plan_grasp
 from binpick.loader import load_scenario
 from binpick.models.objects import ObjectSpec, Shape, solid_inertia
 from binpick.perception.pipeline import perceive
-from binpick.planning.push import push_stroke
+from binpick.planning.push import push_stroke, push_targets
 from binpick.scene.state import QualityReport, SceneState
 
 SCENARIO = load_scenario("clutter_bench")
@@ -52,3 +53,17 @@ def test_a_box_in_a_corner_is_pushed_out_and_then_grasped():
     assert moved > 0.03 and len(after) == 1
     _, plan = _plan(after)
     assert plan.ok and plan.top.passing[0], plan.reason_counts()
+
+
+
+def test_every_cluster_of_the_cloud_gets_a_push_target_whatever_the_draw():
+    # A big pile in the middle and two small objects in far corners: random targets
+    # would mostly fall on the pile.
+    rng = np.random.default_rng(5)
+    pile = rng.normal([0.0, 0.0], 0.03, size=(2000, 2))
+    small = [np.array([-0.17, -0.24]), np.array([0.17, 0.24])]
+    p_B = np.vstack([pile] + [c + rng.normal(0.0, 0.005, size=(30, 2)) for c in small])
+    for seed in range(5):
+        targets = push_targets(p_B, np.random.default_rng(seed))
+        for c in small:
+            assert np.linalg.norm(targets - c, axis=1).min() < 0.02

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from binpick.grasping.boxes import BoxSet, bin_boxes, rigid_set_overlap
 from binpick.models.bins import BinGeometry
@@ -27,8 +27,9 @@ PUSH_HEIGHT = 0.015
 CENTRED = 0.02
 # m: the closed hand's boxes are grown by this in the push's wall and landing tests.
 PUSH_HAND_MARGIN = 0.005
-# Random cloud points a push may start behind, besides the cloud's median.
-PUSH_TARGETS = 6
+# Cloud points a push may start behind, besides the cloud's median: this many spread
+# over the cloud, and as many drawn at random.
+PUSH_TARGETS = 12
 # A stroke must sweep through this many cloud points (in xy) to move anything.
 PUSH_MIN_POINTS = 20
 
@@ -52,8 +53,18 @@ class PushStroke:
     def X_WG(self, p_tip_W: np.ndarray) -> RigidTransform:
         """The top-down hand whose fingertips are at ``p_tip_W``, its closed fingers
         sweeping broadside (the closing axis x_G across the stroke)."""
-        yaw = math.atan2(self.direction_W[1], self.direction_W[0]) + math.pi / 2
-        return top_down(np.asarray(p_tip_W, float) + [0.0, 0.0, WSG_50.fingertip_y], yaw)
+        R_WG = hand_rotations(np.asarray(self.direction_W, float)[None])[0]
+        p_WG = np.asarray(p_tip_W, float) - WSG_50.fingertip_y * R_WG[:, 1]
+        return RigidTransform(RotationMatrix(R_WG), p_WG)
+
+
+def hand_rotations(d_W: np.ndarray) -> np.ndarray:
+    """(S, 3, 3) R_WG of pushing hands sweeping along horizontal unit vectors d_W (S, 3):
+    x_G across the sweep, y_G straight down (the ``top_down`` hand at yaw atan2(d) + 90
+    deg), z_G = -d."""
+    x = np.c_[-d_W[:, 1], d_W[:, 0], np.zeros(len(d_W))]
+    y = np.broadcast_to([0.0, 0.0, -1.0], x.shape)
+    return np.stack([x, y, np.cross(x, y)], axis=2)
 
 
 def top_down(p_W: np.ndarray, yaw: float) -> RigidTransform:
@@ -65,8 +76,7 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                 rng: np.random.Generator, gripper: WsgGeometry = WSG_50) -> PushStroke | None:
     """A push toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in that bin, or None.
 
-    Candidate strokes, in order of preference: for the cloud's median, then for
-    PUSH_TARGETS random cloud points, straight at the centre from beside the target on
+    Candidate strokes, in order of preference: for each of ``push_targets``, straight at the centre from beside the target on
     the side away from it, then turned by +-45 deg, then along the bin's axes that lead
     toward the centre; each starts PUSH_OFFSET behind the target, or closer, or
     farther, or shifted sideways. Of those whose closed hand, grown by
@@ -77,10 +87,8 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     ``rng`` draws the targets, and the side when a target is centred.
     """
     p_B = bin_.to_bin_frame(xyz_W)[:, :2] if len(xyz_W) else np.zeros((1, 2))
-    # Targets: the cloud's median, then random cloud points (objects apart from the rest).
-    picks = rng.choice(len(p_B), size=min(PUSH_TARGETS, len(p_B)), replace=False)
     strokes = []
-    for c in np.vstack([np.median(p_B, axis=0), p_B[picks]]):
+    for c in push_targets(p_B, rng):
         away = c if np.linalg.norm(c) > CENTRED else rng.normal(size=2)
         away = away / np.linalg.norm(away)
         for d in _directions(-away):
@@ -99,6 +107,21 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     return PushStroke(np.asarray(p_W, float), np.asarray(d_W, float), float(distance))
 
 
+def push_targets(p_B: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(K, 2) bin-frame xy points a push may start behind: the cloud's median, then
+    PUSH_TARGETS cloud points spread over it (farthest-point order from the median, so
+    every cluster gets one), then PUSH_TARGETS random ones."""
+    median = np.median(p_B, axis=0)
+    spread = []
+    gap = np.linalg.norm(p_B - median, axis=1)
+    for _ in range(min(PUSH_TARGETS, len(p_B))):
+        k = int(np.argmax(gap))
+        spread.append(p_B[k])
+        gap = np.minimum(gap, np.linalg.norm(p_B - p_B[k], axis=1))
+    picks = rng.choice(len(p_B), size=min(PUSH_TARGETS, len(p_B)), replace=False)
+    return np.vstack([median[None], np.reshape(spread, (-1, 2)), p_B[picks]])
+
+
 def _directions(toward: np.ndarray) -> list[np.ndarray]:
     """Unit sweep directions in the bin frame: ``toward``, it turned by +-45 deg, then the
     bin's axes with a component along it."""
@@ -111,8 +134,9 @@ def _directions(toward: np.ndarray) -> list[np.ndarray]:
 def _swept(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinGeometry,
            p_B: np.ndarray, xyz_W: np.ndarray, gripper: WsgGeometry) -> np.ndarray:
     """(S,) cloud points in the corridor the closed fingers sweep, per stroke (bin-frame xy
-    starts and directions); 0 for a stroke whose hand meets the bin at the start, halfway
-    or at the end, or lands on a cloud point."""
+    starts and directions); 0 for a stroke that sweeps
+    fewer than PUSH_MIN_POINTS, or whose hand meets the bin at the start, halfway or at
+    the end, or lands on a cloud point."""
     S = len(starts_B)
     along = np.einsum("nj,sj->sn", p_B, dirs_B) - np.einsum("sj,sj->s", starts_B, dirs_B)[:, None]
     across = np.einsum("nj,sj->sn", p_B, dirs_B[:, ::-1] * [-1.0, 1.0]) \
@@ -124,17 +148,21 @@ def _swept(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinG
     R_WB = bin_.X_WB.rotation().matrix()
     d_W = np.c_[dirs_B, np.zeros(S)] @ R_WB.T
     # The hand's orientation is the stroke's; only its position moves along the sweep.
-    X0 = [PushStroke(np.zeros(3), d, distance).X_WG(np.zeros(3)) for d in d_W]
-    R = np.array([x.rotation().matrix() for x in X0])
-    p_off_W = np.array([x.translation() for x in X0])  # G above its fingertips, in W
-    hit = np.zeros(S, dtype=bool)
+    R = hand_rotations(d_W)
+    p_off_W = -gripper.fingertip_y * R[:, :, 1]  # G from its fingertips, in W
+    hit = swept < PUSH_MIN_POINTS  # too few points to matter: not tested further
+    p_start = None
     for f in (0.0, 0.5, 1.0):
         p_tip_B = np.c_[starts_B + f * distance * dirs_B, np.full(S, PUSH_HEIGHT)]
         p = p_tip_B @ R_WB.T + bin_.X_WB.translation() + p_off_W
+        p_start = p if p_start is None else p_start
         c_W = p[:, None] + np.einsum("sij,bj->sbi", R, centres_G)
         hit |= rigid_set_overlap(c_W, R, half, env).any(axis=1)
-        if f == 0.0 and len(xyz_W):  # the hand must come down beside the pile, not on it
-            p_G = np.einsum("sji,snj->sni", R, xyz_W[None] - p[:, None])
-            inside = np.all(np.abs(p_G[:, :, None] - centres_G) <= half, axis=3).any(axis=2)
-            hit |= inside.any(axis=1)
+    # The hand must come down beside the pile, not on it (tested last: a pass over the
+    # cloud per stroke, for the strokes still clear).
+    live = np.flatnonzero(~hit)
+    if live.size and len(xyz_W):
+        p_G = np.einsum("sji,snj->sni", R[live], xyz_W[None] - p_start[live, None])
+        inside = np.all(np.abs(p_G[:, :, None] - centres_G) <= half, axis=3).any(axis=2)
+        hit[live[inside.any(axis=1)]] = True
     return np.where(hit, 0, swept)
