@@ -76,8 +76,8 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                 rng: np.random.Generator, gripper: WsgGeometry = WSG_50) -> PushStroke | None:
     """A push toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in that bin, or None.
 
-    Candidate strokes, in order of preference: for each of ``push_targets``, straight at the centre from beside the target on
-    the side away from it, then turned by +-45 deg, then along the bin's axes that lead
+    Candidate strokes, in order of preference: for each of ``push_targets``, straight
+    at the centre from beside the target on the side away from it, then turned by +-45 deg, then along the bin's axes that lead
     toward the centre; each starts PUSH_OFFSET behind the target, or closer, or
     farther, or shifted sideways. Of those whose closed hand, grown by
     PUSH_HAND_MARGIN, stays clear of the bin's floor and walls at the start, halfway
