@@ -79,12 +79,12 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     Candidate strokes, in order of preference: for each of ``push_targets``, straight
     at the centre from beside the target on the side away from it, then turned by
     +-45 deg, then along the bin's axes that lead toward the centre; each starts
-    PUSH_OFFSET behind the target, or closer, or farther, or shifted sideways. Of those whose closed hand, grown by
-    PUSH_HAND_MARGIN, stays clear of the bin's floor and walls at the start, halfway
-    and at the end (the grasp planner's box test) and lands on no cloud point, the one
-    whose fingers sweep through the most cloud points wins (the first, on a tie); None
-    when none sweeps PUSH_MIN_POINTS. ``rng`` draws the random targets, and the side
-    when a target is centred.
+    PUSH_OFFSET behind the target, or closer, or farther, or shifted sideways. Of
+    those whose closed hand, grown by PUSH_HAND_MARGIN, stays clear of the bin's
+    floor and walls at the start, halfway and at the end (the grasp planner's box
+    test) and lands on no cloud point, the one whose fingers sweep through the most
+    cloud points wins (the first, on a tie); None when none sweeps PUSH_MIN_POINTS.
+    ``rng`` draws the random targets, and the side when a target is centred.
     """
     p_B = bin_.to_bin_frame(xyz_W)[:, :2] if len(xyz_W) else np.zeros((1, 2))
     strokes = []
