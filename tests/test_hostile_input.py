@@ -232,3 +232,9 @@ def test_a_scene_file_reaches_no_mesh_outside_its_folder_unless_allowed(tmp_path
     (folder / "s.json").write_text(json.dumps(data))
     with pytest.raises(ScenarioError, match="visual.url"):
         SceneState.load(folder / "s.json")
+
+
+def test_fewer_last_resort_pushes_than_ordinary_ones_is_refused():
+    with pytest.raises(ScenarioError,
+                       match=r"station\.planner\.stuck_pushes=1; expected at least max_pushes"):
+        load_scenario({"station": {"planner": {"stuck_pushes": 1}}})

@@ -57,7 +57,8 @@ def test_with_no_push_left_a_pose_demoted_grasp_goes_before_a_cloud_demoted_one(
 
 def test_a_failed_cloud_demoted_grasp_is_not_retried_and_a_stuck_bin_beside_an_empty_one_is_done():
     arm = FakeArm()
-    scenario = replace_path(load_scenario("station"), "station.planner.max_pushes", 0)
+    scenario = replace_path(replace_path(load_scenario("station"), "station.planner.max_pushes",
+                                         0), "station.planner.stuck_pushes", 0)
     grasps = _grasps(0, 5000, 3, tier=[2, 2, 2])
     planner, sim, context = _planner(arm, scenario, selections=(grasps, _grasps(1, 0, 0)),
                                      width_open=False)
@@ -240,3 +241,17 @@ def test_the_summary_names_what_was_left_when_a_direction_was_given_up():
     assert s["directions"] == 5 and s["directions_emptied"] == 1
     assert s["directions_given_up"] == 2
     assert s["left_when_given_up"] == {"003_cracker_box": 2, "sphere": 1}
+
+
+@pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
+def test_with_nowhere_else_to_go_the_planner_pushes_up_to_stuck_pushes_before_stopping(kind):
+    # Bin 1 is empty and bin 0 has points but never a grasp: a switch would only come
+    # back, so the planner pushes stuck_pushes times in a row, then stops.
+    arm = FakeArm()
+    scenario = replace_path(load_scenario("station"), "station.planner.stuck_pushes", 4)
+    planner, sim, context = make_planner(kind, arm, scenario,
+                                         selections=(_grasps(0, 5000, 0), _grasps(1, 0, 0)))
+    sim.AdvanceTo(6.0)
+    task = _state(planner, context)
+    assert arm.calls == ["push"] * 4
+    assert task.mode is Mode.DONE and task.done in (Done.STUCK, Done.NEEDS_HELP)

@@ -21,6 +21,7 @@ failure, goes home and re-plans, without a state of its own for it.
         move an object by a demoted grasp    pose-demoted, else cloud-demoted, as
                                              planning.fallback orders them; carry it out
         give up on this bin -> switch bin        (the other one holds objects, untried)
+        push again before asking for help        (up to stuck_pushes in a row)
         ask for help                             (the run stops "needs_help")
 """
 
@@ -148,6 +149,10 @@ def grasp_available(tier: int):
 
 def pushes_left(b: Board) -> bool:
     return b.task.pushes < b.spec.max_pushes
+
+
+def stuck_pushes_left(b: Board) -> bool:
+    return b.task.pushes < b.spec.stuck_pushes
 
 
 def other_bin_untried(b: Board) -> bool:
@@ -359,6 +364,12 @@ def clearing_tree() -> Tree:
                      Invert("other bin holds objects?",
                             Condition("other bin empty?", other_empty)),
                      Action("switch bin", give_up_on_source)),
+            # Nowhere else to go: each push changes the pile, so push again before asking.
+            Sequence("push again before asking for help",
+                     Condition("last-resort pushes left?", stuck_pushes_left),
+                     Action("plan a push", plan_push),
+                     _carry_out(),
+                     memory=True),
             Action("ask for help", stop(Done.NEEDS_HELP)),
             memory=True),
         memory=True))

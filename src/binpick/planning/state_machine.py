@@ -10,7 +10,7 @@ step does is ``task_skills``. This module is the transitions only. Modes::
        |                          |--source empty, or nothing left to try--> switch source
        |                          |--both empty--> DONE(empty)
        |                          |--nothing to try in one bin, the other empty or also
-       |                          |  stuck--> DONE(stuck)
+       |                          |  stuck--> PUSH again (up to stuck_pushes), then DONE(stuck)
        +---- HOME <-- miss, drop, tracking error (a checked move home)
 """
 
@@ -130,9 +130,16 @@ class TaskPlanner(StationTaskSystem):
             task = pick(task, tier, record_no_path=False)
             if task is None:
                 return
+        nowhere_else = target in task.stuck or skills.is_empty(self.grasps(context, target))
+        if nowhere_else and task.pushes < self.spec.stuck_pushes:
+            # A switch would only come back here: push again rather than stop.
+            pushed, motion = skills.start_push(task, grasps, q, t, t0, rng)
+            if motion is not None:
+                self.set_state(state, replace(pushed, mode=Mode.PUSH, t_mode=t), motion)
+                return
         stuck = tuple(sorted(set(task.stuck) | {source}))
-        if set(stuck) >= {0, 1} or skills.is_empty(self.grasps(context, target)):
-            # Nothing left to try in either bin: a switch would only come back here.
+        if nowhere_else:
+            # Nothing left to try in either bin.
             self.set_state(state, replace(task, mode=Mode.DONE, t_mode=t, stuck=stuck,
                                           done=Done.STUCK,
                                           note=f"no grasp in bin {source} after "

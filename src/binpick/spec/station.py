@@ -83,7 +83,11 @@ class PlannerSpec:
     settle_time: s, wait at the start and after each place for the piles to rest.
     max_failures: failed attempts in a row on a bin before it pushes.
     max_pushes: pushes in a row on a bin (with no success between) before it
-        switches bins; with no grasp after them in both bins the run is "stuck".
+        switches bins.
+    stuck_pushes: when the other bin has nothing to offer either (empty, or given up
+        on), pushes in a row allowed before the run stops "stuck" (the tree asks for
+        help): each push changes the pile, so it is worth more than a stop. At least
+        max_pushes.
     empty_points: a bin whose cloud holds fewer points than this counts as empty (a
         3 cm sphere alone shows about 100 points; an empty bin none).
     push_min_points: a push needs at least this many points in the bin's cloud.
@@ -99,6 +103,7 @@ class PlannerSpec:
     settle_time: float = 0.5
     max_failures: int = 3
     max_pushes: int = 2
+    stuck_pushes: int = 6
     empty_points: int = 30
     push_min_points: int = 200
     push_distance: float = 0.09
@@ -111,6 +116,11 @@ class PlannerSpec:
         nonneg(self.settle_time, f"{path}.settle_time")
         int_at_least(self.max_failures, 1, f"{path}.max_failures")
         int_at_least(self.max_pushes, 0, f"{path}.max_pushes")
+        int_at_least(self.stuck_pushes, 0, f"{path}.stuck_pushes")
+        if self.stuck_pushes < self.max_pushes:
+            raise ScenarioError(f"{path}.stuck_pushes={self.stuck_pushes}; expected at least "
+                                f"max_pushes ({self.max_pushes}): the last-resort pushes "
+                                "come after the ordinary ones")
         int_at_least(self.empty_points, 1, f"{path}.empty_points")
         int_at_least(self.push_min_points, 1, f"{path}.push_min_points")
         if len(self.drop_grid) != 2:
