@@ -55,7 +55,6 @@ def test_a_box_in_a_corner_is_pushed_out_and_then_grasped():
     assert plan.ok and plan.top.passing[0], plan.reason_counts()
 
 
-
 def test_every_cluster_of_the_cloud_gets_a_push_target_whatever_the_draw():
     # A big pile in the middle and two small objects in far corners: random targets
     # would mostly fall on the pile.

@@ -134,9 +134,9 @@ def _directions(toward: np.ndarray) -> list[np.ndarray]:
 def _swept(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinGeometry,
            p_B: np.ndarray, xyz_W: np.ndarray, gripper: WsgGeometry) -> np.ndarray:
     """(S,) cloud points in the corridor the closed fingers sweep, per stroke (bin-frame xy
-    starts and directions); 0 for a stroke that sweeps
-    fewer than PUSH_MIN_POINTS, or whose hand meets the bin at the start, halfway or at
-    the end, or lands on a cloud point."""
+    starts and directions); 0 for a stroke that sweeps fewer than PUSH_MIN_POINTS, or
+    whose hand meets the bin at the start, halfway or at the end, or lands on a cloud
+    point."""
     S = len(starts_B)
     along = np.einsum("nj,sj->sn", p_B, dirs_B) - np.einsum("sj,sj->s", starts_B, dirs_B)[:, None]
     across = np.einsum("nj,sj->sn", p_B, dirs_B[:, ::-1] * [-1.0, 1.0]) \
@@ -151,18 +151,17 @@ def _swept(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinG
     R = hand_rotations(d_W)
     p_off_W = -gripper.fingertip_y * R[:, :, 1]  # G from its fingertips, in W
     hit = swept < PUSH_MIN_POINTS  # too few points to matter: not tested further
-    p_start = None
-    for f in (0.0, 0.5, 1.0):
-        p_tip_B = np.c_[starts_B + f * distance * dirs_B, np.full(S, PUSH_HEIGHT)]
-        p = p_tip_B @ R_WB.T + bin_.X_WB.translation() + p_off_W
-        p_start = p if p_start is None else p_start
+    # G at the start, halfway and at the end of each stroke, in W.
+    p_WG = [np.c_[starts_B + f * distance * dirs_B, np.full(S, PUSH_HEIGHT)] @ R_WB.T
+            + bin_.X_WB.translation() + p_off_W for f in (0.0, 0.5, 1.0)]
+    for p in p_WG:
         c_W = p[:, None] + np.einsum("sij,bj->sbi", R, centres_G)
         hit |= rigid_set_overlap(c_W, R, half, env).any(axis=1)
     # The hand must come down beside the pile, not on it (tested last: a pass over the
     # cloud per stroke, for the strokes still clear).
     live = np.flatnonzero(~hit)
     if live.size and len(xyz_W):
-        p_G = np.einsum("sji,snj->sni", R[live], xyz_W[None] - p_start[live, None])
+        p_G = np.einsum("sji,snj->sni", R[live], xyz_W[None] - p_WG[0][live, None])
         inside = np.all(np.abs(p_G[:, :, None] - centres_G) <= half, axis=3).any(axis=2)
         hit[live[inside.any(axis=1)]] = True
     return np.where(hit, 0, swept)
