@@ -24,7 +24,9 @@ class CellIndex:
     order: (N,) point indices sorted by cell; start, count: (C,) each cell's slice of
     ``order``; p_WK: (3, C) float32 cell centroids in W, one column per cell; radius: m,
     the largest distance of a point from its cell's centroid; radii: (C,) float32, that
-    distance per cell; xyz, normals: (N, 3) the points (m, in W) and normals in ``order``.
+    distance per cell; xyz, normals: (N, 3) the points (m, in W) and normals in ``order``;
+    xyz_T, normals_T: (3, N) the same, one contiguous row per coordinate (the pair
+    queries gather from these: a row gather reads and writes contiguous memory).
     """
 
     order: np.ndarray
@@ -35,6 +37,8 @@ class CellIndex:
     radii: np.ndarray
     xyz: np.ndarray
     normals: np.ndarray
+    xyz_T: np.ndarray
+    normals_T: np.ndarray
 
     @classmethod
     def build(cls, xyz: np.ndarray, normals: np.ndarray, size: float) -> CellIndex:
@@ -45,7 +49,7 @@ class CellIndex:
         if len(xyz) == 0:
             z = np.zeros(0, dtype=np.int64)
             return cls(z, z, z, np.zeros((3, 0), np.float32), 0.0, np.zeros(0, np.float32),
-                       xyz, normals)
+                       xyz, normals, np.zeros((3, 0)), np.zeros((3, 0)))
         ijk = np.floor((xyz - xyz.min(axis=0)) / size).astype(np.int64)
         dims = ijk.max(axis=0) + 1
         if float(np.prod(dims.astype(float))) >= 2.0**62:
@@ -58,8 +62,10 @@ class CellIndex:
         cell_of = np.repeat(np.arange(len(start)), count)
         dist = np.linalg.norm(xyz[order] - p_WK[cell_of], axis=1)
         radii = np.maximum.reduceat(dist, start)
+        xyz, normals = xyz[order], normals[order]
         return cls(order, start, count, np.ascontiguousarray(p_WK.T, dtype=np.float32),
-                   float(radii.max()), radii.astype(np.float32), xyz[order], normals[order])
+                   float(radii.max()), radii.astype(np.float32), xyz, normals,
+                   np.ascontiguousarray(xyz.T), np.ascontiguousarray(normals.T))
 
     def __len__(self) -> int:
         return len(self.start)
@@ -84,3 +90,12 @@ class CellIndex:
         qi = np.repeat(rows[r], n_per)
         pi = np.repeat(self.start[cell] - np.cumsum(n_per) + n_per, n_per) + np.arange(len(qi))
         return qi, pi
+
+    def gather_xyz(self, pi: np.ndarray) -> np.ndarray:
+        """(3, P) the points ``pi`` (indices of the cell-sorted ``xyz``), one row per
+        coordinate."""
+        return np.take(self.xyz_T, pi, axis=1)
+
+    def gather_normals(self, pi: np.ndarray) -> np.ndarray:
+        """(3, P) the normals of the points ``pi``, one row per coordinate."""
+        return np.take(self.normals_T, pi, axis=1)

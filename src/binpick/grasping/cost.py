@@ -318,19 +318,22 @@ def _cells_G(R_WG: np.ndarray, p_GW: np.ndarray, p_WK: np.ndarray) -> np.ndarray
 
 
 def _frames_GW(R_WG: np.ndarray, p_WG: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(p_GW (M, 3), X_GW (M, 12)) of candidates R_WG (M, 3, 3), p_WG (M, 3): W's origin
-    in G, and each X_GW row [R_GW row-major, p_GW] as ``_points_G`` reads it."""
+    """(p_GW (M, 3), X_GW (12, M)) of candidates R_WG (M, 3, 3), p_WG (M, 3): W's origin
+    in G, and each candidate's column of X_GW [R_GW row-major, p_GW] as ``_points_G``
+    reads it."""
     p_GW = -np.einsum("mji,mj->mi", R_WG, p_WG)  # -R_WG^T p_WG
-    return p_GW, np.concatenate([R_WG.transpose(0, 2, 1).reshape(len(R_WG), 9), p_GW], axis=1)
+    return p_GW, np.concatenate([R_WG.transpose(2, 1, 0).reshape(9, len(R_WG)), p_GW.T])
 
 
 def _points_G(X_GW: np.ndarray, ci: np.ndarray, p_W: np.ndarray):
-    """x, y, z in G of points p_W (K, 3) for pairs with candidates ci (sorted), and each
-    pair's X_GW row; X_GW (M, 12) = [R_GW row-major, p_GW]."""
-    X_GWk = np.repeat(X_GW, np.bincount(ci, minlength=len(X_GW)), axis=0)
-    x = p_W[:, 0] * X_GWk[:, 0] + p_W[:, 1] * X_GWk[:, 1] + p_W[:, 2] * X_GWk[:, 2] + X_GWk[:, 9]
-    y = p_W[:, 0] * X_GWk[:, 3] + p_W[:, 1] * X_GWk[:, 4] + p_W[:, 2] * X_GWk[:, 5] + X_GWk[:, 10]
-    z = p_W[:, 0] * X_GWk[:, 6] + p_W[:, 1] * X_GWk[:, 7] + p_W[:, 2] * X_GWk[:, 8] + X_GWk[:, 11]
+    """x, y, z in G of points p_W (3, P) for pairs with candidates ci (sorted), and each
+    pair's column of X_GW (12, M) = [R_GW row-major, p_GW] (rows, so that every product
+    reads contiguous memory)."""
+    X_GWk = np.repeat(X_GW, np.bincount(ci, minlength=X_GW.shape[1]), axis=1)
+    px, py, pz = p_W
+    x = px * X_GWk[0] + py * X_GWk[1] + pz * X_GWk[2] + X_GWk[9]
+    y = px * X_GWk[3] + py * X_GWk[4] + pz * X_GWk[5] + X_GWk[10]
+    z = px * X_GWk[6] + py * X_GWk[7] + pz * X_GWk[8] + X_GWk[11]
     return x, y, z, X_GWk
 
 
@@ -355,7 +358,7 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     shift, width, antipodal = np.zeros(M), np.zeros(M), np.zeros(M)
     for c in chunks:
         n_between[c], shift[c], width[c], antipodal[c] = _between(
-            R_WG[c], p_WG[c], p_GW[c], X_GW[c], scene.cells, geo)
+            R_WG[c], p_WG[c], p_GW[c], X_GW[:, c], scene.cells, geo)
     vertical = config.alpha * R_WG[:, 2, 1]
     code = np.zeros(M, dtype=np.int8)
     code[width > gripper.pad_width(config.opening)] = _CODE[CostReason.TOO_WIDE]
@@ -379,7 +382,7 @@ def evaluate(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     live = np.flatnonzero(code == _CODE[CostReason.OK])
     for s in range(0, live.size, config.chunk_size):
         rows = live[s:s + config.chunk_size]
-        grasp, pre = _cloud_hits(R_WG[rows], p_WG[rows], p_GW[rows], X_GW[rows], shift[rows],
+        grasp, pre = _cloud_hits(R_WG[rows], p_WG[rows], p_GW[rows], X_GW[:, rows], shift[rows],
                                  scene.cells, geo)
         code[rows[pre]] = _CODE[CostReason.PREGRASP_CLOUD_COLLISION]
         code[rows[grasp]] = _CODE[CostReason.CLOUD_COLLISION]
@@ -415,17 +418,17 @@ def _between(R_WG, p_WG, p_GW, X_GW, cells: CellIndex, geo: _Geometry):
     mask &= np.abs(p_GK[:, 1] - mid32[1]) <= half32[1] + p
     mask &= np.abs(p_GK[:, 2] - mid32[2]) <= half32[2] + p
     ci, pi = cells.pairs(mask, np.arange(M), sub)
-    x, y, z, X_GWk = _points_G(X_GW, ci, cells.xyz[pi])
+    x, y, z, X_GWk = _points_G(X_GW, ci, cells.gather_xyz(pi))
     inr = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
-    ci, pi, x, X_GWk = ci[inr], pi[inr], x[inr], X_GWk[inr]
+    ci, pi, x, R_GWx = ci[inr], pi[inr], x[inr], np.compress(inr, X_GWk[:3], axis=1)
     n_between = np.bincount(ci, minlength=M)
     xmin, xmax = _segment_minmax(x, ci, M)
     seen = n_between > 0
     shift, width = np.zeros(M), np.zeros(M)
     shift[seen] = 0.5 * (xmin[seen] + xmax[seen])
     width[seen] = xmax[seen] - xmin[seen]
-    n_W = cells.normals[pi]
-    n_Gx = n_W[:, 0] * X_GWk[:, 0] + n_W[:, 1] * X_GWk[:, 1] + n_W[:, 2] * X_GWk[:, 2]
+    nx, ny, nz = cells.gather_normals(pi)
+    n_Gx = nx * R_GWx[0] + ny * R_GWx[1] + nz * R_GWx[2]
     antipodal = -np.bincount(ci, weights=n_Gx * n_Gx, minlength=M)
     return n_between, shift, width, antipodal
 
@@ -457,7 +460,7 @@ def _cloud_hits(R_WG, p_WG, p_GW, X_GW, shift, cells: CellIndex, geo: _Geometry)
     near = body & ((np.abs(yy) <= hb[1] + p) | (np.abs(y_pre) <= hb[1] + p))
     near |= finger & ((np.abs(yy - yf) <= hf[1] + p) | (np.abs(y_pre - yf) <= hf[1] + p))
     ci, pi = cells.pairs(near, np.arange(M), sub)
-    x, y, z, _ = _points_G(X_GW, ci, cells.xyz[pi])
+    x, y, z, _ = _points_G(X_GW, ci, cells.gather_xyz(pi))
     ax, az = np.abs(x - shift[ci]), np.abs(z)
     hb, hf = half_G[0], half_G[2]
     xf, yf = centres_G[2, 0], centres_G[2, 1]

@@ -75,7 +75,7 @@ class HandPairs:
             keep = np.flatnonzero(hit) if keep is None else keep[hit]
         if keep is None:
             return self.ci, self.pi, self.p_G
-        return self.ci[keep], self.pi[keep], self.p_G[keep]
+        return self.ci[keep], self.pi[keep], np.take(self.p_G.T, keep, axis=1).T
 
 
 def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.ndarray,
@@ -108,24 +108,29 @@ def pairs_in_box(X_WG: np.ndarray, scene: GraspScene, lo: np.ndarray, hi: np.nda
     # Pairs come sorted by candidate, each candidate's points in cell order: the order
     # every consumer needs, with no sort of the (often 10^5) pairs.
     ci, pj = cells.pairs(near, np.arange(K), sub)
+    p_W = cells.gather_xyz(pj)
     if per_candidate:
-        x, y, z = _points_G_per_candidate(X_WG, ci, cells.xyz[pj]).T
+        p_G = _points_G_per_candidate(X_WG, ci, p_W)
     else:
-        x, y, z, _ = _points_G(X_GW, ci, cells.xyz[pj])
+        p_G = np.stack(_points_G(X_GW, ci, p_W)[:3])
+    x, y, z = p_G
     inside = (x >= lo[0]) & (x <= hi[0])
     inside &= (y >= lo[1]) & (y <= hi[1])
     inside &= (z >= lo[2]) & (z <= hi[2])
-    return (ci[inside], cells.order[pj[inside]],
-            np.column_stack([x[inside], y[inside], z[inside]]))
+    # p_G (P, 3) as the transpose of (3, P) rows: each consumer reads one coordinate.
+    return ci[inside], cells.order[pj[inside]], np.compress(inside, p_G, axis=1).T
 
 
 def _points_G_per_candidate(X_WG: np.ndarray, ci: np.ndarray, p_W: np.ndarray) -> np.ndarray:
-    """(P, 3) the points p_W (P, 3) in the G of their pair's candidate, ci sorted."""
+    """(3, P) the points p_W (3, P) in the G of their pair's candidate, ci sorted."""
+    K = len(X_WG)
+    bounds = np.searchsorted(ci, np.arange(K + 1)).tolist()
+    p_WoG = p_W - np.repeat(X_WG[:, :3, 3].T, np.bincount(ci, minlength=K), axis=1)
     p_G = np.empty_like(p_W)
-    bounds = np.searchsorted(ci, np.arange(len(X_WG) + 1))
-    for k in np.flatnonzero(np.diff(bounds)):
+    for k in range(K):
         s, e = bounds[k], bounds[k + 1]
-        p_G[s:e] = (p_W[s:e] - X_WG[k, :3, 3]) @ X_WG[k, :3, :3]
+        if e > s:
+            np.matmul(X_WG[k, :3, :3].T, p_WoG[:, s:e], out=p_G[:, s:e])
     return p_G
 
 
@@ -222,10 +227,11 @@ def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: 
     hi = np.array([hi[0], hi[1], (n_half + 0.5) * VALLEY_BIN])
     ci, _, p_G = pairs_in_box(X_WG, scene, lo, hi, pairs)
     inside = np.abs(p_G[:, 0]) <= 0.5 * widths[ci] + TOL_SPAN
-    ci, p_G = ci[inside], p_G[inside]
+    ci, z = ci[inside], p_G[:, 2][inside]
     n = 2 * n_half + 1
     occupied = np.zeros((K, n), dtype=bool)
-    occupied[ci, np.clip(np.round(p_G[:, 2] / VALLEY_BIN).astype(int) + n_half, 0, n - 1)] = True
+    occupied.reshape(-1)[ci * n + np.clip(np.round(z / VALLEY_BIN).astype(int) + n_half,
+                                          0, n - 1)] = True
     bridged = occupied.copy()  # one empty slice between two occupied ones is bridged
     bridged[:, 1:-1] |= occupied[:, :-2] & occupied[:, 2:]
     # The run of occupied slices through the pads' centre slice, each way.
