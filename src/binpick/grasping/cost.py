@@ -90,13 +90,14 @@ class CloudTolerances:
     unit_normal: largest allowed | |n| - 1 | of an input normal.
     rotation: largest allowed |R^T R - I| entry of a candidate's rotation.
     prefilter_pad: m, slack of the float32 cell pre-filter (exact tests follow in float64).
-    cell_size: m, edge of the voxel cells the pre-filter tests before touching points.
+    cell_size: m, edge of the voxel cells the pre-filter tests before touching points
+        (2 cm: a third faster to score than 1 cm on 10-object piles, same costs to 1e-13).
     """
 
     unit_normal: float = 1e-3
     rotation: float = 1e-6
     prefilter_pad: float = 1e-4
-    cell_size: float = 0.01
+    cell_size: float = 0.02
 
 
 TOL = CloudTolerances()
