@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from _grasp_helpers import CFG, box_grid_cloud, top_down
+from _grasp_helpers import CFG, Y_MID, box_grid_cloud, top_down
 from binpick.errors import ScenarioError
 from binpick.grasping import samplers as S
 from binpick.grasping.cost import CostReason, GraspScene
@@ -249,3 +249,34 @@ def test_contact_check_rejects_a_hand_closing_across_a_corner():
     assert list(costs.reason) == [CostReason.OK, CostReason.OK]
     checked = _post_check(costs, np.arange(2), scene, on, WSG_50)
     assert list(checked.reason) == [CostReason.OK, CostReason.CONTACTS_NOT_ANTIPODAL]
+
+
+def test_a_tilted_hand_is_tier_one_only_while_its_closing_axis_stays_level():
+    from binpick.grasping.cost import CandidateCosts
+    from binpick.grasping.scoring import _post_check
+
+    def turned(axis: int, angle: float) -> np.ndarray:
+        """top_down's hand turned about its own G axis (0: roll, closing axis level; 2:
+        pitch, closing axis tilted) by ``angle`` about the grasp's centre."""
+        X = top_down((0.0, 0.0, 0.02))
+        c, s = np.cos(angle), np.sin(angle)
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        R = np.eye(3)
+        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+        p_WC = X[:3, 3] + X[:3, :3] @ [0.0, Y_MID, 0.0]
+        X[:3, :3] = X[:3, :3] @ R
+        X[:3, 3] = p_WC - X[:3, :3] @ [0.0, Y_MID, 0.0]
+        return X
+
+    tilt = CFG.max_hand_tilt + np.radians(10.0)
+    X = np.stack([top_down((0.0, 0.0, 0.02)), turned(0, tilt), turned(2, tilt)])
+    M = len(X)
+    costs = CandidateCosts(X, np.zeros(M), np.zeros(M), np.zeros(M), np.full(M, 50),
+                           np.full(M, 0.05), np.zeros(M), np.zeros(M, np.int8))
+    config = dataclasses.replace(CFG, contact_check=False, double_pick_guard=False,
+                                 torque_check=False)
+    scene = GraspScene.build(box_grid_cloud((0.05, 0.05, 0.05), bottom=True))
+    checked = _post_check(costs, np.arange(M), scene, config, WSG_50)
+    assert list(checked.reason) == [CostReason.OK, CostReason.TILTED, CostReason.PITCHED]
+    assert list(checked.tier) == [0, 1, 2]
+    assert checked.total[2] > checked.total[1] > checked.total[0]

@@ -6,10 +6,11 @@ When no untried grasp passes the post-checks, or after
 ``benchmark.max_consecutive_failures`` failed attempts in a row, the floating
 gripper pushes the pile toward the bin centre and perceives again
 (``benchmark.max_pushes`` pushes since the last success). With no push left,
-grasps demoted for their pose only (tilted, tight) are tried like passing ones,
-and one that failed a cloud check if no failure came since the last success or
-push; otherwise the round stops. It also stops when the bin is
-empty, or at ``benchmark.max_attempts_per_object`` grasp attempts per object.
+grasps demoted for their pose only (tilted about a level closing axis, tight) are
+tried like passing ones, and one that is pitched or failed a cloud check if no
+failure came since the last success or push; otherwise the round stops. It also
+stops when the bin is empty, or at ``benchmark.max_attempts_per_object`` grasp
+attempts per object.
 Every attempt and every push is written to the results folder as it ends (see
 ``dataset``).
 """
@@ -248,8 +249,9 @@ def stop_rule(bench) -> str:
     """The round's recovery and stopping rule in words, for the summary."""
     return (f"push after {bench.max_consecutive_failures} failures in a row or when no "
             f"untried grasp passes the checks, at most {bench.max_pushes} pushes since the "
-            "last success; then grasps demoted for their pose only (tilted, tight), and one "
-            "that failed a cloud check if no failure came since; then stop. At most "
+            "last success; then grasps demoted for their pose only (tilted about a level "
+            "closing axis, tight), and one that is pitched or failed a cloud check if no "
+            "failure came since; then stop. At most "
             f"{bench.max_attempts_per_object:g} grasp attempts per object")
 
 

@@ -157,20 +157,21 @@ def calibration(y: np.ndarray, p: np.ndarray, bins: int = CALIBRATION_BINS) -> d
 
 def check_tiers(X: np.ndarray, config: GraspConfig | None = None) -> np.ndarray:
     """(N,) the demotion tier the post-checks give each feature row (N, len(FEATURES)),
-    from the raw check values the features hold: 1 tilted or tight, else 2 when a cloud
-    check fails, else 0 (``scoring._post_check``'s order). Labelled rows record a tier
-    only for the candidates the plan checked; this gives every row one, offline. config:
-    the checks' thresholds (default: GraspConfig's)."""
+    from the raw check values the features hold: 2 pitched, else 1 tilted or tight,
+    else 2 when a cloud check fails, else 0 (``scoring._post_check``'s order). Labelled
+    rows record a tier only for the candidates the plan checked; this gives every row
+    one, offline. config: the checks' thresholds (default: GraspConfig's)."""
     config = config or GraspConfig()
     f = {name: X[:, i] for i, name in enumerate(FEATURES)}
-    pose = (f["hand_tilt_cos"] < np.cos(config.max_hand_tilt)) | (
-        f["clearance"] < 2 * config.pad_clearance)
+    tilted = f["hand_tilt_cos"] < np.cos(config.max_hand_tilt)
+    pitched = tilted & (f["closing_axis_z"] > np.sin(config.max_hand_tilt))
+    pose = tilted | (f["clearance"] < 2 * config.pad_clearance)
     cloud = ((f["contact_alignment"] < np.cos(config.contact_angle))
              | (f["valley"] >= config.double_pick_valley)
              | (f["crease"] >= config.double_pick_crease)
              | (f["torque_arm"] > np.maximum(config.arm_tolerance,
                                              config.arm_fraction * f["half_length"])))
-    return np.where(pose, 1, np.where(cloud, 2, 0))
+    return np.where(pitched, 2, np.where(pose, 1, np.where(cloud, 2, 0)))
 
 
 def top1(data: LabelledSet, score: np.ndarray) -> dict:

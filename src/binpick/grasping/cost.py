@@ -62,6 +62,7 @@ class CostReason(enum.StrEnum):
     CLOUD_COLLISION = "cloud_collision"
     PREGRASP_CLOUD_COLLISION = "pregrasp_cloud_collision"
     TILTED = "tilted"  # scoring's post-checks: the hand far from vertical
+    PITCHED = "pitched"  # scoring's post-checks: the closing axis far from horizontal too
     TIGHT = "tight"  # scoring's post-checks: too little room beside the pads
     CONTACTS_NOT_ANTIPODAL = "contacts_not_antipodal"  # scoring's contact check
     SECOND_OBJECT = "second_object"  # scoring's double-pick guard
@@ -74,8 +75,9 @@ RECORDED_TERMS = ("antipodal", "vertical", "n_between", "width", "shift")
 # every candidate of a lower tier.
 DEMOTION = 1e6
 # The demotion tier of each post-check's reason (CandidateCosts.tier).
-TIER = {CostReason.TILTED: 1, CostReason.TIGHT: 1, CostReason.CONTACTS_NOT_ANTIPODAL: 2,
-        CostReason.SECOND_OBJECT: 2, CostReason.OFF_CENTRE: 2}
+TIER = {CostReason.TILTED: 1, CostReason.PITCHED: 2, CostReason.TIGHT: 1,
+        CostReason.CONTACTS_NOT_ANTIPODAL: 2, CostReason.SECOND_OBJECT: 2,
+        CostReason.OFF_CENTRE: 2}
 # The vectorised checks write int8 codes, a reason's index in CostReason; only this
 # module sees them (CandidateCosts.reason decodes).
 _CODE = {reason: code for code, reason in enumerate(CostReason)}
@@ -251,8 +253,9 @@ class CandidateCosts:
     @property
     def tier(self) -> np.ndarray:
         """(M,) int: 0 for a candidate that passed every post-check, 1 for one demoted
-        for its pose alone (TILTED, TIGHT: most still hold), 2 for one that failed a
-        check of the cloud around it (most slip or take two)."""
+        for its pose alone (TILTED, TIGHT: most still hold), 2 for one whose closing
+        axis is pitched too (PITCHED) or that failed a check of the cloud around it
+        (most slip or take two)."""
         return _TIER_OF_CODE[self._code]
 
     def record(self, k: int) -> dict[str, float]:

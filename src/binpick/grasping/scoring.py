@@ -90,14 +90,20 @@ def pose_distance(X_a: np.ndarray, X_b: np.ndarray, rot_scale: float) -> np.ndar
 def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
                 config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
     """Costs with the finite candidates ``index`` that fail a post-check demoted, or
-    rejected when config.strict_checks: a hand tilted more than max_hand_tilt (TILTED),
-    less than pad_clearance beside what it grasps (TIGHT), the contact check
+    rejected when config.strict_checks: a hand tilted more than max_hand_tilt (TILTED,
+    or PITCHED when its closing axis is that far from horizontal too), less than
+    pad_clearance beside what it grasps (TIGHT), the contact check
     (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
     check (OFF_CENTRE), in that order."""
     mark = CandidateCosts.rejected if config.strict_checks else CandidateCosts.demoted
     if len(index):  # the hand's own pose first: no pass over the cloud
         bad = -costs.X_WG[index, 2, 1] < np.cos(config.max_hand_tilt)
-        costs = mark(costs, index[bad], CostReason.TILTED)
+        # A hand rolled about a level closing axis still pinches at one height; with
+        # the axis pitched too, the pads sit at different heights, on a box across an
+        # edge: those held 2 of 34 times at the station, 2 of 9 on the floating rig.
+        pitched = bad & (np.abs(costs.X_WG[index, 2, 0]) > np.sin(config.max_hand_tilt))
+        costs = mark(costs, index[pitched], CostReason.PITCHED)
+        costs = mark(costs, index[bad & ~pitched], CostReason.TILTED)
         index = index[~bad]
         bad = costs.width[index] > gripper.pad_width(config.opening) - 2 * config.pad_clearance
         costs = mark(costs, index[bad], CostReason.TIGHT)

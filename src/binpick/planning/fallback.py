@@ -3,9 +3,10 @@
 Both rigs follow one order (the clutter rounds of the floating gripper and the
 station's state machine): grasps that pass every post-check first; when none
 is left, a push; when no push is left, grasps demoted for their pose only
-(tier 1: tilted or tight, most still hold) while the failures in a row stay
-under the limit, then one that failed a check of the cloud around it (tier 2:
-most slip or take two) only right after a success or a push.
+(tier 1: tilted about a level closing axis, or tight; most still hold) while the
+failures in a row stay under the limit, then one with its closing axis pitched
+too or that failed a check of the cloud around it (tier 2: most slip or take
+two) only right after a success or a push.
 """
 
 from __future__ import annotations
