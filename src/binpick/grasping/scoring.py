@@ -100,7 +100,8 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
         bad = -costs.X_WG[index, 2, 1] < np.cos(config.max_hand_tilt)
         # A hand rolled about a level closing axis still pinches at one height; with
         # the axis pitched too, the pads sit at different heights, on a box across an
-        # edge: those held 2 of 34 times at the station, 2 of 9 on the floating rig.
+        # edge: 1 of 17 such grasps held at the station and 3 of 17 on the floating
+        # rig's ycb piles, against 9 of 19 and 7 of 10 with the axis level.
         pitched = bad & (np.abs(costs.X_WG[index, 2, 0]) > np.sin(config.max_hand_tilt))
         costs = mark(costs, index[pitched], CostReason.PITCHED)
         costs = mark(costs, index[bad & ~pitched], CostReason.TILTED)
