@@ -164,6 +164,8 @@ def test_malformed_clouds_raise():
     ("curvature_depth_min", 0.5, "curvature_depth_min"),
     ("dedup_distance", -0.1, "grasp.dedup_distance"),
     ("max_approach_angle", 0.0, "grasp.max_approach_angle"),
+    ("max_closing_tilt", 2.0, "grasp.max_closing_tilt"),
+    ("max_closing_tilt", float("nan"), "grasp.max_closing_tilt"),
 ])
 def test_invalid_config_raises(field, value, match):
     bad = dataclasses.replace(CFG, **{field: value})

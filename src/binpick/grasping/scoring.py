@@ -91,7 +91,7 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
                 config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
     """Costs with the finite candidates ``index`` that fail a post-check demoted, or
     rejected when config.strict_checks: a hand tilted more than max_hand_tilt (TILTED,
-    or PITCHED when its closing axis is that far from horizontal too), less than
+    or PITCHED when its closing axis is more than max_closing_tilt from horizontal), less than
     pad_clearance beside what it grasps (TIGHT), the contact check
     (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
     check (OFF_CENTRE), in that order."""
@@ -100,9 +100,9 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
         bad = -costs.X_WG[index, 2, 1] < np.cos(config.max_hand_tilt)
         # A hand rolled about a level closing axis still pinches at one height; with
         # the axis pitched too, the pads sit at different heights, on a box across an
-        # edge: 1 of 17 such grasps held at the station and 3 of 17 on the floating
-        # rig's ycb piles, against 9 of 19 and 7 of 10 with the axis level.
-        pitched = bad & (np.abs(costs.X_WG[index, 2, 0]) > np.sin(config.max_hand_tilt))
+        # edge. Over four runs of both rigs, tilted hands held 39 of 54 times with the
+        # axis within 20 deg of horizontal, 6 of 56 beyond (1 of 14 at 20-25 deg).
+        pitched = bad & (np.abs(costs.X_WG[index, 2, 0]) > np.sin(config.max_closing_tilt))
         costs = mark(costs, index[pitched], CostReason.PITCHED)
         costs = mark(costs, index[bad & ~pitched], CostReason.TILTED)
         index = index[~bad]

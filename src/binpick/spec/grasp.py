@@ -72,7 +72,8 @@ class GraspConfig:
         axis turns long objects held near an end out of the grip.
     max_hand_tilt: rad, a hand whose approach is farther than this from straight down
         fails the first post-check (tier 1, or tier 2 when its closing axis is also
-        farther than this from horizontal); pad_clearance: m, one whose enclosed width
+        farther than max_closing_tilt (rad) from horizontal: "pitched", its pads press at
+        two heights); pad_clearance: m, one whose enclosed width
         leaves less than this between each pad and what it grasps fails the second. On the
         clutter benchmark's attempts, hands tilted over 25 deg succeeded 65-71% of the
         time and widths over 9 cm 82-84%, against 92-100% for the rest (README).
@@ -125,6 +126,7 @@ class GraspConfig:
     double_pick_crease: float = 0.8
     torque_check: bool = True
     max_hand_tilt: float = math.radians(25.0)
+    max_closing_tilt: float = math.radians(20.0)
     pad_clearance: float = 0.012
     strict_checks: bool = False
     arm_fraction: float = 0.35
@@ -151,6 +153,10 @@ class GraspConfig:
         positive(self.double_pick_crease, f"{path}.double_pick_crease")
         nonneg(self.arm_tolerance, f"{path}.arm_tolerance")
         nonneg(self.pad_clearance, f"{path}.pad_clearance")
+        if not (math.isfinite(self.max_closing_tilt)
+                and 0 < self.max_closing_tilt <= math.pi / 2):
+            raise ScenarioError(f"{path}.max_closing_tilt={self.max_closing_tilt}; expected an "
+                                "angle in (0, pi/2] rad")
         if not (math.isfinite(self.max_hand_tilt) and 0 < self.max_hand_tilt <= math.pi):
             raise ScenarioError(f"{path}.max_hand_tilt={self.max_hand_tilt}; expected an "
                                 "angle in (0, pi] rad")
