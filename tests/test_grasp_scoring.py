@@ -261,12 +261,8 @@ def test_a_tilted_hand_is_tier_one_only_while_its_closing_axis_stays_level():
         """top_down's hand turned about its own G axis (0: roll, closing axis level; 2:
         pitch, closing axis tilted) by ``angle`` about the grasp's centre."""
         X = top_down((0.0, 0.0, 0.02))
-        c, s = np.cos(angle), np.sin(angle)
-        i, j = [(1, 2), (2, 0), (0, 1)][axis]
-        R = np.eye(3)
-        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
         p_WC = X[:3, 3] + X[:3, :3] @ [0.0, Y_MID, 0.0]
-        X[:3, :3] = X[:3, :3] @ R
+        X[:3, :3] = X[:3, :3] @ S._axis_rotations(np.array([angle]), axis)[0]
         X[:3, 3] = p_WC - X[:3, :3] @ [0.0, Y_MID, 0.0]
         return X
 

@@ -24,9 +24,10 @@ class CellIndex:
     order: (N,) point indices sorted by cell; start, count: (C,) each cell's slice of
     ``order``; p_WK: (3, C) float32 cell centroids in W, one column per cell; radius: m,
     the largest distance of a point from its cell's centroid; radii: (C,) float32, that
-    distance per cell; xyz, normals: (N, 3) the points (m, in W) and normals in ``order``;
-    xyz_T, normals_T: (3, N) the same, one contiguous row per coordinate (the pair
-    queries gather from these: a row gather reads and writes contiguous memory).
+    distance per cell; xyz_T, normals_T: (3, N) the points (m, in W) and normals in
+    ``order``, one contiguous row per coordinate (the pair queries gather from these: a
+    row gather reads and writes contiguous memory); ``xyz`` and ``normals`` are their
+    (N, 3) views.
     """
 
     order: np.ndarray
@@ -35,8 +36,6 @@ class CellIndex:
     p_WK: np.ndarray
     radius: float
     radii: np.ndarray
-    xyz: np.ndarray
-    normals: np.ndarray
     xyz_T: np.ndarray
     normals_T: np.ndarray
 
@@ -49,7 +48,7 @@ class CellIndex:
         if len(xyz) == 0:
             z = np.zeros(0, dtype=np.int64)
             return cls(z, z, z, np.zeros((3, 0), np.float32), 0.0, np.zeros(0, np.float32),
-                       xyz, normals, np.zeros((3, 0)), np.zeros((3, 0)))
+                       np.zeros((3, 0)), np.zeros((3, 0)))
         ijk = np.floor((xyz - xyz.min(axis=0)) / size).astype(np.int64)
         dims = ijk.max(axis=0) + 1
         if float(np.prod(dims.astype(float))) >= 2.0**62:
@@ -62,10 +61,19 @@ class CellIndex:
         cell_of = np.repeat(np.arange(len(start)), count)
         dist = np.linalg.norm(xyz[order] - p_WK[cell_of], axis=1)
         radii = np.maximum.reduceat(dist, start)
-        xyz, normals = xyz[order], normals[order]
         return cls(order, start, count, np.ascontiguousarray(p_WK.T, dtype=np.float32),
-                   float(radii.max()), radii.astype(np.float32), xyz, normals,
-                   np.ascontiguousarray(xyz.T), np.ascontiguousarray(normals.T))
+                   float(radii.max()), radii.astype(np.float32),
+                   np.ascontiguousarray(xyz[order].T), np.ascontiguousarray(normals[order].T))
+
+    @property
+    def xyz(self) -> np.ndarray:
+        """(N, 3) the points in ``order`` (a view of ``xyz_T``)."""
+        return self.xyz_T.T
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(N, 3) the normals in ``order`` (a view of ``normals_T``)."""
+        return self.normals_T.T
 
     def __len__(self) -> int:
         return len(self.start)

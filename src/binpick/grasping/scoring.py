@@ -91,8 +91,8 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
                 config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
     """Costs with the finite candidates ``index`` that fail a post-check demoted, or
     rejected when config.strict_checks: a hand tilted more than max_hand_tilt (TILTED,
-    or PITCHED when its closing axis is more than max_closing_tilt from horizontal), less than
-    pad_clearance beside what it grasps (TIGHT), the contact check
+    or PITCHED when its closing axis is more than max_closing_tilt from horizontal),
+    less than pad_clearance beside what it grasps (TIGHT), the contact check
     (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
     check (OFF_CENTRE), in that order."""
     mark = CandidateCosts.rejected if config.strict_checks else CandidateCosts.demoted

@@ -72,9 +72,9 @@ class GraspConfig:
         axis turns long objects held near an end out of the grip.
     max_hand_tilt: rad, a hand whose approach is farther than this from straight down
         fails the first post-check (tier 1, or tier 2 when its closing axis is also
-        farther than max_closing_tilt (rad) from horizontal: "pitched", its pads press at
-        two heights); pad_clearance: m, one whose enclosed width
-        leaves less than this between each pad and what it grasps fails the second. On the
+        farther than max_closing_tilt (rad) from horizontal: "pitched", its pads press
+        at two heights); pad_clearance: m, one whose enclosed width leaves less than
+        this between each pad and what it grasps fails the second. On the
         clutter benchmark's attempts, hands tilted over 25 deg succeeded 65-71% of the
         time and widths over 9 cm 82-84%, against 92-100% for the rest (README).
         pi and 0 turn these two off.
