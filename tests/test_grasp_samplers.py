@@ -125,7 +125,7 @@ def test_samplers_on_an_empty_scene_return_nothing():
         assert f(empty, CFG, np.random.default_rng(0)).shape == (0, 4, 4)
 
 
-@pytest.mark.parametrize("name", list(S.SAMPLER_FUNCTIONS))
+@pytest.mark.parametrize("name", [n for n in S.SAMPLER_FUNCTIONS if n != "extent"])
 def test_samplers_respect_the_approach_cone(name):
     sphere = GraspScene.build(shapes_cloud([(Shape("sphere", (0.04,)), pose())], n=2000,
                                            hide_downward=False))
@@ -138,3 +138,48 @@ def test_samplers_respect_the_approach_cone(name):
     assert np.all(-kept[:, 2, 1] >= np.cos(np.radians(40.0)) - 1e-12)
     # Filtering is the only difference: the kept hands are exactly the wide set's survivors.
     np.testing.assert_array_equal(kept, all_hands[S.approach_ok(all_hands, narrow)])
+
+
+def test_extent_hands_point_straight_down_and_close_along_the_principal_axes():
+    # A 12 x 4 cm bar, yawed 30 deg: the major axis is the bar's length.
+    yaw = np.radians(30.0)
+    bar = GraspScene.build(box_grid_cloud((0.12, 0.04, 0.03), center=(0, 0, 0.015),
+                                          spacing=0.004, yaw=yaw))
+    cfg = dataclasses.replace(CFG, extent_samples=20, extent_radius=0.2,
+                              extent_neighbours=1000)
+    X = S.extent(bar, cfg, np.random.default_rng(0))
+    assert len(X) == 20 * 2 * cfg.extent_depths
+    np.testing.assert_allclose(X[:, :3, 1], np.tile([0.0, 0.0, -1.0], (len(X), 1)), atol=1e-12)
+    along = np.abs(X[:, 0, 0] * np.cos(yaw) + X[:, 1, 0] * np.sin(yaw))
+    assert np.all((along > 0.999) | (along < 1e-3))  # the bar's length or its width
+    assert 0.3 < np.mean(along > 0.999) < 0.7
+
+
+def test_the_extent_sampler_reaches_an_ellipsoid_lying_along_a_wall():
+    # As in a station round: a 7.4 x 3.8 cm ellipsoid 2.8 cm from a wall. Open fingers
+    # across it meet the wall; along its length they fit. (On that round's rendered cloud,
+    # which shows little of the ends, the other samplers found no feasible hand at all.)
+    from binpick.grasping.scoring import score_candidates
+    from binpick.models.bins import station_bins
+    from binpick.spec import BinSpec
+
+    bins = station_bins(BinSpec())
+    b = bins[0]
+    wall_x = b.inner_half[0]
+    p_B = np.array([wall_x - 0.047, 0.0, 0.019])
+    R_BO = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # long axis on B's y
+    X_WB = b.X_WB.GetAsMatrix4()
+    X_WO = X_WB @ pose(p_B, R_BO)
+    cloud = shapes_cloud([(Shape("ellipsoid", (0.037, 0.019, 0.019)), X_WO)], n=3000,
+                         floor_z=0.0)
+    scene = GraspScene.build(cloud, bins=bins)
+    wall_normal_W = X_WB[:3, 0]
+    feasible = {}
+    for name, f in S.SAMPLER_FUNCTIONS.items():
+        costs = score_candidates(f(scene, CFG, np.random.default_rng(0)), scene, CFG)
+        closing = costs.X_WG[costs.finite, :3, 0]
+        assert np.all(np.abs(closing @ wall_normal_W) < 0.5), name  # across it: the wall
+        feasible[name] = costs.finite.mean()
+    # The others align the closing axis with the normals, mostly across the ellipsoid.
+    assert feasible["extent"] > 0.05
+    assert feasible["extent"] > 3 * max(v for k, v in feasible.items() if k != "extent")

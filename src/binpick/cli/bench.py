@@ -22,11 +22,10 @@ from binpick.cli.common import (
 from binpick.io import write_text
 from binpick.loader import to_dict
 from binpick.provenance import code_info
+from binpick.spec.grasp import SAMPLERS  # light: no pydrake
 
 # Library modules are imported inside each command: loading them all (pydrake, scipy,
 # pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
-
-SAMPLERS = ("antipodal", "raycast", "curvature")
 
 
 def _say(text: str) -> None:

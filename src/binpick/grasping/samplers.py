@@ -11,6 +11,12 @@
   grasp pose detection): approach against the mean normal, close across the
   direction of largest curvature, and search rotations about the curvature
   axis and approach depths.
+- ``extent``: the horizontal principal axes of the cloud around a seed (its
+  points within a radius in xy): top-down hands centred on them, closing
+  along the major axis and along the minor one. The others align the closing
+  axis with surface normals, which rarely runs along an elongated object's
+  length; for one lying against a wall that is the only way in (open fingers
+  across it meet the wall).
 
 Every sampler drops hands whose approach is more than ``max_approach_angle``
 from straight down (a hand cannot come up from under the bin floor), as grasp
@@ -254,4 +260,40 @@ def curvature(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
     return _keep_approach(_place(R0, scene.xyz[idx], p_G, spin), config)
 
 
-SAMPLER_FUNCTIONS = {"antipodal": antipodal, "raycast": raycast, "curvature": curvature}
+def extent(scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
+           gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """Top-down hands closing along the horizontal principal axes of each seed's
+    neighbourhood (at most ``extent_neighbours`` points within ``extent_radius`` in xy),
+    centred on its mean, fingertips ``extent_depths`` below its top; (M, 4, 4).
+
+    Per seed: two axes (major, then minor) times the depths.
+    """
+    idx = _seeds(scene, config.extent_samples, rng)
+    if idx.size == 0:
+        return np.zeros((0, 4, 4))
+    xy = scene.xyz[:, :2]
+    k = min(config.extent_neighbours, len(xy))
+    dist, nb = cKDTree(xy).query(xy[idx], k=k, distance_upper_bound=config.extent_radius)
+    dist, nb = dist.reshape(len(idx), k), nb.reshape(len(idx), k)
+    w = np.isfinite(dist).astype(float)  # missing neighbours come back at distance inf
+    P = scene.xyz[np.where(w > 0, nb, 0)]  # (S, k, 3); the seed itself is always there
+    count = w.sum(axis=1)
+    mean = np.einsum("sk,ski->si", w, P[..., :2]) / count[:, None]
+    d = (P[..., :2] - mean[:, None]) * w[..., None]
+    _, vec = np.linalg.eigh(np.einsum("ski,skj->sij", d, d))  # ascending: minor, major
+    top = np.where(w > 0, P[..., 2], -np.inf).max(axis=1)
+    axes = np.concatenate([vec[:, :, 1], vec[:, :, 0]])  # (2S, 2)
+    x = np.c_[axes, np.zeros(len(axes))]
+    y = np.broadcast_to(DOWN_W, x.shape)
+    R0 = np.stack([x, y, np.cross(x, y)], axis=2)
+    depths = np.linspace(config.extent_depth_min, config.extent_depth_max,
+                         config.extent_depths)
+    p_G = np.zeros((len(depths), 3))
+    p_G[:, 1] = gripper.fingertip_y - depths
+    spin = np.tile(np.eye(3), (len(depths), 1, 1))
+    p_top = np.tile(np.c_[mean, top], (2, 1))
+    return _place(R0, p_top, np.broadcast_to(p_G, (len(R0),) + p_G.shape), spin)
+
+
+SAMPLER_FUNCTIONS = {"antipodal": antipodal, "raycast": raycast, "curvature": curvature,
+                     "extent": extent}

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from binpick.errors import ScenarioError
 from binpick.spec.checks import MAX_SIZE, finite, int_at_least, nonneg, positive
 
-SAMPLERS = ("antipodal", "raycast", "curvature")
+SAMPLERS = ("antipodal", "raycast", "curvature", "extent")
 RANKERS = ("geometric", "learned")
 
 
@@ -32,7 +32,8 @@ class GraspConfig:
         stray points were the misses), not something the pads can hold.
     collision_margin: m, inflates every gripper box in the collision tests: room for the
         rig's tracking error and for surfaces the cameras saw a little off.
-    samplers: which samplers ``plan_grasp`` runs, by name (antipodal, raycast, curvature).
+    samplers: which samplers ``plan_grasp`` runs, by name (antipodal, raycast, curvature,
+        extent).
     max_approach_angle: rad, samplers drop hands whose approach (G's y) is farther than this
         from straight down (-z of W), as grasp pose detection filters approach directions;
         pi keeps every hand.
@@ -50,6 +51,11 @@ class GraspConfig:
     curvature_depths: approach depths per seed.
     curvature_depth_min, curvature_depth_max: m, how far the fingertips reach past the
         seed point along the approach; depths are spread evenly over this range.
+    extent_samples: seed points of the extent sampler (top-down hands closing along the
+        horizontal principal axes of the cloud within extent_radius (m, in xy) of the
+        seed, at most extent_neighbours points).
+    extent_depths, extent_depth_min, extent_depth_max: how far (m) the fingertips reach
+        below the top of that neighbourhood, spread like the curvature depths.
     contact_check: after scoring, reject every feasible candidate whose two contact
         bands (the enclosed points within contact_band of each pad) are not antipodal:
         |n_Gx| (its 90th percentile) on either side below cos(contact_angle). The
@@ -117,6 +123,12 @@ class GraspConfig:
     curvature_depths: int = 2
     curvature_depth_min: float = 0.02
     curvature_depth_max: float = 0.04
+    extent_samples: int = 40
+    extent_radius: float = 0.04
+    extent_neighbours: int = 96
+    extent_depths: int = 2
+    extent_depth_min: float = 0.025
+    extent_depth_max: float = 0.04
     contact_check: bool = True
     contact_band: float = 0.005
     contact_angle: float = math.radians(25.0)
@@ -178,11 +190,15 @@ class GraspConfig:
         # Candidates are samples x rotations (x depths): each factor stays within reason.
         for name, high in (("min_points", MAX_SIZE), ("antipodal_rotations", 360),
                            ("raycast_rotations", 360), ("curvature_rotations", 360),
-                           ("curvature_depths", 100), ("top_k", 1000), ("chunk_size", 4096)):
+                           ("curvature_depths", 100), ("extent_depths", 100), ("top_k", 1000),
+                           ("chunk_size", 4096)):
             int_at_least(getattr(self, name), 1, f"{path}.{name}", high)
-        for name in ("antipodal_samples", "raycast_samples", "curvature_samples"):
+        for name in ("antipodal_samples", "raycast_samples", "curvature_samples",
+                     "extent_samples"):
             int_at_least(getattr(self, name), 0, f"{path}.{name}", 100_000)
         int_at_least(self.curvature_neighbours, 3, f"{path}.curvature_neighbours", 1000)
+        int_at_least(self.extent_neighbours, 3, f"{path}.extent_neighbours", 1000)
+        positive(self.extent_radius, f"{path}.extent_radius")
         unknown = [s for s in self.samplers if s not in SAMPLERS]
         if unknown or not self.samplers:
             raise ScenarioError(f"{path}.samplers={list(self.samplers)}; expected a non-empty "
@@ -198,11 +214,13 @@ class GraspConfig:
                                 "expected 0 < angle < pi/2 rad")
         nonneg(self.contact_inset, f"{path}.contact_inset")
         positive(self.voxel_size, f"{path}.voxel_size")
-        nonneg(self.curvature_depth_min, f"{path}.curvature_depth_min")
-        nonneg(self.curvature_depth_max, f"{path}.curvature_depth_max")
-        if self.curvature_depth_min > self.curvature_depth_max:
-            raise ScenarioError(f"{path}.curvature_depth_min={self.curvature_depth_min} > "
-                                f"curvature_depth_max={self.curvature_depth_max}")
+        for kind in ("curvature", "extent"):
+            low, high = f"{kind}_depth_min", f"{kind}_depth_max"
+            nonneg(getattr(self, low), f"{path}.{low}")
+            nonneg(getattr(self, high), f"{path}.{high}")
+            if getattr(self, low) > getattr(self, high):
+                raise ScenarioError(f"{path}.{low}={getattr(self, low)} > "
+                                    f"{high}={getattr(self, high)}")
         if self.ranker not in RANKERS:
             raise ScenarioError(f"{path}.ranker={self.ranker!r}; expected one of "
                                 f"{', '.join(RANKERS)}")
