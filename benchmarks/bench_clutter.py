@@ -32,6 +32,7 @@ from binpick.experiments import dataset, metrics
 from binpick.experiments.clutter import run_round, stop_rule
 from binpick.experiments.runner import RunSettings, run_rounds
 from binpick.loader import load_scenario, replace_path, to_dict
+from binpick.spec.grasp import PRIMARY_SAMPLERS
 from binpick.spec.grasp import SAMPLERS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -155,25 +155,34 @@ def test_extent_hands_point_straight_down_and_close_along_the_principal_axes():
     assert 0.3 < np.mean(along > 0.999) < 0.7
 
 
-def test_the_extent_sampler_reaches_an_ellipsoid_lying_along_a_wall():
-    # As in a station round: a 7.4 x 3.8 cm ellipsoid 2.8 cm from a wall. Open fingers
-    # across it meet the wall; along its length they fit. (On that round's rendered cloud,
-    # which shows little of the ends, the other samplers found no feasible hand at all.)
-    from binpick.grasping.scoring import score_candidates
+def _ellipsoid_by_a_wall(hide_ends: bool = False):
+    """As in a station round: a 7.4 x 3.8 cm ellipsoid lying 2.8 cm from a wall of bin 0,
+    along it; the scene and the wall's inward normal in W. hide_ends drops the points
+    whose normals run along the length, as the rendered cloud of that round showed
+    little of the ends."""
     from binpick.models.bins import station_bins
     from binpick.spec import BinSpec
 
     bins = station_bins(BinSpec())
-    b = bins[0]
-    wall_x = b.inner_half[0]
-    p_B = np.array([wall_x - 0.047, 0.0, 0.019])
-    R_BO = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # long axis on B's y
-    X_WB = b.X_WB.GetAsMatrix4()
+    X_WB = bins[0].X_WB.GetAsMatrix4()
+    p_B = np.array([bins[0].inner_half[0] - 0.047, 0.0, 0.019])
+    R_BO = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # length on B's y
     X_WO = X_WB @ pose(p_B, R_BO)
     cloud = shapes_cloud([(Shape("ellipsoid", (0.037, 0.019, 0.019)), X_WO)], n=3000,
                          floor_z=0.0)
-    scene = GraspScene.build(cloud, bins=bins)
-    wall_normal_W = X_WB[:3, 0]
+    if hide_ends:
+        from binpick.perception.cloud import ProcessedCloud
+
+        keep = np.abs(cloud.normals @ X_WB[:3, 1]) < 0.5
+        cloud = ProcessedCloud(cloud.xyz[keep], cloud.normals[keep])
+    return GraspScene.build(cloud, bins=bins), cloud, bins, X_WB[:3, 0]
+
+
+def test_the_extent_sampler_reaches_an_ellipsoid_lying_along_a_wall():
+    # Open fingers across the ellipsoid meet the wall; along its length they fit.
+    from binpick.grasping.scoring import score_candidates
+
+    scene, _, _, wall_normal_W = _ellipsoid_by_a_wall()
     feasible = {}
     for name, f in S.SAMPLER_FUNCTIONS.items():
         costs = score_candidates(f(scene, CFG, np.random.default_rng(0)), scene, CFG)
@@ -183,3 +192,17 @@ def test_the_extent_sampler_reaches_an_ellipsoid_lying_along_a_wall():
     # The others align the closing axis with the normals, mostly across the ellipsoid.
     assert feasible["extent"] > 0.05
     assert feasible["extent"] > 3 * max(v for k, v in feasible.items() if k != "extent")
+
+
+def test_plan_grasp_falls_back_to_the_extent_sampler_when_the_others_find_nothing():
+    from binpick.grasping.scoring import plan_grasp
+
+    _, cloud, bins, wall_normal_W = _ellipsoid_by_a_wall(hide_ends=True)
+    plan = plan_grasp(cloud, CFG, np.random.default_rng(0), bins=bins)
+    assert plan.ok and set(plan.counts) == {"antipodal", "raycast", "curvature", "extent"}
+    assert all(plan.counts[name][1] == 0 for name in ("antipodal", "raycast", "curvature"))
+    assert set(plan.top_sampler) == {"extent"}
+    assert np.all(np.abs(plan.top.X_WG[:, :3, 0] @ wall_normal_W) < 0.5)
+    alone = plan_grasp(cloud, dataclasses.replace(CFG, fallback_samplers=()),
+                       np.random.default_rng(0), bins=bins)
+    assert not alone.ok and set(alone.counts) == {"antipodal", "raycast", "curvature"}

@@ -23,7 +23,8 @@ from binpick.loader import load_scenario
 from binpick.models.bins import station_bins
 from binpick.models.gripper import WSG_50
 from binpick.perception.cloud import CloudStatus, ProcessedCloud
-from binpick.spec import SAMPLERS, BinSpec
+from binpick.spec import BinSpec
+from binpick.spec.grasp import PRIMARY_SAMPLERS
 
 BINS = station_bins(BinSpec())
 
@@ -46,7 +47,7 @@ def test_chunking_does_not_change_results(pile_cloud):
 def test_plan_grasp_ranks_and_deduplicates(pile_cloud):
     result = plan_grasp(pile_cloud, CFG, np.random.default_rng(2), bins=BINS)
     assert result.status is PlanStatus.OK and result.ok
-    assert set(result.counts) == set(SAMPLERS)
+    assert set(result.counts) == set(PRIMARY_SAMPLERS)  # the fallback was not needed
     assert all(n > 0 for n, _ in result.counts.values())
     total = result.candidates.total
     finite = total[np.isfinite(total)]

@@ -22,7 +22,7 @@ from binpick.cli.common import (
 from binpick.io import write_text
 from binpick.loader import to_dict
 from binpick.provenance import code_info
-from binpick.spec.grasp import SAMPLERS  # light: no pydrake
+from binpick.spec.grasp import PRIMARY_SAMPLERS, SAMPLERS  # light: no pydrake
 
 # Library modules are imported inside each command: loading them all (pydrake, scipy,
 # pyarrow) costs about 0.9 s, which `binpick --help` and argument errors need not pay.
@@ -42,7 +42,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--set", dest="object_set", default=None,
                    help="object set (ycb, primitives, all) or one object name")
     p.add_argument("--sampler", choices=SAMPLERS + ("all",), default=None,
-                   help="grasp sampler (default: the scenario's grasp.samplers)")
+                   help="grasp sampler (default: the scenario's grasp.samplers; all: "
+                        f"{', '.join(PRIMARY_SAMPLERS)}); grasp.fallback_samplers still run "
+                        "when it finds no feasible grasp")
     add_ranker_options(p)
     add_executor_options(p, workers_default=2)
     p.add_argument("--out", default="results/bench", help="results folder")
@@ -58,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
     overrides: dict[str, object] = {"scene.objects.count": args.objects}
     overrides.update(object_set_overrides(args))
     if args.sampler is not None:
-        overrides["grasp.samplers"] = SAMPLERS if args.sampler == "all" else (args.sampler,)
+        overrides["grasp.samplers"] = (PRIMARY_SAMPLERS if args.sampler == "all"
+                                       else (args.sampler,))
     overrides.update(ranker_overrides(args))
     scenario = scenario_from_args(args, overrides, default="clutter_bench")
     out = Path(args.out)

@@ -230,6 +230,17 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     names = np.concatenate([np.full(len(b), name) for name, b in batches])
     costs = score_candidates(X, scene, config, gripper)
     t2 = time.perf_counter()
+    if not costs.finite.any() and config.fallback_samplers:
+        # Each candidate's cost is its own, so the fallback's are scored on their own.
+        extra = [(name, SAMPLER_FUNCTIONS[name](scene, config, rng, gripper))
+                 for name in config.fallback_samplers]
+        X_extra = np.concatenate([b for _, b in extra])
+        X = np.concatenate([X, X_extra])
+        names = np.concatenate([names] + [np.full(len(b), name) for name, b in extra])
+        costs = CandidateCosts.concat([costs, score_candidates(X_extra, scene, config,
+                                                               gripper)])
+        batches += extra
+        t2 = time.perf_counter()
     counts = {name: (int(np.sum(names == name)), int(np.sum(costs.finite[names == name])))
               for name, _ in batches}
     order = np.argsort(costs.total, kind="stable")

@@ -13,6 +13,8 @@ from binpick.errors import ScenarioError
 from binpick.spec.checks import MAX_SIZE, finite, int_at_least, nonneg, positive
 
 SAMPLERS = ("antipodal", "raycast", "curvature", "extent")
+# Samplers the default runs first; the others are its fallback (``fallback_samplers``).
+PRIMARY_SAMPLERS = ("antipodal", "raycast", "curvature")
 RANKERS = ("geometric", "learned")
 
 
@@ -34,6 +36,11 @@ class GraspConfig:
         rig's tracking error and for surfaces the cameras saw a little off.
     samplers: which samplers ``plan_grasp`` runs, by name (antipodal, raycast, curvature,
         extent).
+    fallback_samplers: samplers ``plan_grasp`` runs only when those of ``samplers`` give
+        no feasible hand at all. The default, extent, reaches elongated objects lying by
+        a wall; as one of the first samplers it also proposed grasps across the width of
+        boxes the others had already found better grasps on, and lost 6 points of grasp
+        success on the ycb clutter row (README, "Clutter removal").
     max_approach_angle: rad, samplers drop hands whose approach (G's y) is farther than this
         from straight down (-z of W), as grasp pose detection filters approach directions;
         pi keeps every hand.
@@ -107,7 +114,8 @@ class GraspConfig:
     pregrasp_distance: float = 0.08
     min_points: int = 15
     collision_margin: float = 0.004
-    samplers: tuple[str, ...] = SAMPLERS
+    samplers: tuple[str, ...] = PRIMARY_SAMPLERS
+    fallback_samplers: tuple[str, ...] = ("extent",)
     max_approach_angle: float = math.radians(75.0)
     antipodal_samples: int = 100
     antipodal_rotations: int = 7
@@ -203,6 +211,10 @@ class GraspConfig:
         if unknown or not self.samplers:
             raise ScenarioError(f"{path}.samplers={list(self.samplers)}; expected a non-empty "
                                 f"list from {', '.join(SAMPLERS)}")
+        unknown = [s for s in self.fallback_samplers if s not in SAMPLERS]
+        if unknown:
+            raise ScenarioError(f"{path}.fallback_samplers={list(self.fallback_samplers)}; "
+                                f"expected a list from {', '.join(SAMPLERS)}")
         if not (math.isfinite(self.max_approach_angle) and 0 < self.max_approach_angle <= math.pi):
             raise ScenarioError(f"{path}.max_approach_angle={self.max_approach_angle}; "
                                 "expected 0 < angle <= pi rad")
