@@ -33,12 +33,11 @@ from binpick.experiments.clutter import run_round, stop_rule
 from binpick.experiments.runner import RunSettings, run_rounds
 from binpick.loader import load_scenario, replace_path, to_dict
 from binpick.spec.grasp import PRIMARY_SAMPLERS
-from binpick.spec.grasp import SAMPLERS
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 RUNS_DIR = ROOT / "results" / "clutter"
-ALL = SAMPLERS
+ALL = PRIMARY_SAMPLERS  # and grasp.fallback_samplers, the scenario's
 # The grasp post-checks off (scoring._post_check): the planner as it was before them.
 NO_CHECKS = {"grasp.contact_check": False, "grasp.double_pick_guard": False,
              "grasp.torque_check": False, "grasp.max_hand_tilt": math.pi,
