@@ -13,8 +13,9 @@ import pytest
 
 from binpick.experiments import dataset
 
-# A run of tiny rounds: 1 object each, two workers, so rounds are in flight when it stops.
-BENCH = ["bench", "--objects", "1", "--rounds", "4", "--workers", "2", "--seed", "5",
+# A run of tiny rounds: 1 object each, two workers, so rounds are in flight when it stops
+# (8: with 4, a loaded machine once saw the run end before the signal went out).
+BENCH = ["bench", "--objects", "1", "--rounds", "8", "--workers", "2", "--seed", "5",
          "--sampler", "antipodal"]
 TIMING = ["perceive_wall_s", "select_wall_s", "execute_wall_s"]
 
