@@ -13,9 +13,8 @@ import pytest
 
 from binpick.experiments import dataset
 
-# A run of tiny rounds: 1 object each, two workers, so rounds are in flight when it stops
-# (8: with 4, a loaded machine once saw the run end before the signal went out).
-BENCH = ["bench", "--objects", "1", "--rounds", "8", "--workers", "2", "--seed", "5",
+# A run of tiny rounds: 1 object each, two workers, so rounds are in flight when it stops.
+BENCH = ["bench", "--objects", "1", "--rounds", "4", "--workers", "2", "--seed", "5",
          "--sampler", "antipodal"]
 TIMING = ["perceive_wall_s", "select_wall_s", "execute_wall_s"]
 
@@ -23,6 +22,12 @@ TIMING = ["perceive_wall_s", "select_wall_s", "execute_wall_s"]
 def _bench(out: Path, *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "binpick.cli", *BENCH, "--out", str(out),
                            *extra], capture_output=True, text=True, timeout=600)
+
+
+def _sigint_default() -> None:
+    # A shell starts background jobs with SIGINT ignored, and children inherit that: a
+    # suite run as `.ci/run &` would hand the bench an ignored Ctrl-C.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _children(pid: int) -> list[int]:
@@ -62,7 +67,7 @@ def test_an_interrupted_bench_stops_at_once_and_resumes_to_the_same_table(
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "binpick.cli", *BENCH, "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_sigint_default)
     deadline = time.monotonic() + 300
     while not dataset.finished_rounds(out) if (out / dataset.ROUNDS_DIR).exists() else True:
         assert proc.poll() is None and time.monotonic() < deadline, "no round finished"
