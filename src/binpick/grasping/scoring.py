@@ -223,26 +223,21 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     if scene.status != CloudStatus.OK:
         return GraspResult(scene.status, empty, np.zeros(0, str), empty, np.zeros(0, str))
     t0 = time.perf_counter()
-    batches = [(name, SAMPLER_FUNCTIONS[name](scene, config, rng, gripper))
-               for name in config.samplers]
+    X, names = _sampled(config.samplers, scene, config, rng, gripper)
     t1 = time.perf_counter()
-    X = np.concatenate([b for _, b in batches]) if batches else np.zeros((0, 4, 4))
-    names = np.concatenate([np.full(len(b), name) for name, b in batches])
     costs = score_candidates(X, scene, config, gripper)
-    t2 = time.perf_counter()
+    sampled, sample_s, score_s = list(config.samplers), t1 - t0, time.perf_counter() - t1
     if not costs.finite.any() and config.fallback_samplers:
         # Each candidate's cost is its own, so the fallback's are scored on their own.
-        extra = [(name, SAMPLER_FUNCTIONS[name](scene, config, rng, gripper))
-                 for name in config.fallback_samplers]
-        X_extra = np.concatenate([b for _, b in extra])
-        X = np.concatenate([X, X_extra])
-        names = np.concatenate([names] + [np.full(len(b), name) for name, b in extra])
-        costs = CandidateCosts.concat([costs, score_candidates(X_extra, scene, config,
-                                                               gripper)])
-        batches += extra
+        t1 = time.perf_counter()
+        X_more, names_more = _sampled(config.fallback_samplers, scene, config, rng, gripper)
         t2 = time.perf_counter()
+        costs = CandidateCosts.concat([costs, score_candidates(X_more, scene, config, gripper)])
+        X, names = np.concatenate([X, X_more]), np.concatenate([names, names_more])
+        sampled += config.fallback_samplers
+        sample_s, score_s = sample_s + t2 - t1, score_s + time.perf_counter() - t2
     counts = {name: (int(np.sum(names == name)), int(np.sum(costs.finite[names == name])))
-              for name, _ in batches}
+              for name in dict.fromkeys(sampled)}
     order = np.argsort(costs.total, kind="stable")
     ranked, ranked_names = costs.take(order), names[order]
     learned = config.ranker == "learned"
@@ -252,7 +247,7 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
     order = np.argsort(checked.total, kind="stable")
     ranked, ranked_names = checked.take(order), ranked_names[order]
     top_idx = np.argsort(order)[top_idx]
-    timings = {"sample": t1 - t0, "score": t2 - t1}
+    timings = {"sample": sample_s, "score": score_s}
     p_success = np.full(len(top_idx), np.nan)
     if learned and len(top_idx):
         t3 = time.perf_counter()
@@ -260,9 +255,18 @@ def plan_grasp(cloud, config: GraspConfig, rng: np.random.Generator, *, bins=(),
         timings["rank"] = time.perf_counter() - t3
     status = PlanStatus.OK if len(top_idx) else PlanStatus.NO_GRASP
     log.info("grasp: %d candidates (%s), %d finite, status %s, sample %.1f ms, score %.1f ms",
-             len(X), counts, int(costs.finite.sum()), status, 1e3 * (t1 - t0), 1e3 * (t2 - t1))
+             len(X), counts, int(costs.finite.sum()), status, 1e3 * sample_s, 1e3 * score_s)
     return GraspResult(status, ranked, ranked_names, ranked.take(top_idx),
                        ranked_names[top_idx], counts, timings, p_success)
+
+
+def _sampled(samplers, scene: GraspScene, config: GraspConfig, rng: np.random.Generator,
+             gripper: WsgGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """The candidates X_WG (M, 4, 4) of the named samplers, in order, and (M,) the name
+    of the sampler of each."""
+    batches = [(name, SAMPLER_FUNCTIONS[name](scene, config, rng, gripper)) for name in samplers]
+    X = np.concatenate([b for _, b in batches]) if batches else np.zeros((0, 4, 4))
+    return X, np.concatenate([np.full(len(b), name) for name, b in batches])
 
 
 def learned_order(ranked: CandidateCosts, pool: np.ndarray, scene: GraspScene,
