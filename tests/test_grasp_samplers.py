@@ -206,3 +206,10 @@ def test_plan_grasp_falls_back_to_the_extent_sampler_when_the_others_find_nothin
     alone = plan_grasp(cloud, dataclasses.replace(CFG, fallback_samplers=()),
                        np.random.default_rng(0), bins=bins)
     assert not alone.ok and set(alone.counts) == {"antipodal", "raycast", "curvature"}
+
+
+def test_the_spec_names_every_sampler_and_no_other():
+    from binpick.spec.grasp import PRIMARY_SAMPLERS, SAMPLERS, GraspConfig
+
+    assert tuple(S.SAMPLER_FUNCTIONS) == SAMPLERS  # the spec cannot import grasping
+    assert set(PRIMARY_SAMPLERS) | set(GraspConfig().fallback_samplers) <= set(SAMPLERS)
