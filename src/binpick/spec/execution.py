@@ -81,7 +81,8 @@ class BenchmarkSpec:
     grasp is found, the floating gripper pushes the pile toward the bin centre and
     re-perceives, as long as the crop holds ``push_min_points`` points and fewer than
     ``max_pushes`` pushes ran since the last success (a push also clears the memory of
-    failed grasps, and the failure count). With no push left, the round ends.
+    failed grasps, and the failure count). With no push left, grasps the post-checks
+    demoted are tried (``planning.fallback``); with none of those either, the round ends.
     max_attempts_per_object: a cap on grasp attempts, per object of the pile.
     push_distance: m, the length of a push's sweep.
     settle_between: after a trial that lifted an object, left the pile moving, or
