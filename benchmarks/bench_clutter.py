@@ -20,6 +20,7 @@ with its own commit and date.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -42,6 +43,8 @@ ALL = PRIMARY_SAMPLERS  # and grasp.fallback_samplers, the scenario's
 NO_CHECKS = {"grasp.contact_check": False, "grasp.double_pick_guard": False,
              "grasp.torque_check": False, "grasp.max_hand_tilt": math.pi,
              "grasp.pad_clearance": 0.0}
+LOW_RES = {"perception.rig.cameras[*].width": 320, "perception.rig.cameras[*].height": 240,
+           "perception.normals.window": 2}
 # Each run: label -> (objects per pile, object set, samplers, scenario overrides).
 # Every run uses the scenario's defaults otherwise (post-checks on, pushes when stuck).
 RUNS = {
@@ -53,6 +56,10 @@ RUNS = {
     "friction 0.5, all set": (10, "all", ALL, {"physics.static_friction": 0.5,
                                                "physics.dynamic_friction": 0.4}),
     "depth noise on, all set": (10, "all", ALL, {"perception.noise.enabled": True}),
+    # Cameras at half the resolution (the window normals' window halved to match): the
+    # planning-time target (100 ms) against what grasping loses.
+    "320x240 cameras, all set": (10, "all", ALL, LOW_RES),
+    "320x240 cameras, ycb set": (10, "ycb", ALL, LOW_RES),
     # The procedural families (scene.families' default ranges), and larger, thicker ones:
     # neither range was used while tuning the planner.
     "all three, families set": (10, "families", ALL, {}),
@@ -70,7 +77,7 @@ def run_one(label: str, rounds: int, workers: int, code: dict) -> dict:
     scenario = replace_path(scenario, "scene.objects.set", object_set)
     scenario = replace_path(scenario, "grasp.samplers", samplers)
     for path, value in overrides.items():
-        scenario = replace_path(scenario, path, value)
+        scenario = _overridden(scenario, path, value)
     scenario = scenario.validate()
     # One folder per code version: a resume continues only a run of the same code.
     slug = "".join(c if c.isalnum() else "_" for c in label)
@@ -93,6 +100,15 @@ def run_one(label: str, rounds: int, workers: int, code: dict) -> dict:
                    schema_version=dataset.SCHEMA_VERSION)
     print(metrics.markdown(f"{label}, {objects} objects", summary), flush=True)
     return summary
+
+
+def _overridden(scenario, path: str, value):
+    """``replace_path``, where ``a.b[*].c`` sets ``c`` on every element of the tuple ``a.b``."""
+    if "[*]." not in path:
+        return replace_path(scenario, path, value)
+    head, rest = path.split("[*].", 1)
+    items = functools.reduce(getattr, head.split("."), scenario)
+    return replace_path(scenario, head, tuple(replace_path(x, rest, value) for x in items))
 
 
 def _merge_with_saved(results: list[dict], out: Path) -> list[dict]:
