@@ -60,6 +60,8 @@ RUNS = {
     # planning-time target (100 ms) against what grasping loses.
     "320x240 cameras, all set": (10, "all", ALL, LOW_RES),
     "320x240 cameras, ycb set": (10, "ycb", ALL, LOW_RES),
+    # The more accurate, slower normals (perception.normals.neighbourhood: ball).
+    "ball normals, all set": (10, "all", ALL, {"perception.normals.neighbourhood": "ball"}),
     # The procedural families (scene.families' default ranges), and larger, thicker ones:
     # neither range was used while tuning the planner.
     "all three, families set": (10, "families", ALL, {}),
