@@ -45,6 +45,7 @@ NO_CHECKS = {"grasp.contact_check": False, "grasp.double_pick_guard": False,
              "grasp.pad_clearance": 0.0}
 LOW_RES = {"perception.rig.cameras[*].width": 320, "perception.rig.cameras[*].height": 240,
            "perception.normals.window": 2}
+BALL = {"perception.normals.neighbourhood": "ball"}
 # Each run: label -> (objects per pile, object set, samplers, scenario overrides).
 # Every run uses the scenario's defaults otherwise (post-checks on, pushes when stuck).
 RUNS = {
@@ -61,7 +62,8 @@ RUNS = {
     "320x240 cameras, all set": (10, "all", ALL, LOW_RES),
     "320x240 cameras, ycb set": (10, "ycb", ALL, LOW_RES),
     # The more accurate, slower normals (perception.normals.neighbourhood: ball).
-    "ball normals, all set": (10, "all", ALL, {"perception.normals.neighbourhood": "ball"}),
+    "ball normals, all set": (10, "all", ALL, BALL),
+    "ball normals, ycb set": (10, "ycb", ALL, BALL),
     # The procedural families (scene.families' default ranges), and larger, thicker ones:
     # neither range was used while tuning the planner.
     "all three, families set": (10, "families", ALL, {}),
