@@ -3,7 +3,8 @@
 Runs the `clutter_bench` protocol (piles dropped into bin 0, cleared with the
 floating WSG 50, pushing when stuck) on 5-object piles of the `all` set, with and
 without the contact check and double-pick guard, and on 10-object piles of each
-set, at friction 0.5 and with depth noise on (``RUNS``). Attempt tables go to
+set, at friction 0.5, with depth noise on, and with a cheaper (320x240 cameras) and a
+costlier (ball normals) perception (``RUNS``). Attempt tables go to
 results/clutter/<code version>/<run>/; the summary goes to
 benchmarks/results/clutter.{json,md}.
 
@@ -24,6 +25,7 @@ import functools
 import json
 import math
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -75,14 +77,20 @@ RUNS = {
 QUICK = ("all three, all set", "all three, ycb set")
 
 
-def run_one(label: str, rounds: int, workers: int, code: dict) -> dict:
+def run_scenario(label: str):
+    """The validated ``clutter_bench`` scenario of run ``label``."""
     objects, object_set, samplers, overrides = RUNS[label]
     scenario = replace_path(load_scenario("clutter_bench"), "scene.objects.count", objects)
     scenario = replace_path(scenario, "scene.objects.set", object_set)
     scenario = replace_path(scenario, "grasp.samplers", samplers)
     for path, value in overrides.items():
         scenario = _overridden(scenario, path, value)
-    scenario = scenario.validate()
+    return scenario.validate()
+
+
+def run_one(label: str, rounds: int, workers: int, code: dict) -> dict:
+    objects, object_set, samplers, overrides = RUNS[label]
+    scenario = run_scenario(label)
     # One folder per code version: a resume continues only a run of the same code.
     slug = "".join(c if c.isalnum() else "_" for c in label)
     folder = RUNS_DIR / code["version"] / f"{slug}_{objects}obj_{rounds}r_seed{scenario.seed}"
@@ -247,9 +255,11 @@ def plot(results: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    labels = [f"{r['label']}\n{r['objects_per_pile']} objects" for r in results]
+    # One line per part of the label, and room for each: the runs keep growing.
+    labels = ["\n".join(textwrap.fill(part, 13) for part in r["label"].split(", "))
+              + f"\n{r['objects_per_pile']} objects" for r in results]
     x = np.arange(len(results))
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig, ax = plt.subplots(figsize=(max(8.0, 1.1 * len(results)), 4.0))
     for k, (metric, name) in enumerate((("gsr", "grasp success"), ("dr", "declutter"))):
         rate = np.array([r[metric]["successes"] / r[metric]["trials"] for r in results])
         lo = rate - np.array([r[metric]["low"] for r in results])
@@ -260,7 +270,7 @@ def plot(results: list[dict], path: Path) -> None:
     ax.set_xticks(x, labels, fontsize=8)
     ax.set_ylabel("% (Wilson 95% CI)")
     ax.set_ylim(50, 100)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)  # clear of the bars
     ax.set_title("Clutter removal with the floating WSG 50 (clutter_bench)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -278,8 +288,16 @@ def main() -> None:
                    help="rewrite clutter.md and clutter.png from the saved clutter.json")
     p.add_argument("--out", type=Path, default=RESULTS,
                    help="folder of clutter.json, clutter.md and clutter.png")
+    p.add_argument("--list", action="store_true",
+                   help="print each run's settings (its scenario validated) and exit")
     args = p.parse_args()
     out = args.out
+    if args.list:
+        for label in args.runs:
+            objects, object_set, _, overrides = RUNS[label]
+            run_scenario(label)  # a typo in an override fails here, not an hour in
+            print(f"{label}: {objects} objects of {object_set}, {overrides or 'defaults'}")
+        return
     if args.report_only:
         saved = json.loads((out / "clutter.json").read_text())
         (out / "clutter.md").write_text(markdown(saved["runs"], saved["meta"]))

@@ -27,3 +27,11 @@ def test_batch_scorer_agrees_with_the_sceneGraph_baseline():
 def test_the_baseline_check_fails_loudly_without_its_flag():
     done = _run("baseline_grasp.py")
     assert done.returncode == 2 and "--check" in done.stderr
+
+
+def test_every_clutter_run_has_a_valid_scenario():
+    done = _run("bench_clutter.py", "--list")
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert len(lines) >= 12 and any(line.startswith("320x240 cameras, ycb set: 10 objects")
+                                    for line in lines)
