@@ -21,7 +21,6 @@ with its own commit and date.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import math
 import sys
@@ -84,7 +83,7 @@ def run_scenario(label: str):
     scenario = replace_path(scenario, "scene.objects.set", object_set)
     scenario = replace_path(scenario, "grasp.samplers", samplers)
     for path, value in overrides.items():
-        scenario = _overridden(scenario, path, value)
+        scenario = replace_path(scenario, path, value)
     return scenario.validate()
 
 
@@ -112,15 +111,6 @@ def run_one(label: str, rounds: int, workers: int, code: dict) -> dict:
                    schema_version=dataset.SCHEMA_VERSION)
     print(metrics.markdown(f"{label}, {objects} objects", summary), flush=True)
     return summary
-
-
-def _overridden(scenario, path: str, value):
-    """``replace_path``, where ``a.b[*].c`` sets ``c`` on every element of the tuple ``a.b``."""
-    if "[*]." not in path:
-        return replace_path(scenario, path, value)
-    head, rest = path.split("[*].", 1)
-    items = functools.reduce(getattr, head.split("."), scenario)
-    return replace_path(scenario, head, tuple(replace_path(x, rest, value) for x in items))
 
 
 def _merge_with_saved(results: list[dict], out: Path) -> list[dict]:

@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from binpick.errors import ScenarioError
-from binpick.loader import dump_scenario, load_scenario
+from binpick.loader import dump_scenario, load_scenario, replace_path
 from binpick.spec.perception import CameraSpec
 from binpick.station.cameras import check_rig_clear_of_bins
 
@@ -76,3 +76,11 @@ def test_other_bad_perception_values():
     ]:
         with pytest.raises(ScenarioError, match=field.replace(".", r"\.")):
             load_scenario({"perception": data})
+
+
+def test_a_path_can_set_a_field_of_every_camera():
+    s = replace_path(load_scenario("clutter_bench"), "perception.rig.cameras[*].width", 320)
+    cams = s.perception.rig.cameras
+    assert len(cams) == 3 and all(c.width == 320 and c.height == 480 for c in cams)
+    assert [c.p_BC for c in cams] == [c.p_BC for c in load_scenario("clutter_bench")
+                                      .perception.rig.cameras]

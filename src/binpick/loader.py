@@ -231,8 +231,14 @@ def dump_scenario(scenario: Scenario, path: str | Path | None = None) -> str:
 
 
 def replace_path(obj, path: str, value):
-    """dataclasses.replace along a dotted path, e.g. ('scene.objects.count', 20)."""
+    """dataclasses.replace along a dotted path, e.g. ('scene.objects.count', 20);
+    ``name[*]`` stands for every element of the tuple ``name``, e.g.
+    ('perception.rig.cameras[*].width', 320)."""
     head, _, rest = path.partition(".")
+    if head.endswith("[*]") and rest:
+        name = head[:-3]
+        return dataclasses.replace(obj, **{name: tuple(replace_path(x, rest, value)
+                                                       for x in getattr(obj, name))})
     if not rest:
         return dataclasses.replace(obj, **{head: value})
     return dataclasses.replace(obj, **{head: replace_path(getattr(obj, head), rest, value)})
