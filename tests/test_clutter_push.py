@@ -1,9 +1,10 @@
 """Pushing with the floating gripper: a box pressed into a corner, ungraspable as it lies,
-is pushed toward the bin centre, and then a grasp passes every check; every cluster of a
+is pushed toward the bin centre, and then a grasp passes every check; a can lying by a
+wall, with no room behind it for the hand, is rolled out from the top; every cluster of a
 cloud is a push target."""
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RollPitchYaw
 
 from binpick.experiments.clutter import _bins, after_push_state, camera_obstacles
 from binpick.experiments.push_trial import PushStatus, run_push_trial
@@ -11,7 +12,7 @@ from binpick.grasping.scoring import plan_grasp
 from binpick.loader import load_scenario
 from binpick.models.objects import ObjectSpec, Shape, solid_inertia
 from binpick.perception.pipeline import perceive
-from binpick.planning.push import push_stroke, push_targets
+from binpick.planning.push import TOP_PRESS, push_stroke, push_targets
 from binpick.scene.state import QualityReport, SceneState
 
 SCENARIO = load_scenario("clutter_bench")
@@ -53,6 +54,46 @@ def test_a_box_in_a_corner_is_pushed_out_and_then_grasped():
     assert moved > 0.03 and len(after) == 1
     _, plan = _plan(after)
     assert plan.ok and plan.top.passing[0], plan.reason_counts()
+
+
+def _can_by_the_wall(gap):
+    """A can (3.3 cm radius) lying along the bin's +x wall, ``gap`` (m) from it, its end
+    1 cm from the +y wall."""
+    radius, length = 0.033, 0.10
+    shape = Shape("cylinder", (radius, length))
+    can = ObjectSpec("can", 0.35, solid_inertia(shape, 0.35), (shape,))
+    x = BIN.inner_half[0] - radius - gap
+    y = BIN.inner_half[1] - 0.5 * length - 0.01
+    # Axis S_z along the wall (the bin's y): roll the can about the bin's x by 90 deg.
+    X_BO = RigidTransform(RollPitchYaw(np.pi / 2, 0.0, 0.0), [x, y, radius])
+    X_WO = BIN.X_WB.multiply(X_BO).GetAsMatrix4()[None]
+    return SceneState(SCENARIO, [can], X_WO, QualityReport(True, True, 0.0))
+
+
+def test_a_can_lying_by_a_wall_is_rolled_out_from_the_top():
+    state = _can_by_the_wall(0.01)
+    cloud = perceive(state, scenario=SCENARIO).cloud
+    stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
+                         np.random.default_rng(0))
+    # No room behind the can for the palm: the fingertips press on its top and sweep
+    # away from the wall.
+    assert stroke is not None and stroke.on_top and stroke.kind == "top"
+    p_B = BIN.to_bin_frame(stroke.p_start_W[None])[0]
+    top_B = BIN.to_bin_frame(cloud.xyz)[:, 2].max()
+    assert abs(p_B[2] - (top_B - TOP_PRESS)) < 0.01
+    d_B = BIN.X_WB.rotation().inverse().multiply(stroke.direction_W)
+    assert d_B[0] < -0.5
+    pushed = run_push_trial(state, stroke)
+    assert pushed.status is PushStatus.DONE, pushed.reason
+    after = after_push_state(state, pushed)
+    x_before, x_after = (BIN.to_bin_frame(s.X_WO[:, :3, 3])[0, 0] for s in (state, after))
+    assert len(after) == 1 and x_before - x_after > 0.03
+
+
+def test_a_pile_with_room_beside_it_is_pushed_from_beside():
+    stroke = push_stroke(perceive(_can_by_the_wall(0.09), scenario=SCENARIO).cloud.xyz, BIN,
+                         SCENARIO.benchmark.push_distance, np.random.default_rng(0))
+    assert stroke is not None and not stroke.on_top
 
 
 def test_every_cluster_of_the_cloud_gets_a_push_target_whatever_the_draw():

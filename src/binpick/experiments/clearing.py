@@ -410,7 +410,7 @@ class _GroundTruth:
         lost = tuple(int(i) for i in np.flatnonzero(after == LOST))
         n_before = int(np.sum(before == event.source))
         if event.kind == "push":
-            outcome, reason = ClearOutcome.PUSH, "push"
+            outcome, reason = ClearOutcome.PUSH, f"push ({event.stroke or 'beside'} stroke)"
         elif event.view is RobotView.NO_PATH:
             outcome, reason = ClearOutcome.NO_PATH, "no candidate could be planned"
         elif len(moved) >= 2:

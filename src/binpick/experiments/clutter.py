@@ -174,7 +174,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
                 pushed = run_push_trial(state, stroke, scenario=scenario, **recording("push"))
                 X_push = stroke.X_WG(stroke.p_start_W).GetAsMatrix4()
                 row = _row(scenario, round_index, row_index, state, X_push, math.nan, {},
-                           PUSH, f"{pushed.status}: {stall}"
+                           PUSH, f"{pushed.status} ({stroke.kind} stroke): {stall}"
                            + (f"; {pushed.reason}" if pushed.reason else ""), (), math.nan,
                            t_select - t_perceive, t_execute - t_select,
                            time.perf_counter() - t_execute, pushed.timings.sim_time,

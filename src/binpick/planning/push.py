@@ -5,6 +5,14 @@ closed hand is lowered beside the cluster on the side away from the bin
 centre and swept toward the centre: objects pressed against a wall or a
 corner come free, and a pile that hides every grasp spreads out. Only the
 cloud is read, never object poses.
+
+Behind a small object a few centimetres from a wall there is often no room:
+the upright palm (5 cm deep along the stroke, 15 cm across, 8 cm above the
+fingertips, so inside the bin) must clear the wall, which keeps the fingers
+3 cm from it. When no stroke from beside the cluster qualifies, a top stroke
+presses the closed fingertips onto the highest point under them and sweeps
+from there: a sphere, a can or an ellipsoid lying by the wall rolls out under
+them (about half the sweep), where the hand fits beside it.
 """
 
 from __future__ import annotations
@@ -32,19 +40,32 @@ PUSH_HAND_MARGIN = 0.005
 PUSH_TARGETS = 12
 # A stroke must sweep through this many cloud points (in xy) to move anything.
 PUSH_MIN_POINTS = 20
+# m: a top stroke's fingertips start this far below the highest cloud point under them.
+TOP_PRESS = 0.004
+# Cloud points under the closed fingertips for a top stroke to stand on something.
+TOP_MIN_POINTS = 5
+# m: cloud points this far above a top stroke's contact may not be inside the hand.
+TOP_CLEARANCE = 0.002
 
 
 @dataclass(frozen=True)
 class PushStroke:
     """A straight sweep of the closed fingertips, in W.
 
-    p_start_W: (3,) m, the fingertips' point where the sweep starts (PUSH_HEIGHT above
-        the floor). direction_W: (3,) horizontal unit vector of the sweep. distance: m.
+    p_start_W: (3,) m, the fingertips' point where the sweep starts: PUSH_HEIGHT above
+        the floor, or pressed onto the top of what it rolls (``on_top``).
+    direction_W: (3,) horizontal unit vector of the sweep. distance: m.
     """
 
     p_start_W: np.ndarray
     direction_W: np.ndarray
     distance: float
+    on_top: bool = False
+
+    @property
+    def kind(self) -> str:
+        """"top" for a top stroke, "beside" for one from beside the cluster."""
+        return "top" if self.on_top else "beside"
 
     @property
     def p_end_W(self) -> np.ndarray:
@@ -84,10 +105,11 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     floor and walls at the start, halfway and at the end (the grasp planner's box
     test) and lands on no cloud point, the one whose fingers sweep through the most
     cloud points wins (the first, on a tie); None when none sweeps PUSH_MIN_POINTS.
-    ``rng`` draws the random targets, and the side when a target is centred.
+    ``rng`` draws the random targets, and the side when a target is centred. When no
+    such stroke qualifies, the same sweeps are tried as top strokes (``top_strokes``).
     """
     p_B = bin_.to_bin_frame(xyz_W)[:, :2] if len(xyz_W) else np.zeros((1, 2))
-    strokes = []
+    beside, on = [], []
     for c in push_targets(p_B, rng):
         away = c if np.linalg.norm(c) > CENTRED else rng.normal(size=2)
         away = away / np.linalg.norm(away)
@@ -95,16 +117,25 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
             side = np.array([-d[1], d[0]])
             for back in (PUSH_OFFSET, 0.5 * PUSH_OFFSET, 1.5 * PUSH_OFFSET):
                 for shift in (0.0, -0.04, 0.04, -0.08, 0.08):
-                    strokes.append((c - back * d + shift * side, d))
-    starts = np.array([s for s, _ in strokes])
-    dirs = np.array([d for _, d in strokes])
-    swept = _swept(starts, dirs, distance, bin_, p_B, xyz_W, gripper)
-    if swept.max() < PUSH_MIN_POINTS:
+                    beside.append((c - back * d + shift * side, d))
+            for shift in (0.0, -0.02, 0.02):
+                on.append((c + shift * side, d))
+    for strokes, top in ((beside, False), (on, True)):
+        starts = np.array([p for p, _ in strokes])
+        dirs = np.array([d for _, d in strokes])
+        if top:
+            heights, swept = top_strokes(starts, dirs, distance, bin_, xyz_W, gripper)
+        else:
+            heights = np.full(len(starts), PUSH_HEIGHT)
+            swept = _swept(starts, dirs, distance, bin_, p_B, xyz_W, gripper)
+        if swept.max() >= PUSH_MIN_POINTS:
+            break
+    else:
         return None
     k = int(np.argmax(swept))  # the first of those that sweep the most
-    p_W = bin_.X_WB.multiply(np.r_[starts[k], PUSH_HEIGHT])
+    p_W = bin_.X_WB.multiply(np.r_[starts[k], heights[k]])
     d_W = bin_.X_WB.rotation().multiply(np.r_[dirs[k], 0.0])
-    return PushStroke(np.asarray(p_W, float), np.asarray(d_W, float), float(distance))
+    return PushStroke(np.asarray(p_W, float), np.asarray(d_W, float), float(distance), top)
 
 
 def push_targets(p_B: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -138,30 +169,84 @@ def _swept(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinG
     whose hand meets the bin at the start, halfway or at the end, or lands on a cloud
     point."""
     S = len(starts_B)
-    along = np.einsum("nj,sj->sn", p_B, dirs_B) - np.einsum("sj,sj->s", starts_B, dirs_B)[:, None]
-    across = np.einsum("nj,sj->sn", p_B, dirs_B[:, ::-1] * [-1.0, 1.0]) \
-        - np.einsum("sj,sj->s", starts_B, dirs_B[:, ::-1] * [-1.0, 1.0])[:, None]
+    along, across = _stroke_coordinates(p_B, starts_B, dirs_B)
     reach = gripper.finger_x_closed + 0.5 * gripper.finger_size[0]
     swept = ((along > 0) & (along < distance) & (np.abs(across) < reach)).sum(axis=1)
+    hit = swept < PUSH_MIN_POINTS  # too few points to matter: not tested further
+    hit |= _hits(starts_B, np.full(S, PUSH_HEIGHT), dirs_B, distance, bin_, xyz_W, ~hit,
+                 np.full(S, -np.inf), gripper)
+    return np.where(hit, 0, swept)
+
+
+def top_strokes(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinGeometry,
+                xyz_W: np.ndarray, gripper: WsgGeometry = WSG_50) -> tuple[np.ndarray, np.ndarray]:
+    """Top strokes from bin-frame xy starts along dirs (S, 2): the closed fingertips
+    pressed TOP_PRESS below the highest cloud point under them. Returns (S,) fingertip
+    heights above the floor and (S,) cloud points in the corridor the fingers sweep
+    (from under them on), 0 for a stroke with fewer than TOP_MIN_POINTS under the
+    fingertips, whose hand meets the bin at the start, halfway or at the end, or holds a
+    cloud point more than TOP_CLEARANCE above the contact."""
+    S = len(starts_B)
+    if not len(xyz_W):
+        return np.full(S, PUSH_HEIGHT), np.zeros(S, int)
+    p_B = bin_.to_bin_frame(xyz_W)
+    along, across = _stroke_coordinates(p_B[:, :2], starts_B, dirs_B)
+    reach = gripper.finger_x_closed + 0.5 * gripper.finger_size[0]
+    under = (np.abs(along) <= 0.5 * gripper.finger_size[2]) & (np.abs(across) < reach)
+    top = np.where(under, p_B[None, :, 2], -np.inf).max(axis=1)
+    heights = top - TOP_PRESS
+    swept = ((along >= -0.5 * gripper.finger_size[2]) & (along < distance)
+             & (np.abs(across) < reach)).sum(axis=1)
+    hit = (under.sum(axis=1) < TOP_MIN_POINTS) | (swept < PUSH_MIN_POINTS)
+    hit |= _hits(starts_B, np.where(hit, PUSH_HEIGHT, heights), dirs_B, distance, bin_, xyz_W,
+                 ~hit, np.where(hit, np.inf, top + TOP_CLEARANCE), gripper)
+    return heights, np.where(hit, 0, swept)
+
+
+def _stroke_coordinates(p_B: np.ndarray, starts_B: np.ndarray,
+                        dirs_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(S, N) coordinates of bin-frame xy points p_B (N, 2) along and across each stroke,
+    from its start."""
+    normals = dirs_B[:, ::-1] * [-1.0, 1.0]
+    along = p_B @ dirs_B.T - np.einsum("sj,sj->s", starts_B, dirs_B)
+    across = p_B @ normals.T - np.einsum("sj,sj->s", starts_B, normals)
+    return along.T, across.T
+
+
+def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, distance: float,
+          bin_: BinGeometry, xyz_W: np.ndarray, test: np.ndarray, z_free: np.ndarray,
+          gripper: WsgGeometry) -> np.ndarray:
+    """(S,) bool, for the strokes ``test`` selects: does the closed hand, grown by
+    PUSH_HAND_MARGIN, with its fingertips ``heights`` (S,) above the floor, meet the bin
+    at the start, halfway or at the end, or hold at the start a cloud point higher than
+    ``z_free`` (S,) above the floor?"""
+    S = len(starts_B)
+    hit = np.zeros(S, bool)
+    live = np.flatnonzero(test)
+    if not live.size:
+        return hit
     centres_G, half = gripper.boxes_G(0.0, PUSH_HAND_MARGIN)
     env = BoxSet.of(bin_boxes([bin_]))
     R_WB = bin_.X_WB.rotation().matrix()
-    d_W = np.c_[dirs_B, np.zeros(S)] @ R_WB.T
+    d_W = np.c_[dirs_B[live], np.zeros(live.size)] @ R_WB.T
     # The hand's orientation is the stroke's; only its position moves along the sweep.
     R = hand_rotations(d_W)
     p_off_W = -gripper.fingertip_y * R[:, :, 1]  # G from its fingertips, in W
-    hit = swept < PUSH_MIN_POINTS  # too few points to matter: not tested further
     # G at the start, halfway and at the end of each stroke, in W.
-    p_WG = [np.c_[starts_B + f * distance * dirs_B, np.full(S, PUSH_HEIGHT)] @ R_WB.T
+    p_WG = [np.c_[starts_B[live] + f * distance * dirs_B[live], heights[live]] @ R_WB.T
             + bin_.X_WB.translation() + p_off_W for f in (0.0, 0.5, 1.0)]
+    clash = np.zeros(live.size, bool)
     for p in p_WG:
         c_W = p[:, None] + np.einsum("sij,bj->sbi", R, centres_G)
-        hit |= rigid_set_overlap(c_W, R, half, env).any(axis=1)
-    # The hand must come down beside the pile, not on it (tested last: a pass over the
-    # cloud per stroke, for the strokes still clear).
-    live = np.flatnonzero(~hit)
-    if live.size and len(xyz_W):
-        p_G = np.einsum("sji,snj->sni", R[live], xyz_W[None] - p_WG[0][live, None])
+        clash |= rigid_set_overlap(c_W, R, half, env).any(axis=1)
+    # The hand must come down beside the pile, or on the top it presses, not into it
+    # (tested last: a pass over the cloud per stroke, for the strokes still clear).
+    clear = np.flatnonzero(~clash)
+    if clear.size and len(xyz_W):
+        z_B = bin_.to_bin_frame(xyz_W)[:, 2]
+        p_G = np.einsum("sji,snj->sni", R[clear], xyz_W[None] - p_WG[0][clear, None])
         inside = np.all(np.abs(p_G[:, :, None] - centres_G) <= half, axis=3).any(axis=2)
-        hit[live[inside.any(axis=1)]] = True
-    return np.where(hit, 0, swept)
+        inside &= z_B[None] > z_free[live[clear], None]
+        clash[clear[inside.any(axis=1)]] = True
+    hit[live] = clash
+    return hit

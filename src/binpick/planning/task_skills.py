@@ -160,7 +160,8 @@ class TaskSkills:
         if not planned.ok:
             return task, None
         event = Event(task.events, "push", task.source, task.source, t, t, RobotView.PUSHED,
-                      n_points=grasps.n_points, plan_wall_s=time.perf_counter() - t0)
+                      n_points=grasps.n_points, plan_wall_s=time.perf_counter() - t0,
+                      stroke=stroke.kind)
         return replace(task, pending=event, events=task.events + 1, pushes=task.pushes + 1,
                        failures=0, failed=()), planned.motion
 
