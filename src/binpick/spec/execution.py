@@ -94,7 +94,10 @@ class BenchmarkSpec:
     max_consecutive_failures: int = 3
     max_attempts_per_object: float = 2.0
     max_pushes: int = 2
-    push_min_points: int = 200
+    # 50, not 200: a lone small object shows 100-150 points, and at 200 it was never
+    # pushed (DR 92.0% against 90.5% on 5-object piles of all, 98.0% against 97.5% on
+    # primitives, bench_clutter at d1c5324 against fd02b33).
+    push_min_points: int = 50
     push_distance: float = 0.09
     settle_between: bool = True
 
