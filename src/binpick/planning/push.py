@@ -168,13 +168,11 @@ def _swept(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinG
     starts and directions); 0 for a stroke that sweeps fewer than PUSH_MIN_POINTS, or
     whose hand meets the bin at the start, halfway or at the end, or lands on a cloud
     point."""
-    S = len(starts_B)
     along, across = _stroke_coordinates(p_B, starts_B, dirs_B)
-    reach = gripper.finger_x_closed + 0.5 * gripper.finger_size[0]
-    swept = ((along > 0) & (along < distance) & (np.abs(across) < reach)).sum(axis=1)
+    swept = ((along > 0) & (along < distance) & (np.abs(across) < _reach(gripper))).sum(axis=1)
     hit = swept < PUSH_MIN_POINTS  # too few points to matter: not tested further
-    hit |= _hits(starts_B, np.full(S, PUSH_HEIGHT), dirs_B, distance, bin_, xyz_W, ~hit,
-                 np.full(S, -np.inf), gripper)
+    hit |= _hits(starts_B, np.full(len(starts_B), PUSH_HEIGHT), dirs_B, distance, bin_, xyz_W,
+                 ~hit, gripper)
     return np.where(hit, 0, swept)
 
 
@@ -191,16 +189,21 @@ def top_strokes(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_:
         return np.full(S, PUSH_HEIGHT), np.zeros(S, int)
     p_B = bin_.to_bin_frame(xyz_W)
     along, across = _stroke_coordinates(p_B[:, :2], starts_B, dirs_B)
-    reach = gripper.finger_x_closed + 0.5 * gripper.finger_size[0]
-    under = (np.abs(along) <= 0.5 * gripper.finger_size[2]) & (np.abs(across) < reach)
+    within = np.abs(across) < _reach(gripper)
+    under = (np.abs(along) <= 0.5 * gripper.finger_size[2]) & within
     top = np.where(under, p_B[None, :, 2], -np.inf).max(axis=1)
     heights = top - TOP_PRESS
-    swept = ((along >= -0.5 * gripper.finger_size[2]) & (along < distance)
-             & (np.abs(across) < reach)).sum(axis=1)
+    swept = ((along >= -0.5 * gripper.finger_size[2]) & (along < distance) & within).sum(axis=1)
     hit = (under.sum(axis=1) < TOP_MIN_POINTS) | (swept < PUSH_MIN_POINTS)
-    hit |= _hits(starts_B, np.where(hit, PUSH_HEIGHT, heights), dirs_B, distance, bin_, xyz_W,
-                 ~hit, np.where(hit, np.inf, top + TOP_CLEARANCE), gripper)
+    # Only the strokes still in play are tested, so their heights are finite.
+    hit |= _hits(starts_B, heights, dirs_B, distance, bin_, xyz_W, ~hit, gripper,
+                 (p_B[:, 2], top + TOP_CLEARANCE))
     return heights, np.where(hit, 0, swept)
+
+
+def _reach(gripper: WsgGeometry) -> float:
+    """m, |x| in G of the closed fingers' outer faces: half the width a stroke sweeps."""
+    return gripper.finger_x_closed + 0.5 * gripper.finger_size[0]
 
 
 def _stroke_coordinates(p_B: np.ndarray, starts_B: np.ndarray,
@@ -214,12 +217,13 @@ def _stroke_coordinates(p_B: np.ndarray, starts_B: np.ndarray,
 
 
 def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, distance: float,
-          bin_: BinGeometry, xyz_W: np.ndarray, test: np.ndarray, z_free: np.ndarray,
-          gripper: WsgGeometry) -> np.ndarray:
+          bin_: BinGeometry, xyz_W: np.ndarray, test: np.ndarray, gripper: WsgGeometry,
+          pressed: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(S,) bool, for the strokes ``test`` selects: does the closed hand, grown by
     PUSH_HAND_MARGIN, with its fingertips ``heights`` (S,) above the floor, meet the bin
-    at the start, halfway or at the end, or hold at the start a cloud point higher than
-    ``z_free`` (S,) above the floor?"""
+    at the start, halfway or at the end, or hold a cloud point at the start? A top
+    stroke's hand may hold the points it presses: ``pressed`` is (z_B (N,), the cloud's
+    heights above the floor; z_free (S,)), and only points above z_free count."""
     S = len(starts_B)
     hit = np.zeros(S, bool)
     live = np.flatnonzero(test)
@@ -243,10 +247,11 @@ def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, distanc
     # (tested last: a pass over the cloud per stroke, for the strokes still clear).
     clear = np.flatnonzero(~clash)
     if clear.size and len(xyz_W):
-        z_B = bin_.to_bin_frame(xyz_W)[:, 2]
         p_G = np.einsum("sji,snj->sni", R[clear], xyz_W[None] - p_WG[0][clear, None])
         inside = np.all(np.abs(p_G[:, :, None] - centres_G) <= half, axis=3).any(axis=2)
-        inside &= z_B[None] > z_free[live[clear], None]
+        if pressed is not None:
+            z_B, z_free = pressed
+            inside &= z_B[None] > z_free[live[clear], None]
         clash[clear[inside.any(axis=1)]] = True
     hit[live] = clash
     return hit
