@@ -12,16 +12,18 @@ from binpick.planning.motion import MotionBuilder
 
 HOME = np.array([-0.785, 0.1, 0.0, -1.7, 0.0, 1.35, 0.0])
 Q_OPEN = 0.05
+PLACE_Q = HOME + 0.3  # a place the scripted arm (which stays at HOME) falls behind on
 
 
 class FakeArm:
     """Plans instantly: a pick is a transit to HOME, then approach, close, lift, carry,
     release, home, each about 0.2 s; pushes and the way home are 0.5 s holds.
-    ``reachable``: picks plan; ``pushable``: pushes plan."""
+    ``reachable``: picks plan; ``pushable``: pushes plan; ``place``: picks go down to
+    place the object (a move to PLACE_Q) before the release."""
 
-    def __init__(self, reachable=True, pushable=True):
+    def __init__(self, reachable=True, pushable=True, place=False):
         self.home, self.q_open = HOME, Q_OPEN
-        self.reachable, self.pushable = reachable, pushable
+        self.reachable, self.pushable, self.place = reachable, pushable, place
         self.calls = []
 
     def _builder(self, t, q):
@@ -37,9 +39,21 @@ class FakeArm:
         b.fingers("close", -0.02, speed=1.0, settle=0.2)
         for name in ("lift", "carry"):
             b.hold(name, 0.2)
+        if self.place:
+            b.joint_move("place", [PLACE_Q])
         b.fingers("release", Q_OPEN, speed=1.0, settle=0.1)
+        if self.place:
+            b.joint_move("retreat", [HOME])
         b.hold("home", 0.2)
         return PlannedMotion(b.build())
+
+    def release_on_contact(self, motion, t, q):
+        self.calls.append("release_on_contact")
+        b = self._builder(t, q)
+        b.fingers("release", Q_OPEN, speed=1.0, settle=0.1)
+        b.joint_move("retreat", [HOME])
+        b.hold("home", 0.2)
+        return b.build()
 
     def push(self, t, q, stroke, rng):
         self.calls.append("push")

@@ -153,6 +153,28 @@ def test_a_pick_places_its_object_just_above_the_target_pile(scenario, ik, trans
             assert phases[-3:] == ["carry", "release", "home"]
 
 
+def test_a_place_stopped_short_releases_where_the_arm_is_then_retreats_and_goes_home(
+        scenario, ik, transit):
+    bins = ik.station.bins
+    planner = ArmPlanner(scenario, ik, transit, bins)
+    home = np.array(scenario.station.arm.home)
+    X = _grid(bins[0], heights=(0.03,))
+    X_WG = RigidTransform(X[_hand_feasible(X, bins)][0])
+    planned = planner.pick(0.0, home, X_WG, bins[1], bins[1].p_WB, np.random.default_rng(0),
+                           bins[1].p_WB[2])
+    motion = planned.motion
+    t0, t1 = next((a, b) for name, a, b in motion.phases if name == "place")
+    t = 0.5 * (t0 + t1)
+    q_stop = motion.q_at(t)  # where the object met the pile, halfway down
+    rest = planner.release_on_contact(motion, t, q_stop)
+    assert [name for name, _, _ in rest.phases] == ["release", "retreat", "home"]
+    assert np.allclose(rest.q_at(t), q_stop)
+    assert rest.opening_at(rest.end_of("release")) == pytest.approx(planner.q_open)
+    assert np.allclose(rest.q_at(rest.end_of("retreat")), motion.q_at(motion.end_of("carry")),
+                       atol=1e-6)
+    assert np.allclose(rest.q_at(rest.end_time), home, atol=1e-6)
+
+
 def test_the_bin_surface_is_the_highest_point_near_a_spot():
     from binpick.planning.grasp_selector import BinSurface
 

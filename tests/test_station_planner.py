@@ -143,6 +143,19 @@ def test_tracking_error_sends_the_arm_home():
     assert task.last.view is RobotView.TRACKING and task.mode is Mode.HOME
 
 
+@pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
+def test_a_place_that_meets_the_pile_releases_there_and_counts_as_placed(kind):
+    # The arm stays at HOME: on the way down to its place pose it falls behind, as when
+    # the held object lands on the target pile early (a guarded move's contact).
+    arm = FakeArm(place=True)
+    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 5000),
+                                                                _grasps(1, 0, 0)))
+    sim.AdvanceTo(3.0)
+    task = _state(planner, context)
+    assert "release_on_contact" in arm.calls and "home" not in arm.calls
+    assert task.last.view is RobotView.PLACED and task.failures == 0
+
+
 def test_a_placed_pick_resets_the_failure_count():
     arm = FakeArm()
     planner, sim, context = _planner(arm, selections=(_grasps(0, 5000), _grasps(1, 0, 0)))

@@ -74,6 +74,7 @@ PLANNERS = {"fsm": TaskPlanner, "bt": TreePlanner}
 IN_BIN_ABOVE_RIM = 0.05
 STACK_ABOVE_RIM = 0.4
 LOST = -1  # the bins-of code of an object in neither bin (PARKED: waiting off the cell)
+IN_HAND = -3  # held between the fingers when the run ended
 
 
 class ClearOutcome(enum.StrEnum):
@@ -291,10 +292,12 @@ def run_clearing(scenario: Scenario, state: SceneState, sim_time: float, *, mesh
                                                  picks_in_direction, result.stop == "time"))
     if result.stop != ClearOutcome.BLEW_UP:
         where = judge.bins_of(plant_context)
-        held = judge.contacts.held(plant_context)  # carried when the time ran out: not lost
+        # Carried when the time ran out: in the hand, neither in a bin nor lost.
+        held = list(judge.contacts.held(plant_context))
+        where[held] = IN_HAND
         result.bins_at_end = (int(np.sum(where == 0)), int(np.sum(where == 1)))
         result.in_hand_at_end = len(held)
-        result.lost_at_end = int(np.sum(where == LOST)) - int(sum(where[i] == LOST for i in held))
+        result.lost_at_end = int(np.sum(where == LOST))
     if isinstance(planner, TreePlanner):
         result.tree = planner.render(planner_context)
     if meshcat is not None and record:

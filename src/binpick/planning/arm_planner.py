@@ -19,6 +19,11 @@ A pick of grasp X_WG from the home pose is one Motion with the phases
     retreat   back up to the carry pose
     home      transit back to the home pose
 
+The place is a guarded move: a joint error beyond the tracking tolerance on the
+way down means the held object met the target pile (or a wall) early, so the
+fingers open where the arm stopped and the pick goes on with the retreat and
+home (``release_on_contact``) instead of carrying the object home.
+
 The place keeps the falls short: released at the carry height, objects hit the
 floor at about 2 m/s, and near-flat landings at that speed rebound out of the
 bin in the simulator (``benchmarks/bench_impacts.py``). Without a view of the
@@ -57,8 +62,12 @@ RELEASE_SETTLE = 0.3
 # above its goal (the way a hand drops into a bin from above).
 ABOVE = 0.15
 # m: the lift raises the grasp by the source bin's rim height plus this, so that even
-# an object that reached down to the floor clears the rim while it is carried.
-RIM_CLEARANCE = 0.05
+# an object that reached down to the floor clears the rim while it is carried. The carry
+# eats into it: its joint-space path dips up to 2 cm below the lift, the arm lags 1-2 cm
+# at speed, and a bottle held by its top swings 20 deg in the grip (its bottom edge 1.6 cm
+# lower). At 5 cm, mustard bottles held that way caught the target bin's outer wall and
+# tripped the tracking check (about one pick in 140 in every station run).
+RIM_CLEARANCE = 0.08
 # m: the carry and the way home from a drop keep this clear of the bins and cameras
 # where they can: the arm tracks within 1-2 cm at speed, and checked at zero, link 6
 # grazed a camera mid-carry and knocked the held object out of the cell.
@@ -243,6 +252,21 @@ class ArmPlanner:
         if not result.ok or not self.transit.edge_free(q_drop, result.q, 0.0):
             return None
         return result.q
+
+    def release_on_contact(self, motion: Motion, t: float, q: np.ndarray) -> Motion | None:
+        """The rest of pick ``motion`` after its place stopped short at q (the held object
+        met the target pile): the fingers open here, then the retreat up to the drop pose
+        (back along the checked place move) and the checked way home from there, which
+        the pick planned too; None if that way is gone."""
+        q_drop = motion.q_at(motion.end_of("carry"))
+        back = self.transit.path(q_drop, self.home, self.home, self.q_open, CARRY_CLEARANCE)
+        if back is None:
+            return None
+        b = self.builder(t, q, motion.opening_at(t))
+        b.fingers("release", self.q_open, self.execution.closing_speed, RELEASE_SETTLE)
+        b.joint_move("retreat", [q_drop])
+        b.joint_move("home", back)
+        return b.build()
 
     # ------------------------------------------------------------- homing
     def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:

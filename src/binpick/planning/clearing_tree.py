@@ -16,7 +16,8 @@ failure, goes home and re-plans, without a state of its own for it.
         move an object, or push         sequence (memory)
           plan a pick or a push         a grasp that passes the checks (while failures
                                         are left), else a push (while pushes are left)
-          carry it out, or recover      pick (approach, close, lift), transport, place;
+          carry it out, or recover      pick (approach, close, lift), transport, place
+                                        (released where it meets the pile);
                                         or push; on a failure record it and go home
         move an object by a demoted grasp    pose-demoted, else cloud-demoted, as
                                              planning.fallback orders them; carry it out
@@ -213,6 +214,16 @@ def record(view: RobotView):
     return step
 
 
+def release_on_contact(b: Board) -> Status:
+    """The place met the pile (a tracking error on the way down): release there and go
+    on with the pick's retreat and way home; FAILURE for any other tracking error."""
+    rest = b.skills.release_on_contact(b.task, b.motion, b.q, b.t)
+    if rest is None:
+        return FAILURE
+    b.motion = b.new_motion = rest
+    return SUCCESS
+
+
 def record_failure(b: Board) -> Status:
     """End the attempt as the sensors tell it: a tracking error; a miss if the grip was
     closed when measured after the close; else a drop (it closed since)."""
@@ -313,7 +324,9 @@ def _carry_out() -> Node:
                  memory=True),
         _guarded("transport", Action("carry to the other bin", follow("carry")),
                  _tracking(), _grasped()),
-        _guarded("place", Action("release", follow("release")), _tracking()),
+        _guarded("place", Action("release", follow("release")),
+                 Fallback("tracking ok, or the object met the pile", _tracking(),
+                          Action("release on contact", release_on_contact))),
         _guarded("return", Action("move home", follow(None)), _tracking()),
         Action("record: placed", record(RobotView.PLACED)),
         memory=True)

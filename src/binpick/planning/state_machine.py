@@ -11,7 +11,8 @@ step does is ``task_skills``. This module is the transitions only. Modes::
        |                          |--both empty--> DONE(empty)
        |                          |--nothing to try in one bin, the other empty or also
        |                          |  stuck--> PUSH again (up to stuck_pushes), then DONE(stuck)
-       +---- HOME <-- miss, drop, tracking error (a checked move home)
+       +---- HOME <-- miss, drop, tracking error (a checked move home; during the
+                      place, the object met the pile: it is released there instead)
 """
 
 from __future__ import annotations
@@ -49,8 +50,12 @@ class TaskPlanner(StationTaskSystem):
     def _follow(self, context, state, task: TaskState, t: float) -> None:
         skills, motion = self.skills, self.motion(context)
         phase = motion.phase_at(t)
-        if task.mode is not Mode.HOME and not skills.tracking_ok(task, motion,
-                                                                 self.arm_q(context), t):
+        q = self.arm_q(context)
+        if task.mode is not Mode.HOME and not skills.tracking_ok(task, motion, q, t):
+            rest = skills.release_on_contact(task, motion, q, t)
+            if rest is not None:  # the place met the pile: release there, go on
+                self.set_state(state, task, rest)
+                return
             self._abort(context, state, task, t, RobotView.TRACKING, phase)
             return
         if task.mode is Mode.PICK:

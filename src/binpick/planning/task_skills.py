@@ -195,6 +195,15 @@ class TaskSkills:
         """Clear the other bin next (the direction reverses)."""
         return replace(task, source=1 - task.source, failures=0, pushes=0, failed=())
 
+    def release_on_contact(self, task: TaskState, motion: Motion, q: np.ndarray,
+                           t: float) -> Motion | None:
+        """When a pick's place stops short (the tracking error of a guarded move: the
+        held object met the target pile), the rest of the pick from here, releasing where
+        the arm stopped; None for every other tracking error (the attempt aborts)."""
+        placing = (task.pending is not None and task.pending.kind == "pick"
+                   and motion.phase_at(t) == "place")
+        return self.planner.release_on_contact(motion, t, q) if placing else None
+
     def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:
         """A checked move home from q, holding ``opening`` until there."""
         return self.planner.go_home(t, q, opening)
