@@ -82,9 +82,9 @@ def grasps(bin_index, n_points, n_grasps=3, tier=None):
 
 
 def make_planner(planner_type, arm, scenario=None, selections=(None, None), width_open=True,
-                 q=HOME):
+                 q=HOME, settle_time=0.0):
     scenario = scenario or load_scenario("station")
-    scenario = replace_path(scenario, "station.planner.settle_time", 0.0).validate()
+    scenario = replace_path(scenario, "station.planner.settle_time", settle_time).validate()
     planner = planner_type(scenario, arm, station_bins(scenario.scene.bin), source=0)
     sim = Simulator(planner)
     context = sim.get_mutable_context()

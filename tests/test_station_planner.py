@@ -156,6 +156,33 @@ def test_a_place_that_meets_the_pile_releases_there_and_counts_as_placed(kind):
     assert task.last.view is RobotView.PLACED and task.failures == 0
 
 
+@pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
+def test_after_a_place_the_settle_time_counts_from_the_release(kind):
+    # The scripted way home after the release takes 0.2 s of a 0.25 s settle time, so the
+    # next pick comes within two periods of the place's end (perceive, then plan); after
+    # a miss the whole settle time is waited from the arm's stop at home.
+    gaps = []
+    for width_open in (True, False):
+        arm = FakeArm()
+        planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 5000),
+                                                                    _grasps(1, 0, 0)),
+                                             width_open=width_open, settle_time=0.25)
+        t = 0.0
+        while (task := _state(planner, context)).pending is None:
+            t += 0.1
+            sim.AdvanceTo(t)
+        first = task.pending.index
+        while (task := _state(planner, context)).pending is None or \
+                task.pending.index == first:
+            t += 0.1
+            sim.AdvanceTo(t)
+        gaps.append((task.last.view, task.pending.t_start - task.last.t_end))
+    (placed, after_place), (missed, after_miss) = gaps
+    assert placed is RobotView.PLACED and missed is RobotView.MISS
+    assert after_place <= 0.2 + 1e-6
+    assert after_miss >= 0.5 + 0.25 - 1e-6  # the way home, then the settle time
+
+
 def test_a_placed_pick_resets_the_failure_count():
     arm = FakeArm()
     planner, sim, context = _planner(arm, selections=(_grasps(0, 5000), _grasps(1, 0, 0)))

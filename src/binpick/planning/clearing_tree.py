@@ -58,7 +58,8 @@ SUCCESS, FAILURE, RUNNING = Status.SUCCESS, Status.FAILURE, Status.RUNNING
 
 @dataclass(frozen=True)
 class TreeTaskState(TaskState):
-    """The task state with the tree's memory; t_rest: s, when the arm last stopped."""
+    """The task state with the tree's memory; t_rest: s, since when the arm has left the
+    piles alone."""
 
     tree: TreeMemory | None = None
     t_rest: float = 0.0
@@ -164,7 +165,8 @@ def other_bin_untried(b: Board) -> bool:
 
 
 def settle(b: Board) -> Status:
-    """Wait until the piles have rested ``settle_time`` since the arm stopped."""
+    """Wait until the piles have rested ``settle_time`` since the arm last touched them
+    (its stop, or a placed pick's release)."""
     if b.t - b.task.t_rest >= b.spec.settle_time - 1e-9:
         return b.update(mode=Mode.PERCEIVE, t_mode=b.t)
     if b.task.mode is not Mode.SETTLE:
@@ -209,7 +211,8 @@ def record(view: RobotView):
         task = b.skills.finish(b.task, b.t, view, b.motion.phases[-1][0])
         if view is RobotView.PLACED:
             task = b.skills.placed(task)
-        b.task = replace(task, mode=Mode.SETTLE, t_mode=b.t)
+        b.task = replace(task, mode=Mode.SETTLE, t_mode=b.t,
+                         t_rest=b.skills.resting_since(view, b.motion, b.t))
         return SUCCESS
     return step
 

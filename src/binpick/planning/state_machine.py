@@ -79,7 +79,8 @@ class TaskPlanner(StationTaskSystem):
         task = skills.finish(task, t, view, motion.phases[-1][0])
         if view is RobotView.PLACED:
             task = skills.placed(task)
-        self.set_state(state, replace(task, mode=Mode.SETTLE, t_mode=t))
+        self.set_state(state, replace(task, mode=Mode.SETTLE,
+                                      t_mode=skills.resting_since(view, motion, t)))
 
     def _abort(self, context, state, task: TaskState, t: float, view: RobotView,
                phase: str) -> None:

@@ -185,6 +185,16 @@ class TaskSkills:
         return replace(task, failures=task.failures + 1, failed=task.failed + (task.last.X_WG,))
 
     @staticmethod
+    def resting_since(view: RobotView, motion: Motion, t: float) -> float:
+        """s, since when the piles have been left alone at t, the end of ``motion``: a
+        placed pick's since its release (the retreat and the way home touch no pile, so
+        the next perception waits only for what is left of the settle time), anything
+        else's since now."""
+        if view is RobotView.PLACED and any(name == "release" for name, _, _ in motion.phases):
+            return min(motion.end_of("release"), t)
+        return t
+
+    @staticmethod
     def placed(task: TaskState) -> TaskState:
         """After a placed pick. Failed spots stay: the other objects did not move (a push
         or a switch clears them)."""

@@ -80,7 +80,9 @@ class PlannerSpec:
     kind: "fsm" (the state machine, ``planning.state_machine``) or "bt" (the behaviour
         tree, ``planning.clearing_tree``); both drive the same skills.
     period: s, between the planner's decisions (a periodic Drake update).
-    settle_time: s, wait at the start and after each place for the piles to rest.
+    settle_time: s, how long the piles rest before the arm perceives: from the start,
+        from the end of a push or of the way home after a failure, and from the release
+        of a placed pick (its retreat and way home count).
     max_failures: failed attempts in a row on a bin before it pushes.
     max_pushes: pushes in a row on a bin (with no success between) before it
         switches bins.
