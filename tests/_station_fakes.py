@@ -63,7 +63,7 @@ class FakeArm:
         b.hold("sweep", 0.5)
         return PlannedMotion(b.build())
 
-    def go_home(self, t, q, opening):
+    def go_home(self, t, q, opening, came_along=None):
         self.calls.append("home")
         b = self._builder(t, q)
         b.hold("home", 0.5)

@@ -175,6 +175,28 @@ def test_a_place_stopped_short_releases_where_the_arm_is_then_retreats_and_goes_
     assert np.allclose(rest.q_at(rest.end_time), home, atol=1e-6)
 
 
+def test_the_way_back_along_an_aborted_motion_ends_with_a_checked_edge_home(
+        scenario, ik, transit):
+    # The last resort of go_home: back the way the arm came, to a pose whose edge home
+    # is free, then home.
+    from binpick.planning.arm_planner import RETRACE_STEP
+
+    bins = ik.station.bins
+    planner = ArmPlanner(scenario, ik, transit, bins)
+    home = np.array(scenario.station.arm.home)
+    X = _grid(bins[0], heights=(0.03,))
+    X_WG = RigidTransform(X[_hand_feasible(X, bins)][0])
+    motion = planner.pick(0.0, home, X_WG, bins[1], bins[1].p_WB, np.random.default_rng(0),
+                          None).motion
+    t = motion.end_of("approach")  # the hand at the grasp, low in the bin
+    path = planner._retrace(motion, t, planner.q_open)
+    assert path is not None and np.allclose(path[-1], home)
+    assert np.allclose(path[0], motion.q_at(t - RETRACE_STEP))
+    assert transit.edge_free(path[-2], home, planner.q_open)
+    assert not any(transit.edge_free(q, home, planner.q_open) for q in path[:-2])
+    assert len(path) - 1 <= (t - motion.start_time) / RETRACE_STEP + 1
+
+
 def test_the_bin_surface_is_the_highest_point_near_a_spot():
     from binpick.planning.grasp_selector import BinSurface
 

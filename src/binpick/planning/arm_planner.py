@@ -88,6 +88,9 @@ MIN_PLACE_DROP = 0.03
 # m: rises straight up the way home tries when the straight move is not free (a hand
 # stopped low in a bin after a drop or a tracking error).
 HOME_RISES = (0.1, 0.2)
+# s: the way back along an aborted motion, when no other way home is free, samples it
+# this often (its knots are about as far apart on the lines).
+RETRACE_STEP = 0.1
 
 
 class PlanFailure(enum.StrEnum):
@@ -269,10 +272,13 @@ class ArmPlanner:
         return b.build()
 
     # ------------------------------------------------------------- homing
-    def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:
+    def go_home(self, t: float, q: np.ndarray, opening: float,
+                came_along: Motion | None = None) -> PlannedMotion:
         """A checked move home from q: straight; else straight up by each of HOME_RISES
-        first; else the optimised path (``TransitChecker.optimised``); else no path. The
-        fingers keep ``opening`` on the way (what is held stays held) and open at home."""
+        first; else the optimised path (``TransitChecker.optimised``); else back along
+        ``came_along`` (the motion that brought the arm to q at t) to its first pose with
+        a checked edge home; else no path. The fingers keep ``opening`` on the way (what
+        is held stays held) and open at home."""
         q_open = max(opening, 0.0)
         path = [self.home] if self.transit.edge_free(q, self.home, q_open) else None
         X_now = self.ik.X_WG(q)
@@ -288,12 +294,26 @@ class ArmPlanner:
                 break
         if path is None:
             path = self.transit.optimised(q, self.home, self.home, q_open)
+        if path is None and came_along is not None:
+            path = self._retrace(came_along, t, q_open)
         if path is None:
             return PlannedMotion(None, PlanFailure.NO_PATH, "home")
         b = self.builder(t, q, opening)
         b.joint_move("home", path)
         b.fingers("open", self.q_open, self.execution.closing_speed)
         return PlannedMotion(b.build())
+
+    def _retrace(self, motion: Motion, t: float, q_open: float) -> list[np.ndarray] | None:
+        """Waypoints back along ``motion`` from t (every RETRACE_STEP of it, the way the
+        arm came, which it has just travelled) to its latest pose with a checked edge
+        home, then home; None if no pose of it has one."""
+        times = np.arange(t, motion.start_time, -RETRACE_STEP)[1:]
+        path = []
+        for tk in np.r_[times, motion.start_time]:
+            path.append(motion.q_at(tk))
+            if self.transit.edge_free(path[-1], self.home, q_open):
+                return path + [self.home]
+        return None
 
     # ------------------------------------------------------------------ push
     def push(self, t: float, q: np.ndarray, stroke: PushStroke,

@@ -243,7 +243,7 @@ def record_failure(b: Board) -> Status:
 
 
 def plan_home(b: Board) -> Status:
-    home = b.skills.go_home(b.t, b.q, b.motion.opening_at(b.t))
+    home = b.skills.go_home(b.t, b.q, b.motion.opening_at(b.t), b.motion)
     if not home.ok:
         return FAILURE
     b.run(home.motion, Mode.HOME)

@@ -88,7 +88,8 @@ class TaskPlanner(StationTaskSystem):
         skills = self.skills
         task = skills.count_failure(skills.finish(task, t, view, phase))
         q = self.arm_q(context)
-        home = skills.go_home(t, q, self.motion(context).opening_at(t))
+        motion = self.motion(context)
+        home = skills.go_home(t, q, motion.opening_at(t), motion)
         if not home.ok:
             self.set_state(state, replace(task, mode=Mode.DONE, t_mode=t,
                                           done=Done.NO_PATH_HOME,

@@ -214,9 +214,11 @@ class TaskSkills:
                    and motion.phase_at(t) == "place")
         return self.planner.release_on_contact(motion, t, q) if placing else None
 
-    def go_home(self, t: float, q: np.ndarray, opening: float) -> PlannedMotion:
-        """A checked move home from q, holding ``opening`` until there."""
-        return self.planner.go_home(t, q, opening)
+    def go_home(self, t: float, q: np.ndarray, opening: float,
+                came_along: Motion | None = None) -> PlannedMotion:
+        """A checked move home from q, holding ``opening`` until there; ``came_along``,
+        the motion that brought the arm to q, is the way back of last resort."""
+        return self.planner.go_home(t, q, opening, came_along)
 
 
 def _pad_centre(X_WG: np.ndarray) -> np.ndarray:
