@@ -26,9 +26,11 @@ def _state(planner, context):
 
 
 
-def test_points_but_no_grasp_pushes():
+@pytest.mark.parametrize("n_points", [5000, 100])  # a pile, a lone 3 cm sphere
+def test_points_but_no_grasp_pushes(n_points):
     arm = FakeArm()
-    planner, sim, context = _planner(arm, selections=(_grasps(0, 5000, 0), _grasps(1, 0, 0)))
+    planner, sim, context = _planner(arm, selections=(_grasps(0, n_points, 0),
+                                                      _grasps(1, 0, 0)))
     sim.AdvanceTo(0.25)
     task = _state(planner, context)
     assert task.mode is Mode.PUSH and task.pending.kind == "push" and task.pushes == 1
@@ -84,15 +86,16 @@ def test_empty_source_switches_bin_and_both_empty_is_done():
 
 @pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
 def test_a_small_object_is_not_an_empty_bin_and_too_few_points_do_not_push(kind):
-    # A 3 cm sphere alone shows about 100 points: fewer than a push needs, but an object.
+    # A 3 cm sphere alone shows about 100 points, a sliver of one 40: more than an empty
+    # bin (30), and fewer than a push needs (50).
     arm = FakeArm()
-    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 100),
+    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 40),
                                                                 _grasps(1, 5000)))
     sim.AdvanceTo(0.15)
     task = _state(planner, context)
     assert task.source == 0 and task.mode is Mode.PICK and arm.calls == ["pick"]
     arm = FakeArm()
-    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 100, 0),
+    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 40, 0),
                                                                 _grasps(1, 5000)))
     sim.AdvanceTo(0.15)
     task = _state(planner, context)

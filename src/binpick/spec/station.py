@@ -107,7 +107,10 @@ class PlannerSpec:
     max_pushes: int = 2
     stuck_pushes: int = 6
     empty_points: int = 30
-    push_min_points: int = 200
+    # 50, not 200: a lone small object shows 100-150 points, and at 200 it was never
+    # pushed (4 x 300 s at 031ee1d: pick success 95.8% against 93.3%, 3 of 14 directions
+    # given up against 5 of 14; the floating rig's benchmark measured the same first).
+    push_min_points: int = 50
     push_distance: float = 0.09
     carry_height: float = 0.35
     drop_grid: tuple[int, int] = (2, 3)
