@@ -197,6 +197,26 @@ def test_the_way_back_along_an_aborted_motion_ends_with_a_checked_edge_home(
     assert len(path) - 1 <= (t - motion.start_time) / RETRACE_STEP + 1
 
 
+def test_a_lift_out_of_reach_falls_back_to_a_lower_one(scenario, ik, transit, monkeypatch):
+    import binpick.planning.arm_planner as arm_planner
+
+    bins = ik.station.bins
+    planner = ArmPlanner(scenario, ik, transit, bins)
+    home = np.array(scenario.station.arm.home)
+    X = _grid(bins[0], heights=(0.03,))
+    X_WG = RigidTransform(X[_hand_feasible(X, bins)][0])
+    monkeypatch.setattr(arm_planner, "RIM_CLEARANCES", (5.0, 0.05))  # 5 m: no IK
+    planned = planner.pick(0.0, home, X_WG, bins[1], bins[1].p_WB, np.random.default_rng(0))
+    assert planned.ok, planned.detail
+    z_lift = ik.X_WG(planned.motion.q_at(planned.motion.end_of("lift"))).translation()[2]
+    expected = max(X_WG.translation()[2] + bins[0].rim_height + 0.05,
+                   scenario.station.planner.carry_height)
+    assert z_lift == pytest.approx(expected, abs=2e-3)
+    monkeypatch.setattr(arm_planner, "RIM_CLEARANCES", (5.0,))
+    failed = planner.pick(0.0, home, X_WG, bins[1], bins[1].p_WB, np.random.default_rng(0))
+    assert not failed.ok and failed.detail == "lift line"
+
+
 def test_the_bin_surface_is_the_highest_point_near_a_spot():
     from binpick.planning.grasp_selector import BinSurface
 

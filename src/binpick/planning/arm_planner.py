@@ -68,6 +68,10 @@ ABOVE = 0.15
 # lower). At 5 cm, mustard bottles held that way caught the target bin's outer wall and
 # tripped the tracking check (about one pick in 140 in every station run).
 RIM_CLEARANCE = 0.08
+# m: the lift clearances a pick tries, highest first: where 8 cm cannot be planned (a lift
+# line or a drop pose out of reach; 7 picks of 139 in a 4 x 300 s run had no candidate
+# left), 5 cm.
+RIM_CLEARANCES = (RIM_CLEARANCE, 0.05)
 # m: the carry and the way home from a drop keep this clear of the bins and cameras
 # where they can: the arm tracks within 1-2 cm at speed, and checked at zero, link 6
 # grazed a camera mid-carry and knocked the held object out of the cell.
@@ -157,33 +161,21 @@ class ArmPlanner:
             return PlannedMotion(None, PlanFailure.IK, "approach line")
         source = min(self.bins, key=lambda b: np.linalg.norm(
             np.subtract(b.p_WB[:2], X_WG.translation()[:2])))
-        z_lift = max(X_grasp.translation()[2] + source.rim_height + RIM_CLEARANCE,
-                     self.planner_spec.carry_height)
-        X_lift = RigidTransform(R, np.r_[X_grasp.translation()[:2], z_lift])
-        lift = solve_line(self.ik, approach[-1], X_grasp, X_lift, 0.0)
-        if lift is None:
-            return PlannedMotion(None, PlanFailure.IK, "lift line")
-        drop, kept = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift])
-        if drop is None:
-            return PlannedMotion(None, PlanFailure.IK, "drop pose")
-        # The object reaches at most down to the source floor below the grasp; a hand that
-        # kept its orientation holds it the same way over the target.
-        place = None
-        if surface_z is not None and kept:
-            z_place = (surface_z + X_grasp.translation()[2] - source.p_WB[2]
-                       + PLACE_CLEARANCE)
-            if z_place <= z_lift - MIN_PLACE_DROP:
-                place = self._place_q(drop, np.r_[np.asarray(p_drop_W)[:2], z_place])
+        for clearance in RIM_CLEARANCES:  # the highest lift that can be planned
+            transport = self._transport(approach[-1], X_grasp, source, target, p_drop_W,
+                                        clearance, surface_z)
+            if not isinstance(transport, PlannedMotion):
+                break
+        else:
+            return transport  # the last clearance's failure
+        z_lift, lift, carry, drop, place, back = transport
         X_entry, enter = self._entry(pre.q, X_pre, source)  # once the rest is reachable
         to_pre = self.transit_to(q, enter[0], X_entry, self.q_open)
         if to_pre is None and len(enter) > 1:  # no way to the entry: straight to the pre-grasp
             X_entry, enter = X_pre, [pre.q]
             to_pre = self.transit_to(q, pre.q, X_pre, self.q_open)
-        carry = self.transit.path(lift[-1], drop, self.home, 0.0, CARRY_CLEARANCE)
-        back = self.transit.path(drop, self.home, self.home, self.q_open, CARRY_CLEARANCE)
-        for name, path in (("transit", to_pre), ("carry", carry), ("home", back)):
-            if path is None:
-                return PlannedMotion(None, PlanFailure.NO_PATH, name)
+        if to_pre is None:
+            return PlannedMotion(None, PlanFailure.NO_PATH, "transit")
         ex = self.execution
         b = self.builder(t, q, self.q_open)
         b.joint_move("transit", to_pre)
@@ -201,6 +193,38 @@ class ArmPlanner:
             b.joint_move("retreat", [drop])
         b.joint_move("home", back)
         return PlannedMotion(b.build())
+
+    def _transport(self, q_grasp: np.ndarray, X_grasp: RigidTransform, source: BinGeometry,
+                   target: BinGeometry, p_drop_W: np.ndarray, clearance: float,
+                   surface_z: float | None):
+        """(z_lift, lift, carry, drop, place, back) of a pick from grasp X_grasp (held at
+        q_grasp) lifted to the source rim plus ``clearance`` (at least the carry height),
+        or the PlannedMotion failure that stops it."""
+        R = X_grasp.rotation()
+        z_lift = max(X_grasp.translation()[2] + source.rim_height + clearance,
+                     self.planner_spec.carry_height)
+        X_lift = RigidTransform(R, np.r_[X_grasp.translation()[:2], z_lift])
+        lift = solve_line(self.ik, q_grasp, X_grasp, X_lift, 0.0)
+        if lift is None:
+            return PlannedMotion(None, PlanFailure.IK, "lift line")
+        drop, kept = self._drop_q(lift[-1], R, target, np.r_[np.asarray(p_drop_W)[:2], z_lift])
+        if drop is None:
+            return PlannedMotion(None, PlanFailure.IK, "drop pose")
+        # The object reaches at most down to the source floor below the grasp; a hand that
+        # kept its orientation holds it the same way over the target.
+        place = None
+        if surface_z is not None and kept:
+            z_place = (surface_z + X_grasp.translation()[2] - source.p_WB[2]
+                       + PLACE_CLEARANCE)
+            if z_place <= z_lift - MIN_PLACE_DROP:
+                place = self._place_q(drop, np.r_[np.asarray(p_drop_W)[:2], z_place])
+        carry = self.transit.path(lift[-1], drop, self.home, 0.0, CARRY_CLEARANCE)
+        if carry is None:
+            return PlannedMotion(None, PlanFailure.NO_PATH, "carry")
+        back = self.transit.path(drop, self.home, self.home, self.q_open, CARRY_CLEARANCE)
+        if back is None:
+            return PlannedMotion(None, PlanFailure.NO_PATH, "home")
+        return z_lift, lift, carry, drop, place, back
 
     def _entry(self, q_pre: np.ndarray, X_pre: RigidTransform,
                source: BinGeometry) -> tuple[RigidTransform, list[np.ndarray]]:
