@@ -62,6 +62,9 @@ RUNS = {
     # planning-time target (100 ms) against what grasping loses.
     "320x240 cameras, all set": (10, "all", ALL, LOW_RES),
     "320x240 cameras, ycb set": (10, "ycb", ALL, LOW_RES),
+    # Every second pixel of every second row (normals still from full-resolution
+    # neighbours): the planning-time target against what grasping loses.
+    "pixel stride 2, all set": (10, "all", ALL, {"perception.pixel_stride": 2}),
     # The more accurate, slower normals (perception.normals.neighbourhood: ball).
     "ball normals, all set": (10, "all", ALL, BALL),
     "ball normals, ycb set": (10, "ycb", ALL, BALL),
