@@ -153,13 +153,19 @@ def test_a_pick_places_its_object_just_above_the_target_pile(scenario, ik, trans
             assert phases[-3:] == ["carry", "release", "home"]
 
 
+def _low_pick(scenario, ik, transit):
+    """(planner, home q, X_WG): the station's arm planner and the first hand-feasible
+    top-down grasp of the grid over bin 0, 3 cm above its floor."""
+    bins = ik.station.bins
+    X = _grid(bins[0], heights=(0.03,))
+    return (ArmPlanner(scenario, ik, transit, bins), np.array(scenario.station.arm.home),
+            RigidTransform(X[_hand_feasible(X, bins)][0]))
+
+
 def test_a_place_stopped_short_releases_where_the_arm_is_then_retreats_and_goes_home(
         scenario, ik, transit):
+    planner, home, X_WG = _low_pick(scenario, ik, transit)
     bins = ik.station.bins
-    planner = ArmPlanner(scenario, ik, transit, bins)
-    home = np.array(scenario.station.arm.home)
-    X = _grid(bins[0], heights=(0.03,))
-    X_WG = RigidTransform(X[_hand_feasible(X, bins)][0])
     planned = planner.pick(0.0, home, X_WG, bins[1], bins[1].p_WB, np.random.default_rng(0),
                            bins[1].p_WB[2])
     motion = planned.motion
@@ -181,11 +187,8 @@ def test_the_way_back_along_an_aborted_motion_ends_with_a_checked_edge_home(
     # is free, then home.
     from binpick.planning.arm_planner import RETRACE_STEP
 
+    planner, home, X_WG = _low_pick(scenario, ik, transit)
     bins = ik.station.bins
-    planner = ArmPlanner(scenario, ik, transit, bins)
-    home = np.array(scenario.station.arm.home)
-    X = _grid(bins[0], heights=(0.03,))
-    X_WG = RigidTransform(X[_hand_feasible(X, bins)][0])
     motion = planner.pick(0.0, home, X_WG, bins[1], bins[1].p_WB, np.random.default_rng(0),
                           None).motion
     t = motion.end_of("approach")  # the hand at the grasp, low in the bin
@@ -200,11 +203,8 @@ def test_the_way_back_along_an_aborted_motion_ends_with_a_checked_edge_home(
 def test_a_lift_out_of_reach_falls_back_to_a_lower_one(scenario, ik, transit, monkeypatch):
     import binpick.planning.arm_planner as arm_planner
 
+    planner, home, X_WG = _low_pick(scenario, ik, transit)
     bins = ik.station.bins
-    planner = ArmPlanner(scenario, ik, transit, bins)
-    home = np.array(scenario.station.arm.home)
-    X = _grid(bins[0], heights=(0.03,))
-    X_WG = RigidTransform(X[_hand_feasible(X, bins)][0])
     monkeypatch.setattr(arm_planner, "RIM_CLEARANCES", (5.0, 0.05))  # 5 m: no IK
     planned = planner.pick(0.0, home, X_WG, bins[1], bins[1].p_WB, np.random.default_rng(0))
     assert planned.ok, planned.detail
