@@ -162,8 +162,9 @@ def test_a_place_that_meets_the_pile_releases_there_and_counts_as_placed(kind):
 @pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
 def test_after_a_place_the_settle_time_counts_from_the_release(kind):
     # The scripted way home after the release takes 0.2 s of a 0.25 s settle time, so the
-    # next pick comes within two periods of the place's end (perceive, then plan); after
-    # a miss the whole settle time is waited from the arm's stop at home.
+    # next pick comes one period after the place's end (the rest of the settle time; the
+    # perception and the plan follow in the same tick); after a miss the whole settle
+    # time is waited from the arm's stop at home.
     gaps = []
     for width_open in (True, False):
         arm = FakeArm()
@@ -182,7 +183,7 @@ def test_after_a_place_the_settle_time_counts_from_the_release(kind):
         gaps.append((task.last.view, task.pending.t_start - task.last.t_end))
     (placed, after_place), (missed, after_miss) = gaps
     assert placed is RobotView.PLACED and missed is RobotView.MISS
-    assert after_place <= 0.2 + 1e-6
+    assert after_place <= 0.1 + 1e-6
     assert after_miss >= 0.5 + 0.25 - 1e-6  # the way home, then the settle time
 
 
@@ -269,6 +270,32 @@ def test_a_short_joint_move_keeps_within_the_acceleration_limit():
         assert (a > 50.0) if a_limit == np.inf else (a <= 1.02 * a_limit)
 
 
+
+@pytest.mark.parametrize("q1", [np.r_[1.0, -0.5, 0.3, 0.0, 0.0, 0.2, 0.0],  # cruises
+                                np.r_[np.zeros(5), 0.2, 0.0]])  # a triangle: no cruise
+def test_a_cruising_joint_move_stays_on_its_edge_within_the_limits_and_is_shorter(q1):
+    # The moves away from the piles cruise: the path must stay the straight joint-space
+    # edge the collision checker passed, within the same speed and acceleration limits.
+    from binpick.planning.motion import MotionBuilder
+
+    q0 = np.zeros(7)
+    v_limit, a_limit = np.r_[1.0, 1.0, 1.2, 1.2, 1.5, 2.0, 2.0], 12.0
+    moves = {}
+    for cruise in (False, True):
+        b = MotionBuilder(0.0, q0, 0.0, v_limit=v_limit, a_limit=a_limit)
+        b.joint_move("home", [q1], cruise=cruise)
+        moves[cruise] = b.build()
+    motion = moves[True]
+    t = np.linspace(motion.start_time, motion.end_time, 4001)
+    q = np.array([motion.q_at(x) for x in t])
+    v = np.array([motion.v_at(x) for x in t])
+    s = (q - q0) @ q1 / (q1 @ q1)  # how far along the edge
+    np.testing.assert_allclose(q, q0 + s[:, None] * q1, atol=1e-9)  # on the edge
+    assert np.all(np.diff(s) >= -1e-12) and s[-1] == pytest.approx(1.0)
+    assert np.all(np.abs(v) <= v_limit * (1 + 1e-6))
+    assert np.abs(np.gradient(v, t, axis=0)).max() <= 1.02 * a_limit
+    np.testing.assert_allclose(motion.v_at(motion.end_time - 1e-9), 0.0, atol=1e-6)
+    assert motion.end_time < 0.9 * moves[False].end_time
 def test_the_summary_names_what_was_left_when_a_direction_was_given_up():
     from binpick.experiments.clearing import summarize_clearing
 

@@ -190,8 +190,8 @@ class ArmPlanner:
             b.joint_move("place", [place])
         b.fingers("release", self.q_open, ex.closing_speed, RELEASE_SETTLE)
         if place is not None:
-            b.joint_move("retreat", [drop])
-        b.joint_move("home", back)
+            b.joint_move("retreat", [drop], cruise=True)
+        b.joint_move("home", back, cruise=True)
         return PlannedMotion(b.build())
 
     def _transport(self, q_grasp: np.ndarray, X_grasp: RigidTransform, source: BinGeometry,
@@ -291,8 +291,8 @@ class ArmPlanner:
             return None
         b = self.builder(t, q, motion.opening_at(t))
         b.fingers("release", self.q_open, self.execution.closing_speed, RELEASE_SETTLE)
-        b.joint_move("retreat", [q_drop])
-        b.joint_move("home", back)
+        b.joint_move("retreat", [q_drop], cruise=True)
+        b.joint_move("home", back, cruise=True)
         return b.build()
 
     # ------------------------------------------------------------- homing
@@ -373,6 +373,6 @@ class ArmPlanner:
         b.line("sweep", sweep, stroke.distance)
         b.cartesian_speed = slow
         b.line("raise", up, 0.12)
-        b.joint_move("home", back)
+        b.joint_move("home", back, cruise=True)
         b.fingers("open", self.q_open, self.execution.closing_speed)
         return PlannedMotion(b.build())

@@ -8,7 +8,9 @@ absolute simulated time, plus named phases. Moves are built in sequence by
 - joint moves: one cubic per move with zero end velocities, timed so the peak
   joint speed (1.5x the mean for a cubic) is ``speed_fraction`` of the joint's
   SDF velocity limit, and the peak acceleration at most the arm's
-  ``acceleration_limit`` (short moves would otherwise whip the wrist);
+  ``acceleration_limit`` (short moves would otherwise whip the wrist); moves away
+  from the piles with the hand empty cruise instead (a trapezoidal time law under
+  the same limits);
 - Cartesian lines (approach, lift, push): IK at points along the line spaced
   by a smooth time law s = 3 tau^2 - 2 tau^3, joined by a cubic Hermite
   spline, peak speed ``cartesian_speed``, slower where a joint would pass the
@@ -112,10 +114,16 @@ class MotionBuilder:
     def _phase(self, name: str, t0: float) -> None:
         self._phases.append((name, t0, self.t))
 
-    def joint_move(self, name: str, waypoints: list[np.ndarray]) -> None:
-        """Through each q of ``waypoints`` in turn, stopping at each."""
+    def joint_move(self, name: str, waypoints: list[np.ndarray], cruise: bool = False) -> None:
+        """Through each q of ``waypoints`` in turn, stopping at each, along the straight
+        joint-space edges (the ones the collision checker passed). cruise: each edge by a
+        trapezoidal time law (full acceleration, cruise at the speed limit, full
+        deceleration), about a fifth shorter than the cubic under the same limits; for
+        moves away from the piles with the hand empty."""
         t0 = self.t
         for q in waypoints:
+            if cruise and self._trapezoid(np.asarray(q, float)):
+                continue
             dq = np.abs(np.asarray(q, float) - self.q)
             # A cubic peaks at 1.5x the mean speed and 6 dq / T^2 acceleration.
             duration = max(1.5 * float(np.max(dq / self.v_limit)),
@@ -123,6 +131,31 @@ class MotionBuilder:
             self._knot(self.t + duration, q)
         self._hold_opening()
         self._phase(name, t0)
+
+    def _trapezoid(self, q1: np.ndarray) -> bool:
+        """Knots of q(t) = q0 + s(t) (q1 - q0) with a trapezoidal s (each piece of s a
+        quadratic or a line, which a cubic Hermite between its end knots reproduces);
+        False, adding none, for moves shorter than MIN_SEGMENT or with no acceleration
+        limit (the cubic takes them)."""
+        q0 = self.q
+        dq = q1 - q0
+        span = np.abs(dq)
+        if not np.isfinite(self.a_limit) or float(np.max(span)) < 1e-9:
+            return False
+        moving = span > 1e-12
+        v_s = float(np.min(self.v_limit[moving] / span[moving]))  # 1/s, the limits on ds/dt
+        a_s = self.a_limit / float(np.max(span))
+        t_acc = min(v_s / a_s, float(np.sqrt(1.0 / a_s)))  # a triangle when it never cruises
+        v_peak, s_acc = a_s * t_acc, 0.5 * a_s * t_acc**2
+        t_cruise = max((1.0 - 2.0 * s_acc) / v_peak, 0.0)
+        if 2.0 * t_acc + t_cruise < MIN_SEGMENT:
+            return False
+        t0 = self.t
+        self._knot(t0 + t_acc, q0 + s_acc * dq, v_peak * dq)
+        if t_cruise > 1e-6:
+            self._knot(t0 + t_acc + t_cruise, q1 - s_acc * dq, v_peak * dq)
+        self._knot(t0 + 2.0 * t_acc + t_cruise, q1)
+        return True
 
     def line(self, name: str, qs: list[np.ndarray], length: float) -> None:
         """A Cartesian line of ``length`` (m) through the IK solutions ``qs``, solved at

@@ -39,11 +39,16 @@ class TaskPlanner(StationTaskSystem):
 
     def decide(self, context, state, task: TaskState, t: float) -> None:
         if task.mode in (Mode.PICK, Mode.PUSH, Mode.HOME):
+            # An attempt that ends here is recorded in its own tick, before the next starts.
             self._follow(context, state, task, t)
-        elif task.mode is Mode.SETTLE:
-            if t - task.t_mode >= self.spec.settle_time - 1e-9:
-                self.set_state(state, replace(task, mode=Mode.PERCEIVE, t_mode=t))
-        elif task.mode is Mode.PERCEIVE:
+            return
+        if task.mode is Mode.SETTLE:
+            if t - task.t_mode < self.spec.settle_time - 1e-9:
+                return
+            # Settled: perceive in this tick rather than idle a period.
+            task = replace(task, mode=Mode.PERCEIVE, t_mode=t)
+            self.set_state(state, task)
+        if task.mode is Mode.PERCEIVE:
             self._perceive(context, state, task, t)
 
     # ------------------------------------------------------------ following
