@@ -10,7 +10,7 @@ import functools
 import numpy as np
 import pytest
 
-from _station_fakes import HOME, FakeArm, make_planner
+from _station_fakes import HOME, Q_OPEN, FakeArm, make_planner
 from _station_fakes import grasps as _grasps
 from binpick.loader import load_scenario, replace_path
 from binpick.models.gripper import WSG_50
@@ -325,3 +325,21 @@ def test_with_nowhere_else_to_go_the_planner_pushes_up_to_stuck_pushes_before_st
     task = _state(planner, context)
     assert arm.calls == ["push"] * 4
     assert task.mode is Mode.DONE and task.done in (Done.STUCK, Done.NEEDS_HELP)
+
+
+def test_the_piles_rest_from_a_release_or_a_push_raise_and_otherwise_from_the_end():
+    # The settle before the next perception counts from the last touch of a pile: the
+    # release of a placed pick, the rise of a push out of the pile; after a miss, a drop
+    # or a tracking error the whole settle time is waited from the arm's stop.
+    from binpick.planning.motion import MotionBuilder
+    from binpick.planning.task_skills import TaskSkills
+
+    b = MotionBuilder(0.0, HOME, Q_OPEN, v_limit=np.ones(7))
+    for name in ("lower", "sweep", "raise", "home"):
+        b.hold(name, 0.5)
+    push = b.build()
+    rest = TaskSkills.resting_since
+    assert rest(RobotView.PUSHED, push, push.end_time) == pytest.approx(push.end_of("raise"))
+    assert push.end_of("raise") < push.end_time - 0.4
+    for view in (RobotView.MISS, RobotView.DROP, RobotView.TRACKING, RobotView.PLACED):
+        assert rest(view, push, push.end_time) == push.end_time  # no release in a push

@@ -56,8 +56,10 @@ from binpick.spec import Scenario
 # m, how far past fully closed the finger command goes, so the grip force
 # saturates at the actuator limit however thin the object.
 FINGER_OVERCLOSE = 0.02
-# s, the fingers' opening ramp before a release counts as done.
-RELEASE_SETTLE = 0.3
+# s, the wait after the fingers' opening ramp before the hand moves on: a placed
+# object falls its 2 cm (PLACE_CLEARANCE) in 64 ms, and the finger PD (4000 N/m,
+# 40 N s/m) follows its ramp within about 20 ms.
+RELEASE_SETTLE = 0.1
 # m: a transit that is not free straight or via home goes through the pose this far
 # above its goal (the way a hand drops into a bin from above).
 ABOVE = 0.15

@@ -39,6 +39,8 @@ PUSH_TRACKING_FACTOR = 3.0
 # m: a grasp whose pad centre lies this close to a failed grasp's aims at the same spot
 # of the same object; like a person, the planner tries elsewhere first.
 FAILED_SPOT_RADIUS = 0.04
+# The motion phase after which a finished attempt's motion leaves the piles alone.
+LEFT_ALONE_AFTER = {RobotView.PLACED: "release", RobotView.PUSHED: "raise"}
 
 
 class TaskSkills:
@@ -187,11 +189,13 @@ class TaskSkills:
     @staticmethod
     def resting_since(view: RobotView, motion: Motion, t: float) -> float:
         """s, since when the piles have been left alone at t, the end of ``motion``: a
-        placed pick's since its release (the retreat and the way home touch no pile, so
-        the next perception waits only for what is left of the settle time), anything
-        else's since now."""
-        if view is RobotView.PLACED and any(name == "release" for name, _, _ in motion.phases):
-            return min(motion.end_of("release"), t)
+        placed pick's since its release, a finished push's since the hand rose clear of
+        the pile (what follows, the retreat and the way home, touches no pile, so the next
+        perception waits only for what is left of the settle time); anything else's since
+        now."""
+        phase = LEFT_ALONE_AFTER.get(view)
+        if phase is not None and any(name == phase for name, _, _ in motion.phases):
+            return min(motion.end_of(phase), t)
         return t
 
     @staticmethod
