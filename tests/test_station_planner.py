@@ -119,6 +119,23 @@ def test_unreachable_grasps_are_a_no_path_attempt_then_a_push():
     assert task.mode is Mode.PUSH and task.failures == 0
 
 
+@pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
+def test_every_ranked_grasp_is_planned_before_the_bin_has_no_reachable_one(kind):
+    # Only the last of the ten ranked grasps can be reached: the planner picks it.
+    class OnlyTheLast(FakeArm):
+        def pick(self, t, q, X_WG, *args, **kwargs):
+            self.reachable = X_WG.translation()[0] > 0.85
+            return super().pick(t, q, X_WG, *args, **kwargs)
+
+    arm = OnlyTheLast()
+    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 5000, 10),
+                                                                _grasps(1, 0, 0)))
+    sim.AdvanceTo(0.15)
+    task = _state(planner, context)
+    assert task.mode is Mode.PICK and arm.calls.count("pick") == 10
+    assert task.pending.candidates_tried == 10 and task.pending.X_WG[3] == pytest.approx(0.9)
+
+
 def test_closed_width_after_the_close_is_a_miss_then_a_new_plan_skips_that_grasp():
     arm = FakeArm()
     planner, sim, context = _planner(arm, selections=(_grasps(0, 5000), _grasps(1, 0, 0)),

@@ -31,8 +31,10 @@ from binpick.spec import Scenario
 EMPTY_WIDTH_TOLERANCE = 2e-3
 # m: drop points keep this far from the target bin's walls.
 DROP_WALL_CLEARANCE = 0.05
-# Candidates planned per perception before the bin counts as having no reachable grasp.
-MAX_CANDIDATES = 4
+# Candidates planned per perception before the bin counts as having no reachable grasp:
+# the selector's top-K (grasp.top_k, 10). A candidate that fails to plan costs
+# milliseconds; a no_path attempt counts as a failed pick and is followed by a push.
+MAX_CANDIDATES = 10
 # A push's hand meets the pile by design: its tracking tolerance is this many times the
 # arm's while it lowers and sweeps.
 PUSH_TRACKING_FACTOR = 3.0
