@@ -55,7 +55,7 @@ class FakeArm:
         b.hold("home", 0.2)
         return b.build()
 
-    def push(self, t, q, stroke, rng):
+    def push(self, t, q, stroke, rng, opening=None):
         self.calls.append("push")
         if not self.pushable:
             return PlannedMotion(None, PlanFailure.NO_PATH, "scripted")

@@ -360,3 +360,21 @@ def test_the_piles_rest_from_a_release_or_a_push_raise_and_otherwise_from_the_en
     assert push.end_of("raise") < push.end_time - 0.4
     for view in (RobotView.MISS, RobotView.DROP, RobotView.TRACKING, RobotView.PLACED):
         assert rest(view, push, push.end_time) == push.end_time  # no release in a push
+
+
+def test_a_finger_ramp_along_a_move_runs_with_it_and_the_next_line_waits_for_it():
+    # A push closes the hand on its way out: the ramp runs with the transit, and the
+    # lowering line does not start until the fingers are closed.
+    from binpick.planning.motion import MotionBuilder
+
+    q0, q1 = np.zeros(7), np.r_[0.02, np.zeros(6)]  # a transit shorter than the ramp
+    b = MotionBuilder(0.0, q0, 0.05, v_limit=np.ones(7), a_limit=12.0)
+    b.fingers("close", -0.02, speed=0.1, along=True)  # 0.7 s
+    b.joint_move("transit", [q1])
+    t_transit = b.t
+    b.line("lower", [q1, q1 + np.r_[0.0, 0.01, np.zeros(5)]], 0.01)
+    motion = b.build()
+    assert t_transit < 0.7 and motion.opening_at(t_transit) > 0.0  # still closing
+    t_lower = next(t0 for name, t0, _ in motion.phases if name == "lower")
+    assert t_lower == pytest.approx(0.7) and motion.opening_at(t_lower) == pytest.approx(-0.02)
+    assert [name for name, _, _ in motion.phases] == ["transit", "lower"]

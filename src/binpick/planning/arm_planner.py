@@ -342,9 +342,12 @@ class ArmPlanner:
         return None
 
     # ------------------------------------------------------------------ push
-    def push(self, t: float, q: np.ndarray, stroke: PushStroke,
-             rng: np.random.Generator) -> PlannedMotion:
-        """The closed hand lowered at the stroke's start, swept along it, lifted, and home."""
+    def push(self, t: float, q: np.ndarray, stroke: PushStroke, rng: np.random.Generator,
+             opening: float | None = None) -> PlannedMotion:
+        """The closed hand lowered at the stroke's start, swept along it, lifted, and home.
+        opening: m, the fingers' now (None: open). The hand closes on its way out where
+        that way is clear with the fingers open too, else before it; it stays closed at
+        home, where the next pick opens it as it leaves."""
         X_low = stroke.X_WG(stroke.p_start_W)
         X_above = RigidTransform(X_low.rotation(), X_low.translation() + [0.0, 0.0, 0.12])
         X_end = stroke.X_WG(stroke.p_end_W)
@@ -366,8 +369,10 @@ class ArmPlanner:
         back = self.transit.path(up[-1], self.home, self.home, 0.0)
         if to_start is None or back is None:
             return PlannedMotion(None, PlanFailure.NO_PATH, "push transit")
-        b = self.builder(t, q, self.q_open)
-        b.fingers("close", -FINGER_OVERCLOSE, self.execution.closing_speed)
+        close_along = all(self.transit.edge_free(a, b, self.q_open)
+                          for a, b in zip([q] + to_start[:-1], to_start))
+        b = self.builder(t, q, self.q_open if opening is None else opening)
+        b.fingers("close", -FINGER_OVERCLOSE, self.execution.closing_speed, along=close_along)
         b.joint_move("transit", to_start)
         b.line("lower", down, 0.12)
         slow = self.arm_spec.cartesian_speed
@@ -376,5 +381,4 @@ class ArmPlanner:
         b.cartesian_speed = slow
         b.line("raise", up, 0.12)
         b.joint_move("home", back, cruise=True)
-        b.fingers("open", self.q_open, self.execution.closing_speed)
         return PlannedMotion(b.build())

@@ -251,7 +251,8 @@ def plan_home(b: Board) -> Status:
 
 
 def plan_push(b: Board) -> Status:
-    task, motion = b.skills.start_push(b.task, b.grasps(b.source), b.q, b.t, b.t0, b.rng)
+    task, motion = b.skills.start_push(b.task, b.grasps(b.source), b.q, b.t, b.t0, b.rng,
+                                       b.system.opening(b.context))
     if motion is None:
         return FAILURE
     b.task = task

@@ -161,6 +161,7 @@ class MotionBuilder:
         """A Cartesian line of ``length`` (m) through the IK solutions ``qs``, solved at
         the fractions ``line_fractions(length)`` (the first is the current q): equal time
         steps then trace the smooth time law, peaking at cartesian_speed."""
+        self._await_fingers()
         t0 = self.t
         tau = np.linspace(0.0, 1.0, len(qs))
         Q = np.array(qs, float)
@@ -183,16 +184,27 @@ class MotionBuilder:
         self._hold_opening()
         self._phase(name, t0)
 
-    def fingers(self, name: str, opening: float, speed: float, settle: float = 0.0) -> None:
+    def fingers(self, name: str, opening: float, speed: float, settle: float = 0.0,
+                along: bool = False) -> None:
         """Ramp the per-finger opening to ``opening`` (m) at ``speed`` (m/s), arm still,
-        then wait ``settle`` (s)."""
+        then wait ``settle`` (s). along: the ramp starts now and runs alongside the moves
+        that follow, with no phase of its own; the next ramp, the next Cartesian line and
+        the motion's end wait for it."""
+        self._await_fingers()
         t0 = self.t
         ramp = max(abs(opening - self.opening) / speed, MIN_SEGMENT)
         self._open_t.append(t0 + ramp)
         self._open.append(float(opening))
+        if along:
+            return
         self._knot(t0 + ramp + settle, self.q)
         self._hold_opening()
         self._phase(name, t0)
+
+    def _await_fingers(self) -> None:
+        """Hold the arm until a ramp running alongside the moves has ended."""
+        if self._open_t[-1] > self.t + 1e-9:
+            self._knot(self._open_t[-1], self.q)
 
     def _hold_opening(self) -> None:
         if self._open_t[-1] < self.t:
@@ -200,6 +212,7 @@ class MotionBuilder:
             self._open.append(self._open[-1])
 
     def build(self) -> Motion:
+        self._await_fingers()
         q = PiecewisePolynomial.CubicHermite(np.array(self._t), np.array(self._q).T,
                                              np.array(self._v).T)
         opening = PiecewisePolynomial.FirstOrderHold(np.array(self._open_t),

@@ -134,7 +134,8 @@ class TaskPlanner(StationTaskSystem):
             if task is None:
                 return
         if task.pushes < self.spec.max_pushes:
-            pushed, motion = skills.start_push(task, grasps, q, t, t0, rng)
+            pushed, motion = skills.start_push(task, grasps, q, t, t0, rng,
+                                                self.opening(context))
             if motion is not None:
                 self.set_state(state, replace(pushed, mode=Mode.PUSH, t_mode=t), motion)
                 return
@@ -145,7 +146,8 @@ class TaskPlanner(StationTaskSystem):
         nowhere_else = target in task.stuck or skills.is_empty(self.grasps(context, target))
         if nowhere_else and task.pushes < self.spec.stuck_pushes:
             # A switch would only come back here: push again rather than stop.
-            pushed, motion = skills.start_push(task, grasps, q, t, t0, rng)
+            pushed, motion = skills.start_push(task, grasps, q, t, t0, rng,
+                                                self.opening(context))
             if motion is not None:
                 self.set_state(state, replace(pushed, mode=Mode.PUSH, t_mode=t), motion)
                 return

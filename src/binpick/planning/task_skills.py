@@ -152,15 +152,17 @@ class TaskSkills:
 
     # ------------------------------------------------------------ pushes
     def start_push(self, task: TaskState, grasps: GraspSelection, q: np.ndarray, t: float,
-                   t0: float, rng: np.random.Generator) -> tuple[TaskState, Motion | None]:
+                   t0: float, rng: np.random.Generator,
+                   opening: float) -> tuple[TaskState, Motion | None]:
         """A push toward the bin centre from beside the cluster on the side away from it
         (an attempt pending, its motion), or the task unchanged and None (also when the
-        cloud is too small to be worth a push)."""
+        cloud is too small to be worth a push). opening: m, the fingers' now (a push
+        leaves them closed)."""
         if grasps.n_points < self.spec.push_min_points:
             return task, None
         stroke = push_stroke(grasps.xyz, self.bins[task.source], self.spec.push_distance, rng)
         planned = (PlannedMotion(None, PlanFailure.NO_PATH, "no push clear of the walls")
-                   if stroke is None else self.planner.push(t, q, stroke, rng))
+                   if stroke is None else self.planner.push(t, q, stroke, rng, opening))
         if not planned.ok:
             return task, None
         event = Event(task.events, "push", task.source, task.source, t, t, RobotView.PUSHED,
