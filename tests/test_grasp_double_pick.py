@@ -6,7 +6,7 @@ import numpy as np
 
 from _grasp_helpers import CFG, box_grid_cloud, top_down
 from binpick.grasping.cost import CostReason, GraspScene
-from binpick.grasping.hand_geometry import column_profile
+from binpick.grasping.hand_geometry import column_profile, ledge_points
 from binpick.grasping.scoring import _post_check, plan_grasp, score_candidates
 from binpick.models.gripper import WSG_50
 from binpick.perception.cloud import ProcessedCloud
@@ -67,3 +67,38 @@ def test_the_guard_rejects_the_grasp_taking_both_spheres_and_keeps_one_taking_on
     strict = plan_grasp(cloud, dataclasses.replace(config, strict_checks=True),
                         np.random.default_rng(3))
     assert strict.top.passing.all()
+
+
+def box_with_a_box_on_top(small=True):
+    """A 5 x 8 x 5 cm box on the floor and a 3 x 2 x 2.5 cm box standing on its top (as
+    a gelatin box on a can); the top face under the small box is hidden from cameras
+    above."""
+    box = box_grid_cloud((0.05, 0.08, 0.05), center=(0.0, 0.0, 0.025))
+    if not small:
+        return box
+    p, n = box.xyz, box.normals
+    hidden = (np.abs(p[:, 0]) < 0.015) & (np.abs(p[:, 1]) < 0.01) & (n[:, 2] > 0.5)
+    top = box_grid_cloud((0.03, 0.02, 0.025), center=(0.0, 0.0, 0.0625))
+    return ProcessedCloud(np.vstack([p[~hidden], top.xyz]), np.vstack([n[~hidden], top.normals]))
+
+
+def test_the_guard_rejects_a_grasp_whose_object_carries_another_on_its_top():
+    # At the station placed objects land on the target pile: grasped from below, the
+    # small box standing on the big one rides along (a double pick). The small box
+    # itself, and the big box alone, are fine grasps.
+    # The exact normals of these boxes also show a crease (the small box's side against
+    # the big one's top); with noisy normals the station's double picks showed none, so
+    # the crease test is off here and the ledge alone must tell.
+    config = dataclasses.replace(CFG, contact_check=False, double_pick_crease=2.5)
+    under = top_down((0.0, 0.0, 0.036))  # the pads across the big box, just below its top
+    on_top = top_down((0.0, 0.0, 0.0625))  # across the small box
+    verdicts = []
+    for cloud, X in ((box_with_a_box_on_top(), under), (box_with_a_box_on_top(), on_top),
+                     (box_with_a_box_on_top(small=False), under)):
+        scene = GraspScene.build(cloud)
+        costs = score_candidates(X[None], scene, config)
+        assert costs.reason[0] is CostReason.OK  # the cost alone takes it
+        verdicts.append(_post_check(costs, np.arange(1), scene, config, WSG_50).reason[0])
+    assert verdicts == [CostReason.SECOND_OBJECT, CostReason.OK, CostReason.OK]
+    tall = box_grid_cloud((0.05, 0.08, 0.09), center=(0.0, 0.0, 0.045))  # grasped deep
+    assert ledge_points(under[None], np.array([0.05]), GraspScene.build(tall), config)[0] == 0

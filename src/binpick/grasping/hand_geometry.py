@@ -10,6 +10,7 @@ learned ranker.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,10 @@ VALLEY_BIN = 0.005
 ARM_REACH = 0.16
 # m: points this far outside the enclosed width still count as the held object's.
 TOL_SPAN = 0.003
+# ``ledge_points``: a top face is a point whose normal is within 30 deg of facing the
+# palm; this many on a ledge (a patch of about 1.3 cm^2 at the 4 mm voxels) make one.
+LEDGE_NORMAL_COS = math.cos(math.radians(30.0))
+LEDGE_POINTS = 8
 
 @dataclass(frozen=True)
 class HandPairs:
@@ -206,6 +211,32 @@ def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     with np.errstate(invalid="ignore"):
         crease = np.nan_to_num(rising[:, :-1] - n_x[:, 1:], nan=0.0, posinf=0.0, neginf=0.0)
     return valley, np.maximum(crease.max(axis=1), 0.0)
+
+
+def ledge_points(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
+                 gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None) -> np.ndarray:
+    """(K,) for centred poses X_WG (K, 4, 4) and their enclosed widths (K,): the top-face
+    points within the enclosed width, above the pads, that lie at least
+    config.double_pick_ledge below the highest point there. Such a ledge is the top of
+    what the pads would hold with something standing on it, inside the grip: the lift
+    carries both (most double picks at the station, where placed objects land on the
+    target pile). One object's top face is the highest thing over its grip.
+
+    The column is the fingers' span in height (palm to fingertips) and the pads' width
+    grown by config.double_pick_margin; a top face's normal is within 30 deg of -y_G.
+    """
+    K = len(X_WG)
+    lo, hi = gripper.region_G(config.opening)
+    box_lo = np.array([lo[0], gripper.palm_half_extents[1], lo[2] - config.double_pick_margin])
+    box_hi = np.array([hi[0], lo[1], hi[2] + config.double_pick_margin])  # above the pads
+    ci, pi, p_G = pairs_in_box(X_WG, scene, box_lo, box_hi, pairs)
+    within = np.abs(p_G[:, 0]) <= 0.5 * np.asarray(widths, float)[ci] + TOL_SPAN
+    ci, pi, y = ci[within], pi[within], p_G[within, 1]
+    y_top = np.full(K, np.inf)  # y in G grows from the palm to the fingertips
+    np.minimum.at(y_top, ci, y)
+    n_y = np.einsum("kj,kj->k", X_WG[ci, :3, 1], scene.normals[pi])
+    ledge = (n_y <= -LEDGE_NORMAL_COS) & (y >= y_top[ci] + config.double_pick_ledge)
+    return np.bincount(ci[ledge], minlength=K)
 
 
 def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,

@@ -27,7 +27,13 @@ from binpick.grasping.cost import (
     evaluate,
 )
 from binpick.grasping.features import grasp_features
-from binpick.grasping.hand_geometry import column_profile, contact_alignment, torque_arm
+from binpick.grasping.hand_geometry import (
+    LEDGE_POINTS,
+    column_profile,
+    contact_alignment,
+    ledge_points,
+    torque_arm,
+)
 from binpick.grasping.learned import load_model
 from binpick.grasping.samplers import SAMPLER_FUNCTIONS
 from binpick.models.gripper import WSG_50, WsgGeometry
@@ -116,7 +122,9 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
         index = index[~bad]
     if config.double_pick_guard and len(index):
         valley, crease = column_profile(costs.X_WG[index], scene, config, gripper)
-        bad = (valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
+        ledge = ledge_points(costs.X_WG[index], costs.width[index], scene, config, gripper)
+        bad = ((valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
+               | (ledge >= LEDGE_POINTS))
         costs = mark(costs, index[bad], CostReason.SECOND_OBJECT)
         index = index[~bad]
     if config.torque_check and len(index):

@@ -77,7 +77,10 @@ class GraspConfig:
         pads) shows two tops: a valley at least double_pick_valley (m) deep between them,
         or a crease where the surface normals' x_G component drops by at least
         double_pick_crease (``hand_geometry.column_profile``). Two objects side by side would
-        both be squeezed.
+        both be squeezed. It also rejects a column where something stands on what the
+        pads would hold: within the enclosed width and above the pads, a top face at
+        least double_pick_ledge (m) below the highest point there
+        (``hand_geometry.ledge_points``); the lift would carry both.
     torque_check: after scoring, reject every feasible candidate that holds the object
         (the surface between the pads, followed along the pads' width axis) farther
         from its middle than arm_fraction of its half-length, and more than
@@ -144,6 +147,7 @@ class GraspConfig:
     double_pick_margin: float = 0.005
     double_pick_valley: float = 0.015
     double_pick_crease: float = 0.8
+    double_pick_ledge: float = 0.02
     torque_check: bool = True
     max_hand_tilt: float = math.radians(25.0)
     max_closing_tilt: float = math.radians(20.0)
@@ -171,6 +175,7 @@ class GraspConfig:
         nonneg(self.double_pick_margin, f"{path}.double_pick_margin")
         positive(self.double_pick_valley, f"{path}.double_pick_valley")
         positive(self.double_pick_crease, f"{path}.double_pick_crease")
+        positive(self.double_pick_ledge, f"{path}.double_pick_ledge")
         nonneg(self.arm_tolerance, f"{path}.arm_tolerance")
         nonneg(self.pad_clearance, f"{path}.pad_clearance")
         if not (math.isfinite(self.max_closing_tilt)
