@@ -75,7 +75,7 @@ def grasps(bin_index, n_points, n_grasps=3, tier=None):
     X[:, 0, 3] = np.arange(n_grasps) * 0.1  # far apart: no near-duplicates
     xyz = np.zeros((n_points, 3))
     tier = np.zeros(n_grasps, int) if tier is None else np.asarray(tier, int)
-    terms = tuple({"antipodal": 0.0, "demoted": float(t)} for t in tier)
+    terms = tuple({"antipodal": 0.0, "width": 0.05, "demoted": float(t)} for t in tier)
     return GraspSelection(bin_index, "ok" if n_grasps else "no_grasp", X,
                           np.linspace(-10, -5, n_grasps), terms, n_points, xyz, xyz.copy(),
                           0.01)

@@ -378,3 +378,23 @@ def test_a_finger_ramp_along_a_move_runs_with_it_and_the_next_line_waits_for_it(
     t_lower = next(t0 for name, t0, _ in motion.phases if name == "lower")
     assert t_lower == pytest.approx(0.7) and motion.opening_at(t_lower) == pytest.approx(-0.02)
     assert [name for name, _, _ in motion.phases] == ["transit", "lower"]
+
+
+def test_a_drop_point_keeps_the_whole_held_object_inside_the_target_bin():
+    # A box held 2 cm from one end reaches 17 cm past the hand along z_G: over a cell by
+    # the wall it would rest across the rim, so the drop point moves in until the box's
+    # far end is PLACE_WALL_MARGIN inside; a small object held in its middle stays put.
+    from binpick.models.bins import station_bins
+    from binpick.planning.task_skills import PLACE_WALL_MARGIN, held_inside
+
+    scenario = load_scenario("station").validate()
+    bin_ = station_bins(scenario.scene.bin)[1]
+    X_WG = np.eye(4)
+    X_WG[:3, :3] = np.column_stack([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # z_G = +y_W
+    wall_y = bin_.p_WB[1] + bin_.inner_half[1]
+    p_drop = np.r_[bin_.p_WB[0], wall_y - 0.05, 0.4]
+    p = held_inside(p_drop, X_WG, np.array([-0.02, 0.17]), 0.06, bin_)
+    assert p[1] + 0.17 == pytest.approx(wall_y - PLACE_WALL_MARGIN)
+    assert p[0] == pytest.approx(p_drop[0]) and p[2] == pytest.approx(p_drop[2])
+    small = held_inside(p_drop, X_WG, np.array([-0.02, 0.02]), 0.04, bin_)
+    np.testing.assert_allclose(small, p_drop)

@@ -243,13 +243,25 @@ def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: 
                gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
     """(arm, half_length), each (K,) m: where the held object's middle lies along the pads'
-    width axis z_G, and its half-length there, for centred poses X_WG (K, 4, 4).
+    width axis z_G, and its half-length there, for centred poses X_WG (K, 4, 4) (the
+    object as ``held_span`` finds it). Gravity pulls at the middle, so a grasp ``arm``
+    off it must hold a torque about x_G by friction alone: long objects held near an end
+    turn and slip.
+    """
+    z_lo, z_hi = held_span(X_WG, widths, scene, config, gripper, pairs)
+    return np.abs(0.5 * (z_hi + z_lo)), 0.5 * (z_hi - z_lo)
+
+
+def held_span(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
+              gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """(z_lo, z_hi), each (K,) m: how far the held object reaches each way along the pads'
+    width axis z_G, for centred poses X_WG (K, 4, 4); 0 and 0 where nothing is held.
 
     The object is the surface within the closing span (|x_G| <= width / 2) and the
     fingers' height (palm to fingertips), found slice by slice (VALLEY_BIN) along z_G
     out to +-ARM_REACH from the pads, as far as the slices stay occupied (one empty
-    slice is bridged). Gravity pulls at the middle, so a grasp ``arm`` off it must hold
-    a torque about x_G by friction alone: long objects held near an end turn and slip.
+    slice is bridged).
     """
     K = len(X_WG)
     lo, hi = gripper.region_G(config.opening)
@@ -268,6 +280,6 @@ def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: 
     # The run of occupied slices through the pads' centre slice, each way.
     up = np.cumprod(bridged[:, n_half:], axis=1).sum(axis=1)
     down = np.cumprod(bridged[:, n_half::-1], axis=1).sum(axis=1)
-    z_hi, z_lo = (up - 0.5) * VALLEY_BIN, -(down - 0.5) * VALLEY_BIN
-    arm = np.where(up > 0, np.abs(0.5 * (z_hi + z_lo)), 0.0)
-    return arm, np.where(up > 0, 0.5 * (z_hi - z_lo), 0.0)
+    held = up > 0
+    return (np.where(held, -(down - 0.5) * VALLEY_BIN, 0.0),
+            np.where(held, (up - 0.5) * VALLEY_BIN, 0.0))

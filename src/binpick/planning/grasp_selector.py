@@ -19,7 +19,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
-from binpick.grasping.boxes import OrientedBox
+from binpick.grasping.boxes import BoxSet, OrientedBox
+from binpick.grasping.cost import GraspScene
+from binpick.grasping.hand_geometry import held_span
 from binpick.grasping.scoring import plan_grasp
 from binpick.models.bins import BinGeometry
 from binpick.perception.crop import crop_mask
@@ -27,7 +29,7 @@ from binpick.perception.depth import back_project
 from binpick.perception.noise import add_depth_noise
 from binpick.perception.pipeline import bin_crop_box, process_images
 from binpick.seeds import Stream, generator
-from binpick.spec import Scenario
+from binpick.spec import GraspConfig, Scenario
 from binpick.station.cameras import CameraImage, CameraRig
 
 
@@ -60,6 +62,17 @@ class GraspSelection:
     @property
     def ok(self) -> bool:
         return len(self.X_WG) > 0
+
+    def held_spans(self, index: np.ndarray, config: GraspConfig) -> np.ndarray:
+        """(M, 2) m: how far the object each grasp of ``index`` would hold reaches each way
+        along its pads' width axis z_G (``hand_geometry.held_span``, on this cloud)."""
+        index = np.asarray(index, int)
+        if not len(index):
+            return np.zeros((0, 2))
+        scene = GraspScene(np.asarray(self.xyz, float), np.asarray(self.normals, float),
+                           BoxSet.of([]))
+        widths = np.array([self.terms[k]["width"] for k in index], float)
+        return np.column_stack(held_span(self.X_WG[index], widths, scene, config))
 
     @staticmethod
     def empty(bin_index: int = 0) -> GraspSelection:

@@ -31,6 +31,8 @@ from binpick.spec import Scenario
 EMPTY_WIDTH_TOLERANCE = 2e-3
 # m: drop points keep this far from the target bin's walls.
 DROP_WALL_CLEARANCE = 0.05
+# m, how far inside the target bin's walls the held object's ends are placed.
+PLACE_WALL_MARGIN = 0.02
 # Candidates planned per perception before the bin counts as having no reachable grasp:
 # the selector's top-K (grasp.top_k, 10). A candidate that fails to plan costs
 # milliseconds; a no_path attempt counts as a failed pick and is followed by a push.
@@ -107,13 +109,17 @@ class TaskSkills:
         target = 1 - task.source
         cell, p_drop = self.drop_point(task, target)
         candidates = self.untried(task, grasps, tier)[:MAX_CANDIDATES]
-        surface_z = (target_surface().top_near(p_drop, PLACE_RADIUS)
-                     if len(candidates) and target_surface is not None else None)
+        surface = (target_surface() if len(candidates) and target_surface is not None
+                   else None)
+        spans = grasps.held_spans(candidates, self.scenario.grasp)
         tried, planned, k = 0, None, -1
-        for k in candidates:
+        for k, span in zip(candidates, spans):
             tried += 1
+            width = float(grasps.terms[k]["width"])
+            p_k = held_inside(p_drop, grasps.X_WG[k], span, width, self.bins[target])
+            surface_z = None if surface is None else surface.top_near(p_k, PLACE_RADIUS)
             planned = self.planner.pick(t, q, RigidTransform(grasps.X_WG[k]),
-                                        self.bins[target], p_drop, rng, surface_z)
+                                        self.bins[target], p_k, rng, surface_z)
             if planned.ok:
                 break
         if planned is not None and planned.ok:
@@ -227,6 +233,26 @@ class TaskSkills:
         """A checked move home from q, holding ``opening`` until there; ``came_along``,
         the motion that brought the arm to q, is the way back of last resort."""
         return self.planner.go_home(t, q, opening, came_along)
+
+
+def held_inside(p_drop_W: np.ndarray, X_WG: np.ndarray, span: np.ndarray, width: float,
+                bin_: BinGeometry) -> np.ndarray:
+    """(3,) the drop point nearest ``p_drop_W`` where the object grasp X_WG (4, 4) holds,
+    as the hand keeps its orientation, lies inside ``bin_`` PLACE_WALL_MARGIN from its
+    walls: the object reaches span (2,) m along z_G and width / 2 along x_G from the
+    pads (``GraspSelection.held_spans``). A box held near one end hangs far past the
+    hand; placed over a cell by the wall, it came to rest across the rim. The bin's
+    centre when nothing fits."""
+    R_WG = np.asarray(X_WG, float)[:3, :3]
+    corners_G = np.array([[x, 0.0, z] for x in (-0.5 * width, 0.5 * width) for z in span])
+    R_BW = bin_.X_WB.rotation().inverse().matrix()
+    offsets_B = (corners_G @ R_WG.T @ R_BW.T)[:, :2]  # the object's corners from G, in B
+    p_B = bin_.to_bin_frame(np.asarray(p_drop_W, float)[None])[0]
+    room = bin_.inner_half[:2] - PLACE_WALL_MARGIN
+    lo = -room - np.minimum(offsets_B.min(axis=0), 0.0)
+    hi = room - np.maximum(offsets_B.max(axis=0), 0.0)
+    xy = np.where(lo <= hi, np.clip(p_B[:2], lo, hi), 0.0)
+    return bin_.X_WB.multiply(np.r_[xy, p_B[2]])
 
 
 def _pad_centre(X_WG: np.ndarray) -> np.ndarray:
