@@ -91,14 +91,17 @@ def test_the_guard_rejects_a_grasp_whose_object_carries_another_on_its_top():
     # the crease test is off here and the ledge alone must tell.
     config = dataclasses.replace(CFG, contact_check=False, double_pick_crease=2.5)
     under = top_down((0.0, 0.0, 0.036))  # the pads across the big box, just below its top
+    high = top_down((0.0, 0.0, 0.046))  # the pads' top above the big box's: a grip on its rim
     on_top = top_down((0.0, 0.0, 0.0625))  # across the small box
     verdicts = []
-    for cloud, X in ((box_with_a_box_on_top(), under), (box_with_a_box_on_top(), on_top),
+    for cloud, X in ((box_with_a_box_on_top(), under), (box_with_a_box_on_top(), high),
+                     (box_with_a_box_on_top(), on_top),
                      (box_with_a_box_on_top(small=False), under)):
         scene = GraspScene.build(cloud)
         costs = score_candidates(X[None], scene, config)
         assert costs.reason[0] is CostReason.OK  # the cost alone takes it
         verdicts.append(_post_check(costs, np.arange(1), scene, config, WSG_50).reason[0])
-    assert verdicts == [CostReason.SECOND_OBJECT, CostReason.OK, CostReason.OK]
+    assert verdicts == [CostReason.SECOND_OBJECT, CostReason.SECOND_OBJECT, CostReason.OK,
+                        CostReason.OK]
     tall = box_grid_cloud((0.05, 0.08, 0.09), center=(0.0, 0.0, 0.045))  # grasped deep
     assert ledge_points(under[None], np.array([0.05]), GraspScene.build(tall), config)[0] == 0

@@ -216,8 +216,8 @@ def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
 def ledge_points(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
                  gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None) -> np.ndarray:
     """(K,) for centred poses X_WG (K, 4, 4) and their enclosed widths (K,): the top-face
-    points within the enclosed width, above the pads, that lie at least
-    config.double_pick_ledge below the highest point there. Such a ledge is the top of
+    points within the enclosed width, between the palm and the fingertips, that lie at
+    least config.double_pick_ledge below the highest point there. Such a ledge is the top of
     what the pads would hold with something standing on it, inside the grip: the lift
     carries both (most double picks at the station, where placed objects land on the
     target pile). One object's top face is the highest thing over its grip.
@@ -228,7 +228,7 @@ def ledge_points(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config
     K = len(X_WG)
     lo, hi = gripper.region_G(config.opening)
     box_lo = np.array([lo[0], gripper.palm_half_extents[1], lo[2] - config.double_pick_margin])
-    box_hi = np.array([hi[0], lo[1], hi[2] + config.double_pick_margin])  # above the pads
+    box_hi = np.array([hi[0], hi[1], hi[2] + config.double_pick_margin])
     ci, pi, p_G = pairs_in_box(X_WG, scene, box_lo, box_hi, pairs)
     within = np.abs(p_G[:, 0]) <= 0.5 * np.asarray(widths, float)[ci] + TOL_SPAN
     ci, pi, y = ci[within], pi[within], p_G[within, 1]

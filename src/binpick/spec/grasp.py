@@ -78,8 +78,8 @@ class GraspConfig:
         or a crease where the surface normals' x_G component drops by at least
         double_pick_crease (``hand_geometry.column_profile``). Two objects side by side would
         both be squeezed. It also rejects a column where something stands on what the
-        pads would hold: within the enclosed width and above the pads, a top face at
-        least double_pick_ledge (m) below the highest point there
+        pads would hold: within the enclosed width, between the palm and the fingertips,
+        a top face at least double_pick_ledge (m) below the highest point there
         (``hand_geometry.ledge_points``); the lift would carry both.
     torque_check: after scoring, reject every feasible candidate that holds the object
         (the surface between the pads, followed along the pads' width axis) farther
