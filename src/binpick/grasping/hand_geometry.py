@@ -172,6 +172,16 @@ def contact_alignment(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
     return np.nan_to_num(np.minimum(q_l, q_r), nan=0.0)
 
 
+def column_box(config: GraspConfig, gripper: WsgGeometry = WSG_50
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) in G of the column the double-pick guard reads (``column_profile``,
+    ``ledge_points``): between the fingers, palm to fingertips, the pads' width grown by
+    config.double_pick_margin."""
+    lo, hi = gripper.region_G(config.opening)
+    return (np.array([lo[0], gripper.palm_half_extents[1], lo[2] - config.double_pick_margin]),
+            np.array([hi[0], hi[1], hi[2] + config.double_pick_margin]))
+
+
 def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
                    gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
                    ) -> tuple[np.ndarray, np.ndarray]:
@@ -188,9 +198,7 @@ def column_profile(X_WG: np.ndarray, scene: GraspScene, config: GraspConfig,
         objects touch, the normals of their facing sides point at each other.
     """
     K = len(X_WG)
-    lo, hi = gripper.region_G(config.opening)
-    lo = np.array([lo[0], gripper.palm_half_extents[1], lo[2] - config.double_pick_margin])
-    hi = np.array([hi[0], hi[1], hi[2] + config.double_pick_margin])
+    lo, hi = column_box(config, gripper)
     n_bins = int(np.ceil((hi[0] - lo[0]) / VALLEY_BIN))
     ci, pi, p_G = pairs_in_box(X_WG, scene, lo, hi, pairs)
     if n_bins < 3 or not len(ci):
@@ -222,14 +230,10 @@ def ledge_points(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config
     carries both (most double picks at the station, where placed objects land on the
     target pile). One object's top face is the highest thing over its grip.
 
-    The column is the fingers' span in height (palm to fingertips) and the pads' width
-    grown by config.double_pick_margin; a top face's normal is within 30 deg of -y_G.
+    The column is ``column_box``'s; a top face's normal is within 30 deg of -y_G.
     """
     K = len(X_WG)
-    lo, hi = gripper.region_G(config.opening)
-    box_lo = np.array([lo[0], gripper.palm_half_extents[1], lo[2] - config.double_pick_margin])
-    box_hi = np.array([hi[0], hi[1], hi[2] + config.double_pick_margin])
-    ci, pi, p_G = pairs_in_box(X_WG, scene, box_lo, box_hi, pairs)
+    ci, pi, p_G = pairs_in_box(X_WG, scene, *column_box(config, gripper), pairs)
     within = np.abs(p_G[:, 0]) <= 0.5 * np.asarray(widths, float)[ci] + TOL_SPAN
     ci, pi, y = ci[within], pi[within], p_G[within, 1]
     y_top = np.full(K, np.inf)  # y in G grows from the palm to the fingertips

@@ -29,9 +29,12 @@ from binpick.grasping.cost import (
 from binpick.grasping.features import grasp_features
 from binpick.grasping.hand_geometry import (
     LEDGE_POINTS,
+    HandPairs,
+    column_box,
     column_profile,
     contact_alignment,
     ledge_points,
+    pairs_in_box,
     torque_arm,
 )
 from binpick.grasping.learned import load_model
@@ -121,8 +124,12 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
         costs = mark(costs, index[bad], CostReason.CONTACTS_NOT_ANTIPODAL)
         index = index[~bad]
     if config.double_pick_guard and len(index):
-        valley, crease = column_profile(costs.X_WG[index], scene, config, gripper)
-        ledge = ledge_points(costs.X_WG[index], costs.width[index], scene, config, gripper)
+        # Both read the same column: one pass over the cloud (per pair, as before).
+        lo, hi = column_box(config, gripper)
+        pairs = HandPairs(lo, hi, *pairs_in_box(costs.X_WG[index], scene, lo, hi))
+        valley, crease = column_profile(costs.X_WG[index], scene, config, gripper, pairs)
+        ledge = ledge_points(costs.X_WG[index], costs.width[index], scene, config, gripper,
+                             pairs)
         bad = ((valley >= config.double_pick_valley) | (crease >= config.double_pick_crease)
                | (ledge >= LEDGE_POINTS))
         costs = mark(costs, index[bad], CostReason.SECOND_OBJECT)
