@@ -3,7 +3,6 @@
 import dataclasses
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
@@ -135,7 +134,7 @@ def test_a_round_writes_one_row_per_label_with_rank_and_features(labelled_pile):
 def test_a_round_is_deterministic(labelled_pile, tmp_path):
     scenario, out, _ = labelled_pile
     label_round(to_dict(scenario), 0, tmp_path)
-    a = pq.read_table(out / dataset.TABLE_NAME)
+    a = dataset.consolidate(out)  # not the file another test may or may not have written
     b = dataset.consolidate(tmp_path)
     assert a.column("outcome").to_pylist() == b.column("outcome").to_pylist()
     assert a.column("X_WG").to_pylist() == b.column("X_WG").to_pylist()
