@@ -36,7 +36,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _provenance import code_version, describe  # noqa: E402
 from binpick.experiments import dataset, metrics
-from binpick.experiments.clearing import run_clear_round, summarize_clearing
+from binpick.experiments.clearing import piles_emptied_text, run_clear_round, summarize_clearing
 from binpick.experiments.runner import RunSettings, run_rounds
 from binpick.experiments.stats import wilson
 from binpick.grasping.learned import shipped_model
@@ -132,18 +132,25 @@ def markdown(runs: list[dict]) -> str:
         "Station runs of the `station` scenario (piles dropped into bin 0, cleared into bin 1 "
         "and back); Wilson 95% intervals. Each row is one run, of the code it names.",
         "",
-        "| run | rounds | pick success (95% CI) | moved | moved / sim h | directions emptied | "
-        "attempts to empty | pushes | drops | double | lost | planning s (median / p95) | "
-        "RTF | sim min | rounds ended | code |",
-        "|---|---:|---|---:|---:|---:|---|---:|---:|---:|---:|---|---:|---:|---|---|",
+        "A whole pile is a direction that starts with every object in its source bin (a "
+        "round's first, or one after a bin was emptied); emptied/ended, those cut by the "
+        "clock named apart (\"-\": a run written before they were counted). Directions "
+        "emptied counts every direction, also those that carry back the few objects just "
+        "moved after the planner gave up on a bin.",
+        "",
+        "| run | rounds | pick success (95% CI) | moved | moved / sim h | whole piles emptied | "
+        "attempts to empty a pile | directions emptied | pushes | drops | double | lost | "
+        "planning s (median / p95) | RTF | sim min | rounds ended | code |",
+        "|---|---:|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---|---:|---:|---|---|",
     ]
     for s in runs:
         ps = s["pick_success"]
         lines.append(
             f"| {s['label']} | {s['settings']['rounds']} | "
             f"{wilson(ps['successes'], ps['trials'])} | {s['moved']} | "
-            f"{s['moved_per_sim_hour']:.0f} | {s['directions_emptied']}/{s['directions']} | "
-            f"{', '.join(map(str, s['attempts_to_empty'])) or '-'} | {s['pushes']} | "
+            f"{s['moved_per_sim_hour']:.0f} | {piles_emptied_text(s)} | "
+            f"{', '.join(map(str, s.get('attempts_to_empty_pile', []))) or '-'} | "
+            f"{s['directions_emptied']}/{s['directions']} | {s['pushes']} | "
             f"{s['drops']} | {s['double_picks']} | {s['lost']} | "
             f"{s['planning_wall_s']['median']:.2f} / {s['planning_wall_s']['p95']:.2f} | "
             f"{s['rtf']:.2f} | {s['sim_time_s'] / 60:.0f} | {_ends(s['stop'])} | "

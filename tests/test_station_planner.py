@@ -328,6 +328,26 @@ def test_the_summary_names_what_was_left_when_a_direction_was_given_up():
     assert s["directions"] == 5 and s["directions_emptied"] == 1
     assert s["directions_given_up"] == 2
     assert s["left_when_given_up"] == {"003_cracker_box": 2, "sphere": 1}
+    # Whole piles: the first direction of each round and the one after an emptied bin.
+    assert (s["piles"], s["piles_emptied"], s["piles_cut_by_clock"]) == (2, 1, 1)
+    assert s["attempts_to_empty_pile"] == [3]
+
+
+def test_carrying_back_what_was_just_moved_is_not_a_pile_emptied():
+    # Bin 0 is given up; the planner empties bin 1 (the two objects it just moved) back
+    # into it, gives up again, and so on: two directions emptied, no whole pile (each
+    # return brings the whole pile back into bin 0, so bin 0 starts two piles).
+    from binpick.experiments.clearing import summarize_clearing
+
+    def d(emptied, attempts, left=()):
+        return {"source": 0, "t_start": 0.0, "t_end": 1.0, "attempts": attempts,
+                "emptied": emptied, "left": list(left), "by_clock": False}
+
+    pingpong = [d(False, 5, ["003_cracker_box"] * 8), d(True, 2),
+                d(False, 2, ["003_cracker_box"] * 8), d(True, 2)]
+    s = summarize_clearing([{"directions": pingpong}])
+    assert s["directions_emptied"] == 2 and s["attempts_to_empty"] == [2, 2]
+    assert (s["piles"], s["piles_emptied"], s["attempts_to_empty_pile"]) == (2, 0, [])
 
 
 @pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])

@@ -553,6 +553,11 @@ def summarize_clearing(rounds: list[dict]) -> dict:
     # it could not pick, by name.
     given_up = [d for d in directions if not d["emptied"] and not d.get("by_clock", True)]
     left = Counter(name for d in given_up for name in d.get("left", ()))
+    # A direction after a given-up one carries back only what was just moved: only one
+    # that starts with the whole pile says whether the planner can empty a bin.
+    piles = [d for r in rounds for d in whole_pile_directions(r.get("directions", []))]
+    piles_emptied = [d for d in piles if d["emptied"]]
+    piles_ended = [d for d in piles if d["emptied"] or not d.get("by_clock", True)]
     rate = wilson(successes, picks)
     return {
         "rounds": len(rounds), "moved": moved, "attempts": picks,
@@ -567,6 +572,9 @@ def summarize_clearing(rounds: list[dict]) -> dict:
         "attempts_to_empty": [d["attempts"] for d in emptied],
         "directions_emptied": len(emptied), "directions": len(directions),
         "directions_given_up": len(given_up),
+        "piles_emptied": len(piles_emptied), "piles": len(piles_ended),
+        "piles_cut_by_clock": len(piles) - len(piles_ended),
+        "attempts_to_empty_pile": [d["attempts"] for d in piles_emptied],
         "left_when_given_up": dict(sorted(left.items(), key=lambda kv: (-kv[1], kv[0]))),
         "planning_wall_s": {"median": percentile(plan, 50), "p95": percentile(plan, 95)},
         "sim_time_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.nan,
@@ -575,6 +583,23 @@ def summarize_clearing(rounds: list[dict]) -> dict:
         "retired": sum(r.get("retired", 0) for r in rounds),
         "stop": [r.get("stop", "") for r in rounds],
     }
+
+
+def piles_emptied_text(summary: dict) -> str:
+    """"emptied/ended" whole piles of a ``summarize_clearing`` summary, those the clock
+    cut named apart; "-" for a summary written before they were counted."""
+    if "piles" not in summary:
+        return "-"
+    cut = summary.get("piles_cut_by_clock", 0)
+    return (f"{summary['piles_emptied']}/{summary['piles']}"
+            + (f" (+{cut} cut by the clock)" if cut else ""))
+
+
+def whole_pile_directions(directions: list[dict]) -> list[dict]:
+    """The directions of one round (in order, ``Direction`` dicts) that start with the
+    whole pile in their source: the round's first, and each after one that emptied its
+    bin (lost objects aside)."""
+    return [d for i, d in enumerate(directions) if i == 0 or directions[i - 1]["emptied"]]
 
 
 def _merge_counts(dicts) -> dict[str, dict[str, int]]:

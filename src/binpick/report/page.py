@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from binpick.experiments.clearing import piles_emptied_text
 from binpick.experiments.stats import Rate, wilson
 from binpick.report import figures
 from binpick.report.gallery import attempt_image, gallery_rows
@@ -55,8 +56,10 @@ def headline(run: RunData) -> list[Figure]:
             Figure("grasp success (picks)", wilson(ps["successes"], ps["trials"])),
             Figure("objects moved", value=str(s["moved"])),
             Figure("moved per simulated hour", value=f"{s['moved_per_sim_hour']:.0f}"),
+            Figure("whole piles emptied", value=piles_emptied_text(s)),
+            Figure("attempts to empty a pile",
+                   value=", ".join(map(str, s.get("attempts_to_empty_pile", []))) or "-"),
             Figure("directions emptied", value=f"{s['directions_emptied']}/{s['directions']}"),
-            Figure("attempts to empty", value=", ".join(map(str, s["attempts_to_empty"])) or "-"),
             Figure("left when a direction was given up", value=", ".join(
                 f"{k} {v}" for k, v in s.get("left_when_given_up", {}).items()) or "-"),
             Figure("pushes", value=str(s["pushes"])),
