@@ -139,6 +139,7 @@ def markdown(results: list[dict], meta: dict) -> str:
         lines.append(metrics.markdown_row(f"{r['label']}, {r['objects_per_pile']} objects", r)
                      + f" {short_version(r['code'])} | {r['date']} |")
     lines += failure_tables(results)
+    lines += left_in_bins(results)
     inferred = sorted({r["code"]["version"][:7] for r in results if "how_known" in r["code"]})
     if inferred:
         lines += ["", f"Rows of commit {', '.join(inferred)} ran before the benchmark recorded "
@@ -163,6 +164,25 @@ def _pooled(results: list[dict], key: str, labels=ANALYSED) -> dict[str, dict[st
                 for outcome, n in counts.items():
                     row[outcome] = row.get(outcome, 0) + n
     return pooled
+
+
+def left_in_bins(results: list[dict]) -> list[str]:
+    """Markdown: per run that recorded it, what its rounds left in the bin and how much of
+    that lay too wide for the open hand across every horizontal direction."""
+    lines = []
+    for r in results:
+        if "rounds_left_too_wide" not in r:
+            continue
+        left = ", ".join(f"{k} {v}" for k, v in r["left"].items()) or "nothing"
+        wide = ", ".join(f"{k} {v}" for k, v in r["left_too_wide"].items()) or "none"
+        lines.append(f"- {r['label']}, {r['objects_per_pile']} objects: left in the bin "
+                     f"{left}; lying too wide to grasp as they lay: {wide} (in "
+                     f"{r['rounds_left_too_wide']} of {r['rounds']} rounds).")
+    if lines:
+        lines = ["", "What the rounds left in the bin, and of it what lay wider than the open "
+                 "hand across every horizontal direction (no top-down grasp holds it as it "
+                 "lies; the judge's ground truth, not the planner's):", ""] + lines
+    return lines
 
 
 def failure_tables(results: list[dict]) -> list[str]:

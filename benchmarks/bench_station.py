@@ -170,6 +170,14 @@ def markdown(runs: list[dict]) -> str:
             lines += ["", f"Directions the planner ended with objects still in the source "
                       f"bin (a switch or a stop, not the clock): {s['directions_given_up']} of "
                       f"{s['directions']}; the objects left then: {left}."]
+            if "too_wide_when_given_up" in s:
+                wide = ", ".join(f"{k} {v}" for k, v in
+                                 s["too_wide_when_given_up"].items()) or "none"
+                lines[-1] += (f" Of those, lying wider than the open hand across every "
+                              f"horizontal direction (no top-down grasp holds them as they "
+                              f"lie): {wide}; whole piles given up with one such object "
+                              f"left: {s['piles_given_up_too_wide']} of "
+                              f"{s['piles'] - s['piles_emptied']}.")
         if s.get("by_tier"):
             tiers = "; ".join(f"{tier} {c.get('success', 0)}/{sum(c.values())}"
                               for tier, c in s["by_tier"].items())

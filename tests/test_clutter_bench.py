@@ -108,6 +108,12 @@ def test_round_summaries_name_the_rule_and_count_pushes_and_rows_the_target(unin
     # Every attempt has the tier of its grasp (a lone box: each passes every check).
     assert summary["outcomes_by_tier"] == metrics.outcomes_by_tier(table)
     assert sum(sum(c.values()) for c in summary["outcomes_by_tier"].values()) == len(picks)
+    # What each round left is named, with what of it lay too wide to grasp (small boxes:
+    # nothing).
+    for s in summaries:
+        assert len(s["left"]) == s["objects_left"] and s["left_too_wide"] == []
+    assert sum(summary["left"].values()) == sum(s["objects_left"] for s in summaries)
+    assert summary["rounds_left_too_wide"] == 0
     assert set(summary["outcomes_by_tier"]) == {"0"}
 
 

@@ -341,13 +341,16 @@ def test_carrying_back_what_was_just_moved_is_not_a_pile_emptied():
 
     def d(emptied, attempts, left=()):
         return {"source": 0, "t_start": 0.0, "t_end": 1.0, "attempts": attempts,
-                "emptied": emptied, "left": list(left), "by_clock": False}
+                "emptied": emptied, "left": list(left), "by_clock": False,
+                "too_wide": list(left[:1])}  # one of them lies flat, too wide to grasp
 
     pingpong = [d(False, 5, ["003_cracker_box"] * 8), d(True, 2),
                 d(False, 2, ["003_cracker_box"] * 8), d(True, 2)]
     s = summarize_clearing([{"directions": pingpong}])
     assert s["directions_emptied"] == 2 and s["attempts_to_empty"] == [2, 2]
     assert (s["piles"], s["piles_emptied"], s["attempts_to_empty_pile"]) == (2, 0, [])
+    assert s["piles_given_up_too_wide"] == 2
+    assert s["too_wide_when_given_up"] == {"003_cracker_box": 2}
 
 
 @pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])

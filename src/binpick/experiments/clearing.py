@@ -39,6 +39,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from binpick.experiments import dataset
 from binpick.experiments.clutter import round_scenario
 from binpick.experiments.judge import AttemptJudge
+from binpick.experiments.rest_width import too_wide
 from binpick.experiments.stats import percentile, wilson
 from binpick.experiments.target import NO_TARGET, GraspTarget, grasp_target
 from binpick.experiments.turnover import PARKED, Turnover, TurnoverEvent
@@ -126,6 +127,9 @@ class Direction:
     emptied: bool
     left: tuple[str, ...] = ()
     by_clock: bool = False
+    # Of ``left``, those wider than the open hand across every horizontal direction as
+    # they lay (rest_width): no top-down grasp could hold them there.
+    too_wide: tuple[str, ...] = ()
 
 
 @dataclass
@@ -367,8 +371,13 @@ class _GroundTruth:
                   attempts: int, by_clock: bool = False) -> Direction:
         """The direction that cleared ``source`` from t_start to t_end, as it ends now."""
         left = np.flatnonzero(self.bins_of(plant_context) == source)
+        X_WO = np.array([self.plant.EvalBodyPoseInWorld(plant_context, self.bodies[i])
+                         .GetAsMatrix4() for i in left]).reshape(-1, 4, 4)
+        wide = too_wide([self.objects[i] for i in left], X_WO, range(len(left)),
+                        WSG_50.pad_width(self.opening))
         return Direction(source, t_start, t_end, attempts, not len(left),
-                         tuple(self.objects[i].name for i in left), by_clock)
+                         tuple(self.objects[i].name for i in left), by_clock,
+                         tuple(self.objects[left[k]].name for k in wide))
 
     def bins_of(self, plant_context) -> np.ndarray:
         """(N,) the bin each object rests in (0 or 1), LOST, or PARKED (turnover)."""
@@ -553,6 +562,7 @@ def summarize_clearing(rounds: list[dict]) -> dict:
     # it could not pick, by name.
     given_up = [d for d in directions if not d["emptied"] and not d.get("by_clock", True)]
     left = Counter(name for d in given_up for name in d.get("left", ()))
+    wide = Counter(name for d in given_up for name in d.get("too_wide", ()))
     # A direction after a given-up one carries back only what was just moved: only one
     # that starts with the whole pile says whether the planner can empty a bin.
     piles = [d for r in rounds for d in whole_pile_directions(r.get("directions", []))]
@@ -576,6 +586,10 @@ def summarize_clearing(rounds: list[dict]) -> dict:
         "piles_cut_by_clock": len(piles) - len(piles_ended),
         "attempts_to_empty_pile": [d["attempts"] for d in piles_emptied],
         "left_when_given_up": dict(sorted(left.items(), key=lambda kv: (-kv[1], kv[0]))),
+        "too_wide_when_given_up": dict(sorted(wide.items(),
+                                              key=lambda kv: (-kv[1], kv[0]))),
+        "piles_given_up_too_wide": sum(bool(d.get("too_wide")) for d in piles_ended
+                                       if not d["emptied"]),
         "planning_wall_s": {"median": percentile(plan, 50), "p95": percentile(plan, 95)},
         "sim_time_s": sim, "wall_s": wall, "rtf": sim / wall if wall > 0 else math.nan,
         "by_object": _merge_counts(r.get("by_object", {}) for r in rounds),

@@ -32,12 +32,14 @@ from binpick.experiments import dataset
 from binpick.experiments.dataset import PLANNER_ERROR, PUSH, REMOVED_OUTCOMES
 from binpick.experiments.grasp_trial import GraspOutcome, GraspStatus, run_grasp_trial
 from binpick.experiments.push_trial import PushOutcome, PushStatus, run_push_trial
+from binpick.experiments.rest_width import too_wide
 from binpick.experiments.target import NO_TARGET, GraspTarget, grasp_target
 from binpick.grasping.boxes import OrientedBox
 from binpick.grasping.grasp_cloud import cloud_in_gripper
 from binpick.grasping.scoring import plan_grasp, pose_distance
 from binpick.loader import from_dict
 from binpick.models.bins import station_bins
+from binpick.models.gripper import WSG_50
 from binpick.perception.pipeline import perceive
 from binpick.perception.render import build_rendered_scene
 from binpick.planning.fallback import fallback_tiers
@@ -241,6 +243,10 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
                 break
     summary["wall_s"] = time.perf_counter() - t0
     summary["objects_left"] = len(state)
+    summary["left"] = [o.name for o in state.objects]
+    wide = too_wide(list(state.objects), state.X_WO, range(len(state)),
+                    WSG_50.pad_width(scenario.grasp.opening))
+    summary["left_too_wide"] = [state.objects[i].name for i in wide]
     dataset.write_round_marker(out, round_index, summary)
     return summary
 

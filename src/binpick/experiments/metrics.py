@@ -52,7 +52,17 @@ def summarize(table: pa.Table, rounds: list[dict]) -> dict:
         "outcomes_by_target": by_target,
         "outcomes_by_objects_before": {str(k): v for k, v in by_pile.items()},
         "outcomes_by_tier": by_tier,
+        # What the rounds left in the bin, and of it what lay too wide for any top-down
+        # grasp (experiments.rest_width); rounds written before these have neither.
+        "left": _counts(name for r in rounds for name in r.get("left", ())),
+        "left_too_wide": _counts(name for r in rounds for name in r.get("left_too_wide", ())),
+        "rounds_left_too_wide": sum(bool(r.get("left_too_wide")) for r in rounds),
     }
+
+
+def _counts(names) -> dict[str, int]:
+    """Occurrences of each name, most first (then by name)."""
+    return dict(sorted(Counter(names).items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def check_tier(row: dict) -> str:
