@@ -71,7 +71,12 @@ def add_parsers(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from binpick.experiments import dataset
-    from binpick.experiments.clearing import clear_round, run_clear_round, summarize_clearing
+    from binpick.experiments.clearing import (
+        clear_round,
+        piles_emptied_text,
+        run_clear_round,
+        summarize_clearing,
+    )
     from binpick.experiments.runner import RunSettings, run_rounds
 
     check_writable(args.record, "--record")
@@ -135,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
     _say(f"moved {n} object{'' if n == 1 else 's'} in {summary['sim_time_s']:.0f} s simulated "
          f"({summary['moved_per_sim_hour']:.0f}/h), pick success {pct} "
          f"[{100 * lo:.0f}, {100 * hi:.0f}] ({rate['successes']}/{rate['trials']}), "
+         f"whole piles emptied {piles_emptied_text(summary)}, "
          f"{summary['pushes']} pushes, {summary['lost']} lost, RTF {summary['rtf']:.2f}, "
          f"stop: {', '.join(summary['stop'])}")
     if scenario.station.turnover.on:
