@@ -1,7 +1,8 @@
 """Pushing with the floating gripper: a box pressed into a corner, ungraspable as it lies,
 is pushed toward the bin centre, and then a grasp passes every check; a can lying by a
-wall, with no room behind it for the hand, is rolled out from the top; every cluster of a
-cloud is a push target."""
+wall, with no room behind it for the hand, is rolled out from the top; a small spheroid
+in a corner, where no upright palm fits beside it, is freed by rolled strokes; every
+cluster of a cloud is a push target."""
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -12,7 +13,8 @@ from binpick.grasping.scoring import plan_grasp
 from binpick.loader import load_scenario
 from binpick.models.objects import ObjectSpec, Shape, solid_inertia
 from binpick.perception.pipeline import perceive
-from binpick.planning.push import TOP_PRESS, push_stroke, push_targets
+from binpick.models.objects import primitive_object
+from binpick.planning.push import PUSH_ROLL, TOP_PRESS, hand_rotations, push_stroke, push_targets
 from binpick.scene.state import QualityReport, SceneState
 
 SCENARIO = load_scenario("clutter_bench")
@@ -76,8 +78,8 @@ def test_a_can_lying_by_a_wall_is_rolled_out_from_the_top():
     stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
                          np.random.default_rng(0))
     # No room behind the can for the palm: the fingertips press on its top and sweep
-    # away from the wall.
-    assert stroke is not None and stroke.on_top and stroke.kind == "top"
+    # away from the wall (the hand rolled, its palm clear of the wall by the can's end).
+    assert stroke is not None and stroke.on_top and stroke.kind.endswith("top")
     p_B = BIN.to_bin_frame(stroke.p_start_W[None])[0]
     top_B = BIN.to_bin_frame(cloud.xyz)[:, 2].max()
     assert abs(p_B[2] - (top_B - TOP_PRESS)) < 0.01
@@ -107,3 +109,42 @@ def test_every_cluster_of_the_cloud_gets_a_push_target_whatever_the_draw():
         targets = push_targets(p_B, np.random.default_rng(seed))
         for c in small:
             assert np.linalg.norm(targets - c, axis=1).min() < 0.02
+
+
+def test_a_rolled_hand_turns_about_the_sweep():
+    d = np.array([[0.6, 0.8, 0.0], [1.0, 0.0, 0.0]])
+    upright, rolled = hand_rotations(d), hand_rotations(d, np.array([PUSH_ROLL, -PUSH_ROLL]))
+    for R in rolled:
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) > 0
+    np.testing.assert_allclose(rolled[:, :, 2], -d, atol=1e-12)  # z_G still against d
+    tilt = np.degrees(np.arccos(-rolled[:, 2, 1]))  # y_G from straight down
+    np.testing.assert_allclose(tilt, np.degrees(PUSH_ROLL))
+    np.testing.assert_allclose(upright[:, :, 1], [[0, 0, -1]] * 2, atol=1e-12)
+
+
+def test_a_small_spheroid_in_a_corner_is_freed_by_rolled_strokes():
+    # A spheroid (3.2 cm across, 7.8 cm long) along the +y wall, 4 mm from it and 2.7 cm
+    # from the -x wall, as a station round left one: no grasp can reach it, and an
+    # upright palm, 15 cm across, keeps any stroke's fingers 7.8 cm from the wall beside
+    # it. Rolled strokes take it out of the corner in a few pushes.
+    spheroid = primitive_object("ellipsoid", "ellipsoid", (0.016, 0.039, 0.016), 0.05)
+    half = BIN.inner_half
+    p_B = np.array([-half[0] + 0.027 + 0.016, half[1] - 0.004 - 0.039, 0.016])
+    X_WO = BIN.X_WB.multiply(RigidTransform(p_B)).GetAsMatrix4()[None]
+    state = SceneState(SCENARIO, [spheroid], X_WO, QualityReport(True, True, 0.0))
+    cloud, plan = _plan(state)
+    assert not (plan.ok and plan.top.passing.any())
+    rng, kinds = np.random.default_rng(0), []
+    for _ in range(3):
+        stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance, rng)
+        kinds.append(stroke.kind)
+        pushed = run_push_trial(state, stroke)
+        assert pushed.status is PushStatus.DONE, pushed.reason
+        state = after_push_state(state, pushed)
+        assert len(state) == 1
+        cloud, plan = _plan(state)
+        if plan.ok and plan.top.passing.any():
+            break
+    assert plan.ok and plan.top.passing.any(), (kinds, plan.reason_counts())
+    assert kinds[0].startswith("rolled")

@@ -13,6 +13,13 @@ fingertips, so inside the bin) must clear the wall, which keeps the fingers
 presses the closed fingertips onto the highest point under them and sweeps
 from there: a sphere, a can or an ellipsoid lying by the wall rolls out under
 them (about half the sweep), where the hand fits beside it.
+
+In a corner the palm is what does not fit: 15 cm across the stroke, it keeps
+a stroke's fingers 7.8 cm from the wall beside it, so a small object there can
+only be swept at its end. A hand rolled about the stroke (PUSH_ROLL), its palm
+leaning away from that wall, brings the fingers within 3 cm of it; rolled
+strokes are tried where no upright one from beside the cluster qualifies, and
+top strokes compete upright and rolled.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from scipy.spatial import cKDTree
 
 from binpick.grasping.boxes import BoxSet, bin_boxes, rigid_set_overlap
 from binpick.models.bins import BinGeometry
@@ -46,6 +54,17 @@ TOP_PRESS = 0.004
 TOP_MIN_POINTS = 5
 # m: cloud points this far above a top stroke's contact may not be inside the hand.
 TOP_CLEARANCE = 0.002
+# m: a push target this close to a wall lies by it: strokes along which its distance to
+# the nearest wall grows (at LEAVE_WALL_COS a metre or faster) come first. The palm's
+# half-width: nearer, no upright hand fits between the target and the wall.
+NEAR_WALL = 0.08
+LEAVE_WALL_COS = 0.5
+WALL_PROBE = 0.04  # m: the step along a stroke over which that growth is measured
+WALL_NEIGHBOURHOOD = 0.05  # m: the cloud around a target that must leave the walls
+# rad: how far a rolled stroke's hand leans about the sweep direction: the palm (8-11 cm
+# above the fingertips) moves 4 cm sideways and the closed fingers' outer corner dips
+# 7 mm, still above the floor at PUSH_HEIGHT.
+PUSH_ROLL = math.radians(25.0)
 
 
 @dataclass(frozen=True)
@@ -55,17 +74,21 @@ class PushStroke:
     p_start_W: (3,) m, the fingertips' point where the sweep starts: PUSH_HEIGHT above
         the floor, or pressed onto the top of what it rolls (``on_top``).
     direction_W: (3,) horizontal unit vector of the sweep. distance: m.
+    roll: rad, the hand turned about the sweep direction (0: upright; +-PUSH_ROLL leans
+        the palm to one side, away from a wall).
     """
 
     p_start_W: np.ndarray
     direction_W: np.ndarray
     distance: float
     on_top: bool = False
+    roll: float = 0.0
 
     @property
     def kind(self) -> str:
-        """"top" for a top stroke, "beside" for one from beside the cluster."""
-        return "top" if self.on_top else "beside"
+        """"top" for a top stroke, "beside" for one from beside the cluster; "rolled
+        top" or "rolled beside" for a rolled hand."""
+        return ("rolled " if self.roll else "") + ("top" if self.on_top else "beside")
 
     @property
     def p_end_W(self) -> np.ndarray:
@@ -74,17 +97,21 @@ class PushStroke:
     def X_WG(self, p_tip_W: np.ndarray) -> RigidTransform:
         """The top-down hand whose fingertips are at ``p_tip_W``, its closed fingers
         sweeping broadside (the closing axis x_G across the stroke)."""
-        R_WG = hand_rotations(np.asarray(self.direction_W, float)[None])[0]
+        R_WG = hand_rotations(np.asarray(self.direction_W, float)[None],
+                              np.array([self.roll]))[0]
         p_WG = np.asarray(p_tip_W, float) - WSG_50.fingertip_y * R_WG[:, 1]
         return RigidTransform(RotationMatrix(R_WG), p_WG)
 
 
-def hand_rotations(d_W: np.ndarray) -> np.ndarray:
+def hand_rotations(d_W: np.ndarray, roll: np.ndarray | None = None) -> np.ndarray:
     """(S, 3, 3) R_WG of pushing hands sweeping along horizontal unit vectors d_W (S, 3):
     x_G across the sweep, y_G straight down (the ``top_down`` hand at yaw atan2(d) + 90
-    deg), z_G = -d."""
+    deg), z_G = -d; then turned by ``roll`` (S,) rad about the sweep direction."""
     x = np.c_[-d_W[:, 1], d_W[:, 0], np.zeros(len(d_W))]
     y = np.broadcast_to([0.0, 0.0, -1.0], x.shape)
+    if roll is not None:
+        c, s = np.cos(roll)[:, None], np.sin(roll)[:, None]
+        x, y = c * x + s * y, c * y - s * x  # a turn about z_G = -d
     return np.stack([x, y, np.cross(x, y)], axis=2)
 
 
@@ -106,28 +133,41 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     test) and lands on no cloud point, the one whose fingers sweep through the most
     cloud points wins (the first, on a tie); None when none sweeps PUSH_MIN_POINTS.
     ``rng`` draws the random targets, and the side when a target is centred. When no
-    such stroke qualifies, the same sweeps are tried as top strokes (``top_strokes``).
+    such stroke qualifies, the same strokes with the hand rolled by +-PUSH_ROLL; then the
+    same sweeps as top strokes (``top_strokes``), upright and rolled together. All that
+    first for the strokes that take their target off the wall it lies by (NEAR_WALL),
+    then for every stroke.
     """
     p_B = bin_.to_bin_frame(xyz_W)[:, :2] if len(xyz_W) else np.zeros((1, 2))
-    beside, on = [], []
+    beside, on = [], []  # (start, direction, leaves the target's wall)
     for c in push_targets(p_B, rng):
         away = c if np.linalg.norm(c) > CENTRED else rng.normal(size=2)
         away = away / np.linalg.norm(away)
+        near = p_B[np.linalg.norm(p_B - c, axis=1) <= WALL_NEIGHBOURHOOD]
         for d in _directions(-away):
             side = np.array([-d[1], d[0]])
+            leaves = _leaves_walls(np.vstack([c, near]), d, bin_)
             for back in (PUSH_OFFSET, 0.5 * PUSH_OFFSET, 1.5 * PUSH_OFFSET):
                 for shift in (0.0, -0.04, 0.04, -0.08, 0.08):
-                    beside.append((c - back * d + shift * side, d))
+                    beside.append((c - back * d + shift * side, d, leaves))
             for shift in (0.0, -0.02, 0.02):
-                on.append((c + shift * side, d))
-    for strokes, top in ((beside, False), (on, True)):
-        starts = np.array([p for p, _ in strokes])
-        dirs = np.array([d for _, d in strokes])
+                on.append((c + shift * side, d, leaves))
+    upright, rolled = (0.0,), (PUSH_ROLL, -PUSH_ROLL)
+    classes = ((False, upright), (False, rolled), (True, upright + rolled))
+    # Strokes that take their target off the wall it lies by first: one along that wall
+    # only slides it there (as the only stroke left, it may still free something).
+    for leaving, (top, rolls) in [(x, c) for x in (True, False) for c in classes]:
+        strokes = [(p, d) for p, d, leaves in (on if top else beside) if leaves or not leaving]
+        if not strokes:
+            continue
+        starts = np.array([p for p, _ in strokes for _ in rolls])
+        dirs = np.array([d for _, d in strokes for _ in rolls])
+        roll = np.tile(rolls, len(strokes))
         if top:
-            heights, swept = top_strokes(starts, dirs, distance, bin_, xyz_W, gripper)
+            heights, swept = top_strokes(starts, dirs, distance, bin_, xyz_W, gripper, roll)
         else:
             heights = np.full(len(starts), PUSH_HEIGHT)
-            swept = _swept(starts, dirs, distance, bin_, p_B, xyz_W, gripper)
+            swept = _swept(starts, dirs, distance, bin_, p_B, xyz_W, gripper, roll)
         if swept.max() >= PUSH_MIN_POINTS:
             break
     else:
@@ -135,7 +175,23 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     k = int(np.argmax(swept))  # the first of those that sweep the most
     p_W = bin_.X_WB.multiply(np.r_[starts[k], heights[k]])
     d_W = bin_.X_WB.rotation().multiply(np.r_[dirs[k], 0.0])
-    return PushStroke(np.asarray(p_W, float), np.asarray(d_W, float), float(distance), top)
+    return PushStroke(np.asarray(p_W, float), np.asarray(d_W, float), float(distance), top,
+                      float(roll[k]))
+
+
+def _leaves_walls(p_B: np.ndarray, d_B: np.ndarray, bin_: BinGeometry) -> bool:
+    """Does a sweep along d_B (2,) take the bin-frame points p_B (M, 2) (a target and the
+    cloud around it) off the walls they lie by: True if none is within NEAR_WALL, else if
+    their least distance to a wall grows at LEAVE_WALL_COS a metre or faster along d_B
+    (by a corner, or an object's end by a second wall, only a stroke out of the corner
+    does)."""
+    half = bin_.inner_half[:2]
+
+    def gap(p):
+        return float(np.min(np.c_[half - p, half + p]))
+
+    now = gap(p_B)
+    return now >= NEAR_WALL or gap(p_B + WALL_PROBE * d_B) >= now + LEAVE_WALL_COS * WALL_PROBE
 
 
 def push_targets(p_B: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -163,28 +219,32 @@ def _directions(toward: np.ndarray) -> list[np.ndarray]:
 
 
 def _swept(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinGeometry,
-           p_B: np.ndarray, xyz_W: np.ndarray, gripper: WsgGeometry) -> np.ndarray:
+           p_B: np.ndarray, xyz_W: np.ndarray, gripper: WsgGeometry,
+           roll: np.ndarray) -> np.ndarray:
     """(S,) cloud points in the corridor the closed fingers sweep, per stroke (bin-frame xy
-    starts and directions); 0 for a stroke that sweeps fewer than PUSH_MIN_POINTS, or
-    whose hand meets the bin at the start, halfway or at the end, or lands on a cloud
-    point."""
+    starts and directions, the hand rolled by ``roll`` (S,) rad); 0 for a stroke that
+    sweeps fewer than PUSH_MIN_POINTS, or whose hand meets the bin at the start, halfway
+    or at the end, or lands on a cloud point."""
     along, across = _stroke_coordinates(p_B, starts_B, dirs_B)
     swept = ((along > 0) & (along < distance) & (np.abs(across) < _reach(gripper))).sum(axis=1)
     hit = swept < PUSH_MIN_POINTS  # too few points to matter: not tested further
-    hit |= _hits(starts_B, np.full(len(starts_B), PUSH_HEIGHT), dirs_B, distance, bin_, xyz_W,
-                 ~hit, gripper)
+    hit |= _hits(starts_B, np.full(len(starts_B), PUSH_HEIGHT), dirs_B, roll, distance, bin_,
+                 xyz_W, ~hit, gripper)
     return np.where(hit, 0, swept)
 
 
 def top_strokes(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_: BinGeometry,
-                xyz_W: np.ndarray, gripper: WsgGeometry = WSG_50) -> tuple[np.ndarray, np.ndarray]:
-    """Top strokes from bin-frame xy starts along dirs (S, 2): the closed fingertips
+                xyz_W: np.ndarray, gripper: WsgGeometry = WSG_50,
+                roll: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Top strokes from bin-frame xy starts along dirs (S, 2), the hand rolled by ``roll``
+    (S,) rad (None: upright): the closed fingertips
     pressed TOP_PRESS below the highest cloud point under them. Returns (S,) fingertip
     heights above the floor and (S,) cloud points in the corridor the fingers sweep
     (from under them on), 0 for a stroke with fewer than TOP_MIN_POINTS under the
     fingertips, whose hand meets the bin at the start, halfway or at the end, or holds a
     cloud point more than TOP_CLEARANCE above the contact."""
     S = len(starts_B)
+    roll = np.zeros(S) if roll is None else np.asarray(roll, float)
     if not len(xyz_W):
         return np.full(S, PUSH_HEIGHT), np.zeros(S, int)
     p_B = bin_.to_bin_frame(xyz_W)
@@ -196,7 +256,7 @@ def top_strokes(starts_B: np.ndarray, dirs_B: np.ndarray, distance: float, bin_:
     swept = ((along >= -0.5 * gripper.finger_size[2]) & (along < distance) & within).sum(axis=1)
     hit = (under.sum(axis=1) < TOP_MIN_POINTS) | (swept < PUSH_MIN_POINTS)
     # Only the strokes still in play are tested, so their heights are finite.
-    hit |= _hits(starts_B, heights, dirs_B, distance, bin_, xyz_W, ~hit, gripper,
+    hit |= _hits(starts_B, heights, dirs_B, roll, distance, bin_, xyz_W, ~hit, gripper,
                  (p_B[:, 2], top + TOP_CLEARANCE))
     return heights, np.where(hit, 0, swept)
 
@@ -216,11 +276,13 @@ def _stroke_coordinates(p_B: np.ndarray, starts_B: np.ndarray,
     return along.T, across.T
 
 
-def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, distance: float,
-          bin_: BinGeometry, xyz_W: np.ndarray, test: np.ndarray, gripper: WsgGeometry,
+def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, roll: np.ndarray,
+          distance: float, bin_: BinGeometry, xyz_W: np.ndarray, test: np.ndarray,
+          gripper: WsgGeometry,
           pressed: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """(S,) bool, for the strokes ``test`` selects: does the closed hand, grown by
-    PUSH_HAND_MARGIN, with its fingertips ``heights`` (S,) above the floor, meet the bin
+    """(S,) bool, for the strokes ``test`` selects: does the closed hand, rolled by ``roll``
+    (S,) rad and grown by PUSH_HAND_MARGIN, with its fingertips ``heights`` (S,) above
+    the floor, meet the bin
     at the start, halfway or at the end, or hold a cloud point at the start? A top
     stroke's hand may hold the points it presses: ``pressed`` is (z_B (N,), the cloud's
     heights above the floor; z_free (S,)), and only points above z_free count."""
@@ -234,7 +296,7 @@ def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, distanc
     R_WB = bin_.X_WB.rotation().matrix()
     d_W = np.c_[dirs_B[live], np.zeros(live.size)] @ R_WB.T
     # The hand's orientation is the stroke's; only its position moves along the sweep.
-    R = hand_rotations(d_W)
+    R = hand_rotations(d_W, roll[live])
     p_off_W = -gripper.fingertip_y * R[:, :, 1]  # G from its fingertips, in W
     # G at the start, halfway and at the end of each stroke, in W.
     p_WG = [np.c_[starts_B[live] + f * distance * dirs_B[live], heights[live]] @ R_WB.T
@@ -247,11 +309,17 @@ def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, distanc
     # (tested last: a pass over the cloud per stroke, for the strokes still clear).
     clear = np.flatnonzero(~clash)
     if clear.size and len(xyz_W):
-        p_G = np.einsum("sji,snj->sni", R[clear], xyz_W[None] - p_WG[0][clear, None])
-        inside = np.all(np.abs(p_G[:, :, None] - centres_G) <= half, axis=3).any(axis=2)
+        # Only the points within the boxes' bounding sphere can be inside the hand.
+        lo, hi = (centres_G - half).min(axis=0), (centres_G + half).max(axis=0)
+        c_W = p_WG[0][clear] + R[clear] @ (0.5 * (lo + hi))
+        near = cKDTree(xyz_W).query_ball_point(c_W, 0.5 * float(np.linalg.norm(hi - lo)))
+        si = np.repeat(np.arange(clear.size), [len(n) for n in near])
+        pi = np.concatenate([np.asarray(n, int) for n in near])
+        p_G = np.einsum("kji,kj->ki", R[clear][si], xyz_W[pi] - p_WG[0][clear][si])
+        inside = np.all(np.abs(p_G[:, None] - centres_G) <= half, axis=2).any(axis=1)
         if pressed is not None:
             z_B, z_free = pressed
-            inside &= z_B[None] > z_free[live[clear], None]
-        clash[clear[inside.any(axis=1)]] = True
+            inside &= z_B[pi] > z_free[live[clear]][si]
+        clash[clear[np.unique(si[inside])]] = True
     hit[live] = clash
     return hit

@@ -66,7 +66,7 @@ class Event:
     selection_wall_s: float = 0.0  # s wall: the capture, perception and grasp selection part
     width_at_close: float = float("nan")
     n_points: int = 0
-    stroke: str = ""  # a push's stroke kind ("beside" or "top", planning.push)
+    stroke: str = ""  # a push's stroke kind ("beside", "top", "rolled ...": planning.push)
     cloud_G: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.float32),
                                 compare=False)
 
