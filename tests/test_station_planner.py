@@ -120,6 +120,34 @@ def test_unreachable_grasps_are_a_no_path_attempt_then_a_push():
 
 
 @pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
+def test_a_push_the_arm_cannot_reach_gives_way_to_the_next_best(kind):
+    # The arm cannot plan the two best strokes (a rolled hand may be out of the wrist's
+    # reach): the planner pushes along the third rather than give the bin up.
+    from binpick.planning.arm_planner import PlanFailure, PlannedMotion
+
+    class ReachesTheThird(FakeArm):
+        def __init__(self):
+            super().__init__()
+            self.strokes = []
+
+        def push(self, t, q, stroke, rng, opening=None):
+            self.strokes.append(stroke)
+            if len(self.strokes) < 3:
+                self.calls.append("push")
+                return PlannedMotion(None, PlanFailure.IK, "scripted")
+            return super().push(t, q, stroke, rng, opening)
+
+    arm = ReachesTheThird()
+    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 5000, 0),
+                                                                _grasps(1, 0, 0)))
+    sim.AdvanceTo(0.15)
+    task = _state(planner, context)
+    assert task.mode is Mode.PUSH and task.pushes == 1 and len(arm.strokes) == 3
+    keys = {(s.kind, s.roll, *np.round(s.direction_W, 3)) for s in arm.strokes}
+    assert len(keys) == 3  # three different strokes, not the same one thrice
+
+
+@pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
 def test_every_ranked_grasp_is_planned_before_the_bin_has_no_reachable_one(kind):
     # Only the last of the ten ranked grasps can be reached: the planner picks it.
     class OnlyTheLast(FakeArm):

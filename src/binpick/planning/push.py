@@ -122,7 +122,18 @@ def top_down(p_W: np.ndarray, yaw: float) -> RigidTransform:
 
 def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                 rng: np.random.Generator, gripper: WsgGeometry = WSG_50) -> PushStroke | None:
-    """A push toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in that bin, or None.
+    """The best push toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in that bin
+    (``push_strokes``), or None."""
+    strokes = push_strokes(xyz_W, bin_, distance, rng, gripper, 1)
+    return strokes[0] if strokes else None
+
+
+def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
+                 rng: np.random.Generator, gripper: WsgGeometry = WSG_50,
+                 count: int = 1) -> list[PushStroke]:
+    """Up to ``count`` pushes toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in
+    that bin, best first, each of its own sweep direction, roll or kind (a robot that
+    cannot reach one tries the next); [] when none qualifies.
 
     Candidate strokes, in order of preference: for each of ``push_targets``, straight
     at the centre from beside the target on the side away from it, then turned by
@@ -130,13 +141,13 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     PUSH_OFFSET behind the target, or closer, or farther, or shifted sideways. Of
     those whose closed hand, grown by PUSH_HAND_MARGIN, stays clear of the bin's
     floor and walls at the start, halfway and at the end (the grasp planner's box
-    test) and lands on no cloud point, the one whose fingers sweep through the most
-    cloud points wins (the first, on a tie); None when none sweeps PUSH_MIN_POINTS.
-    ``rng`` draws the random targets, and the side when a target is centred. When no
-    such stroke qualifies, the same strokes with the hand rolled by +-PUSH_ROLL; then the
+    test) and lands on no cloud point, the ones whose fingers sweep through the most
+    cloud points come first (the first listed, on a tie); a stroke must sweep
+    PUSH_MIN_POINTS. ``rng`` draws the random targets, and the side when a target is
+    centred. After those, the same strokes with the hand rolled by +-PUSH_ROLL; then the
     same sweeps as top strokes (``top_strokes``), upright and rolled together. All that
     first for the strokes that take their target off the wall it lies by (NEAR_WALL),
-    then for every stroke.
+    then for the rest.
     """
     p_B = bin_.to_bin_frame(xyz_W)[:, :2] if len(xyz_W) else np.zeros((1, 2))
     beside, on = [], []  # (start, direction, leaves the target's wall)
@@ -154,10 +165,12 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                 on.append((c + shift * side, d, leaves))
     upright, rolled = (0.0,), (PUSH_ROLL, -PUSH_ROLL)
     classes = ((False, upright), (False, rolled), (True, upright + rolled))
+    found: dict[tuple, PushStroke] = {}
+    R_WB = bin_.X_WB.rotation()
     # Strokes that take their target off the wall it lies by first: one along that wall
     # only slides it there (as the only stroke left, it may still free something).
     for leaving, (top, rolls) in [(x, c) for x in (True, False) for c in classes]:
-        strokes = [(p, d) for p, d, leaves in (on if top else beside) if leaves or not leaving]
+        strokes = [(p, d) for p, d, leaves in (on if top else beside) if leaves == leaving]
         if not strokes:
             continue
         starts = np.array([p for p, _ in strokes for _ in rolls])
@@ -168,15 +181,18 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
         else:
             heights = np.full(len(starts), PUSH_HEIGHT)
             swept = _swept(starts, dirs, distance, bin_, p_B, xyz_W, gripper, roll)
-        if swept.max() >= PUSH_MIN_POINTS:
+        for k in np.argsort(-swept, kind="stable"):
+            if swept[k] < PUSH_MIN_POINTS or len(found) >= count:
+                break
+            key = (top, float(np.sign(roll[k])), *np.round(dirs[k], 3))
+            if key not in found:
+                found[key] = PushStroke(
+                    np.asarray(bin_.X_WB.multiply(np.r_[starts[k], heights[k]]), float),
+                    np.asarray(R_WB.multiply(np.r_[dirs[k], 0.0]), float), float(distance),
+                    top, float(roll[k]))
+        if len(found) >= count:
             break
-    else:
-        return None
-    k = int(np.argmax(swept))  # the first of those that sweep the most
-    p_W = bin_.X_WB.multiply(np.r_[starts[k], heights[k]])
-    d_W = bin_.X_WB.rotation().multiply(np.r_[dirs[k], 0.0])
-    return PushStroke(np.asarray(p_W, float), np.asarray(d_W, float), float(distance), top,
-                      float(roll[k]))
+    return list(found.values())
 
 
 def _leaves_walls(p_B: np.ndarray, d_B: np.ndarray, bin_: BinGeometry) -> bool:

@@ -23,7 +23,7 @@ from binpick.models.gripper import WSG_50
 from binpick.planning.arm_planner import PLACE_RADIUS, ArmPlanner, PlanFailure, PlannedMotion
 from binpick.planning.grasp_selector import BinSurface, GraspSelection
 from binpick.planning.motion import Motion
-from binpick.planning.push import push_stroke
+from binpick.planning.push import push_strokes
 from binpick.planning.task_state import Event, RobotView, TaskState
 from binpick.spec import Scenario
 
@@ -37,6 +37,9 @@ PLACE_WALL_MARGIN = 0.02
 # the selector's top-K (grasp.top_k, 10). A candidate that fails to plan costs
 # milliseconds; a no_path attempt counts as a failed pick and is followed by a push.
 MAX_CANDIDATES = 10
+# Pushes planned per push decision, best first, before the bin counts as having none the
+# arm can reach (a rolled hand out of a corner may be out of the wrist's reach).
+PUSH_CHOICES = 4
 # A push's hand meets the pile by design: its tracking tolerance is this many times the
 # arm's while it lowers and sweeps.
 PUSH_TRACKING_FACTOR = 3.0
@@ -166,9 +169,12 @@ class TaskSkills:
         leaves them closed)."""
         if grasps.n_points < self.spec.push_min_points:
             return task, None
-        stroke = push_stroke(grasps.xyz, self.bins[task.source], self.spec.push_distance, rng)
-        planned = (PlannedMotion(None, PlanFailure.NO_PATH, "no push clear of the walls")
-                   if stroke is None else self.planner.push(t, q, stroke, rng, opening))
+        planned = PlannedMotion(None, PlanFailure.NO_PATH, "no push clear of the walls")
+        for stroke in push_strokes(grasps.xyz, self.bins[task.source],
+                                   self.spec.push_distance, rng, count=PUSH_CHOICES):
+            planned = self.planner.push(t, q, stroke, rng, opening)
+            if planned.ok:
+                break
         if not planned.ok:
             return task, None
         event = Event(task.events, "push", task.source, task.source, t, t, RobotView.PUSHED,
