@@ -11,9 +11,8 @@ from binpick.experiments.clutter import _bins, after_push_state, camera_obstacle
 from binpick.experiments.push_trial import PushStatus, run_push_trial
 from binpick.grasping.scoring import plan_grasp
 from binpick.loader import load_scenario
-from binpick.models.objects import ObjectSpec, Shape, solid_inertia
+from binpick.models.objects import ObjectSpec, Shape, primitive_object, solid_inertia
 from binpick.perception.pipeline import perceive
-from binpick.models.objects import primitive_object
 from binpick.planning.push import PUSH_ROLL, TOP_PRESS, hand_rotations, push_stroke, push_targets
 from binpick.scene.state import QualityReport, SceneState
 
