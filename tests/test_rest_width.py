@@ -23,7 +23,7 @@ def test_a_flat_cracker_box_is_as_wide_as_its_narrower_side_whichever_way_it_tur
     assert narrowest_width(spec, flat) == pytest.approx(size[1], rel=1e-3)
     on_side = rest_pose(spec, 2, yaw, (0.1, -0.2), 0.0)  # 66 mm across, lying on its side
     assert narrowest_width(spec, on_side) == pytest.approx(size[0], rel=1e-3)
-    assert too_wide([spec, spec], np.stack([flat, on_side]), range(2), OPENING) == (0,)
+    assert too_wide([spec, spec], np.stack([flat, on_side]), OPENING) == (0,)
 
 
 def test_small_and_multi_shape_objects_fit_the_hand():
@@ -33,4 +33,4 @@ def test_small_and_multi_shape_objects_fit_the_hand():
     X = np.stack([rest_pose(o, 1, 0.3, (0.0, 0.0), 0.0) for o in (sphere, mustard)])
     assert narrowest_width(sphere, X[0]) == pytest.approx(0.04)
     assert 0.03 < narrowest_width(mustard, X[1]) < OPENING
-    assert too_wide([sphere, mustard], X, range(2), OPENING) == ()
+    assert too_wide([sphere, mustard], X, OPENING) == ()

@@ -26,7 +26,6 @@ import enum
 import logging
 import math
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +39,7 @@ from binpick.experiments import dataset
 from binpick.experiments.clutter import round_scenario
 from binpick.experiments.judge import AttemptJudge
 from binpick.experiments.rest_width import too_wide
-from binpick.experiments.stats import percentile, wilson
+from binpick.experiments.stats import by_frequency, percentile, wilson
 from binpick.experiments.target import NO_TARGET, GraspTarget, grasp_target
 from binpick.experiments.turnover import PARKED, Turnover, TurnoverEvent
 from binpick.grasping.boxes import OrientedBox
@@ -371,9 +370,8 @@ class _GroundTruth:
                   attempts: int, by_clock: bool = False) -> Direction:
         """The direction that cleared ``source`` from t_start to t_end, as it ends now."""
         left = np.flatnonzero(self.bins_of(plant_context) == source)
-        X_WO = np.array([self.plant.EvalBodyPoseInWorld(plant_context, self.bodies[i])
-                         .GetAsMatrix4() for i in left]).reshape(-1, 4, 4)
-        wide = too_wide([self.objects[i] for i in left], X_WO, range(len(left)),
+        wide = too_wide([self.objects[i] for i in left],
+                        self.contacts.object_poses(plant_context)[left],
                         WSG_50.pad_width(self.opening))
         return Direction(source, t_start, t_end, attempts, not len(left),
                          tuple(self.objects[i].name for i in left), by_clock,
@@ -561,8 +559,6 @@ def summarize_clearing(rounds: list[dict]) -> dict:
     # Directions the planner ended with objects left (the clock did not end them): what
     # it could not pick, by name.
     given_up = [d for d in directions if not d["emptied"] and not d.get("by_clock", True)]
-    left = Counter(name for d in given_up for name in d.get("left", ()))
-    wide = Counter(name for d in given_up for name in d.get("too_wide", ()))
     # A direction after a given-up one carries back only what was just moved: only one
     # that starts with the whole pile says whether the planner can empty a bin.
     piles = [d for r in rounds for d in whole_pile_directions(r.get("directions", []))]
@@ -585,9 +581,10 @@ def summarize_clearing(rounds: list[dict]) -> dict:
         "piles_emptied": len(piles_emptied), "piles": len(piles_ended),
         "piles_cut_by_clock": len(piles) - len(piles_ended),
         "attempts_to_empty_pile": [d["attempts"] for d in piles_emptied],
-        "left_when_given_up": dict(sorted(left.items(), key=lambda kv: (-kv[1], kv[0]))),
-        "too_wide_when_given_up": dict(sorted(wide.items(),
-                                              key=lambda kv: (-kv[1], kv[0]))),
+        "left_when_given_up": by_frequency(name for d in given_up
+                                           for name in d.get("left", ())),
+        "too_wide_when_given_up": by_frequency(name for d in given_up
+                                               for name in d.get("too_wide", ())),
         "piles_given_up_too_wide": sum(bool(d.get("too_wide")) for d in piles_ended
                                        if not d["emptied"]),
         "planning_wall_s": {"median": percentile(plan, 50), "p95": percentile(plan, 95)},

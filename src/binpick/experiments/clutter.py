@@ -244,8 +244,7 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
     summary["wall_s"] = time.perf_counter() - t0
     summary["objects_left"] = len(state)
     summary["left"] = [o.name for o in state.objects]
-    wide = too_wide(list(state.objects), state.X_WO, range(len(state)),
-                    WSG_50.pad_width(scenario.grasp.opening))
+    wide = too_wide(list(state.objects), state.X_WO, WSG_50.pad_width(scenario.grasp.opening))
     summary["left_too_wide"] = [state.objects[i].name for i in wide]
     dataset.write_round_marker(out, round_index, summary)
     return summary

@@ -14,7 +14,7 @@ import pyarrow as pa
 
 from binpick.experiments.dataset import OUTCOMES, PLANNER_ERROR, PUSH
 from binpick.experiments.judge import GraspStatus
-from binpick.experiments.stats import percentile, wilson
+from binpick.experiments.stats import by_frequency, percentile, wilson
 
 
 def summarize(table: pa.Table, rounds: list[dict]) -> dict:
@@ -54,15 +54,11 @@ def summarize(table: pa.Table, rounds: list[dict]) -> dict:
         "outcomes_by_tier": by_tier,
         # What the rounds left in the bin, and of it what lay too wide for any top-down
         # grasp (experiments.rest_width); rounds written before these have neither.
-        "left": _counts(name for r in rounds for name in r.get("left", ())),
-        "left_too_wide": _counts(name for r in rounds for name in r.get("left_too_wide", ())),
+        "left": by_frequency(name for r in rounds for name in r.get("left", ())),
+        "left_too_wide": by_frequency(name for r in rounds
+                                      for name in r.get("left_too_wide", ())),
         "rounds_left_too_wide": sum(bool(r.get("left_too_wide")) for r in rounds),
     }
-
-
-def _counts(names) -> dict[str, int]:
-    """Occurrences of each name, most first (then by name)."""
-    return dict(sorted(Counter(names).items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def check_tier(row: dict) -> str:

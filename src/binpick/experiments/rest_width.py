@@ -27,25 +27,24 @@ def narrowest_width(spec: ObjectSpec, X_WO: np.ndarray) -> float:
     (4, 4): the least, over directions u, of its support along u plus along -u."""
     yaw = np.linspace(0.0, np.pi, WIDTH_DIRECTIONS, endpoint=False)
     u_W = np.c_[np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)]
-    axes = np.concatenate([shape_pose(s, X_WO)[:3, :3].T for s in spec.collision])
+    X_WS = [shape_pose(s, X_WO) for s in spec.collision]
+    axes = np.concatenate([X[:3, :3].T for X in X_WS])
     axes[:, 2] = 0.0
     norm = np.linalg.norm(axes, axis=1)
     u_W = np.vstack([u_W, axes[norm > 1e-6] / norm[norm > 1e-6, None]])
     reach = np.full((2, len(u_W)), -np.inf)  # along +u and along -u
-    for shape in spec.collision:
-        X_WS = shape_pose(shape, X_WO)
-        along = u_W @ X_WS[:3, 3]
-        u_S = u_W @ X_WS[:3, :3]  # rows: each direction in S
+    for shape, X in zip(spec.collision, X_WS):
+        along = u_W @ X[:3, 3]
+        u_S = u_W @ X[:3, :3]  # rows: each direction in S
         plus = np.array([shape.support(u) for u in u_S])
         minus = np.array([shape.support(-u) for u in u_S])
         reach = np.maximum(reach, np.stack([along + plus, -along + minus]))
     return float(np.min(reach.sum(axis=0)))
 
 
-def too_wide(objects: list[ObjectSpec], X_WO: np.ndarray, index, opening: float
-             ) -> tuple[int, ...]:
-    """The objects of ``index`` (posed at X_WO (N, 4, 4)) wider than ``opening`` m across
+def too_wide(objects: list[ObjectSpec], X_WO: np.ndarray, opening: float) -> tuple[int, ...]:
+    """The indices of ``objects`` (posed at X_WO (N, 4, 4)) wider than ``opening`` m across
     every horizontal direction: no top-down grasp of a hand that opens so far can hold
     them as they lie."""
-    return tuple(int(i) for i in index
-                 if narrowest_width(objects[i], np.asarray(X_WO[i], float)) > opening)
+    return tuple(i for i, (spec, X) in enumerate(zip(objects, np.asarray(X_WO, float)))
+                 if narrowest_width(spec, X) > opening)

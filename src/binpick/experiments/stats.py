@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +51,11 @@ def wilson_interval(successes: int, trials: int) -> tuple[float, float]:
     """(low, high) of the Wilson 95% interval; (0, 1) for no trials."""
     r = wilson(successes, trials)
     return (r.low, r.high)
+
+
+def by_frequency(names) -> dict[str, int]:
+    """Occurrences of each name, most first (then by name)."""
+    return dict(sorted(Counter(names).items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def percentile(values, q: float) -> float:
