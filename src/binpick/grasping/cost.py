@@ -43,6 +43,7 @@ import numpy as np
 from binpick.errors import ScenarioError
 from binpick.grasping.boxes import BoxSet, OrientedBox, bin_boxes, rigid_set_overlap
 from binpick.grasping.cells import CellIndex
+from binpick.grasping.faces import wide_faces
 from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.perception.cloud import CloudStatus
 from binpick.spec.grasp import GraspConfig
@@ -61,6 +62,9 @@ class CostReason(enum.StrEnum):
     PREGRASP_ENV_COLLISION = "pregrasp_env_collision"
     CLOUD_COLLISION = "cloud_collision"
     PREGRASP_CLOUD_COLLISION = "pregrasp_cloud_collision"
+    # scoring's face check: the palm looks down onto a face wider than the open hand every
+    # way, which only a pinch across its corner or edge can close on (always rejected).
+    WIDE_FACE = "wide_face"
     TILTED = "tilted"  # scoring's post-checks: the hand far from vertical
     PITCHED = "pitched"  # scoring's post-checks: the closing axis far from horizontal too
     TIGHT = "tight"  # scoring's post-checks: too little room beside the pads
@@ -142,6 +146,14 @@ class GraspScene:
             cached = CellIndex.build(self.xyz, self.normals, TOL.cell_size)
             object.__setattr__(self, "_cells", cached)
         return cached
+
+    def wide_faces(self, width: float) -> np.ndarray:
+        """(N,) bool: points on a planar face wider than ``width`` m every way
+        (``faces.wide_faces``), found once per width."""
+        cached = self.__dict__.setdefault("_wide_faces", {})
+        if width not in cached:
+            cached[width] = wide_faces(self.xyz, self.normals, width)
+        return cached[width]
 
 
 def validate_cloud(cloud: Any) -> tuple[np.ndarray, np.ndarray, CloudStatus]:

@@ -326,3 +326,24 @@ def _surface_run(top: np.ndarray, step: float) -> np.ndarray:
     joins = near | across | gap
     joins[:, 0] = occ[:, 0]
     return np.cumprod(joins, axis=1).sum(axis=1)
+
+
+def on_wide_face(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
+                 gripper: WsgGeometry = WSG_50) -> np.ndarray:
+    """(K,) the share of what each centred pose X_WG (K, 4, 4) holds, of the points facing
+    its palm (normals within 30 deg of -y_G) within the closing span (|x_G| <= width / 2)
+    between the palm and the fingertips, that lies on a face wider than the open pads
+    every way (``GraspScene.wide_faces``); 0 where none faces the palm."""
+    K = len(X_WG)
+    wide = scene.wide_faces(gripper.pad_width(config.opening))
+    if not wide.any():
+        return np.zeros(K)
+    lo, hi = gripper.region_G(config.opening)
+    lo = np.array([lo[0], gripper.palm_half_extents[1], lo[2]])
+    ci, pi, p_G = pairs_in_box(X_WG, scene, lo, hi)
+    n_y = np.einsum("kj,kj->k", X_WG[ci, :3, 1], scene.normals[pi])
+    keep = (np.abs(p_G[:, 0]) <= 0.5 * widths[ci] + TOL_SPAN) & (n_y <= -LEDGE_NORMAL_COS)
+    ci, pi = ci[keep], pi[keep]
+    facing = np.bincount(ci, minlength=K)
+    on_wide = np.bincount(ci, weights=wide[pi], minlength=K)
+    return np.where(facing > 0, on_wide / np.maximum(facing, 1), 0.0)

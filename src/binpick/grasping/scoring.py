@@ -35,6 +35,7 @@ from binpick.grasping.hand_geometry import (
     column_profile,
     contact_alignment,
     ledge_points,
+    on_wide_face,
     pairs_in_box,
     torque_arm,
 )
@@ -54,6 +55,9 @@ class PlanStatus(enum.StrEnum):
     OK = "ok"  # a finite-cost grasp
     NO_GRASP = "no_grasp"  # candidates were scored, none is feasible
 
+# The face check rejects a grasp when at least this share of the points facing its palm
+# lie on a face wider than the open hand.
+WIDE_FACE_SHARE = 0.5
 # m, grid used to sort candidates into spatially coherent chunks (a speed knob only).
 SORT_CELL = 0.05
 
@@ -106,6 +110,12 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
     (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
     check (OFF_CENTRE), in that order."""
     mark = CandidateCosts.rejected if config.strict_checks else CandidateCosts.demoted
+    if config.face_check and len(index):
+        # Not a risk but a hand that cannot close on the object: always rejected.
+        bad = on_wide_face(costs.X_WG[index], costs.width[index], scene, config,
+                           gripper) >= WIDE_FACE_SHARE
+        costs = CandidateCosts.rejected(costs, index[bad], CostReason.WIDE_FACE)
+        index = index[~bad]
     if len(index):  # the hand's own pose first: no pass over the cloud
         bad = -costs.X_WG[index, 2, 1] < np.cos(config.max_hand_tilt)
         # A hand rolled about a level closing axis still pinches at one height; with

@@ -81,6 +81,10 @@ class GraspConfig:
         pads would hold: within the enclosed width, between the palm and the fingertips,
         a top face at least double_pick_ledge (m) below the highest point there
         (``hand_geometry.ledge_points``); the lift would carry both.
+    face_check: after scoring, reject every feasible candidate whose palm looks down onto
+        a flat face wider than the open pads every way (``grasping.faces``; a cracker
+        box lying flat): only a pinch across its corner or edge closes there. Rejected
+        even without strict_checks, as the hand cannot hold such an object as it lies.
     torque_check: after scoring, reject every feasible candidate that holds the object
         (the surface between the pads, followed along the pads' width axis) farther
         from its middle than arm_fraction of its half-length, and more than
@@ -148,6 +152,7 @@ class GraspConfig:
     double_pick_valley: float = 0.015
     double_pick_crease: float = 0.8
     double_pick_ledge: float = 0.02
+    face_check: bool = True
     torque_check: bool = True
     max_hand_tilt: float = math.radians(25.0)
     max_closing_tilt: float = math.radians(20.0)
