@@ -41,9 +41,9 @@ RESULTS = ROOT / "benchmarks" / "results"
 RUNS_DIR = ROOT / "results" / "clutter"
 ALL = PRIMARY_SAMPLERS  # and grasp.fallback_samplers, the scenario's
 # The grasp post-checks off (scoring._post_check): the planner as it was before them.
-NO_CHECKS = {"grasp.contact_check": False, "grasp.double_pick_guard": False,
-             "grasp.torque_check": False, "grasp.max_hand_tilt": math.pi,
-             "grasp.pad_clearance": 0.0}
+NO_CHECKS = {"grasp.face_check": False, "grasp.contact_check": False,
+             "grasp.double_pick_guard": False, "grasp.torque_check": False,
+             "grasp.max_hand_tilt": math.pi, "grasp.pad_clearance": 0.0}
 LOW_RES = {"perception.rig.cameras[*].width": 320, "perception.rig.cameras[*].height": 240,
            "perception.normals.window": 2}
 BALL = {"perception.normals.neighbourhood": "ball"}
