@@ -35,14 +35,6 @@ VALLEY_BIN = 0.005
 ARM_REACH = 0.16
 # m: points this far outside the enclosed width still count as the held object's.
 TOL_SPAN = 0.003
-# m: the torque check follows the held object's surface this far past the fingertips: a
-# bottle lying tilted on a pile runs on below them, and cut off there it looked held at
-# its middle (the ycb row's mustard slips, 3.3-3.6 cm off its centre of mass).
-SPAN_BELOW_TIPS = 0.10
-# m: past the fingertips, a slice continues the surface only where its highest point
-# lies within this of the last slice's (63 deg over a 5 mm slice): the floor or an
-# object below is another surface.
-SPAN_STEP = 0.01
 # ``ledge_points``: a top face is a point whose normal is within 30 deg of facing the
 # palm; this many on a ledge (a patch of about 1.3 cm^2 at the 4 mm voxels) make one.
 LEDGE_NORMAL_COS = math.cos(math.radians(30.0))
@@ -252,80 +244,49 @@ def ledge_points(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config
 
 
 def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
-               gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None,
-               below_tips: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+               gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """(arm, half_length), each (K,) m: where the held object's middle lies along the pads'
     width axis z_G, and its half-length there, for centred poses X_WG (K, 4, 4) (the
-    object as ``held_span`` finds it, ``below_tips`` as there). Gravity pulls at the
-    middle, so a grasp ``arm`` off it must hold a torque about x_G by friction alone: long
-    objects held near an end turn and slip.
+    object as ``held_span`` finds it). Gravity pulls at the middle, so a grasp ``arm``
+    off it must hold a torque about x_G by friction alone: long objects held near an end
+    turn and slip.
     """
-    z_lo, z_hi = held_span(X_WG, widths, scene, config, gripper, pairs, below_tips)
+    z_lo, z_hi = held_span(X_WG, widths, scene, config, gripper, pairs)
     return np.abs(0.5 * (z_hi + z_lo)), 0.5 * (z_hi - z_lo)
 
 
 def held_span(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
-              gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None,
-              below_tips: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+              gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """(z_lo, z_hi), each (K,) m: how far the held object reaches each way along the pads'
     width axis z_G, for centred poses X_WG (K, 4, 4); 0 and 0 where nothing is held.
 
-    The object is the surface within the closing span (|x_G| <= width / 2), found slice
-    by slice (VALLEY_BIN) along z_G out to +-ARM_REACH from the pads, as far as the slices
-    stay occupied (one empty slice is bridged). below_tips 0: between the palm and the
-    fingertips (the learned ranker's features, as its model was trained). Above 0: down to
-    below_tips (m) past the fingertips, and a slice joins only where its highest point
-    continues the last one's within SPAN_STEP, so an object lying tilted is followed down
-    along its length and the floor beside it is not.
+    The object is the surface within the closing span (|x_G| <= width / 2) and the
+    fingers' height (palm to fingertips), found slice by slice (VALLEY_BIN) along z_G
+    out to +-ARM_REACH from the pads, as far as the slices stay occupied (one empty
+    slice is bridged).
     """
     K = len(X_WG)
     lo, hi = gripper.region_G(config.opening)
     n_half = int(round(ARM_REACH / VALLEY_BIN))
     lo = np.array([lo[0], gripper.palm_half_extents[1], -(n_half + 0.5) * VALLEY_BIN])
-    hi = np.array([hi[0], hi[1] + below_tips, (n_half + 0.5) * VALLEY_BIN])
+    hi = np.array([hi[0], hi[1], (n_half + 0.5) * VALLEY_BIN])
     ci, _, p_G = pairs_in_box(X_WG, scene, lo, hi, pairs)
     inside = np.abs(p_G[:, 0]) <= 0.5 * widths[ci] + TOL_SPAN
-    ci, y, z = ci[inside], p_G[:, 1][inside], p_G[:, 2][inside]
+    ci, z = ci[inside], p_G[:, 2][inside]
     n = 2 * n_half + 1
-    cell = ci * n + np.clip(np.round(z / VALLEY_BIN).astype(int) + n_half, 0, n - 1)
-    top = np.full(K * n, np.inf)  # y_G of each slice's highest point, inf where empty
-    if below_tips > 0.0:
-        np.minimum.at(top, cell, y)
-        step = SPAN_STEP
-    else:
-        top[cell] = 0.0  # occupancy alone: every slice continues the surface
-        step = np.inf
-    top = top.reshape(K, n)
-    # An empty centre slice between two occupied ones is bridged, at their mean height.
-    beside = top[:, n_half - 1] + top[:, n_half + 1]
-    bridged = ~np.isfinite(top[:, n_half]) & np.isfinite(beside)
-    top[bridged, n_half] = 0.5 * beside[bridged]
-    # The run of slices through the pads' centre slice, each way.
-    up = _surface_run(top[:, n_half:], step)
-    down = _surface_run(top[:, n_half::-1], step)
+    occupied = np.zeros((K, n), dtype=bool)
+    occupied.reshape(-1)[ci * n + np.clip(np.round(z / VALLEY_BIN).astype(int) + n_half,
+                                          0, n - 1)] = True
+    bridged = occupied.copy()  # one empty slice between two occupied ones is bridged
+    bridged[:, 1:-1] |= occupied[:, :-2] & occupied[:, 2:]
+    # The run of occupied slices through the pads' centre slice, each way.
+    up = np.cumprod(bridged[:, n_half:], axis=1).sum(axis=1)
+    down = np.cumprod(bridged[:, n_half::-1], axis=1).sum(axis=1)
     held = up > 0
     return (np.where(held, -(down - 0.5) * VALLEY_BIN, 0.0),
             np.where(held, (up - 0.5) * VALLEY_BIN, 0.0))
-
-
-def _surface_run(top: np.ndarray, step: float) -> np.ndarray:
-    """(K,) how many slices, from the centre one (column 0 of ``top`` (K, m): each
-    slice's highest y_G, inf where empty) outward, continue one surface: the centre if
-    occupied, then each occupied slice within ``step`` of the last occupied one (2 x
-    step across one empty slice, which is bridged)."""
-    occ = np.isfinite(top)
-    near = np.zeros_like(occ)  # occupied and continuing the slice before it
-    near[:, 1:] = occ[:, 1:] & occ[:, :-1] & (np.abs(top[:, 1:] - np.where(
-        occ[:, :-1], top[:, :-1], 0.0)) <= step)
-    across = np.zeros_like(occ)  # continuing the one two back, across an empty slice
-    across[:, 2:] = (occ[:, 2:] & ~occ[:, 1:-1] & occ[:, :-2]
-                     & (np.abs(top[:, 2:] - np.where(occ[:, :-2], top[:, :-2], 0.0))
-                        <= 2 * step))
-    gap = np.zeros_like(occ)  # the empty slice such a pair bridges
-    gap[:, 1:-1] = across[:, 2:]
-    joins = near | across | gap
-    joins[:, 0] = occ[:, 0]
-    return np.cumprod(joins, axis=1).sum(axis=1)
 
 
 def on_wide_face(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,

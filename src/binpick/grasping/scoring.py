@@ -29,7 +29,6 @@ from binpick.grasping.cost import (
 from binpick.grasping.features import grasp_features
 from binpick.grasping.hand_geometry import (
     LEDGE_POINTS,
-    SPAN_BELOW_TIPS,
     HandPairs,
     column_box,
     column_profile,
@@ -146,8 +145,7 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
         costs = mark(costs, index[bad], CostReason.SECOND_OBJECT)
         index = index[~bad]
     if config.torque_check and len(index):
-        arm, half = torque_arm(costs.X_WG[index], costs.width[index], scene, config, gripper,
-                               below_tips=SPAN_BELOW_TIPS)
+        arm, half = torque_arm(costs.X_WG[index], costs.width[index], scene, config, gripper)
         bad = arm > np.maximum(config.arm_tolerance, config.arm_fraction * half)
         costs = mark(costs, index[bad], CostReason.OFF_CENTRE)
     return costs

@@ -21,7 +21,7 @@ from pydrake.systems.sensors import ImageDepth32F
 
 from binpick.grasping.boxes import BoxSet, OrientedBox
 from binpick.grasping.cost import GraspScene
-from binpick.grasping.hand_geometry import SPAN_BELOW_TIPS, held_span
+from binpick.grasping.hand_geometry import held_span
 from binpick.grasping.scoring import plan_grasp
 from binpick.models.bins import BinGeometry
 from binpick.perception.crop import crop_mask
@@ -72,8 +72,7 @@ class GraspSelection:
         scene = GraspScene(np.asarray(self.xyz, float), np.asarray(self.normals, float),
                            BoxSet.of([]))
         widths = np.array([self.terms[k]["width"] for k in index], float)
-        return np.column_stack(held_span(self.X_WG[index], widths, scene, config,
-                                         below_tips=SPAN_BELOW_TIPS))
+        return np.column_stack(held_span(self.X_WG[index], widths, scene, config))
 
     @staticmethod
     def empty(bin_index: int = 0) -> GraspSelection:
