@@ -68,12 +68,12 @@ RUNS = {
     # The more accurate, slower normals (perception.normals.neighbourhood: ball).
     "ball normals, all set": (10, "all", ALL, BALL),
     "ball normals, ycb set": (10, "ycb", ALL, BALL),
-    # The procedural families (scene.families' default ranges), and larger, thicker ones:
-    # neither range was used while tuning the planner.
     # Other piles of the same protocol (the scenario's seed draws every round's pile):
     # nothing was tuned on them.
     "all three, ycb set, seed 1": (10, "ycb", ALL, {"seed": 1}),
     "all three, all set (10), seed 1": (10, "all", ALL, {"seed": 1}),
+    # The procedural families (scene.families' default ranges), and larger, thicker ones:
+    # neither range was used while tuning the planner.
     "all three, families set": (10, "families", ALL, {}),
     "all three, families, large": (10, "families", ALL, {
         "scene.families.arm": (0.10, 0.14), "scene.families.width": (0.045, 0.06),

@@ -103,7 +103,8 @@ def pose_distance(X_a: np.ndarray, X_b: np.ndarray, rot_scale: float) -> np.ndar
 def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
                 config: GraspConfig, gripper: WsgGeometry) -> CandidateCosts:
     """Costs with the finite candidates ``index`` that fail a post-check demoted, or
-    rejected when config.strict_checks: a hand tilted more than max_hand_tilt (TILTED,
+    rejected when config.strict_checks: first the face check (WIDE_FACE, always
+    rejected), then a hand tilted more than max_hand_tilt (TILTED,
     or PITCHED when its closing axis is more than max_closing_tilt from horizontal),
     less than pad_clearance beside what it grasps (TIGHT), the contact check
     (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
