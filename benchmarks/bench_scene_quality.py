@@ -9,6 +9,10 @@ finds the largest pile each set fits (the capacity check, over the same
 seeds' draws). Writes benchmarks/results/scene_quality.{json,md}; with
 ``--presettle`` (scene.settle.presettle) scene_quality_presettled.{json,md}.
 
+Each scene's result is appended to results/scene_quality/<code version>/<name>.jsonl
+as it finishes, so a killed run started again at the same code skips the scenes
+it has (another code version starts a file of its own).
+
     python benchmarks/bench_scene_quality.py [--sets all ycb primitives]
         [--counts 10 20 30] [--seeds 50] [--workers 2] [--presettle]
 """
@@ -34,6 +38,7 @@ from binpick.runtime import keep_freed_memory
 from binpick.scene.drop import draw_scene_objects, generate
 
 RESULTS = Path(__file__).resolve().parent / "results"
+RUNS_DIR = Path(__file__).resolve().parents[1] / "results" / "scene_quality"
 
 
 def scenario_for(object_set: str, count: int, seed: int, presettle: bool = False):
@@ -88,15 +93,24 @@ def main() -> int:
                     help="presettle every pile under point contact (scene.settle.presettle)")
     args = ap.parse_args()
     code = code_version()
+    name = "scene_quality_presettled" if args.presettle else "scene_quality"
+    log_path = RUNS_DIR / code["version"] / f"{name}.jsonl"
+    runs = _done(log_path)
+    resumed = len(runs)
     jobs = {(s, n, seed): (s, n, seed, args.presettle) for s in args.sets
-            for n in args.counts for seed in range(args.seeds)}
-    runs: dict = {}
+            for n in args.counts for seed in range(args.seeds) if (s, n, seed) not in runs}
+    if runs:
+        print(f"resuming {log_path}: {len(runs)} scenes done, {len(jobs)} to go", flush=True)
+    log_path.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    for i, (key, result) in enumerate(imap_unordered(one_scene, jobs, args.workers), 1):
-        runs[key] = result
-        print(f"[{i}/{len(jobs)}] {key[0]:10s} n={key[1]:2d} seed={key[2]:2d}: "
-              f"{result['status']:12s} {result['wall_s']:6.2f} s, re-dropped "
-              f"{result['redropped']}", flush=True)
+    with log_path.open("a") as out:
+        for i, (key, result) in enumerate(imap_unordered(one_scene, jobs, args.workers), 1):
+            runs[key] = result
+            out.write(json.dumps({"key": list(key), "result": result}) + "\n")
+            out.flush()
+            print(f"[{i}/{len(jobs)}] {key[0]:10s} n={key[1]:2d} seed={key[2]:2d}: "
+                  f"{result['status']:12s} {result['wall_s']:6.2f} s, re-dropped "
+                  f"{result['redropped']}", flush=True)
     rows = []
     for s in args.sets:
         for n in args.counts:
@@ -120,17 +134,32 @@ def main() -> int:
                          "failures": {x["seed"]: x["status"] for x in r if not x["passed"]}})
     result = {"benchmark": "scene quality", "code": code, "date": time.strftime("%Y-%m-%d"),
               "seeds": args.seeds, "wall_total_s": time.perf_counter() - t0,
+              "resumed_scenes": resumed,
               "presettle": args.presettle,
               "scenario": to_dict(scenario_for("all", 10, 0))["physics"],
               "largest_pile": {s: largest_pile(s, args.seeds) for s in args.sets},
               "rows": rows}
     RESULTS.mkdir(exist_ok=True)
-    name = "scene_quality_presettled" if args.presettle else "scene_quality"
     (RESULTS / f"{name}.json").write_text(json.dumps(result, indent=1))
     md = markdown(result)
     (RESULTS / f"{name}.md").write_text(md)
     print(md)
     return 0
+
+
+def _done(path: Path) -> dict:
+    """The scenes already in ``path`` (a run's JSON lines), by (set, count, seed); a line
+    cut short by a kill is dropped, and its scene runs again."""
+    done: dict = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            s, n, seed = row["key"]
+            done[(s, int(n), int(seed))] = row["result"]
+    return done
 
 
 def _rate(d: dict) -> str:

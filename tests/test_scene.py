@@ -172,6 +172,47 @@ def test_an_object_that_spills_is_dropped_again_until_every_object_is_inside():
     assert np.array_equal(again.X_WO, state.X_WO) and again.quality == q
 
 
+def test_the_lower_object_of_a_pair_pressed_in_too_deep_is_the_one_dropped_again():
+    from pydrake.math import RigidTransform
+
+    from binpick.models.bins import station_bins
+    from binpick.models.objects import ObjectSpec
+    from binpick.models.shapes import Shape, solid_inertia
+    from binpick.scene.drop import _squashed, build_scene_station
+
+    scenario = load_scenario("clutter_bench")
+    floor = station_bins(scenario.scene.bin)[0].X_WB
+
+    def box(name):
+        shape = Shape("box", (0.06, 0.06, 0.05))
+        return ObjectSpec(name, 0.2, solid_inertia(shape, 0.2), (shape,))
+
+    objects = [box("top"), box("apart"), box("sunk"), box("under")]
+    scene = build_scene_station(scenario, objects)
+    context = scene.diagram.CreateDefaultContext()
+    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
+    # p_BO of each box: "top" 4 mm into "under", "sunk" 3 mm into the floor, "apart" resting.
+    for body, p_BO in zip(scene.bodies, ([0.0, 0.0, 0.071], [0.15, 0.1, 0.025],
+                                         [-0.15, -0.1, 0.022], [0.0, 0.0, 0.025])):
+        scene.plant.SetFreeBodyPose(plant_context, body, floor @ RigidTransform(p_BO))
+    assert _squashed(scene, context, 0.002).tolist() == [2, 3]  # "sunk", and "under", not "top"
+    assert _squashed(scene, context, 0.005).tolist() == []
+
+
+@pytest.mark.slow
+def test_a_pile_with_an_object_pressed_in_too_deep_drops_it_again():
+    import dataclasses
+
+    from binpick.loader import replace_path
+
+    base = replace_path(load_scenario("clutter_3d"), "scene.objects.count", 10)
+    base = dataclasses.replace(base, seed=6).validate()  # the foam brick under a cracker box
+    without = generate(replace_path(base, "scene.settle.redrops", 0).validate()).quality
+    assert without.status == "penetration" and not without.lost, without
+    q = generate(base).quality
+    assert q.passed and q.redrop_rounds >= 1 and q.redropped, q
+
+
 def test_redrop_positions_are_inside_above_the_pile_and_away_from_it():
     from binpick.models.bins import station_bins
     from binpick.scene.placement import redrop_positions_B

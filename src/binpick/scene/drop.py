@@ -120,13 +120,18 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
     rng = scenario.rng(Stream.REDROP)
     while not settle.blew_up and rounds < spec.settle.redrops:
         outside = _outside(scene, plant_context, target)
-        if not len(outside):
+        squashed = np.setdiff1d(_squashed(scene, context, spec.max_penetration), outside)
+        if not len(outside) and not len(squashed):
             break
         rounds += 1
-        redropped |= {int(i) for i in outside}
-        log.info("scene seed=%d: re-dropping %s (outside the bin), round %d", scenario.seed,
-                 [objects[i].name for i in outside], rounds)
-        _redrop(scene, plant_context, objects, outside, target, scenario, rng)
+        which = np.union1d(outside, squashed)
+        redropped |= {int(i) for i in which}
+        why = [f"{objects[i].name} (outside the bin)" for i in outside] + [
+            f"{objects[i].name} (pressed in over {1e3 * spec.max_penetration:g} mm)"
+            for i in squashed]
+        log.info("scene seed=%d: re-dropping %s, round %d", scenario.seed, ", ".join(why),
+                 rounds)
+        _redrop(scene, plant_context, objects, which, target, scenario, rng)
         settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress)
     simulate_wall = time.perf_counter() - t1
     if meshcat is not None and record:
@@ -328,6 +333,37 @@ def _quality(scene: Station, context, target: BinGeometry, X_WO: np.ndarray,
         lost=tuple(int(i) for i in np.flatnonzero(~inside)), blew_up=False,
         max_speed=settle.max_speed, max_penetration_allowed=max_penetration,
     )
+
+
+def _squashed(scene: Station, context, max_penetration: float) -> np.ndarray:
+    """Indices of the objects pressed into something deeper than ``max_penetration`` (m).
+
+    Of each such pair the lower object is taken: it carries the weight that presses
+    them together, and dropped again it lands on top of the pile, where nothing does.
+    An object pressed into the bin or the ground is taken itself.
+    """
+    sg_context = scene.scene_graph.GetMyContextFromRoot(context)
+    query = scene.scene_graph.get_query_output_port().Eval(sg_context)
+    deep = [p for p in query.ComputePointPairPenetration() if p.depth > max_penetration]
+    if not deep:
+        return np.zeros(0, np.int64)
+    inspector = query.inspector()
+    plant = scene.plant
+    object_of = {body.index(): i for i, body in enumerate(scene.bodies)}
+    plant_context = plant.GetMyContextFromRoot(context)
+
+    def index(geometry_id) -> int | None:
+        body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
+        return object_of.get(body.index())
+
+    taken: set[int] = set()
+    for pair in deep:
+        ends = [i for i in (index(pair.id_A), index(pair.id_B)) if i is not None]
+        if len(ends) == 2:
+            ends.sort(key=lambda i: plant.EvalBodyPoseInWorld(
+                plant_context, scene.bodies[i]).translation()[2])
+        taken.update(ends[:1])
+    return np.array(sorted(taken), np.int64)
 
 
 def max_penetration_depth(scene: Station, context) -> float:

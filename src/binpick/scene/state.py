@@ -90,8 +90,9 @@ class QualityReport:
     blew_up: the simulation produced a non-finite state, an object left the
         world, or the solver failed; ``reason`` says which.
     max_speed: m/s, the largest object speed at the end.
-    redropped: indices of objects that ended outside after a settle and were dropped
-        again over free space in the bin; redrop_rounds: how many re-drops it took.
+    redropped: indices of objects that ended outside, or pressed in too deep, after a
+        settle and were dropped again over free space in the bin; redrop_rounds: how
+        many re-drops it took.
     """
 
     at_rest: bool

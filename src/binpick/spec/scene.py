@@ -60,9 +60,11 @@ class SettleSpec:
     rotation) must stay below ``speed_threshold`` for ``hold_time`` seconds.
     The simulation also stops at ``timeout`` simulated seconds: 8 s, because a sphere
     rolling slowly across the top of a pile can take 6-7 s to come to rest.
-    redrops: rounds of re-dropping the objects that ended outside the bin over its
-        freest part, each followed by a new settle of the whole pile (``timeout`` each);
-        only a pile with objects still outside after them is reported as spilled.
+    redrops: rounds of re-dropping, over the bin's freest part, the objects that ended
+        outside the bin and those pressed into another deeper than the scene's
+        ``max_penetration`` (the lower of the pair), each round followed by a new settle
+        of the whole pile (``timeout`` each); only a pile still failing after them is
+        reported as spilled or too deep.
     presettle: first let the pile fall and come near rest under point contact (a
         cheaper step than hydroelastic, with SAP's dissipation raised against bounces),
         then settle it from there at the scenario's own physics, which alone is judged.
