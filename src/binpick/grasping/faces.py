@@ -37,29 +37,55 @@ def wide_faces(xyz: np.ndarray, normals: np.ndarray, width: float) -> np.ndarray
     wide = np.zeros(n, dtype=bool)
     if n < FACE_MIN_POINTS:
         return wide
-    i, j = cKDTree(xyz).query_pairs(FACE_RADIUS, output_type="ndarray").T
-    d = xyz[j] - xyz[i]
-    same = ((np.einsum("ij,ij->i", normals[i], normals[j]) >= math.cos(FACE_ANGLE))
-            & (np.abs(np.einsum("ij,ij->i", normals[i], d)) <= FACE_OFFSET)
-            & (np.abs(np.einsum("ij,ij->i", normals[j], d)) <= FACE_OFFSET))
+    # An unbalanced tree builds faster and finds the same pairs.
+    pairs = cKDTree(xyz, balanced_tree=False, compact_nodes=False).query_pairs(
+        FACE_RADIUS, output_type="ndarray")
+    i, j = np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
+    # One contiguous row per coordinate: gathers of rows of (N, 3) cost twice as much.
+    p, nrm = np.ascontiguousarray(xyz.T), np.ascontiguousarray(normals.T)
+    cos = np.zeros(len(i))
+    off_i = np.zeros(len(i))
+    off_j = np.zeros(len(i))
+    for k in range(3):  # the three coordinates, each over every pair at once
+        ni, nj = nrm[k].take(i), nrm[k].take(j)
+        d = p[k].take(j) - p[k].take(i)
+        cos += ni * nj
+        off_i += ni * d
+        off_j += nj * d
+    same = ((cos >= math.cos(FACE_ANGLE)) & (np.abs(off_i) <= FACE_OFFSET)
+            & (np.abs(off_j) <= FACE_OFFSET))
     i, j = i[same], j[same]
     graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
     _, label = connected_components(graph, directed=False)
     sizes = np.bincount(label)
-    for patch in np.flatnonzero(sizes >= FACE_MIN_POINTS):
-        members = np.flatnonzero(label == patch)
-        if narrowest_width(xyz[members]) > width:
+    big = np.flatnonzero(sizes >= FACE_MIN_POINTS)
+    if not len(big):
+        return wide
+    # Each big patch's members, grouped by one sort instead of a scan of the cloud each.
+    order = np.argsort(label, kind="stable")
+    starts = np.concatenate(([0], np.cumsum(sizes)))
+    for patch in big.tolist():
+        members = order[starts[patch]:starts[patch + 1]]
+        if narrowest_width(xyz[members], above=width) > width:
             wide[members] = True
     return wide
 
 
-def narrowest_width(points: np.ndarray) -> float:
+def narrowest_width(points: np.ndarray, above: float = -math.inf) -> float:
     """m, the narrowest width of points (P, 3) projected onto their best-fit plane: the
     least, over the edges of their convex hull there, of the hull's extent normal to the
-    edge (rotating calipers)."""
+    edge (rotating calipers).
+
+    above: only whether the width exceeds this matters; a patch whose extent along its
+    second principal axis is no more (the width is at most that extent) returns that
+    extent without its hull.
+    """
     centred = points - points.mean(axis=0)
     _, _, Vt = np.linalg.svd(centred, full_matrices=False)
     p2 = centred @ Vt[:2].T
+    minor = float(np.ptp(p2[:, 1]))
+    if minor <= above:
+        return minor
     try:
         hull = p2[ConvexHull(p2).vertices]
     except QhullError:  # every point on a line: no width
