@@ -15,6 +15,7 @@ it has (another code version starts a file of its own).
 
     python benchmarks/bench_scene_quality.py [--sets all ycb primitives]
         [--counts 10 20 30] [--seeds 50] [--workers 2] [--presettle]
+        [--out benchmarks/results] [--runs-dir results/scene_quality]
 """
 
 from __future__ import annotations
@@ -89,12 +90,16 @@ def main() -> int:
     ap.add_argument("--counts", type=int, nargs="+", default=[10, 20, 30])
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=RESULTS,
+                    help="folder of the summary JSON and markdown")
+    ap.add_argument("--runs-dir", type=Path, default=RUNS_DIR,
+                    help="folder of the per-scene records a killed run resumes from")
     ap.add_argument("--presettle", action="store_true",
                     help="presettle every pile under point contact (scene.settle.presettle)")
     args = ap.parse_args()
     code = code_version()
     name = "scene_quality_presettled" if args.presettle else "scene_quality"
-    log_path = RUNS_DIR / code["version"] / f"{name}.jsonl"
+    log_path = args.runs_dir / code["version"] / f"{name}.jsonl"
     runs = _done(log_path)
     resumed = len(runs)
     jobs = {(s, n, seed): (s, n, seed, args.presettle) for s in args.sets
@@ -139,10 +144,10 @@ def main() -> int:
               "scenario": to_dict(scenario_for("all", 10, 0))["physics"],
               "largest_pile": {s: largest_pile(s, args.seeds) for s in args.sets},
               "rows": rows}
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / f"{name}.json").write_text(json.dumps(result, indent=1))
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"{name}.json").write_text(json.dumps(result, indent=1))
     md = markdown(result)
-    (RESULTS / f"{name}.md").write_text(md)
+    (args.out / f"{name}.md").write_text(md)
     print(md)
     return 0
 

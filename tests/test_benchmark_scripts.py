@@ -35,3 +35,19 @@ def test_every_clutter_run_has_a_valid_scenario():
     lines = done.stdout.splitlines()
     assert len(lines) >= 12 and any(line.startswith("320x240 cameras, ycb set: 10 objects")
                                     for line in lines)
+
+
+def test_a_scene_quality_run_started_again_skips_the_scenes_it_has(tmp_path):
+    args = ("--sets", "primitives", "--counts", "2", "--seeds", "2", "--workers", "1",
+            "--out", str(tmp_path), "--runs-dir", str(tmp_path / "runs"))
+    first = _run("bench_scene_quality.py", *args, timeout=300)
+    assert first.returncode == 0, first.stdout + first.stderr
+    (log,) = (tmp_path / "runs").glob("*/scene_quality.jsonl")
+    with log.open("a") as f:
+        f.write('{"key": ["primitives", 2, ')  # a line cut short by a kill
+    rows = json.loads((tmp_path / "scene_quality.json").read_text())["rows"]
+    again = _run("bench_scene_quality.py", *args, timeout=300)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "2 scenes done, 0 to go" in again.stdout
+    redone = json.loads((tmp_path / "scene_quality.json").read_text())
+    assert redone["rows"] == rows and redone["resumed_scenes"] == 2
