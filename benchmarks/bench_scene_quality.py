@@ -11,7 +11,8 @@ seeds' draws). Writes benchmarks/results/scene_quality.{json,md}; with
 
 Each scene's result is appended to results/scene_quality/<code version>/<name>.jsonl
 as it finishes, so a killed run started again at the same code skips the scenes
-it has (another code version starts a file of its own).
+it has (another code version starts a file of its own). A run replaces the saved
+rows of the sets and counts it ran and keeps the others, each row naming its commit.
 
     python benchmarks/bench_scene_quality.py [--sets all ycb primitives]
         [--counts 10 20 30] [--seeds 50] [--workers 2] [--presettle]
@@ -29,7 +30,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _provenance import code_version, describe  # noqa: E402
+from _provenance import code_version, describe, short_version  # noqa: E402
 from binpick.errors import ScenarioError
 from binpick.experiments.pool import imap_unordered
 from binpick.experiments.stats import wilson
@@ -125,24 +126,26 @@ def main() -> int:
             r = [x for x in drawn if x["status"] != "over_capacity"]
             if not r:
                 rows.append({"set": s, "objects": n, "trials": 0,
-                             "refused": len(drawn)})
+                             "refused": len(drawn), "commit": short_version(code)})
                 continue
             rate = {k: dataclasses.asdict(wilson(sum(x[k] for x in r), len(r)))
                     for k in ("inside", "at_rest", "penetration_ok", "passed")}
             rows.append({"set": s, "objects": n, "trials": len(r),
-                         "refused": len(drawn) - len(r), **rate,
+                         "refused": len(drawn) - len(r), "commit": short_version(code), **rate,
                          "needed_redrop": sum(x["redropped"] > 0 for x in r),
                          "redropped_objects": sum(x["redropped"] for x in r),
                          "max_redrop_rounds": max(x["redrop_rounds"] for x in r),
                          "median_wall_s": statistics.median(x["wall_s"] for x in r),
                          "max_penetration_mm": max(x["max_penetration_mm"] for x in r),
                          "failures": {x["seed"]: x["status"] for x in r if not x["passed"]}})
+    largest = {s: largest_pile(s, args.seeds) for s in args.sets}
+    rows, largest = _keep_saved(args.out / f"{name}.json", args.seeds, rows, largest)
     result = {"benchmark": "scene quality", "code": code, "date": time.strftime("%Y-%m-%d"),
               "seeds": args.seeds, "wall_total_s": time.perf_counter() - t0,
               "resumed_scenes": resumed,
               "presettle": args.presettle,
               "scenario": to_dict(scenario_for("all", 10, 0))["physics"],
-              "largest_pile": {s: largest_pile(s, args.seeds) for s in args.sets},
+              "largest_pile": largest,
               "rows": rows}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"{name}.json").write_text(json.dumps(result, indent=1))
@@ -150,6 +153,24 @@ def main() -> int:
     (args.out / f"{name}.md").write_text(md)
     print(md)
     return 0
+
+
+def _keep_saved(path: Path, seeds: int, rows: list, largest: dict) -> tuple[list, dict]:
+    """``rows`` with the saved rows of other (set, count) pairs kept (each with its
+    commit; rows saved before rows named theirs carry the file's), when the saved file
+    ran as many seeds; ordered by set, then count."""
+    if not path.exists():
+        return rows, largest
+    saved = json.loads(path.read_text())
+    if saved.get("seeds") != seeds:
+        return rows, largest
+    ran = {(r["set"], r["objects"]) for r in rows}
+    old = [{**r, "commit": r.get("commit", short_version(saved["code"]))}
+           for r in saved["rows"] if (r["set"], r["objects"]) not in ran]
+    order = {s: i for i, s in enumerate(["all", "ycb", "primitives"])}
+    merged = sorted(old + rows, key=lambda r: (order.get(r["set"], len(order)), r["set"],
+                                               r["objects"]))
+    return merged, {**saved.get("largest_pile", {}), **largest}
 
 
 def _done(path: Path) -> dict:
@@ -176,15 +197,16 @@ def markdown(result: dict) -> str:
              + ("(presettled under point contact, then settled and judged at the scenario's "
                 "hydroelastic physics), " if result.get("presettle") else
                 "(hydroelastic, the scenario's physics), ")
-             + f"{describe(result['code'])}; Wilson 95% "
-             "intervals. A scene passes when every object is inside the bin, all are at rest, "
+             + f"this run {describe(result['code'])} (each row's commit in its last "
+             "column); Wilson 95% intervals. A scene passes when every object is inside "
+             "the bin, all are at rest, "
              "and the deepest penetration is within 2 mm. A draw over the bin's capacity is "
              "refused before it is dropped, with an error naming the count: such a draw is "
              "no scene, so it is counted as refused, not in the rates.", "",
              "| set | objects | scenes (refused) | all inside | at rest | penetration <= 2 mm | "
              "passed | needed a re-drop (objects) | median wall s | max pen. mm | "
-             "failed seeds |",
-             "|---|---:|---:|---|---|---|---|---:|---:|---:|---|"]
+             "failed seeds | commit |",
+             "|---|---:|---:|---|---|---|---|---:|---:|---:|---|---|"]
     refused_all = []
     for r in result["rows"]:
         if not r["trials"]:
@@ -197,7 +219,8 @@ def markdown(result: dict) -> str:
                      f"{_rate(r['at_rest'])} | {_rate(r['penetration_ok'])} | "
                      f"{_rate(r['passed'])} | {r['needed_redrop']} ({r['redropped_objects']}) | "
                      f"{r['median_wall_s']:.2f} | {r['max_penetration_mm']:.2f} | "
-                     f"{failed or '-'}{f' and {more} more' if more > 0 else ''} |")
+                     f"{failed or '-'}{f' and {more} more' if more > 0 else ''} | "
+                     f"{r.get('commit', short_version(result['code']))} |")
     if refused_all:
         lines += ["", "Refused for every seed (over the bin's capacity): "
                   + ", ".join(refused_all) + "."]

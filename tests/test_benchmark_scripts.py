@@ -51,3 +51,9 @@ def test_a_scene_quality_run_started_again_skips_the_scenes_it_has(tmp_path):
     assert "2 scenes done, 0 to go" in again.stdout
     redone = json.loads((tmp_path / "scene_quality.json").read_text())
     assert redone["rows"] == rows and redone["resumed_scenes"] == 2
+    other = _run("bench_scene_quality.py", *args[:3], "1", *args[4:], timeout=300)
+    assert other.returncode == 0, other.stdout + other.stderr
+    kept = json.loads((tmp_path / "scene_quality.json").read_text())["rows"]
+    assert [(r["objects"], r["commit"]) for r in kept] == [(1, rows[0]["commit"]),
+                                                          (2, rows[0]["commit"])]
+    assert kept[1] == rows[0]  # the 2-object row, kept as it was
