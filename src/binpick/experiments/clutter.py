@@ -169,7 +169,9 @@ def run_round(scenario_data: dict, round_index: int, out: Path, *,
         elif failures >= bench.max_consecutive_failures:
             stall = RoundStop.CONSECUTIVE_FAILURES.value
         if stall:
-            stroke = (push_stroke(cloud.xyz, source, bench.push_distance, push_rng)
+            roofs = (cloud.normals, WSG_50.pad_width(scenario.grasp.opening))
+            stroke = (push_stroke(cloud.xyz, source, bench.push_distance, push_rng,
+                                  roofs=roofs)
                       if pushes < bench.max_pushes and len(cloud.xyz) >= bench.push_min_points
                       else None)
             if stroke is not None:

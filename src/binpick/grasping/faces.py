@@ -33,8 +33,13 @@ FACE_MIN_POINTS = 100
 def wide_faces(xyz: np.ndarray, normals: np.ndarray, width: float) -> np.ndarray:
     """(N,) bool: which points of the cloud xyz (N, 3) m, unit normals (N, 3), lie on a
     smooth planar patch whose narrowest width in its own plane exceeds ``width`` m."""
+    return wide_face_labels(xyz, normals, width) >= 0
+
+
+def wide_face_labels(xyz: np.ndarray, normals: np.ndarray, width: float) -> np.ndarray:
+    """(N,) int: each point's wide face (``wide_faces``), numbered from 0, or -1."""
     n = len(xyz)
-    wide = np.zeros(n, dtype=bool)
+    wide = np.full(n, -1)
     if n < FACE_MIN_POINTS:
         return wide
     # An unbalanced tree builds faster and finds the same pairs.
@@ -64,10 +69,12 @@ def wide_faces(xyz: np.ndarray, normals: np.ndarray, width: float) -> np.ndarray
     # Each big patch's members, grouped by one sort instead of a scan of the cloud each.
     order = np.argsort(label, kind="stable")
     starts = np.concatenate(([0], np.cumsum(sizes)))
+    found = 0
     for patch in big.tolist():
         members = order[starts[patch]:starts[patch + 1]]
         if narrowest_width(xyz[members], above=width) > width:
-            wide[members] = True
+            wide[members] = found
+            found += 1
     return wide
 
 

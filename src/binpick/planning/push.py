@@ -14,6 +14,12 @@ presses the closed fingertips onto the highest point under them and sweeps
 from there: a sphere, a can or an ellipsoid lying by the wall rolls out under
 them (about half the sweep), where the hand fits beside it.
 
+A face wider than the open hand that lies above the floor is a roof: a flat
+cracker box resting on lower boxes hides them, and strokes at the floor only
+shove what is under it. Given the cloud's normals, such a face is pushed first,
+from beside its edge with the fingertips just below its top, far enough to slide
+it half its width off what carries it.
+
 In a corner the palm is what does not fit: 15 cm across the stroke, it keeps
 a stroke's fingers 7.8 cm from the wall beside it, so a small object there can
 only be swept at its end. A hand rolled about the stroke (PUSH_ROLL), its palm
@@ -32,6 +38,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from scipy.spatial import cKDTree
 
 from binpick.grasping.boxes import BoxSet, bin_boxes, rigid_set_overlap
+from binpick.grasping.faces import wide_face_labels
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50, WsgGeometry
 
@@ -65,6 +72,16 @@ WALL_NEIGHBOURHOOD = 0.05  # m: the cloud around a target that must leave the wa
 # above the fingertips) moves 4 cm sideways and the closed fingers' outer corner dips
 # 7 mm, still above the floor at PUSH_HEIGHT.
 PUSH_ROLL = math.radians(25.0)
+# m: a wide face whose top lies this far above the floor rests on something (a box lying
+# flat on the floor shows its top at its thickness, 6 cm for the cracker box).
+ROOF_HEIGHT = 0.075
+# m: a roof is pushed at its side this far below its top.
+ROOF_DEPTH = 0.015
+# m: a roof stroke's fingertips start this far before the face's near edge.
+ROOF_BACK = (0.03, 0.05)
+# A face whose normal is farther than this from vertical is no roof (its side has no
+# one height to push at).
+ROOF_LEVEL_COS = math.cos(math.radians(20.0))
 
 
 @dataclass(frozen=True)
@@ -83,11 +100,15 @@ class PushStroke:
     distance: float
     on_top: bool = False
     roll: float = 0.0
+    roof: bool = False
 
     @property
     def kind(self) -> str:
-        """"top" for a top stroke, "beside" for one from beside the cluster; "rolled
-        top" or "rolled beside" for a rolled hand."""
+        """"top" for a top stroke, "beside" for one from beside the cluster, "roof" for
+        one at the side of a raised wide face; "rolled top" or "rolled beside" for a
+        rolled hand."""
+        if self.roof:
+            return "roof"
         return ("rolled " if self.roll else "") + ("top" if self.on_top else "beside")
 
     @property
@@ -121,19 +142,24 @@ def top_down(p_W: np.ndarray, yaw: float) -> RigidTransform:
 
 
 def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
-                rng: np.random.Generator, gripper: WsgGeometry = WSG_50) -> PushStroke | None:
+                rng: np.random.Generator, gripper: WsgGeometry = WSG_50,
+                roofs: tuple[np.ndarray, float] | None = None) -> PushStroke | None:
     """The best push toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in that bin
     (``push_strokes``), or None."""
-    strokes = push_strokes(xyz_W, bin_, distance, rng, gripper, 1)
+    strokes = push_strokes(xyz_W, bin_, distance, rng, gripper, 1, roofs)
     return strokes[0] if strokes else None
 
 
 def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                  rng: np.random.Generator, gripper: WsgGeometry = WSG_50,
-                 count: int = 1) -> list[PushStroke]:
+                 count: int = 1,
+                 roofs: tuple[np.ndarray, float] | None = None) -> list[PushStroke]:
     """Up to ``count`` pushes toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in
     that bin, best first, each of its own sweep direction, roll or kind (a robot that
     cannot reach one tries the next); [] when none qualifies.
+
+    roofs: (normals_W (N, 3), width m): push first the faces wider than ``width`` that
+    lie above the floor (``roof_strokes``), longest sweep through them first.
 
     Candidate strokes, in order of preference: for each of ``push_targets``, straight
     at the centre from beside the target on the side away from it, then turned by
@@ -149,6 +175,14 @@ def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     first for the strokes that take their target off the wall it lies by (NEAR_WALL),
     then for the rest.
     """
+    found: dict[tuple, PushStroke] = {}
+    if roofs is not None and len(xyz_W):
+        for stroke in roof_strokes(xyz_W, *roofs, bin_, distance, gripper):
+            key = ("roof", *np.round(stroke.direction_W, 3))
+            if key not in found and len(found) < count:
+                found[key] = stroke
+        if len(found) >= count:
+            return list(found.values())
     p_B = bin_.to_bin_frame(xyz_W)[:, :2] if len(xyz_W) else np.zeros((1, 2))
     beside, on = [], []  # (start, direction, leaves the target's wall)
     for c in push_targets(p_B, rng):
@@ -165,7 +199,6 @@ def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                 on.append((c + shift * side, d, leaves))
     upright, rolled = (0.0,), (PUSH_ROLL, -PUSH_ROLL)
     classes = ((False, upright), (False, rolled), (True, upright + rolled))
-    found: dict[tuple, PushStroke] = {}
     R_WB = bin_.X_WB.rotation()
     # Strokes that take their target off the wall it lies by first: one along that wall
     # only slides it there (as the only stroke left, it may still free something).
@@ -193,6 +226,66 @@ def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
         if len(found) >= count:
             break
     return list(found.values())
+
+
+def roof_strokes(xyz_W: np.ndarray, normals_W: np.ndarray, width: float, bin_: BinGeometry,
+                 distance: float, gripper: WsgGeometry = WSG_50) -> list[PushStroke]:
+    """Upright strokes at the side of each roof of the cloud xyz_W (N, 3) with normals_W
+    (N, 3): a face wider than ``width`` m (``faces.wide_face_labels``), within 20 deg of
+    level, whose median height above the floor is ROOF_HEIGHT or more. Each sweeps from
+    ROOF_BACK before the face's near edge, the fingertips ROOF_DEPTH below its top,
+    in eight directions 45 deg apart (toward the bin centre first), by the back offset
+    plus half the face's extent along it, or plus a quarter, or ``distance`` if longer,
+    shifted 0 or +-4 cm across. Strokes whose hand meets the bin or lands on a
+    cloud point, or that sweep fewer than PUSH_MIN_POINTS of the face, are dropped; the
+    rest are sorted by the face points they sweep, most first."""
+    labels = wide_face_labels(xyz_W, normals_W, width)
+    if labels.max(initial=-1) < 0:
+        return []
+    p_B = bin_.to_bin_frame(xyz_W)
+    n_B = normals_W @ bin_.X_WB.rotation().matrix()
+    starts, dirs, heights, dists, faces = [], [], [], [], []
+    for face in range(int(labels.max()) + 1):
+        on = labels == face
+        z = float(np.median(p_B[on, 2]))
+        if z < ROOF_HEIGHT or abs(float(np.median(n_B[on, 2]))) < ROOF_LEVEL_COS:
+            continue
+        pts = p_B[on, :2]
+        centre = pts.mean(axis=0)
+        toward = -centre / np.linalg.norm(centre) if np.linalg.norm(centre) > CENTRED \
+            else np.array([1.0, 0.0])
+        # A roof lies by a wall as often as not: every way off it competes (toward the
+        # centre first on a tie), each also cut shorter where the full sweep meets a wall.
+        for turn in np.radians([0, 45, -45, 90, -90, 135, -135, 180]):
+            c, s_ = math.cos(turn), math.sin(turn)
+            d = np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]])
+            side = np.array([-d[1], d[0]])
+            a = (pts - centre) @ d
+            full = 0.5 * float(a.max() - a.min())
+            for back in ROOF_BACK:
+                for shift in (0.0, -0.04, 0.04):
+                    for length in (back + full, back + 0.5 * full):
+                        starts.append(centre + (a.min() - back) * d + shift * side)
+                        dirs.append(d)
+                        heights.append(z - ROOF_DEPTH)
+                        dists.append(max(distance, length))
+                        faces.append(face)
+    if not starts:
+        return []
+    starts, dirs = np.array(starts), np.array(dirs)
+    heights, dists, faces = np.array(heights), np.array(dists), np.array(faces)
+    along, across = _stroke_coordinates(p_B[:, :2], starts, dirs)
+    mine = labels[None, :] == faces[:, None]
+    swept = (mine & (along > 0) & (along < dists[:, None])
+             & (np.abs(across) < _reach(gripper))).sum(axis=1)
+    roll = np.zeros(len(starts))
+    hit = swept < PUSH_MIN_POINTS
+    hit |= _hits(starts, heights, dirs, roll, dists, bin_, xyz_W, ~hit, gripper)
+    R_WB = bin_.X_WB.rotation()
+    return [PushStroke(np.asarray(bin_.X_WB.multiply(np.r_[starts[k], heights[k]]), float),
+                       np.asarray(R_WB.multiply(np.r_[dirs[k], 0.0]), float), float(dists[k]),
+                       roof=True)
+            for k in np.argsort(-swept, kind="stable") if not hit[k]]
 
 
 def _leaves_walls(p_B: np.ndarray, d_B: np.ndarray, bin_: BinGeometry) -> bool:
@@ -293,14 +386,15 @@ def _stroke_coordinates(p_B: np.ndarray, starts_B: np.ndarray,
 
 
 def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, roll: np.ndarray,
-          distance: float, bin_: BinGeometry, xyz_W: np.ndarray, test: np.ndarray,
+          distance, bin_: BinGeometry, xyz_W: np.ndarray, test: np.ndarray,
           gripper: WsgGeometry,
           pressed: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(S,) bool, for the strokes ``test`` selects: does the closed hand, rolled by ``roll``
     (S,) rad and grown by PUSH_HAND_MARGIN, with its fingertips ``heights`` (S,) above
     the floor, meet the bin
     at the start, halfway or at the end, or hold a cloud point at the start? A top
-    stroke's hand may hold the points it presses: ``pressed`` is (z_B (N,), the cloud's
+    stroke's hand may hold the points it presses; ``distance``: m, one for all strokes
+    or (S,) each its own. ``pressed`` is (z_B (N,), the cloud's
     heights above the floor; z_free (S,)), and only points above z_free count."""
     S = len(starts_B)
     hit = np.zeros(S, bool)
@@ -315,7 +409,8 @@ def _hits(starts_B: np.ndarray, heights: np.ndarray, dirs_B: np.ndarray, roll: n
     R = hand_rotations(d_W, roll[live])
     p_off_W = -gripper.fingertip_y * R[:, :, 1]  # G from its fingertips, in W
     # G at the start, halfway and at the end of each stroke, in W.
-    p_WG = [np.c_[starts_B[live] + f * distance * dirs_B[live], heights[live]] @ R_WB.T
+    dist = np.broadcast_to(np.asarray(distance, float), (S,))[live, None]
+    p_WG = [np.c_[starts_B[live] + f * dist * dirs_B[live], heights[live]] @ R_WB.T
             + bin_.X_WB.translation() + p_off_W for f in (0.0, 0.5, 1.0)]
     clash = np.zeros(live.size, bool)
     for p in p_WG:

@@ -170,8 +170,10 @@ class TaskSkills:
         if grasps.n_points < self.spec.push_min_points:
             return task, None
         planned = PlannedMotion(None, PlanFailure.NO_PATH, "no push clear of the walls")
+        roofs = (grasps.normals, WSG_50.pad_width(self.scenario.grasp.opening))
         for stroke in push_strokes(grasps.xyz, self.bins[task.source],
-                                   self.spec.push_distance, rng, count=PUSH_CHOICES):
+                                   self.spec.push_distance, rng, count=PUSH_CHOICES,
+                                   roofs=roofs):
             planned = self.planner.push(t, q, stroke, rng, opening)
             if planned.ok:
                 break
