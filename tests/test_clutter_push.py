@@ -147,3 +147,41 @@ def test_a_small_spheroid_in_a_corner_is_freed_by_rolled_strokes():
             break
     assert plan.ok and plan.top.passing.any(), (kinds, plan.reason_counts())
     assert kinds[0].startswith("rolled")
+
+
+def _roof(height=0.03):
+    """A cracker-box-sized box (16 x 21 x 6 cm) lying flat on two low boxes (7 x 9 x
+    ``height`` m) that it covers, near the bin's -x wall."""
+    def box(name, size, mass):
+        shape = Shape("box", size)
+        return ObjectSpec(name, mass, solid_inertia(shape, mass), (shape,))
+
+    roof = box("roof", (0.16, 0.21, 0.06), 0.41)
+    under = [box(f"under{i}", (0.07, 0.09, height), 0.1) for i in range(2)]
+    x = -BIN.inner_half[0] + 0.10
+    X_BO = [[x, 0.0, height + 0.03]] + [[x, y, 0.5 * height] for y in (-0.05, 0.05)]
+    X_WO = np.array([BIN.X_WB.multiply(RigidTransform(p)).GetAsMatrix4() for p in X_BO])
+    return SceneState(SCENARIO, [roof, *under], X_WO, QualityReport(True, True, 0.0))
+
+
+def test_a_wide_box_lying_on_what_it_hides_is_pushed_off_it():
+    from binpick.models.gripper import WSG_50
+
+    state = _roof()
+    cloud, plan = _plan(state)
+    assert not (plan.ok and plan.top.passing.any())  # only the roof shows, too wide
+    roofs = (cloud.normals, WSG_50.pad_width(SCENARIO.grasp.opening))
+    stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
+                         np.random.default_rng(0), roofs=roofs)
+    assert stroke is not None and stroke.kind == "roof"
+    p_B = BIN.to_bin_frame(stroke.p_start_W[None])[0]
+    assert 0.03 < p_B[2] < 0.09  # at the roof's side, above what it covers
+    pushed = run_push_trial(state, stroke)
+    assert pushed.status is PushStatus.DONE, pushed.reason
+    after = after_push_state(state, pushed)
+    _, plan = _plan(after)
+    assert plan.ok and plan.top.passing.any(), plan.reason_counts()
+    # A passing grasp closes on one of the low boxes, now uncovered.
+    p_G = BIN.to_bin_frame(plan.top.X_WG[plan.top.passing][:, :3, 3])
+    under_B = BIN.to_bin_frame(after.X_WO[1:, :3, 3])
+    assert np.min(np.linalg.norm(p_G[:, None, :2] - under_B[None, :, :2], axis=2)) < 0.04
