@@ -13,7 +13,14 @@ from binpick.grasping.scoring import plan_grasp
 from binpick.loader import load_scenario
 from binpick.models.objects import ObjectSpec, Shape, primitive_object, solid_inertia
 from binpick.perception.pipeline import perceive
-from binpick.planning.push import PUSH_ROLL, TOP_PRESS, hand_rotations, push_stroke, push_targets
+from binpick.planning.push import (
+    PUSH_ROLL,
+    TOP_PRESS,
+    hand_rotations,
+    push_stroke,
+    push_strokes,
+    push_targets,
+)
 from binpick.scene.state import QualityReport, SceneState
 
 SCENARIO = load_scenario("clutter_bench")
@@ -174,6 +181,10 @@ def test_a_wide_box_lying_on_what_it_hides_is_pushed_off_it():
     stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
                          np.random.default_rng(0), roofs=roofs)
     assert stroke is not None and stroke.kind == "roof"
+    # A robot that reaches no roof stroke still has the others, after them.
+    kinds = [x.kind for x in push_strokes(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
+                                          np.random.default_rng(0), count=2, roofs=roofs)]
+    assert kinds[0] == "roof" and kinds[-1] != "roof"
     p_B = BIN.to_bin_frame(stroke.p_start_W[None])[0]
     assert 0.03 < p_B[2] < 0.09  # at the roof's side, above what it covers
     pushed = run_push_trial(state, stroke)

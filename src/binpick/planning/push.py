@@ -155,11 +155,12 @@ def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                  count: int = 1,
                  roofs: tuple[np.ndarray, float] | None = None) -> list[PushStroke]:
     """Up to ``count`` pushes toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in
-    that bin, best first, each of its own sweep direction, roll or kind (a robot that
+    that bin (after up to ``count`` roof strokes, given ``roofs``), best first, each of its own sweep direction, roll or kind (a robot that
     cannot reach one tries the next); [] when none qualifies.
 
-    roofs: (normals_W (N, 3), width m): push first the faces wider than ``width`` that
-    lie above the floor (``roof_strokes``), longest sweep through them first.
+    roofs: (normals_W (N, 3), width m): first up to ``count`` strokes that push the faces
+    wider than ``width`` lying above the floor (``roof_strokes``), then the others (so
+    a robot that reaches no roof stroke still has those).
 
     Candidate strokes, in order of preference: for each of ``push_targets``, straight
     at the centre from beside the target on the side away from it, then turned by
@@ -175,14 +176,20 @@ def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     first for the strokes that take their target off the wall it lies by (NEAR_WALL),
     then for the rest.
     """
-    found: dict[tuple, PushStroke] = {}
+    first: dict[tuple, PushStroke] = {}
     if roofs is not None and len(xyz_W):
         for stroke in roof_strokes(xyz_W, *roofs, bin_, distance, gripper):
-            key = ("roof", *np.round(stroke.direction_W, 3))
-            if key not in found and len(found) < count:
-                found[key] = stroke
-        if len(found) >= count:
-            return list(found.values())
+            key = tuple(np.round(stroke.direction_W, 3))
+            if key not in first and len(first) < count:
+                first[key] = stroke
+    return list(first.values()) + _floor_strokes(xyz_W, bin_, distance, rng, gripper, count)
+
+
+def _floor_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
+                   rng: np.random.Generator, gripper: WsgGeometry,
+                   count: int) -> list[PushStroke]:
+    """Up to ``count`` of ``push_strokes``' strokes from beside or on top of the cloud."""
+    found: dict[tuple, PushStroke] = {}
     p_B = bin_.to_bin_frame(xyz_W)[:, :2] if len(xyz_W) else np.zeros((1, 2))
     beside, on = [], []  # (start, direction, leaves the target's wall)
     for c in push_targets(p_B, rng):
