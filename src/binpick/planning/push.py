@@ -155,8 +155,9 @@ def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                  count: int = 1,
                  roofs: tuple[np.ndarray, float] | None = None) -> list[PushStroke]:
     """Up to ``count`` pushes toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in
-    that bin (after up to ``count`` roof strokes, given ``roofs``), best first, each of its own sweep direction, roll or kind (a robot that
-    cannot reach one tries the next); [] when none qualifies.
+    that bin (after up to ``count`` roof strokes, given ``roofs``), best first, each of
+    its own sweep direction, roll or kind (a robot that cannot reach one tries the
+    next); [] when none qualifies.
 
     roofs: (normals_W (N, 3), width m): first up to ``count`` strokes that push the faces
     wider than ``width`` lying above the floor (``roof_strokes``), then the others (so
