@@ -342,15 +342,14 @@ def _squashed(scene: Station, context, max_penetration: float) -> np.ndarray:
     them together, and dropped again it lands on top of the pile, where nothing does.
     An object pressed into the bin or the ground is taken itself.
     """
-    sg_context = scene.scene_graph.GetMyContextFromRoot(context)
-    query = scene.scene_graph.get_query_output_port().Eval(sg_context)
-    deep = [p for p in query.ComputePointPairPenetration() if p.depth > max_penetration]
+    query, pairs = _penetrations(scene, context)
+    deep = [p for p in pairs if p.depth > max_penetration]
     if not deep:
         return np.zeros(0, np.int64)
     inspector = query.inspector()
     plant = scene.plant
     object_of = {body.index(): i for i, body in enumerate(scene.bodies)}
-    plant_context = plant.GetMyContextFromRoot(context)
+    z_W = _body_poses(plant, plant.GetMyContextFromRoot(context), scene.bodies)[:, 2, 3]
 
     def index(geometry_id) -> int | None:
         body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
@@ -359,16 +358,17 @@ def _squashed(scene: Station, context, max_penetration: float) -> np.ndarray:
     taken: set[int] = set()
     for pair in deep:
         ends = [i for i in (index(pair.id_A), index(pair.id_B)) if i is not None]
-        if len(ends) == 2:
-            ends.sort(key=lambda i: plant.EvalBodyPoseInWorld(
-                plant_context, scene.bodies[i]).translation()[2])
-        taken.update(ends[:1])
+        taken.update(sorted(ends, key=lambda i: z_W[i])[:1])
     return np.array(sorted(taken), np.int64)
+
+
+def _penetrations(scene: Station, context):
+    """SceneGraph's query object and its point-pair penetrations, every geometry pair."""
+    sg_context = scene.scene_graph.GetMyContextFromRoot(context)
+    query = scene.scene_graph.get_query_output_port().Eval(sg_context)
+    return query, query.ComputePointPairPenetration()
 
 
 def max_penetration_depth(scene: Station, context) -> float:
     """m, the deepest penetration among all geometry pairs, from SceneGraph."""
-    sg_context = scene.scene_graph.GetMyContextFromRoot(context)
-    query = scene.scene_graph.get_query_output_port().Eval(sg_context)
-    pairs = query.ComputePointPairPenetration()
-    return max((p.depth for p in pairs), default=0.0)
+    return max((p.depth for p in _penetrations(scene, context)[1]), default=0.0)
