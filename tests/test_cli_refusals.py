@@ -30,6 +30,13 @@ def test_a_mass_for_an_unknown_object_is_refused(tmp_path):
     assert done.returncode == 2 and "physics.masses.no_such_object" in done.stderr
 
 
+def test_a_draw_refused_before_the_drop_prints_its_error_alone(tmp_path):
+    # The progress bar starts with the work: a refused pile shows no empty bar above it.
+    done = _binpick("scene", "--objects", "1000", "--out", str(tmp_path / "x.yaml"))
+    assert done.returncode == 2 and "exceeds what bin" in done.stderr
+    assert "settling" not in done.stderr
+
+
 def test_equilibrium_takes_no_scenario_it_would_ignore():
     done = _binpick("equilibrium", "--scenario", "clutter_3d")
     assert done.returncode == 2 and "--scenario" in done.stderr

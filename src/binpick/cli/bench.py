@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         tally["successes"] += summary.get("successes", 0)
         bar(done, total)
         if tally["attempts"]:
-            bar.bar.set_postfix_str(f"GSR {100 * tally['successes'] / tally['attempts']:.0f}%")
+            bar.note(f"GSR {100 * tally['successes'] / tally['attempts']:.0f}%")
 
     try:
         rounds = run_rounds(settings, out, run_round, workers=args.workers,

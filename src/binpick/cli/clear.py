@@ -107,8 +107,8 @@ def run(args: argparse.Namespace) -> int:
         def live_progress(t: float, total: float, tally: dict) -> None:
             bar(t, total)
             rtf = t / max(time.perf_counter() - t_wall, 1e-9)
-            bar.bar.set_postfix_str(f"moved {tally['moved']}, attempts {tally['attempts']}, "
-                                    f"pushes {tally['pushes']}, RTF {rtf:.2f}")
+            bar.note(f"moved {tally['moved']}, attempts {tally['attempts']}, "
+                     f"pushes {tally['pushes']}, RTF {rtf:.2f}")
 
         def round_fn(_data: dict, r: int, folder: Path) -> dict:
             return clear_round(scenario, r, folder, meshcat=meshcat, record=args.record,

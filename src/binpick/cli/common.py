@@ -177,21 +177,34 @@ def check_against_models(scenario: Scenario) -> None:
 
 
 class Progress:
-    """A tqdm bar driven by (done, total) callbacks from library code."""
+    """A tqdm bar driven by (done, total) callbacks from library code.
+
+    The bar appears with the first callback, so input refused before any work starts
+    prints its error alone, not under an empty bar."""
 
     def __init__(self, desc: str, unit: str = "s"):
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=1.0, desc=desc, unit=unit, file=sys.stderr, mininterval=0.5,
-                        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} "
-                                   "{unit} [{elapsed}]")
+        self.desc, self.unit, self.bar = desc, unit, None
 
     def __call__(self, done: float, total: float) -> None:
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=self.desc, unit=self.unit, file=sys.stderr,
+                            mininterval=0.5,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} "
+                                       "{unit} [{elapsed}]")
         if self.bar.total != total:
             self.bar.total = total
         self.bar.update(done - self.bar.n)  # tqdm throttles redraws itself
 
+    def note(self, text: str) -> None:
+        """Figures shown after the bar (after its first update)."""
+        if self.bar is not None:
+            self.bar.set_postfix_str(text)
+
     def close(self) -> None:
+        if self.bar is None:
+            return
         self.bar.total = self.bar.n  # work that ends early (a settled pile) is complete
         self.bar.refresh()
         self.bar.close()

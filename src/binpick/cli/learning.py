@@ -86,7 +86,7 @@ def run_data(args: argparse.Namespace) -> int:
     def progress(done: int, total: int, summary: dict) -> None:
         tally["labels"] += summary["labels"]
         bar(done, total)
-        bar.bar.set_postfix_str(f"{tally['labels']} labels")
+        bar.note(f"{tally['labels']} labels")
 
     try:
         rounds = run_rounds(settings, out, label_round, workers=args.workers,
