@@ -178,13 +178,18 @@ def test_a_wide_box_lying_on_what_it_hides_is_pushed_off_it():
     cloud, plan = _plan(state)
     assert not (plan.ok and plan.top.passing.any())  # only the roof shows, too wide
     roofs = (cloud.normals, WSG_50.pad_width(SCENARIO.grasp.opening))
-    stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
-                         np.random.default_rng(0), roofs=roofs)
+    rng = np.random.default_rng(0)
+    stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance, rng, roofs=roofs)
     assert stroke is not None and stroke.kind == "roof"
+    # The best push is the roof's: no floor stroke was searched, so the round's push
+    # stream is as it was (its next push draws what it would have drawn).
+    assert rng.bit_generator.state == np.random.default_rng(0).bit_generator.state
     # A robot that reaches no roof stroke still has the others, after them.
-    kinds = [x.kind for x in push_strokes(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
-                                          np.random.default_rng(0), count=2, roofs=roofs)]
-    assert kinds[0] == "roof" and kinds[-1] != "roof"
+    strokes = push_strokes(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
+                           np.random.default_rng(0), count=2, roofs=roofs)
+    assert strokes[0].kind == "roof" and strokes[-1].kind != "roof"
+    assert np.array_equal(strokes[0].p_start_W, stroke.p_start_W)
+    assert np.array_equal(strokes[0].direction_W, stroke.direction_W)
     p_B = BIN.to_bin_frame(stroke.p_start_W[None])[0]
     assert 0.03 < p_B[2] < 0.09  # at the roof's side, above what it covers
     pushed = run_push_trial(state, stroke)

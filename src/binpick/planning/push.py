@@ -145,8 +145,13 @@ def push_stroke(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
                 rng: np.random.Generator, gripper: WsgGeometry = WSG_50,
                 roofs: tuple[np.ndarray, float] | None = None) -> PushStroke | None:
     """The best push toward ``bin_``'s centre for the cloud ``xyz_W`` (N, 3) in that bin
-    (``push_strokes``), or None."""
-    strokes = push_strokes(xyz_W, bin_, distance, rng, gripper, 1, roofs)
+    (``push_strokes``' first), or None. A roof stroke, when there is one, is the best: the
+    floor strokes are then not searched, nor their random targets drawn from ``rng``."""
+    if roofs is not None and len(xyz_W):
+        roof = roof_strokes(xyz_W, *roofs, bin_, distance, gripper)
+        if roof:
+            return roof[0]
+    strokes = _floor_strokes(xyz_W, bin_, distance, rng, gripper, 1)
     return strokes[0] if strokes else None
 
 
