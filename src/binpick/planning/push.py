@@ -20,6 +20,10 @@ shove what is under it. Given the cloud's normals, such a face is pushed first,
 from beside its edge with the fingertips just below its top, far enough to slide
 it half its width off what carries it.
 
+An object lying flush by one wall has no room behind it for a finger: a stroke
+from beside that leaves the wall at a slant meets it at its corner and turns it
+where it lies. A top stroke straight off that wall comes first and drags it clear.
+
 In a corner the palm is what does not fit: 15 cm across the stroke, it keeps
 a stroke's fingers 7.8 cm from the wall beside it, so a small object there can
 only be swept at its end. A hand rolled about the stroke (PUSH_ROLL), its palm
