@@ -64,14 +64,14 @@ def test_a_box_in_a_corner_is_pushed_out_and_then_grasped():
     assert plan.ok and plan.top.passing[0], plan.reason_counts()
 
 
-def _can_by_the_wall(gap, end_gap=0.01):
+def _can_by_the_wall(gap):
     """A can (3.3 cm radius) lying along the bin's +x wall, ``gap`` (m) from it, its end
-    ``end_gap`` (m) from the +y wall."""
+    1 cm from the +y wall."""
     radius, length = 0.033, 0.10
     shape = Shape("cylinder", (radius, length))
     can = ObjectSpec("can", 0.35, solid_inertia(shape, 0.35), (shape,))
     x = BIN.inner_half[0] - radius - gap
-    y = BIN.inner_half[1] - 0.5 * length - end_gap
+    y = BIN.inner_half[1] - 0.5 * length - 0.01
     # Axis S_z along the wall (the bin's y): roll the can about the bin's x by 90 deg.
     X_BO = RigidTransform(RollPitchYaw(np.pi / 2, 0.0, 0.0), [x, y, radius])
     X_WO = BIN.X_WB.multiply(X_BO).GetAsMatrix4()[None]
@@ -99,38 +99,9 @@ def test_a_can_lying_by_a_wall_is_rolled_out_from_the_top():
 
 
 def test_a_pile_with_room_beside_it_is_pushed_from_beside():
-    # 9 cm from one wall, its end 4 cm from the other: room for the fingers all round.
-    stroke = push_stroke(perceive(_can_by_the_wall(0.09, 0.04), scenario=SCENARIO).cloud.xyz,
-                         BIN, SCENARIO.benchmark.push_distance, np.random.default_rng(0))
+    stroke = push_stroke(perceive(_can_by_the_wall(0.09), scenario=SCENARIO).cloud.xyz, BIN,
+                         SCENARIO.benchmark.push_distance, np.random.default_rng(0))
     assert stroke is not None and not stroke.on_top
-
-
-def test_a_flat_box_flush_by_a_wall_is_dragged_straight_off_it():
-    # A gelatin box (8.3 x 6.7 x 2.4 cm) lying flat, its long side against the +y wall
-    # and turned 14 degrees, as a round of the depth-noise benchmark left one (its noisy
-    # cloud showed no passing grasp). No finger fits behind it: a stroke from beside at a
-    # slant met it at its corner, turned it and left it there (7 mm, and still no
-    # passing grasp, in a scratch replay). A top stroke straight off the wall comes
-    # first and drags it clear.
-    shape = Shape("box", (0.0832, 0.0671, 0.024))
-    box = ObjectSpec("gelatin", 0.097, solid_inertia(shape, 0.097), (shape,))
-    yaw = np.radians(-14.0)
-    reach_y = 0.5 * (0.0832 * abs(np.sin(yaw)) + 0.0671 * np.cos(yaw))  # half-extent along y
-    X_BO = RigidTransform(RollPitchYaw(0.0, 0.0, yaw),
-                          [-0.03, BIN.inner_half[1] - reach_y - 0.001, 0.012])
-    state = SceneState(SCENARIO, [box], BIN.X_WB.multiply(X_BO).GetAsMatrix4()[None],
-                       QualityReport(True, True, 0.0))
-    cloud = perceive(state, scenario=SCENARIO).cloud
-    stroke = push_stroke(cloud.xyz, BIN, SCENARIO.benchmark.push_distance,
-                         np.random.default_rng(0))
-    d_B = BIN.X_WB.rotation().inverse().multiply(stroke.direction_W)
-    assert stroke.on_top and d_B[1] < -0.9  # straight off the +y wall
-    pushed = run_push_trial(state, stroke)
-    assert pushed.status is PushStatus.DONE, pushed.reason
-    after = after_push_state(state, pushed)
-    assert X_BO.translation()[1] - BIN.to_bin_frame(after.X_WO[:, :3, 3])[0, 1] > 0.03
-    _, plan = _plan(after)
-    assert plan.ok and plan.top.passing.any(), plan.reason_counts()
 
 
 def test_every_cluster_of_the_cloud_gets_a_push_target_whatever_the_draw():

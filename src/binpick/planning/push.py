@@ -20,10 +20,6 @@ shove what is under it. Given the cloud's normals, such a face is pushed first,
 from beside its edge with the fingertips just below its top, far enough to slide
 it half its width off what carries it.
 
-An object lying flush by one wall has no room behind it for a finger: a stroke
-from beside that leaves the wall at a slant meets it at its corner and turns it
-where it lies. A top stroke straight off that wall comes first and drags it clear.
-
 In a corner the palm is what does not fit: 15 cm across the stroke, it keeps
 a stroke's fingers 7.8 cm from the wall beside it, so a small object there can
 only be swept at its end. A hand rolled about the stroke (PUSH_ROLL), its palm
@@ -70,13 +66,6 @@ TOP_CLEARANCE = 0.002
 # half-width: nearer, no upright hand fits between the target and the wall.
 NEAR_WALL = 0.08
 LEAVE_WALL_COS = 0.5
-# m: a target this close to one wall (and no other within NEAR_WALL) lies flush by it:
-# no closed finger fits behind it (12 mm thick, plus PUSH_HAND_MARGIN), so every stroke
-# from beside that leaves the wall meets it at a corner and turns it there. A top stroke
-# straight off the wall (within STRAIGHT_OFF_COS of its inward normal) drags it clear,
-# and comes first.
-FLUSH_WALL = 0.02
-STRAIGHT_OFF_COS = 0.9
 WALL_PROBE = 0.04  # m: the step along a stroke over which that growth is measured
 WALL_NEIGHBOURHOOD = 0.05  # m: the cloud around a target that must leave the walls
 # rad: how far a rolled stroke's hand leans about the sweep direction: the palm (8-11 cm
@@ -191,8 +180,7 @@ def push_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
     centred. After those, the same strokes with the hand rolled by +-PUSH_ROLL; then the
     same sweeps as top strokes (``top_strokes``), upright and rolled together. All that
     first for the strokes that take their target off the wall it lies by (NEAR_WALL),
-    then for the rest; before all of them, the top strokes that drag a target lying
-    flush by one wall straight off it (FLUSH_WALL).
+    then for the rest.
     """
     first: dict[tuple, PushStroke] = {}
     if roofs is not None and len(xyz_W):
@@ -216,20 +204,18 @@ def _floor_strokes(xyz_W: np.ndarray, bin_: BinGeometry, distance: float,
         near = p_B[np.linalg.norm(p_B - c, axis=1) <= WALL_NEIGHBOURHOOD]
         for d in _directions(-away):
             side = np.array([-d[1], d[0]])
-            leaves = _wall_leaving(np.vstack([c, near]), d, bin_)
+            leaves = _leaves_walls(np.vstack([c, near]), d, bin_)
             for back in (PUSH_OFFSET, 0.5 * PUSH_OFFSET, 1.5 * PUSH_OFFSET):
                 for shift in (0.0, -0.04, 0.04, -0.08, 0.08):
-                    beside.append((c - back * d + shift * side, d, min(leaves, 1)))
+                    beside.append((c - back * d + shift * side, d, leaves))
             for shift in (0.0, -0.02, 0.02):
                 on.append((c + shift * side, d, leaves))
     upright, rolled = (0.0,), (PUSH_ROLL, -PUSH_ROLL)
     classes = ((False, upright), (False, rolled), (True, upright + rolled))
     R_WB = bin_.X_WB.rotation()
-    # Top strokes dragging a target that lies flush by a wall straight off it first; then
-    # the strokes that take their target off the wall it lies by: one along that wall
+    # Strokes that take their target off the wall it lies by first: one along that wall
     # only slides it there (as the only stroke left, it may still free something).
-    order = [(2, classes[2])] + [(x, c) for x in (1, 0) for c in classes]
-    for leaving, (top, rolls) in order:
+    for leaving, (top, rolls) in [(x, c) for x in (True, False) for c in classes]:
         strokes = [(p, d) for p, d, leaves in (on if top else beside) if leaves == leaving]
         if not strokes:
             continue
@@ -315,28 +301,19 @@ def roof_strokes(xyz_W: np.ndarray, normals_W: np.ndarray, width: float, bin_: B
             for k in np.argsort(-swept, kind="stable") if not hit[k]]
 
 
-def _wall_leaving(p_B: np.ndarray, d_B: np.ndarray, bin_: BinGeometry) -> int:
-    """How a sweep along d_B (2,) takes the bin-frame points p_B (M, 2) (a target and the
-    cloud around it) off the walls they lie by: 2 if they lie flush by one wall
-    (FLUSH_WALL) and d_B leaves it straight (STRAIGHT_OFF_COS); else 1 if none is within
-    NEAR_WALL, or if their least distance to a wall grows at LEAVE_WALL_COS a metre or
-    faster along d_B (by a corner, or an object's end by a second wall, only a stroke
-    out of the corner does); else 0."""
+def _leaves_walls(p_B: np.ndarray, d_B: np.ndarray, bin_: BinGeometry) -> bool:
+    """Does a sweep along d_B (2,) take the bin-frame points p_B (M, 2) (a target and the
+    cloud around it) off the walls they lie by: True if none is within NEAR_WALL, else if
+    their least distance to a wall grows at LEAVE_WALL_COS a metre or faster along d_B
+    (by a corner, or an object's end by a second wall, only a stroke out of the corner
+    does)."""
     half = bin_.inner_half[:2]
-    # Their distances to the +x, +y, -x and -y walls, and those walls' inward normals.
-    gaps = np.min(np.c_[half - p_B, half + p_B], axis=0)
-    inward = np.array([[-1.0, 0.0], [0.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
-    wall = int(np.argmin(gaps))
-    others = np.delete(gaps, wall)
-    if (gaps[wall] < FLUSH_WALL and others.min() >= NEAR_WALL
-            and float(inward[wall] @ d_B) >= STRAIGHT_OFF_COS):
-        return 2
-    now = float(gaps[wall])
-    if now >= NEAR_WALL:
-        return 1
-    probed = p_B + WALL_PROBE * d_B
-    return int(float(np.min(np.c_[half - probed, half + probed])) >= now
-               + LEAVE_WALL_COS * WALL_PROBE)
+
+    def gap(p):
+        return float(np.min(np.c_[half - p, half + p]))
+
+    now = gap(p_B)
+    return now >= NEAR_WALL or gap(p_B + WALL_PROBE * d_B) >= now + LEAVE_WALL_COS * WALL_PROBE
 
 
 def push_targets(p_B: np.ndarray, rng: np.random.Generator) -> np.ndarray:
