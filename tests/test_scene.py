@@ -274,6 +274,10 @@ def test_settle_state_lets_an_object_fall_once_its_support_is_gone():
     assert fallen.quality.at_rest and not fallen.quality.lost
     assert abs(fallen.X_WO[0, 2, 3] - (floor[2, 3] + 0.025)) < 2e-3  # on the floor now
 
+    # A pile whose last object a push put out of the bin: nothing to settle, no error.
+    empty = settle_state(stack.without([0, 1]))
+    assert len(empty) == 0 and empty.quality.at_rest and not empty.quality.lost
+
 
 def test_a_presettled_pile_is_judged_at_the_scenarios_own_physics(settled, monkeypatch):
     from binpick.scene import drop

@@ -247,6 +247,8 @@ def _simulate_to_rest(simulator: Simulator, scene: Station, plant_context,
     settle = scenario.scene.settle
     plant = scene.plant
     t0 = simulator.get_context().get_time()
+    if not scene.bodies:  # an emptied pile (its last object pushed out) rests already
+        return _Settle(True, t0, 0.0)
     t, rest_since, speed = t0, None, math.inf
     while t < t0 + settle.timeout - 1e-12:
         t = min(t + settle.check_period, t0 + settle.timeout)
