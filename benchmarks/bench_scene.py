@@ -5,7 +5,8 @@ seeds of the default `clutter_3d` scenario and reports wall time, simulated
 time, the quality report, and the cost per simulation step (the profile of
 where settle time goes; for presettled piles, both phases' steps together).
 The hydroelastic model also runs after the point-contact presettle
-(scene.settle.presettle). Writes benchmarks/results/scene.json and scene.md.
+(scene.settle.presettle), with resting objects asleep (scene.settle.sleep), and
+with both. Writes benchmarks/results/scene.json and scene.md.
 
     python benchmarks/bench_scene.py [--seeds 5] [--counts 5 10 20 40] [--quick]
 """
@@ -31,9 +32,12 @@ from binpick.scene.drop import generate
 
 RESULTS = Path(__file__).resolve().parent / "results"
 # Each mode is a contact model, optionally after the point-contact presettle
-# (scene.settle.presettle), whose pile the contact model then settles and judges.
-PRESETTLED = ", presettled"
-CONTACTS = ("hydroelastic_with_fallback", "hydroelastic_with_fallback" + PRESETTLED, "point")
+# (scene.settle.presettle), whose pile the contact model then settles and judges, and
+# optionally with resting objects asleep until all rest (scene.settle.sleep).
+PRESETTLED, SLEEPING = ", presettled", ", sleeping"
+HYDRO = "hydroelastic_with_fallback"
+CONTACTS = (HYDRO, HYDRO + PRESETTLED, HYDRO + SLEEPING, HYDRO + PRESETTLED + SLEEPING,
+            "point")
 # 40 objects of the `all` set (about 19 L) overflow the bin's capacity check
 # (14 L), so the largest pile uses the smaller procedural primitives.
 LARGE_PILE, LARGE_SET = 40, "primitives"
@@ -53,9 +57,10 @@ def run(counts, seeds, contacts) -> dict:
                 scenario = replace_path(base, "scene.objects.count", count)
                 scenario = replace_path(scenario, "scene.objects.set", object_set(count))
                 scenario = replace_path(scenario, "physics.contact_model",
-                                        contact.removesuffix(PRESETTLED))
+                                        contact.split(",")[0])
                 scenario = replace_path(scenario, "scene.settle.presettle",
-                                        contact.endswith(PRESETTLED))
+                                        PRESETTLED in contact)
+                scenario = replace_path(scenario, "scene.settle.sleep", SLEEPING in contact)
                 scenario = dataclasses.replace(scenario, seed=seed).validate()
                 state = generate(scenario)
                 q, t = state.quality, state.timings

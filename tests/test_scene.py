@@ -298,3 +298,90 @@ def test_a_presettled_pile_is_judged_at_the_scenarios_own_physics(settled, monke
 def test_presettle_is_refused_for_planar_scenes():
     with pytest.raises(ScenarioError, match="presettle"):
         load_scenario({"scene": {"planar": True, "settle": {"presettle": True}}})
+
+
+def _box_stack(scenario, z_top):
+    """A 10 cm base box on bin 0's floor and a 5 cm box ``z_top`` m above the floor."""
+    from binpick.models.bins import station_bins
+    from binpick.models.objects import ObjectSpec
+    from binpick.models.shapes import Shape, solid_inertia
+
+    def box(name, size, mass):
+        shape = Shape("box", size)
+        return ObjectSpec(name, mass, solid_inertia(shape, mass), (shape,))
+
+    floor = station_bins(scenario.scene.bin)[0].X_WB.GetAsMatrix4()
+    X_WO = np.array([floor, floor])
+    X_WO[0, 2, 3] += 0.025
+    X_WO[1, 2, 3] += z_top
+    return [box("base", (0.10, 0.10, 0.05), 0.3), box("top", (0.05, 0.05, 0.05), 0.1)], X_WO
+
+
+def _simulating(scenario, objects, X_WO):
+    """(station, initialised simulator, plant context) of ``objects`` at poses ``X_WO``."""
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+
+    from binpick.scene.drop import build_scene_station
+
+    scene = build_scene_station(scenario, objects)
+    simulator = Simulator(scene.diagram)
+    plant_context = scene.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    for body, X in zip(scene.bodies, X_WO):
+        scene.plant.SetFreeBodyPose(plant_context, body, RigidTransform(X))
+    simulator.Initialize()
+    return scene, simulator, plant_context
+
+
+def test_a_resting_object_sleeps_until_a_falling_one_touches_it_then_wakes():
+    from binpick.scene.sleep import Sleepers
+
+    scenario = load_scenario("clutter_bench")
+    objects, X_WO = _box_stack(scenario, 0.25)  # the top box falls 17.5 cm onto the base
+    scene, simulator, plant_context = _simulating(scenario, objects, X_WO)
+    plant = scene.plant
+    sleepers = Sleepers(scene, simulator.get_mutable_context(),
+                        np.array([o.bounding_radius for o in objects]))
+    seen, t = [], 0.0
+    while t < 0.6:
+        t += 0.02
+        simulator.AdvanceTo(t)
+        V = np.array([plant.EvalBodySpatialVelocityInWorld(plant_context, b).get_coeffs()
+                      for b in scene.bodies])
+        sleepers.update(np.linalg.norm(V[:, 3:], axis=1), 0.01, 0.06, 0.02)
+        seen.append((sleepers.asleep.copy(), [j.is_locked(plant_context) for j in sleepers.joints]))
+    asleep = np.array([s for s, _ in seen])
+    assert all(list(s) == locked for s, locked in seen)  # asleep means its joint is locked
+    first = int(np.argmax(asleep[:, 0]))
+    assert asleep[first, 0] and not asleep[first, 1]  # the base sleeps while the box falls
+    assert not asleep[first:, 0].all()  # and the box's landing on it wakes it
+    sleepers.wake_all()
+    assert not any(j.is_locked(plant_context) for j in sleepers.joints)
+
+
+def test_a_slept_pile_is_judged_awake_and_repeats_by_seed():
+    state = generate(small(settle={"sleep": True}))
+    assert state.quality.passed and state.quality.at_rest, state.quality
+    assert np.array_equal(generate(small(settle={"sleep": True})).X_WO, state.X_WO)
+
+
+def test_sleeping_beside_an_object_on_the_ground_does_not_crash():
+    # Drake 1.51 read out of bounds when a joint was locked while anything touched
+    # geometry of the world body (the ground was one): it crashed the process.
+    scenario = load_scenario("clutter_bench")
+    objects, X_WO = _box_stack(scenario, 0.075)
+    # The small box on the ground, far from the bins.
+    X_WO[1, :3, 3] = [1.5, 1.5, 0.0249 - scenario.scene.bin.floor_thickness]
+    scene, simulator, plant_context = _simulating(scenario, objects, X_WO)
+    plant = scene.plant
+    simulator.AdvanceTo(0.1)
+    next(plant.get_joint(j) for j in plant.GetJointIndices()
+         if plant.get_joint(j).child_body().index() == scene.bodies[0].index()).Lock(plant_context)
+    simulator.AdvanceTo(0.2)
+    p_WO = plant.EvalBodyPoseInWorld(plant_context, scene.bodies[1]).translation()
+    assert np.allclose(p_WO[:2], [1.5, 1.5], atol=0.01)  # still resting on the ground
+
+
+def test_sleeping_is_refused_for_planar_scenes():
+    with pytest.raises(ScenarioError, match="sleep"):
+        load_scenario({"scene": {"planar": True, "settle": {"sleep": True}}})

@@ -122,11 +122,16 @@ def _add_corner_points(plant, body, X_OS, corners_S, physics: PhysicsSpec, name:
 def add_ground(plant: MultibodyPlant, physics: PhysicsSpec, z: float) -> None:
     """The floor the bins stand on: a rigid slab whose top face is at height ``z`` (m).
 
-    A box rather than a HalfSpace, which Drake's deformable contact warns about.
+    A box rather than a HalfSpace, which Drake's deformable contact warns about, on a
+    body welded to the world rather than on the world body: Drake 1.51 crashes when a
+    joint is locked (``scene.sleep``) while something touches world-body geometry.
     """
+    body = plant.AddRigidBody("ground", SpatialInertia.SolidBoxWithMass(
+        1.0, *GROUND_SIZE))
+    plant.WeldFrames(plant.world_frame(), body.body_frame(),
+                     RigidTransform(np.array([0.0, 0.0, z - 0.5 * GROUND_SIZE[2]])))
     props = proximity_properties(physics, compliant=False)
-    X_WG = RigidTransform(np.array([0.0, 0.0, z - 0.5 * GROUND_SIZE[2]]))
-    plant.RegisterCollisionGeometry(plant.world_body(), X_WG, Box(*GROUND_SIZE), "ground", props)
+    plant.RegisterCollisionGeometry(body, RigidTransform(), Box(*GROUND_SIZE), "ground", props)
 
 
 def add_bin(plant: MultibodyPlant, bin_: BinGeometry, physics: PhysicsSpec) -> RigidBody:

@@ -29,6 +29,7 @@ from binpick.scene.placement import (
     redrop_positions_B,
     staggered_positions_B,
 )
+from binpick.scene.sleep import Sleepers
 from binpick.scene.state import QualityReport, SceneState, SceneTimings
 from binpick.seeds import Stream
 from binpick.spec import ObjectSelection, Scenario
@@ -114,7 +115,7 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
     build_wall = time.perf_counter() - t0
 
     t1 = time.perf_counter()
-    settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress)
+    settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress, objects)
     redropped: set[int] = set()
     rounds = 0
     rng = scenario.rng(Stream.REDROP)
@@ -132,7 +133,7 @@ def generate(scenario: Scenario, *, meshcat=None, record: str | None = None,
         log.info("scene seed=%d: re-dropping %s, round %d", scenario.seed, ", ".join(why),
                  rounds)
         _redrop(scene, plant_context, objects, which, target, scenario, rng)
-        settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress)
+        settle = _simulate_to_rest(simulator, scene, plant_context, scenario, progress, objects)
     simulate_wall = time.perf_counter() - t1
     if meshcat is not None and record:
         save_recording(scene.diagram, meshcat, record)
@@ -170,7 +171,7 @@ def _presettle(scenario: Scenario, objects: list[ObjectSpec], target: BinGeometr
     _set_start_poses(scene, plant_context, objects, target, scenario)
     start = scene.plant.GetPositionsAndVelocities(plant_context)
     simulator.Initialize()
-    settle = _simulate_to_rest(simulator, scene, plant_context, rough, progress)
+    settle = _simulate_to_rest(simulator, scene, plant_context, rough, progress, objects)
     if settle.blew_up:  # a solver failure or a non-finite state (_simulate_to_rest)
         log.info("scene seed=%d: the presettle failed (%s); settling from the drop poses",
                  scenario.seed, settle.reason)
@@ -201,7 +202,8 @@ def settle_state(state: SceneState, scenario: Scenario | None = None) -> SceneSt
     simulator.Initialize()
     build_wall = time.perf_counter() - t0
     t1 = time.perf_counter()
-    settle = _simulate_to_rest(simulator, scene, plant_context, scenario, None)
+    settle = _simulate_to_rest(simulator, scene, plant_context, scenario, None,
+                              state.objects)
     X_WO = _body_poses(scene.plant, plant_context, scene.bodies)
     quality = _quality(scene, context, target, X_WO, settle, spec.max_penetration)
     return dataclasses.replace(
@@ -241,14 +243,30 @@ class _Settle:
 
 
 def _simulate_to_rest(simulator: Simulator, scene: Station, plant_context,
-                      scenario: Scenario, progress: ProgressFn | None) -> _Settle:
+                      scenario: Scenario, progress: ProgressFn | None,
+                      objects: list[ObjectSpec]) -> _Settle:
     """Simulate from the context's time until every object rests, for at most the
-    settle timeout."""
+    settle timeout. With ``scene.settle.sleep``, resting objects sleep until all do;
+    then all wake, and only a rest of the whole pile awake counts. However it ends, it
+    leaves every object awake."""
     settle = scenario.scene.settle
-    plant = scene.plant
     t0 = simulator.get_context().get_time()
     if not scene.bodies:  # an emptied pile (its last object pushed out) rests already
         return _Settle(True, t0, 0.0)
+    sleepers = (Sleepers(scene, simulator.get_mutable_context(),
+                         np.array([o.bounding_radius for o in objects]))
+                if settle.sleep else None)
+    try:
+        return _run_to_rest(simulator, scene, plant_context, settle, progress, sleepers)
+    finally:
+        if sleepers is not None:
+            sleepers.wake_all()
+
+
+def _run_to_rest(simulator: Simulator, scene: Station, plant_context, settle,
+                 progress: ProgressFn | None, sleepers: Sleepers | None) -> _Settle:
+    plant = scene.plant
+    t0 = simulator.get_context().get_time()
     t, rest_since, speed = t0, None, math.inf
     while t < t0 + settle.timeout - 1e-12:
         t = min(t + settle.check_period, t0 + settle.timeout)
@@ -271,6 +289,13 @@ def _simulate_to_rest(simulator: Simulator, scene: Station, plant_context,
         speeds = np.maximum(np.linalg.norm(V[:, 3:], axis=1),
                             ROTATION_LEVER * np.linalg.norm(V[:, :3], axis=1))
         speed = float(speeds.max())
+        if sleepers is not None and not sleepers.all_asleep:
+            sleepers.update(speeds, settle.speed_threshold, settle.hold_time,
+                            settle.check_period)
+            if sleepers.all_asleep:  # the rest that counts starts with all awake
+                sleepers.wake_all()
+                sleepers = None
+            continue
         if speed < settle.speed_threshold:
             rest_since = t if rest_since is None else rest_since
             if t - rest_since >= settle.hold_time - 1e-12:

@@ -70,6 +70,11 @@ class SettleSpec:
         then settle it from there at the scenario's own physics, which alone is judged.
         About 1.9x faster on 20-object piles (bench_scene); other piles than without it
         (3D only).
+    sleep: objects that rest while others still move leave the simulation (their
+        joints locked, their contacts with fixtures and with each other filtered) until
+        a moving object touches them; once all sleep, all wake and the scenario's own
+        physics settles the pile from there, which alone is judged (``scene.sleep``;
+        3D only).
     """
 
     speed_threshold: float = 0.01
@@ -78,6 +83,7 @@ class SettleSpec:
     check_period: float = 0.02
     redrops: int = 3
     presettle: bool = False
+    sleep: bool = False
 
     def validate(self, path: str = "scene.settle") -> None:
         positive(self.speed_threshold, f"{path}.speed_threshold")
@@ -165,6 +171,9 @@ class SceneSpec:
         if self.settle.presettle and self.planar:
             raise ScenarioError(f"{path}.settle.presettle=True with {path}.planar=True; "
                                 "the presettle is for 3D piles only")
+        if self.settle.sleep and self.planar:
+            raise ScenarioError(f"{path}.settle.sleep=True with {path}.planar=True; "
+                                "sleeping is for 3D piles only")
         if self.bin_index not in (0, 1):
             raise ScenarioError(f"{path}.bin_index={self.bin_index}; expected 0 or 1")
         nonneg(self.drop_gap, f"{path}.drop_gap")
