@@ -7,7 +7,8 @@ counts the scenes that pass each check, with Wilson 95% intervals, how many
 needed re-drops (``scene.settle.redrops``), and the settle wall time. It also
 finds the largest pile each set fits (the capacity check, over the same
 seeds' draws). Writes benchmarks/results/scene_quality.{json,md}; with
-``--presettle`` (scene.settle.presettle) scene_quality_presettled.{json,md}.
+``--presettle`` (scene.settle.presettle) scene_quality_presettled.{json,md}, with
+``--sleep`` (scene.settle.sleep) scene_quality_sleeping.{json,md}.
 
 Each scene's result is appended to results/scene_quality/<code version>/<name>.jsonl
 as it finishes, so a killed run started again at the same code skips the scenes
@@ -15,7 +16,7 @@ it has (another code version starts a file of its own). A run replaces the saved
 rows of the sets and counts it ran and keeps the others, each row naming its commit.
 
     python benchmarks/bench_scene_quality.py [--sets all ycb primitives]
-        [--counts 10 20 30] [--seeds 50] [--workers 2] [--presettle]
+        [--counts 10 20 30] [--seeds 50] [--workers 2] [--presettle | --sleep]
         [--out benchmarks/results] [--runs-dir results/scene_quality]
 """
 
@@ -43,19 +44,22 @@ RESULTS = Path(__file__).resolve().parent / "results"
 RUNS_DIR = Path(__file__).resolve().parents[1] / "results" / "scene_quality"
 
 
-def scenario_for(object_set: str, count: int, seed: int, presettle: bool = False):
+def scenario_for(object_set: str, count: int, seed: int, presettle: bool = False,
+                 sleep: bool = False):
     base = replace_path(load_scenario("clutter_3d"), "scene.objects.count", count)
     base = replace_path(base, "scene.objects.set", object_set)
     base = replace_path(base, "scene.settle.presettle", presettle)
+    base = replace_path(base, "scene.settle.sleep", sleep)
     return dataclasses.replace(base, seed=seed).validate()
 
 
-def one_scene(object_set: str, count: int, seed: int, presettle: bool = False) -> dict:
+def one_scene(object_set: str, count: int, seed: int, presettle: bool = False,
+              sleep: bool = False) -> dict:
     """One scene's checks (a worker job); a draw over the bin's capacity is refused before
     any simulation and counted as such."""
     keep_freed_memory()  # as `binpick scene` does; this may be a fresh worker process
     try:
-        state = generate(scenario_for(object_set, count, seed, presettle))
+        state = generate(scenario_for(object_set, count, seed, presettle, sleep))
     except ScenarioError as e:
         return {"seed": seed, "status": "over_capacity", "inside": False, "at_rest": False,
                 "penetration_ok": False, "passed": False, "max_penetration_mm": 0.0,
@@ -97,13 +101,18 @@ def main() -> int:
                     help="folder of the per-scene records a killed run resumes from")
     ap.add_argument("--presettle", action="store_true",
                     help="presettle every pile under point contact (scene.settle.presettle)")
+    ap.add_argument("--sleep", action="store_true",
+                    help="resting objects asleep until all rest (scene.settle.sleep)")
     args = ap.parse_args()
+    if args.presettle and args.sleep:
+        ap.error("--presettle and --sleep are measured one at a time")
     code = code_version()
-    name = "scene_quality_presettled" if args.presettle else "scene_quality"
+    name = ("scene_quality_presettled" if args.presettle else
+            "scene_quality_sleeping" if args.sleep else "scene_quality")
     log_path = args.runs_dir / code["version"] / f"{name}.jsonl"
     runs = _done(log_path)
     resumed = len(runs)
-    jobs = {(s, n, seed): (s, n, seed, args.presettle) for s in args.sets
+    jobs = {(s, n, seed): (s, n, seed, args.presettle, args.sleep) for s in args.sets
             for n in args.counts for seed in range(args.seeds) if (s, n, seed) not in runs}
     if runs:
         print(f"resuming {log_path}: {len(runs)} scenes done, {len(jobs)} to go", flush=True)
@@ -143,7 +152,7 @@ def main() -> int:
     result = {"benchmark": "scene quality", "code": code, "date": time.strftime("%Y-%m-%d"),
               "seeds": args.seeds, "wall_total_s": time.perf_counter() - t0,
               "resumed_scenes": resumed,
-              "presettle": args.presettle,
+              "presettle": args.presettle, "sleep": args.sleep,
               "scenario": to_dict(scenario_for("all", 10, 0))["physics"],
               "largest_pile": largest,
               "rows": rows}
@@ -196,6 +205,8 @@ def markdown(result: dict) -> str:
     lines = [f"Scene quality of `clutter_3d` piles over {result['seeds']} seeds per row "
              + ("(presettled under point contact, then settled and judged at the scenario's "
                 "hydroelastic physics), " if result.get("presettle") else
+                "(resting objects asleep until all rest, then all awake, settled and judged "
+                "at the scenario's hydroelastic physics), " if result.get("sleep") else
                 "(hydroelastic, the scenario's physics), ")
              + f"this run {describe(result['code'])} (each row's commit in its last "
              "column); Wilson 95% intervals. A scene passes when every object is inside "
