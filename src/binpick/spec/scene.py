@@ -68,13 +68,14 @@ class SettleSpec:
     presettle: first let the pile fall and come near rest under point contact (a
         cheaper step than hydroelastic, with SAP's dissipation raised against bounces),
         then settle it from there at the scenario's own physics, which alone is judged.
-        About 1.9x faster on 20-object piles (bench_scene); other piles than without it
+        1.4-1.9x faster on 20-object piles (bench_scene); other piles than without it
         (3D only).
     sleep: objects that rest while others still move leave the simulation (their
         joints locked, their contacts with fixtures and with each other filtered) until
         a moving object touches them; once all sleep, all wake and the scenario's own
-        physics settles the pile from there, which alone is judged (``scene.sleep``;
-        3D only).
+        physics settles the pile from there, which alone is judged (``scene.sleep``).
+        1.2x faster on 20-object piles, 1.9x on 40 and on the slowest piles
+        (bench_scene); other piles than without it (3D only).
     """
 
     speed_threshold: float = 0.01
