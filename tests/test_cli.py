@@ -21,6 +21,10 @@ def test_scene_command_writes_scene(tmp_path):
 
     state = SceneState.load(out)
     assert len(state) == 2 and state.seed == 1
+    assert main(["scene", "--objects", "2", "--set", "sphere", "--seed", "1", "--sleep",
+                 "--out", str(out)]) == 0
+    slept = SceneState.load(out)
+    assert slept.scenario.scene.settle.sleep and slept.quality.passed
 
 
 @pytest.mark.parametrize("args, message", [
@@ -28,6 +32,7 @@ def test_scene_command_writes_scene(tmp_path):
     (["scene", "--objects", "500", "--set", "ycb"], "can hold"),
     (["scene", "--scenario", "nope.yaml"], "not found|cannot be read"),
     (["scene", "--out", "/proc/forbidden/scene.yaml"], "--out"),
+    (["scene", "--planar", "--sleep"], "sleep"),
 ])
 def test_bad_input_exits_nonzero_without_traceback(args, message):
     result = run(*args)

@@ -33,6 +33,9 @@ def _scene_parser(sub) -> None:
                    help="object set (ycb, primitives, all) or a single object name")
     p.add_argument("--contact", choices=("hydroelastic", "point", "hydroelastic_with_fallback"),
                    default=None, help="contact model")
+    p.add_argument("--sleep", action="store_true",
+                   help="resting objects sleep until the whole pile rests (scene.settle.sleep): "
+                        "faster on large piles, judged awake; 3D only")
     add_viewer_options(p)
     p.add_argument("--out", default="scene.yaml", help="where to write the SceneState")
     p.set_defaults(func=_scene)
@@ -49,6 +52,8 @@ def _scene(args: argparse.Namespace) -> int:
     overrides.update(object_set_overrides(args))
     if args.planar:
         overrides["scene.planar"] = True
+    if args.sleep:
+        overrides["scene.settle.sleep"] = True
     default = DEFAULT_PLANAR_SCENARIO if args.planar else DEFAULT_SCENARIO
     scenario = scenario_from_args(args, overrides, default)
     meshcat = make_meshcat_from_args(args)
