@@ -382,6 +382,25 @@ def test_sleeping_beside_an_object_on_the_ground_does_not_crash():
     assert np.allclose(p_WO[:2], [1.5, 1.5], atol=0.01)  # still resting on the ground
 
 
+def test_sleeping_refuses_fixtures_on_the_world_body_instead_of_crashing():
+    from pydrake.geometry import Box
+    from pydrake.math import RigidTransform
+    from pydrake.systems.analysis import Simulator
+
+    from binpick.models.register import proximity_properties
+    from binpick.scene.sleep import Sleepers
+    from binpick.station.builder import StationBuilder
+
+    scenario = load_scenario("clutter_bench")
+    sb = StationBuilder(scenario)
+    sb.plant.RegisterCollisionGeometry(sb.plant.world_body(), RigidTransform(), Box(1, 1, 1),
+                                       "shelf", proximity_properties(scenario.physics, False))
+    sb.finalize()
+    scene = sb.build()
+    with pytest.raises(ScenarioError, match="shelf"):
+        Sleepers(scene, Simulator(scene.diagram).get_mutable_context(), np.zeros(0))
+
+
 def test_sleeping_is_refused_for_planar_scenes():
     with pytest.raises(ScenarioError, match="sleep"):
         load_scenario({"scene": {"planar": True, "settle": {"sleep": True}}})

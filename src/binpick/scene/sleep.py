@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
 
+from binpick.errors import ScenarioError
 from binpick.station.builder import Station
 
 # m/s: an object this fast may reach a sleeper between two checks before they touch,
@@ -41,6 +42,12 @@ class Sleepers:
         self.owner = {g: i for i, gs in enumerate(self.geometries) for g in gs}
         self.fixtures = [g for g in inspector.GetAllGeometryIds(Role.kProximity)
                          if g not in self.owner]
+        on_world = [inspector.GetName(g) for g in self.fixtures
+                    if inspector.GetFrameId(g) == inspector.world_frame_id()]
+        if on_world:  # a locked joint beside them would crash Drake 1.51 (module docstring)
+            raise ScenarioError(
+                "scene.settle.sleep=True needs every fixture on a body welded to the world; "
+                f"collision geometry on the world body itself: {', '.join(on_world)}")
         joint_of = {plant.get_joint(j).child_body().index(): plant.get_joint(j)
                     for j in plant.GetJointIndices()}
         self.joints = [joint_of[b.index()] for b in scene.bodies]
