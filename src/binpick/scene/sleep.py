@@ -4,9 +4,10 @@ An object whose speed has stayed under the settle threshold for the hold time, a
 that touches no moving object, falls asleep: its floating joint is locked, so SAP
 drops its velocities, and a collision filter drops its contacts with the fixtures and
 with the other sleepers, so the hydroelastic query skips them. A moving object that
-touches a sleeper wakes it. Once every object sleeps, all wake, and the settle goes on
-at the scenario's own physics until its rest criterion holds again: that settle alone
-is judged (``scene.drop``).
+touches a sleeper wakes it, and so does a fast one that could reach it before the next
+check (it would land on something that cannot give way). Once every object sleeps,
+all wake, and the settle goes on at the scenario's own physics until its rest
+criterion holds again: that settle alone is judged (``scene.drop``).
 
 Drake 1.51 reads out of bounds when a locked joint coexists with a contact on
 geometry of the world body itself, so the fixtures live on bodies welded to it
@@ -63,8 +64,9 @@ class Sleepers:
     def update(self, speeds: np.ndarray, threshold: float, hold_time: float,
                dt: float) -> None:
         """After ``dt`` s of simulation with object ``speeds`` (N,) m/s: wake the
-        sleepers a moving object touches, and put to sleep the objects that have been
-        slower than ``threshold`` for ``hold_time`` s and touch no moving object."""
+        sleepers a moving object touches or a fast one could reach, and put to sleep the
+        objects that have been slower than ``threshold`` for ``hold_time`` s and that
+        no moving object touches or could reach."""
         awake = ~self.asleep
         self.quiet_s = np.where(awake & (speeds < threshold), self.quiet_s + dt, 0.0)
         moving = awake & (speeds >= threshold)
@@ -113,7 +115,6 @@ class Sleepers:
             self.quiet_s[i] = 0.0
         self.asleep = asleep.copy()
         scene_graph = self.scene.scene_graph
-        # The manager must come from the context each time: it points into its state.
         manager = scene_graph.collision_filter_manager(
             scene_graph.GetMyMutableContextFromRoot(self.root))
         if self._filter is not None:
