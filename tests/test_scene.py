@@ -247,32 +247,38 @@ def test_an_object_flung_out_of_the_cell_is_dropped_again_not_a_blow_up(monkeypa
     assert not q.blew_up and 0 in q.redropped and q.inside_bin and not q.lost, q
 
 
-def test_settle_state_lets_an_object_fall_once_its_support_is_gone():
+def _box_stack(scenario, z_top):
+    """A 10 cm base box on bin 0's floor and a 5 cm box ``z_top`` m above the floor."""
     from binpick.models.bins import station_bins
     from binpick.models.objects import ObjectSpec
     from binpick.models.shapes import Shape, solid_inertia
-    from binpick.scene.drop import settle_state
-    from binpick.scene.state import QualityReport
-
-    scenario = load_scenario("clutter_bench")
-    floor = station_bins(scenario.scene.bin)[0].X_WB.GetAsMatrix4()
 
     def box(name, size, mass):
         shape = Shape("box", size)
         return ObjectSpec(name, mass, solid_inertia(shape, mass), (shape,))
 
-    base, top = box("base", (0.10, 0.10, 0.05), 0.3), box("top", (0.05, 0.05, 0.05), 0.1)
+    floor = station_bins(scenario.scene.bin)[0].X_WB.GetAsMatrix4()
     X_WO = np.array([floor, floor])
-    X_WO[0, 2, 3] += 0.025  # the base on the floor, the top box resting on it
-    X_WO[1, 2, 3] += 0.075
-    stack = SceneState(scenario, [base, top], X_WO, QualityReport(True, True, 0.0))
+    X_WO[0, 2, 3] += 0.025
+    X_WO[1, 2, 3] += z_top
+    return [box("base", (0.10, 0.10, 0.05), 0.3), box("top", (0.05, 0.05, 0.05), 0.1)], X_WO
+
+
+def test_settle_state_lets_an_object_fall_once_its_support_is_gone():
+    from binpick.scene.drop import settle_state
+    from binpick.scene.state import QualityReport
+
+    scenario = load_scenario("clutter_bench")
+    # The base on the floor, the top box resting on it.
+    objects, X_WO = _box_stack(scenario, 0.075)
+    stack = SceneState(scenario, objects, X_WO, QualityReport(True, True, 0.0))
     resting = settle_state(stack)
     assert resting.quality.at_rest and resting.quality.passed
     assert abs(resting.X_WO[1, 2, 3] - X_WO[1, 2, 3]) < 2e-3  # a stack at rest stays put
 
     fallen = settle_state(stack.without([0]))  # the base carried away
     assert fallen.quality.at_rest and not fallen.quality.lost
-    assert abs(fallen.X_WO[0, 2, 3] - (floor[2, 3] + 0.025)) < 2e-3  # on the floor now
+    assert abs(fallen.X_WO[0, 2, 3] - X_WO[0, 2, 3]) < 2e-3  # on the floor now
 
     # A pile whose last object a push put out of the bin: nothing to settle, no error.
     empty = settle_state(stack.without([0, 1]))
@@ -298,23 +304,6 @@ def test_a_presettled_pile_is_judged_at_the_scenarios_own_physics(settled, monke
 def test_presettle_is_refused_for_planar_scenes():
     with pytest.raises(ScenarioError, match="presettle"):
         load_scenario({"scene": {"planar": True, "settle": {"presettle": True}}})
-
-
-def _box_stack(scenario, z_top):
-    """A 10 cm base box on bin 0's floor and a 5 cm box ``z_top`` m above the floor."""
-    from binpick.models.bins import station_bins
-    from binpick.models.objects import ObjectSpec
-    from binpick.models.shapes import Shape, solid_inertia
-
-    def box(name, size, mass):
-        shape = Shape("box", size)
-        return ObjectSpec(name, mass, solid_inertia(shape, mass), (shape,))
-
-    floor = station_bins(scenario.scene.bin)[0].X_WB.GetAsMatrix4()
-    X_WO = np.array([floor, floor])
-    X_WO[0, 2, 3] += 0.025
-    X_WO[1, 2, 3] += z_top
-    return [box("base", (0.10, 0.10, 0.05), 0.3), box("top", (0.05, 0.05, 0.05), 0.1)], X_WO
 
 
 def _simulating(scenario, objects, X_WO):
@@ -348,7 +337,9 @@ def test_a_resting_object_sleeps_until_a_falling_one_touches_it_then_wakes():
         simulator.AdvanceTo(t)
         V = np.array([plant.EvalBodySpatialVelocityInWorld(plant_context, b).get_coeffs()
                       for b in scene.bodies])
-        sleepers.update(np.linalg.norm(V[:, 3:], axis=1), 0.01, 0.06, 0.02)
+        p_WO = np.array([plant.EvalBodyPoseInWorld(plant_context, b).translation()
+                         for b in scene.bodies])
+        sleepers.update(p_WO, np.linalg.norm(V[:, 3:], axis=1), 0.01, 0.06, 0.02)
         seen.append((sleepers.asleep.copy(), [j.is_locked(plant_context) for j in sleepers.joints]))
     asleep = np.array([s for s, _ in seen])
     assert all(list(s) == locked for s, locked in seen)  # asleep means its joint is locked

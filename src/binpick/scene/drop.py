@@ -289,8 +289,8 @@ def _run_to_rest(simulator: Simulator, scene: Station, plant_context, settle,
         speeds = np.maximum(np.linalg.norm(V[:, 3:], axis=1),
                             ROTATION_LEVER * np.linalg.norm(V[:, :3], axis=1))
         speed = float(speeds.max())
-        if sleepers is not None and not sleepers.all_asleep:
-            sleepers.update(speeds, settle.speed_threshold, settle.hold_time,
+        if sleepers is not None:
+            sleepers.update(p_WO, speeds, settle.speed_threshold, settle.hold_time,
                             settle.check_period)
             if sleepers.all_asleep:  # the rest that counts starts with all awake
                 sleepers.wake_all()

@@ -61,17 +61,18 @@ class Sleepers:
     def all_asleep(self) -> bool:
         return bool(self.asleep.all())
 
-    def update(self, speeds: np.ndarray, threshold: float, hold_time: float,
-               dt: float) -> None:
-        """After ``dt`` s of simulation with object ``speeds`` (N,) m/s: wake the
+    def update(self, p_WO: np.ndarray, speeds: np.ndarray, threshold: float,
+               hold_time: float, dt: float) -> None:
+        """After ``dt`` s of simulation, with the objects at ``p_WO`` (N, 3) moving at
+        ``speeds`` (N,) m/s: wake the
         sleepers a moving object touches or a fast one could reach, and put to sleep the
         objects that have been slower than ``threshold`` for ``hold_time`` s and that
         no moving object touches or could reach."""
         awake = ~self.asleep
         self.quiet_s = np.where(awake & (speeds < threshold), self.quiet_s + dt, 0.0)
         moving = awake & (speeds >= threshold)
-        touches_moving = self._touching(moving) | self._in_reach(awake & (speeds >= FAST_SPEED),
-                                                                 speeds, dt)
+        touches_moving = self._touching(moving) | self._in_reach(
+            p_WO, awake & (speeds >= FAST_SPEED), speeds, dt)
         wake = self.asleep & touches_moving
         sleep = awake & ~touches_moving & (self.quiet_s >= hold_time - 1e-12)
         if wake.any() or sleep.any():
@@ -80,14 +81,12 @@ class Sleepers:
     def wake_all(self) -> None:
         self._set(np.zeros_like(self.asleep))
 
-    def _in_reach(self, fast: np.ndarray, speeds: np.ndarray, dt: float) -> np.ndarray:
-        """(N,) bool: the objects whose bounding spheres one of the objects ``fast``
-        could reach within two check periods of ``dt`` s at its speed."""
+    def _in_reach(self, p_WO: np.ndarray, fast: np.ndarray, speeds: np.ndarray,
+                  dt: float) -> np.ndarray:
+        """(N,) bool: the objects (at ``p_WO``) whose bounding spheres one of the objects
+        ``fast`` could reach within two check periods of ``dt`` s at its speed."""
         if not fast.any():
             return np.zeros_like(fast)
-        plant = self.scene.plant
-        p_WO = np.array([plant.EvalBodyPoseInWorld(self.plant_context, b).translation()
-                         for b in self.scene.bodies])
         gap = (np.linalg.norm(p_WO[:, None] - p_WO[None, fast], axis=2)
                - self.radii[:, None] - self.radii[None, fast])
         return np.any(gap < 2.0 * dt * speeds[None, fast] + REACH_MARGIN, axis=1)
@@ -112,7 +111,6 @@ class Sleepers:
             self.joints[i].Lock(self.plant_context)
         for i in np.flatnonzero(self.asleep & ~asleep):
             self.joints[i].Unlock(self.plant_context)
-            self.quiet_s[i] = 0.0
         self.asleep = asleep.copy()
         scene_graph = self.scene.scene_graph
         manager = scene_graph.collision_filter_manager(
