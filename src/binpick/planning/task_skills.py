@@ -33,10 +33,6 @@ EMPTY_WIDTH_TOLERANCE = 2e-3
 DROP_WALL_CLEARANCE = 0.05
 # m, how far inside the target bin's walls the held object's ends are placed.
 PLACE_WALL_MARGIN = 0.02
-# Candidates planned per perception before the bin counts as having no reachable grasp:
-# the selector's top-K (grasp.top_k, 10). A candidate that fails to plan costs
-# milliseconds; a no_path attempt counts as a failed pick and is followed by a push.
-MAX_CANDIDATES = 10
 # Pushes planned per push decision, best first, before the bin counts as having none the
 # arm can reach (a rolled hand out of a corner may be out of the wrist's reach).
 PUSH_CHOICES = 4
@@ -111,7 +107,10 @@ class TaskSkills:
         when there is a grasp to plan; None releases at the carry height."""
         target = 1 - task.source
         cell, p_drop = self.drop_point(task, target)
-        candidates = self.untried(task, grasps, tier)[:MAX_CANDIDATES]
+        # Every untried grasp of the selection (the selector's top-K) is planned before
+        # the bin counts as having none reachable: a candidate that fails to plan costs
+        # milliseconds, a no_path attempt a failed pick and a push.
+        candidates = self.untried(task, grasps, tier)
         surface = (target_surface() if len(candidates) and target_surface is not None
                    else None)
         spans = grasps.held_spans(candidates, self.scenario.grasp)
