@@ -148,20 +148,24 @@ def test_a_push_the_arm_cannot_reach_gives_way_to_the_next_best(kind):
 
 
 @pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
-def test_every_ranked_grasp_is_planned_before_the_bin_has_no_reachable_one(kind):
-    # Only the last of the ten ranked grasps can be reached: the planner picks it.
+@pytest.mark.parametrize("n_grasps", [10, 20])  # the default top-K, and a longer selection
+def test_every_ranked_grasp_is_planned_before_the_bin_has_no_reachable_one(kind, n_grasps):
+    # Only the last of the ranked grasps can be reached: the planner picks it.
+    x_last = 0.1 * (n_grasps - 1)
+
     class OnlyTheLast(FakeArm):
         def pick(self, t, q, X_WG, *args, **kwargs):
-            self.reachable = X_WG.translation()[0] > 0.85
+            self.reachable = X_WG.translation()[0] > x_last - 0.05
             return super().pick(t, q, X_WG, *args, **kwargs)
 
     arm = OnlyTheLast()
-    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 5000, 10),
+    planner, sim, context = make_planner(kind, arm, selections=(_grasps(0, 5000, n_grasps),
                                                                 _grasps(1, 0, 0)))
     sim.AdvanceTo(0.15)
     task = _state(planner, context)
-    assert task.mode is Mode.PICK and arm.calls.count("pick") == 10
-    assert task.pending.candidates_tried == 10 and task.pending.X_WG[3] == pytest.approx(0.9)
+    assert task.mode is Mode.PICK and arm.calls.count("pick") == n_grasps
+    assert task.pending.candidates_tried == n_grasps
+    assert task.pending.X_WG[3] == pytest.approx(x_last)
 
 
 def test_closed_width_after_the_close_is_a_miss_then_a_new_plan_skips_that_grasp():
