@@ -116,6 +116,7 @@ def test_unreachable_grasps_are_a_no_path_attempt_then_a_push():
     sim.AdvanceTo(0.15)
     task = _state(planner, context)
     assert task.last.view is RobotView.NO_PATH and task.last.candidates_tried == 3
+    assert task.last.plan_failures == "scripted 3"  # why each candidate failed, tallied
     assert task.mode is Mode.PUSH and task.failures == 0
 
 

@@ -422,7 +422,10 @@ class _GroundTruth:
         if event.kind == "push":
             outcome, reason = ClearOutcome.PUSH, f"push ({event.stroke or 'beside'} stroke)"
         elif event.view is RobotView.NO_PATH:
-            outcome, reason = ClearOutcome.NO_PATH, "no candidate could be planned"
+            outcome = ClearOutcome.NO_PATH
+            reason = (f"no candidate could be planned ({event.candidates_tried} tried: "
+                      f"{event.plan_failures})" if event.plan_failures
+                      else "no candidate could be planned")
         elif len(moved) >= 2:
             outcome, reason = ClearOutcome.DOUBLE_PICK, f"{len(moved)} objects moved"
         elif len(moved) == 1:

@@ -10,6 +10,7 @@ skill; what a skill does, and what it records, is the same for both.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -114,7 +115,7 @@ class TaskSkills:
         surface = (target_surface() if len(candidates) and target_surface is not None
                    else None)
         spans = grasps.held_spans(candidates, self.scenario.grasp)
-        tried, planned, k = 0, None, -1
+        tried, planned, k, failures = 0, None, -1, Counter()
         for k, span in zip(candidates, spans):
             tried += 1
             width = float(grasps.terms[k]["width"])
@@ -124,6 +125,7 @@ class TaskSkills:
                                         self.bins[target], p_k, rng, surface_z)
             if planned.ok:
                 break
+            failures[planned.detail or str(planned.failure)] += 1
         if planned is not None and planned.ok:
             drops = list(task.drops)
             counts = list(drops[target])
@@ -141,7 +143,9 @@ class TaskSkills:
         if tried and record_no_path:  # untried grasps exist but none can be reached
             event = Event(task.events, "pick", task.source, target, t, t, RobotView.NO_PATH,
                           candidates_tried=tried, n_points=grasps.n_points,
-                          plan_wall_s=time.perf_counter() - t0)
+                          plan_wall_s=time.perf_counter() - t0,
+                          plan_failures=", ".join(f"{why} {n}"
+                                                  for why, n in failures.most_common()))
             task = replace(task, events=task.events + 1, last=event,
                            failures=task.failures + 1)
         return task, None

@@ -67,6 +67,7 @@ class Event:
     width_at_close: float = float("nan")
     n_points: int = 0
     stroke: str = ""  # a push's stroke kind ("beside", "top", "rolled ...": planning.push)
+    plan_failures: str = ""  # no_path: why the candidates failed, e.g. "grasp pose 7, transit 3"
     cloud_G: np.ndarray = field(default_factory=lambda: np.zeros((0, 6), np.float32),
                                 compare=False)
 
