@@ -29,7 +29,7 @@ class FakeArm:
     def _builder(self, t, q):
         return MotionBuilder(t, q, Q_OPEN, v_limit=np.ones(7))
 
-    def pick(self, t, q, X_WG, target, p_drop_W, rng, surface_z=None):
+    def pick(self, t, q, X_WG, target, p_drop_W, rng, surface_z=None, pile_top_z=None):
         self.calls.append("pick")
         if not self.reachable:
             return PlannedMotion(None, PlanFailure.IK, "scripted")

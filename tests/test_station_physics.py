@@ -121,6 +121,26 @@ def test_a_pick_enters_its_bin_down_the_approach_axis(scenario, ik, transit):
         assert np.abs(off_axis).max() < 4e-3  # IK holds each pose within 1 mm per axis
 
 
+def test_a_pile_standing_above_the_rim_raises_the_entry_over_it(scenario, ik, transit):
+    # A box standing taller than the rim would meet fingers that enter just over the rim.
+    from binpick.planning.arm_planner import ENTRY_CLEARANCE
+
+    bins = ik.station.bins
+    planner = ArmPlanner(scenario, ik, transit, bins)
+    home = np.array(scenario.station.arm.home)
+    rim_z = bins[0].p_WB[2] + bins[0].rim_height
+    X = _grid(bins[0], heights=(0.03,))
+    Xk = X[_hand_feasible(X, bins)][0]
+    for pile_top_z, tip_expected in ((rim_z - 0.05, rim_z), (rim_z + 0.06, rim_z + 0.06)):
+        planned = planner.pick(0.0, home, RigidTransform(Xk), bins[1], bins[1].p_WB,
+                               np.random.default_rng(0), pile_top_z=pile_top_z)
+        assert planned.ok, planned.detail
+        t_enter = {name: t0 for name, t0, _ in planned.motion.phases}["enter"]
+        tip = ik.X_WG(planned.motion.q_at(t_enter)).multiply(
+            np.array([0, WSG_50.fingertip_y, 0]))
+        assert tip[2] == pytest.approx(tip_expected + ENTRY_CLEARANCE, abs=2e-3)
+
+
 def test_a_pick_places_its_object_just_above_the_target_pile(scenario, ik, transit):
     # The hand goes down until the object's lowest possible point (the source floor, as
     # seen from the grasp) is PLACE_CLEARANCE over the pile, opens there, and goes back up.

@@ -3,7 +3,8 @@
 A pick of grasp X_WG from the home pose is one Motion with the phases
 
     transit   home -> the entry: the pre-grasp pose backed off along -y_G until the
-              fingertips clear the source bin's rim by ENTRY_CLEARANCE
+              fingertips clear the source bin's rim, and the highest point its
+              cameras see, by ENTRY_CLEARANCE
     enter     straight line down the approach axis to the pre-grasp (back along -y_G
               by the planner's pregrasp_distance); the joint-space transit never
               sweeps the hand through the pile, which the planning model cannot see
@@ -79,8 +80,9 @@ RIM_CLEARANCES = (RIM_CLEARANCE, 0.05)
 # grazed a camera mid-carry and knocked the held object out of the cell.
 CARRY_CLEARANCE = 0.02
 # m: a pick's joint-space transit ends with the fingertips this far above the source
-# bin's rim; a straight line down the approach axis takes them on to the pre-grasp.
-# Transits straight to the pre-grasp swept the fingers through neighbouring objects.
+# bin's rim and its pile; a straight line down the approach axis takes them on to the
+# pre-grasp. Transits straight to the pre-grasp swept the fingers through neighbouring
+# objects, and ones that ended just over the rim through a box standing taller.
 ENTRY_CLEARANCE = 0.03
 # m: a placed object's lowest possible point stops this far above the target pile.
 PLACE_CLEARANCE = 0.02
@@ -141,10 +143,12 @@ class ArmPlanner:
     # ------------------------------------------------------------------ picks
     def pick(self, t: float, q: np.ndarray, X_WG: RigidTransform, target: BinGeometry,
              p_drop_W: np.ndarray, rng: np.random.Generator,
-             surface_z: float | None = None) -> PlannedMotion:
+             surface_z: float | None = None,
+             pile_top_z: float | None = None) -> PlannedMotion:
         """The whole pick-and-place of grasp ``X_WG`` from q (7,), ending at home.
         surface_z: m, z in W of the target pile's top near the drop point (None: the
-        fingers open at the carry height)."""
+        fingers open at the carry height). pile_top_z: m, z in W of the source pile's
+        highest point (None: the entry clears the rim only)."""
         grasp = self.ik.solve(X_WG, [q, self.home], self.q_open, rng)
         if not grasp.ok:
             return PlannedMotion(None, PlanFailure.IK, "grasp pose")
@@ -171,7 +175,8 @@ class ArmPlanner:
         else:
             return transport  # the last clearance's failure
         z_lift, lift, carry, drop, place, back = transport
-        X_entry, enter = self._entry(pre.q, X_pre, source)  # once the rest is reachable
+        # The entry, once the rest is reachable.
+        X_entry, enter = self._entry(pre.q, X_pre, source, pile_top_z)
         to_pre = self.transit_to(q, enter[0], X_entry, self.q_open)
         if to_pre is None and len(enter) > 1:  # no way to the entry: straight to the pre-grasp
             X_entry, enter = X_pre, [pre.q]
@@ -228,14 +233,18 @@ class ArmPlanner:
             return PlannedMotion(None, PlanFailure.NO_PATH, "home")
         return z_lift, lift, carry, drop, place, back
 
-    def _entry(self, q_pre: np.ndarray, X_pre: RigidTransform,
-               source: BinGeometry) -> tuple[RigidTransform, list[np.ndarray]]:
+    def _entry(self, q_pre: np.ndarray, X_pre: RigidTransform, source: BinGeometry,
+               pile_top_z: float | None = None) -> tuple[RigidTransform, list[np.ndarray]]:
         """(X_entry, the line's q from the entry down to q_pre): the pre-grasp pose backed
-        off along -y_G until the fingertips clear the rim by ENTRY_CLEARANCE. Already
-        clear, a hand that does not point down, or no IK along the way: (X_pre, [q_pre])."""
+        off along -y_G until the fingertips clear the rim, and ``pile_top_z`` if given, by
+        ENTRY_CLEARANCE. Already clear, a hand that does not point down, or no IK along the
+        way: (X_pre, [q_pre])."""
         y_G = X_pre.rotation().col(1)
         tip_z = X_pre.translation()[2] + WSG_50.fingertip_y * y_G[2]
-        rise = source.p_WB[2] + source.rim_height + ENTRY_CLEARANCE - tip_z
+        top_z = source.p_WB[2] + source.rim_height
+        if pile_top_z is not None:
+            top_z = max(top_z, pile_top_z)
+        rise = top_z + ENTRY_CLEARANCE - tip_z
         if rise <= 0.0 or y_G[2] > -0.5:  # clear already, or a hand far from vertical
             return X_pre, [q_pre]
         X_entry = RigidTransform(X_pre.rotation(), X_pre.translation() + rise / -y_G[2] * -y_G)

@@ -115,6 +115,7 @@ class TaskSkills:
         surface = (target_surface() if len(candidates) and target_surface is not None
                    else None)
         spans = grasps.held_spans(candidates, self.scenario.grasp)
+        pile_top_z = float(np.max(grasps.xyz[:, 2])) if len(grasps.xyz) else None
         tried, planned, k, failures = 0, None, -1, Counter()
         for k, span in zip(candidates, spans):
             tried += 1
@@ -122,7 +123,8 @@ class TaskSkills:
             p_k = held_inside(p_drop, grasps.X_WG[k], span, width, self.bins[target])
             surface_z = None if surface is None else surface.top_near(p_k, PLACE_RADIUS)
             planned = self.planner.pick(t, q, RigidTransform(grasps.X_WG[k]),
-                                        self.bins[target], p_k, rng, surface_z)
+                                        self.bins[target], p_k, rng, surface_z,
+                                        pile_top_z)
             if planned.ok:
                 break
             failures[planned.detail or str(planned.failure)] += 1
