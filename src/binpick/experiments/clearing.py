@@ -424,8 +424,7 @@ class _GroundTruth:
         elif event.view is RobotView.NO_PATH:
             outcome = ClearOutcome.NO_PATH
             reason = (f"no candidate could be planned ({event.candidates_tried} tried: "
-                      f"{event.plan_failures})" if event.plan_failures
-                      else "no candidate could be planned")
+                      f"{event.plan_failures})")
         elif len(moved) >= 2:
             outcome, reason = ClearOutcome.DOUBLE_PICK, f"{len(moved)} objects moved"
         elif len(moved) == 1:
