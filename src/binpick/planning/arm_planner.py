@@ -234,9 +234,9 @@ class ArmPlanner:
         return z_lift, lift, carry, drop, place, back
 
     def _entry(self, q_pre: np.ndarray, X_pre: RigidTransform, source: BinGeometry,
-               pile_top_z: float | None = None) -> tuple[RigidTransform, list[np.ndarray]]:
+               pile_top_z: float | None) -> tuple[RigidTransform, list[np.ndarray]]:
         """(X_entry, the line's q from the entry down to q_pre): the pre-grasp pose backed
-        off along -y_G until the fingertips clear the rim, and ``pile_top_z`` if given, by
+        off along -y_G until the fingertips clear the rim, and ``pile_top_z`` unless None, by
         ENTRY_CLEARANCE. Already clear, a hand that does not point down, or no IK along the
         way: (X_pre, [q_pre])."""
         y_G = X_pre.rotation().col(1)
