@@ -7,6 +7,8 @@ have an entry in SDF, so a new kind is tested as soon as it is registered.
 """
 
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,14 +42,15 @@ def _level_ellipsoid(p, s):
     return np.sqrt(np.sum((p / np.asarray(s)) ** 2, axis=1)) - 1.0
 
 
+# Removed when the test process exits (the files are made at import, for parametrize).
+_SCRATCH = tempfile.TemporaryDirectory(prefix="binpick-test-shapes-")
+
+
 def _convex_file(vertices) -> str:
     """An OBJ file of ``vertices`` (the convex kind reads only its vertices)."""
-    import tempfile
-
-    handle = tempfile.NamedTemporaryFile("w", suffix=".obj", delete=False)
-    handle.write("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in vertices))
-    handle.close()
-    return handle.name
+    path = Path(_SCRATCH.name) / f"hull_{len(list(Path(_SCRATCH.name).iterdir()))}.obj"
+    path.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in vertices))
+    return str(path)
 
 
 _HULLS: dict = {}  # path -> face equations
