@@ -121,6 +121,25 @@ def test_unreachable_grasps_are_a_no_path_attempt_then_a_push():
 
 
 @pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
+def test_passing_grasps_out_of_reach_give_way_to_a_reachable_demoted_one(kind):
+    # The two grasps that pass every check lie out of the arm's reach, a tier-1 grasp
+    # does not: the planner picks it in the same decision, with no no_path attempt.
+    class ReachesTheDemoted(FakeArm):
+        def pick(self, t, q, X_WG, *args, **kwargs):
+            self.reachable = X_WG.translation()[0] > 0.15
+            return super().pick(t, q, X_WG, *args, **kwargs)
+
+    arm = ReachesTheDemoted()
+    grasps = _grasps(0, 5000, 3, tier=[0, 0, 1])
+    planner, sim, context = make_planner(kind, arm, selections=(grasps, _grasps(1, 0, 0)))
+    sim.AdvanceTo(0.15)
+    task = _state(planner, context)
+    assert task.mode is Mode.PICK and dict(task.pending.terms)["demoted"] == 1.0
+    assert task.pending.candidates_tried == 3 and task.failures == 0 and task.last is None
+    assert arm.calls == ["pick"] * 3
+
+
+@pytest.mark.parametrize("kind", [TaskPlanner, TreePlanner])
 def test_a_push_the_arm_cannot_reach_gives_way_to_the_next_best(kind):
     # The arm cannot plan the two best strokes (a rolled hand may be out of the wrist's
     # reach): the planner pushes along the third rather than give the bin up.

@@ -22,6 +22,7 @@ from binpick.grasping.scoring import pose_distance
 from binpick.models.bins import BinGeometry
 from binpick.models.gripper import WSG_50
 from binpick.planning.arm_planner import PLACE_RADIUS, ArmPlanner, PlanFailure, PlannedMotion
+from binpick.planning.fallback import reach_fallback
 from binpick.planning.grasp_selector import BinSurface, GraspSelection
 from binpick.planning.motion import Motion
 from binpick.planning.push import push_strokes
@@ -100,9 +101,11 @@ class TaskSkills:
                    record_no_path: bool = True,
                    target_surface: Callable[[], BinSurface] | None = None,
                    ) -> tuple[TaskState, Motion | None]:
-        """The pick of the best untried reachable grasp of demotion ``tier`` (an attempt
-        pending, its motion). With none: the task (with a no_path attempt counted as a
-        failure when candidates were tried and ``record_no_path``) and None.
+        """The pick of the best untried reachable grasp of demotion ``tier``, or, when
+        the tier has grasps but none is reachable, of the tier after it
+        (``fallback.reach_fallback``) (an attempt pending, its motion). With none: the
+        task (with a no_path attempt counted as a failure when candidates were tried and
+        ``record_no_path``) and None.
         t0: perf_counter at the start of this decision (for the planning wall time).
         target_surface: what the target bin's cameras see, asked for (and rendered) only
         when there is a grasp to plan; None releases at the carry height."""
@@ -112,6 +115,9 @@ class TaskSkills:
         # the bin counts as having none reachable: a candidate that fails to plan costs
         # milliseconds, a no_path attempt a failed pick and a push.
         candidates = self.untried(task, grasps, tier)
+        next_tier = reach_fallback(tier)
+        if len(candidates) and next_tier is not None:  # the next tier, should none be reached
+            candidates = np.r_[candidates, self.untried(task, grasps, next_tier)]
         surface = (target_surface() if len(candidates) and target_surface is not None
                    else None)
         spans = grasps.held_spans(candidates, self.scenario.grasp)
