@@ -4,8 +4,9 @@ pushing when nothing can be grasped.
 The Drake plumbing (ports, Context state, senses) is ``task_system``; what each
 step does is ``task_skills``. This module is the transitions only. Modes::
 
-    SETTLE --(settle_time)--> PERCEIVE --grasp planned--> PICK --done--> SETTLE
-       ^                          |  \\--no passing grasp / K failures--> PUSH --done--> SETTLE
+    SETTLE --(settle_time)--> PERCEIVE --grasp planned (a passing one; when all are out
+       ^                          |        of reach, a tier-1 one)--> PICK --done--> SETTLE
+       |                          |  \\--no passing grasp / K failures--> PUSH --done--> SETTLE
        |                          |--no push left--> a demoted grasp (planning.fallback)
        |                          |--source empty, or nothing left to try--> switch source
        |                          |--both empty--> DONE(empty)
