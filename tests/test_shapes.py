@@ -8,7 +8,6 @@ have an entry in SDF, so a new kind is tested as soon as it is registered.
 
 import math
 import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -48,9 +47,10 @@ _SCRATCH = tempfile.TemporaryDirectory(prefix="binpick-test-shapes-")
 
 def _convex_file(vertices) -> str:
     """An OBJ file of ``vertices`` (the convex kind reads only its vertices)."""
-    path = Path(_SCRATCH.name) / f"hull_{len(list(Path(_SCRATCH.name).iterdir()))}.obj"
-    path.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in vertices))
-    return str(path)
+    with tempfile.NamedTemporaryFile("w", suffix=".obj", dir=_SCRATCH.name,
+                                     delete=False) as handle:
+        handle.write("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in vertices))
+    return handle.name
 
 
 _HULLS: dict = {}  # path -> face equations
