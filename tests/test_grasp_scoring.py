@@ -280,32 +280,3 @@ def test_a_tilted_hand_is_tier_one_only_while_its_closing_axis_stays_level():
     assert list(checked.tier) == [0, 1, 2]
     assert checked.total[2] > checked.total[1] > checked.total[0]
 
-
-def test_a_tilted_hand_that_fails_a_check_of_the_cloud_ranks_with_tier_two():
-    from binpick.grasping.scoring import _post_check
-
-    def rolled(yaw: float) -> np.ndarray:
-        """top_down's hand at ``yaw``, rolled about its closing axis past max_hand_tilt."""
-        X = top_down((0.0, 0.0, 0.02), yaw=yaw)
-        p_WC = X[:3, 3] + X[:3, :3] @ [0.0, Y_MID, 0.0]
-        X[:3, :3] = X[:3, :3] @ S._axis_rotations(
-            np.array([CFG.max_hand_tilt + np.radians(5.0)]), 0)[0]
-        X[:3, 3] = p_WC - X[:3, :3] @ [0.0, Y_MID, 0.0]
-        return X
-
-    scene = GraspScene.build(box_grid_cloud((0.06, 0.06, 0.06), bottom=True))
-    X = np.stack([rolled(0.0), rolled(np.radians(35.0))])  # square, across a corner
-    on = dataclasses.replace(CFG, contact_check=True, double_pick_guard=False,
-                             torque_check=False)
-    costs = score_candidates(X, scene, on)
-    assert costs.finite.all()
-    checked = _post_check(costs, np.arange(2), scene, on, WSG_50)
-    assert list(checked.reason) == [CostReason.TILTED, CostReason.CONTACTS_NOT_ANTIPODAL]
-    assert list(checked.tier) == [1, 2]
-    # Demoted twice, a candidate's cost carries the last tier's demotion only.
-    base = costs.antipodal + costs.vertical
-    np.testing.assert_allclose(checked.total - base, [1e6, 2e6])
-    # Strict checks reject the tilted hand outright, as before.
-    strict = _post_check(costs, np.arange(2), scene,
-                         dataclasses.replace(on, strict_checks=True), WSG_50)
-    assert list(strict.reason) == [CostReason.TILTED, CostReason.TILTED]

@@ -273,11 +273,9 @@ class CandidateCosts:
 
     def demoted(self, index, reason: CostReason) -> CandidateCosts:
         """A copy with candidates ``index`` ranked after every candidate of a lower tier
-        (their cost plus tier x DEMOTION; ``tier``), ``reason`` saying why; they stay
-        feasible. A candidate demoted again takes the new reason's tier, not the sum."""
+        (total + tier x DEMOTION; ``tier``), ``reason`` saying why; they stay feasible."""
         total, code = self.total.copy(), self._code.copy()
-        total[index] = (self.antipodal[index] + self.vertical[index]
-                        + DEMOTION * TIER[reason])
+        total[index] += DEMOTION * TIER[reason]
         code[index] = _CODE[reason]
         return dataclasses.replace(self, total=total, _code=code)
 

@@ -108,11 +108,8 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
     or PITCHED when its closing axis is more than max_closing_tilt from horizontal),
     less than pad_clearance beside what it grasps (TIGHT), the contact check
     (CONTACTS_NOT_ANTIPODAL), the double-pick guard (SECOND_OBJECT) and the torque
-    check (OFF_CENTRE), in that order. The checks of the cloud judge TILTED hands too:
-    one that fails them ranks with those (tier 2), not with the hands demoted for their
-    pose alone."""
+    check (OFF_CENTRE), in that order."""
     mark = CandidateCosts.rejected if config.strict_checks else CandidateCosts.demoted
-    tilted = np.zeros(0, dtype=int)
     if config.face_check and len(index):
         # Not a risk but a hand that cannot close on the object: always rejected.
         bad = on_wide_face(costs.X_WG[index], costs.width[index], scene, config,
@@ -128,15 +125,10 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
         pitched = bad & (np.abs(costs.X_WG[index, 2, 0]) > np.sin(config.max_closing_tilt))
         costs = mark(costs, index[pitched], CostReason.PITCHED)
         costs = mark(costs, index[bad & ~pitched], CostReason.TILTED)
-        if not config.strict_checks:
-            tilted = index[bad & ~pitched]
         index = index[~bad]
         bad = costs.width[index] > gripper.pad_width(config.opening) - 2 * config.pad_clearance
         costs = mark(costs, index[bad], CostReason.TIGHT)
         index = index[~bad]
-    # A tilted hand whose contacts are not antipodal held 0 of 2 times on the ycb clutter
-    # piles of seed 1; those that passed the contact check held 5 of 5.
-    index = np.sort(np.concatenate([index, tilted]))
     if config.contact_check and len(index):
         bad = (contact_alignment(costs.X_WG[index], scene, config, gripper)
                < np.cos(config.contact_angle))
