@@ -267,32 +267,23 @@ def held_span(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: G
     fingers' height (palm to fingertips), found slice by slice (VALLEY_BIN) along z_G
     out to +-ARM_REACH from the pads, as far as the slices stay occupied (one empty
     slice is bridged). That runs on into whatever touches the object's end.
-
     one_surface: count only the points of the smooth surfaces (``GraspScene.
-    smooth_surfaces``) that reach between the pads, below the fingertips too, and read
-    the reach along the level axis (``level_axis_G``: z_G for a hand pointing down),
-    from the pads' centre; ``pairs`` is not used. A neighbour meets the held object at
+    smooth_surfaces``) that reach between the pads. A neighbour meets the held object at
     a crease, so this stops at the object's end: a mustard bottle held at its cap read
     236 mm long, 52 mm past the cap into the box below it, and 181 mm on its own
-    surfaces (the bottle is 191 mm). Gravity's torque about the closing axis is its
-    weight times the level offset of its middle, also when the object leans and
-    reaches below the fingertips.
+    surfaces (the bottle is 191 mm).
     """
     K = len(X_WG)
-    region_lo, region_hi = gripper.region_G(config.opening)
+    lo, hi = gripper.region_G(config.opening)
+    between = (lo, hi)
     n_half = int(round(ARM_REACH / VALLEY_BIN))
-    reach = (n_half + 0.5) * VALLEY_BIN
-    lo = np.array([region_lo[0], gripper.palm_half_extents[1], -reach])
-    hi = np.array([region_hi[0], region_hi[1] + (reach if one_surface else 0.0), reach])
-    ci, pi, p_G = pairs_in_box(X_WG, scene, lo, hi, None if one_surface else pairs)
+    lo = np.array([lo[0], gripper.palm_half_extents[1], -(n_half + 0.5) * VALLEY_BIN])
+    hi = np.array([hi[0], hi[1], (n_half + 0.5) * VALLEY_BIN])
+    ci, pi, p_G = pairs_in_box(X_WG, scene, lo, hi, pairs)
     inside = np.abs(p_G[:, 0]) <= 0.5 * widths[ci] + TOL_SPAN
     if one_surface:
-        inside &= _on_held_surface(ci, pi, p_G, scene, region_lo, region_hi)
-        p_pads = np.array([0.0, 0.5 * (region_lo[1] + region_hi[1]), 0.0])
-        z = np.einsum("pj,pj->p", p_G - p_pads, level_axis_G(X_WG)[ci])[inside]
-    else:
-        z = p_G[:, 2][inside]
-    ci = ci[inside]
+        inside &= _on_held_surface(ci, pi, p_G, scene, *between)
+    ci, z = ci[inside], p_G[:, 2][inside]
     n = 2 * n_half + 1
     occupied = np.zeros((K, n), dtype=bool)
     occupied.reshape(-1)[ci * n + np.clip(np.round(z / VALLEY_BIN).astype(int) + n_half,
@@ -305,19 +296,6 @@ def held_span(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: G
     held = up > 0
     return (np.where(held, -(down - 0.5) * VALLEY_BIN, 0.0),
             np.where(held, (up - 0.5) * VALLEY_BIN, 0.0))
-
-
-def level_axis_G(X_WG: np.ndarray) -> np.ndarray:
-    """(K, 3) unit, in G: the level direction across the closing axis x_G, along which
-    gravity's lever about that axis lies, for poses X_WG (K, 4, 4); z_G for a hand
-    pointing down, and z_G too where the closing axis is vertical (no lever then)."""
-    down_G = -X_WG[:, 2, :3]  # -z_W expressed in G: the third row of R_WG
-    h = np.stack([np.zeros(len(X_WG)), -down_G[:, 2], down_G[:, 1]], axis=1)  # x_G x down
-    norm = np.linalg.norm(h, axis=1)
-    level = norm > 1e-6
-    h[level] /= norm[level, None]
-    h[~level] = (0.0, 0.0, 1.0)
-    return h
 
 
 def _on_held_surface(ci: np.ndarray, pi: np.ndarray, p_G: np.ndarray, scene: GraspScene,
