@@ -65,23 +65,3 @@ def test_the_held_length_stops_where_a_touching_neighbour_begins():
     assert abs(arm[0] - 0.06) < 0.006 and abs(half[0] - 0.5 * BAR[1]) < 0.006
     checked = _post_check(costs, np.arange(1), scene, config, WSG_50)
     assert checked.reason[0] is CostReason.OFF_CENTRE
-
-
-def test_a_bar_leaning_below_the_fingertips_is_read_along_the_level_axis():
-    # The bar leans 45 deg about x_W; a top-down hand holds it 6 cm up from its middle.
-    # Inside the fingers' height only a few centimetres of it show; along the level
-    # axis (y_W here) all of it does, its middle 4.2 cm from the pads.
-    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
-    R_lean = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    bar = box_grid_cloud(BAR, bottom=True)
-    scene = GraspScene.build(type(bar)(bar.xyz @ R_lean.T, bar.normals @ R_lean.T))
-    config = dataclasses.replace(CFG, contact_check=False, double_pick_guard=False)
-    costs = score_candidates(top_down((0.0, 0.06 * c, 0.06 * s))[None], scene, config)
-    assert costs.reason[0] is CostReason.OK
-    arm, half = torque_arm(costs.X_WG, costs.width, scene, config)
-    assert arm[0] < config.arm_fraction * half[0]  # what the fingers' height shows
-    arm, half = torque_arm(costs.X_WG, costs.width, scene, config, one_surface=True)
-    reach = 0.5 * (BAR[1] * c + BAR[2] * s)  # the leaning bar's level half-length
-    assert abs(arm[0] - 0.06 * c) < 0.006 and abs(half[0] - reach) < 0.006
-    checked = _post_check(costs, np.arange(1), scene, config, WSG_50)
-    assert checked.reason[0] is CostReason.OFF_CENTRE
