@@ -270,7 +270,7 @@ def held_span(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: G
     one_surface: count only the points of the smooth surfaces (``GraspScene.
     smooth_surfaces``) that reach between the pads. A neighbour meets the held object at
     a crease, so this stops at the object's end: a mustard bottle held at its cap read
-    236 mm long, 52 mm past the cap into the box below it, and 181 mm on its own
+    236 mm long, 50 mm past the cap into the box below it, and 186 mm on its own
     surfaces (the bottle is 191 mm).
     """
     K = len(X_WG)
