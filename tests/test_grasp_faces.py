@@ -7,7 +7,7 @@ import pytest
 
 from _grasp_helpers import CFG, box_grid_cloud, top_down
 from binpick.grasping.cost import CostReason, GraspScene
-from binpick.grasping.faces import narrowest_width, smooth_surface_labels, wide_faces
+from binpick.grasping.faces import narrowest_width, wide_faces
 from binpick.grasping.scoring import _post_check, plan_grasp, score_candidates
 from binpick.grasping.synthetic import sample_shapes_cloud
 from binpick.models.gripper import WSG_50
@@ -39,23 +39,6 @@ def test_a_can_lying_down_is_no_wide_face():
     can = Shape("cylinder", (0.032, 0.2), rpy_OS=(np.pi / 2, 0.0, 0.0))
     cloud = sample_shapes_cloud([(can, np.eye(4))], np.random.default_rng(0), 4000)
     assert not wide_faces(cloud.xyz, cloud.normals, OPEN).any()
-
-
-def test_a_can_is_one_smooth_surface_and_the_box_it_lies_on_others():
-    # A can of radius 32 mm lying along y on a box, its side on a 4 mm grid.
-    angle, y = np.meshgrid(np.arange(0.0, 2 * np.pi, 0.004 / 0.032), np.arange(-0.1, 0.1, 0.004))
-    n_can = np.c_[np.cos(angle.ravel()), np.zeros(angle.size), np.sin(angle.ravel())]
-    p_can = 0.032 * n_can + [0.0, 0.0, 0.032]
-    p_can[:, 1] = y.ravel()
-    box = box_grid_cloud((0.12, 0.3, 0.03), center=(0.0, 0.0, -0.015))
-    xyz, normals = np.r_[p_can, box.xyz], np.r_[n_can, box.normals]
-    label = smooth_surface_labels(xyz, normals)
-    n_side = len(p_can)
-    assert len(np.unique(label[:n_side])) == 1  # the can's side curves smoothly all round
-    assert not np.isin(label[n_side:], label[:n_side]).any()  # it meets the box at a crease
-    top = box.normals[:, 2] > 0.9
-    assert len(np.unique(label[n_side:][top])) == 1
-    assert not np.isin(label[n_side:][~top], label[n_side:][top]).any()  # and its edges
 
 
 def _corner_pinch(size):

@@ -279,4 +279,3 @@ def test_a_tilted_hand_is_tier_one_only_while_its_closing_axis_stays_level():
     assert list(checked.reason) == [CostReason.OK, CostReason.TILTED, CostReason.PITCHED]
     assert list(checked.tier) == [0, 1, 2]
     assert checked.total[2] > checked.total[1] > checked.total[0]
-

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 
-from _grasp_helpers import CFG, box_grid_cloud, merge, top_down
+from _grasp_helpers import CFG, box_grid_cloud, top_down
 from binpick.grasping.cost import CostReason, GraspScene
 from binpick.grasping.hand_geometry import torque_arm
 from binpick.grasping.scoring import _post_check, score_candidates
@@ -48,20 +48,3 @@ def test_the_record_of_a_demoted_grasp_names_its_tier_and_check():
     assert kept["demoted"] == 0.0 and not [k for k in kept if k.startswith("demoted_")]
     assert demoted["demoted"] == 2.0 and demoted["demoted_off_centre"] == 1.0
     assert kept["n_between"] == checked.n_between[0]
-
-
-def test_the_held_length_stops_where_a_touching_neighbour_begins():
-    # A low flat box touches the bar's +y end; a grasp 6 cm from the bar's middle, next to
-    # that end, reads the two as one object centred near the pads unless only the bar's
-    # own surfaces count.
-    neighbour = box_grid_cloud((0.08, 0.10, 0.02), center=(0.0, 0.5 * BAR[1] + 0.05, -0.01))
-    scene = GraspScene.build(merge(box_grid_cloud(BAR), neighbour))
-    config = dataclasses.replace(CFG, contact_check=False, double_pick_guard=False)
-    costs = score_candidates(top_down((0.0, 0.06, 0.0))[None], scene, config)
-    assert costs.reason[0] is CostReason.OK
-    arm, half = torque_arm(costs.X_WG, costs.width, scene, config)
-    assert arm[0] < config.arm_tolerance  # the bar and the box, read as one
-    arm, half = torque_arm(costs.X_WG, costs.width, scene, config, one_surface=True)
-    assert abs(arm[0] - 0.06) < 0.006 and abs(half[0] - 0.5 * BAR[1]) < 0.006
-    checked = _post_check(costs, np.arange(1), scene, config, WSG_50)
-    assert checked.reason[0] is CostReason.OFF_CENTRE

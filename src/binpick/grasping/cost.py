@@ -43,7 +43,7 @@ import numpy as np
 from binpick.errors import ScenarioError
 from binpick.grasping.boxes import BoxSet, OrientedBox, bin_boxes, rigid_set_overlap
 from binpick.grasping.cells import CellIndex
-from binpick.grasping.faces import neighbour_pairs, smooth_surface_labels, wide_faces
+from binpick.grasping.faces import wide_faces
 from binpick.models.gripper import WSG_50, WsgGeometry
 from binpick.perception.cloud import CloudStatus
 from binpick.spec.grasp import GraspConfig
@@ -152,25 +152,8 @@ class GraspScene:
         (``faces.wide_faces``), found once per width."""
         cached = self.__dict__.setdefault("_wide_faces", {})
         if width not in cached:
-            cached[width] = wide_faces(self.xyz, self.normals, width, self._pairs())
+            cached[width] = wide_faces(self.xyz, self.normals, width)
         return cached[width]
-
-    def smooth_surfaces(self) -> np.ndarray:
-        """(N,) int: each point's smooth surface (``faces.smooth_surface_labels``), found
-        once."""
-        cached = self.__dict__.get("_surfaces")
-        if cached is None:
-            cached = smooth_surface_labels(self.xyz, self.normals, self._pairs())
-            object.__setattr__(self, "_surfaces", cached)
-        return cached
-
-    def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        """The cloud's ``faces.neighbour_pairs``, found once for every patch query."""
-        cached = self.__dict__.get("_neighbour_pairs")
-        if cached is None:
-            cached = neighbour_pairs(self.xyz)
-            object.__setattr__(self, "_neighbour_pairs", cached)
-        return cached
 
 
 def validate_cloud(cloud: Any) -> tuple[np.ndarray, np.ndarray, CloudStatus]:

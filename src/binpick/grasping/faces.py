@@ -1,9 +1,4 @@
-"""Surface patches of the cloud: flat faces wider than the open hand, and smooth surfaces.
-
-Both are connected components of a graph of neighbours within FACE_RADIUS whose
-normals agree (``neighbour_pairs``, found once per cloud).
-
-Flat faces wider than the open hand are what a parallel-jaw hand can only pinch.
+"""Flat faces wider than the open hand: what a parallel-jaw hand can only pinch.
 
 A cracker box lying flat shows a 158 x 207 mm face to the cameras; the WSG 50's pads
 open to 101 mm. A hand looking down onto such a face can close only across its corner
@@ -12,11 +7,6 @@ piles of ycb and all (scenario seeds 0 and 1, at 7e2799c and 30e2803). The cloud
 into smooth planar patches: neighbours within FACE_RADIUS whose normals agree within
 FACE_ANGLE and that lie within FACE_OFFSET of each other's tangent plane. A patch is
 wide when its narrowest width, in its own plane, exceeds the hand's opening.
-
-Smooth surfaces (``smooth_surface_labels``) join neighbours whose normals agree within
-SURFACE_ANGLE, with no plane: a bottle's side, shoulders and cap are one, and a
-neighbour it merely touches, meeting it at a crease, is another. The torque check
-reads a held object's length along them.
 """
 
 from __future__ import annotations
@@ -38,53 +28,24 @@ FACE_OFFSET = 0.002
 # A patch with fewer points is too small to be wider than a hand (a 10 x 10 cm face at
 # 5 mm holds about 400).
 FACE_MIN_POINTS = 100
-# Neighbours on one smooth surface have normals within this angle of each other (a 3 cm
-# radius turns 15 deg over FACE_RADIUS).
-SURFACE_ANGLE = math.radians(20.0)
 
 
-def neighbour_pairs(xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(i, j), each (P,): every pair of points of xyz (N, 3) m within FACE_RADIUS, i < j."""
-    # An unbalanced tree builds faster and finds the same pairs.
-    pairs = cKDTree(xyz, balanced_tree=False, compact_nodes=False).query_pairs(
-        FACE_RADIUS, output_type="ndarray")
-    if len(pairs) == 0:
-        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
-    return np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
-
-
-def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """(n,) int: the connected component of each of n points joined by edges (i, j)."""
-    graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
-
-
-def smooth_surface_labels(xyz: np.ndarray, normals: np.ndarray,
-                          pairs: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """(N,) int: each point's smooth surface, numbered from 0 (``SURFACE_ANGLE``); pairs:
-    ``neighbour_pairs(xyz)`` when already found."""
-    i, j = neighbour_pairs(xyz) if pairs is None else pairs
-    cos = np.einsum("ij,ij->i", normals[i], normals[j])
-    same = cos >= math.cos(SURFACE_ANGLE)
-    return _components(len(xyz), i[same], j[same])
-
-
-def wide_faces(xyz: np.ndarray, normals: np.ndarray, width: float,
-               pairs: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+def wide_faces(xyz: np.ndarray, normals: np.ndarray, width: float) -> np.ndarray:
     """(N,) bool: which points of the cloud xyz (N, 3) m, unit normals (N, 3), lie on a
-    smooth planar patch whose narrowest width in its own plane exceeds ``width`` m;
-    pairs: ``neighbour_pairs(xyz)`` when already found."""
-    return wide_face_labels(xyz, normals, width, pairs) >= 0
+    smooth planar patch whose narrowest width in its own plane exceeds ``width`` m."""
+    return wide_face_labels(xyz, normals, width) >= 0
 
 
-def wide_face_labels(xyz: np.ndarray, normals: np.ndarray, width: float,
-                     pairs: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+def wide_face_labels(xyz: np.ndarray, normals: np.ndarray, width: float) -> np.ndarray:
     """(N,) int: each point's wide face (``wide_faces``), numbered from 0, or -1."""
     n = len(xyz)
     wide = np.full(n, -1)
     if n < FACE_MIN_POINTS:
         return wide
-    i, j = neighbour_pairs(xyz) if pairs is None else pairs
+    # An unbalanced tree builds faster and finds the same pairs.
+    pairs = cKDTree(xyz, balanced_tree=False, compact_nodes=False).query_pairs(
+        FACE_RADIUS, output_type="ndarray")
+    i, j = np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
     # One contiguous row per coordinate: gathers of rows of (N, 3) cost twice as much.
     p, nrm = np.ascontiguousarray(xyz.T), np.ascontiguousarray(normals.T)
     cos = np.zeros(len(i))
@@ -98,7 +59,9 @@ def wide_face_labels(xyz: np.ndarray, normals: np.ndarray, width: float,
         off_j += nj * d
     same = ((cos >= math.cos(FACE_ANGLE)) & (np.abs(off_i) <= FACE_OFFSET)
             & (np.abs(off_j) <= FACE_OFFSET))
-    label = _components(n, i[same], j[same])
+    i, j = i[same], j[same]
+    graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
     sizes = np.bincount(label)
     big = np.flatnonzero(sizes >= FACE_MIN_POINTS)
     if not len(big):

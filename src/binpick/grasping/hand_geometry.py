@@ -244,45 +244,36 @@ def ledge_points(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config
 
 
 def torque_arm(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
-               gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None, *,
-               one_surface: bool = False) -> tuple[np.ndarray, np.ndarray]:
+               gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """(arm, half_length), each (K,) m: where the held object's middle lies along the pads'
     width axis z_G, and its half-length there, for centred poses X_WG (K, 4, 4) (the
     object as ``held_span`` finds it). Gravity pulls at the middle, so a grasp ``arm``
     off it must hold a torque about x_G by friction alone: long objects held near an end
     turn and slip.
     """
-    z_lo, z_hi = held_span(X_WG, widths, scene, config, gripper, pairs,
-                           one_surface=one_surface)
+    z_lo, z_hi = held_span(X_WG, widths, scene, config, gripper, pairs)
     return np.abs(0.5 * (z_hi + z_lo)), 0.5 * (z_hi - z_lo)
 
 
 def held_span(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,
-              gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None, *,
-              one_surface: bool = False) -> tuple[np.ndarray, np.ndarray]:
+              gripper: WsgGeometry = WSG_50, pairs: HandPairs | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """(z_lo, z_hi), each (K,) m: how far the held object reaches each way along the pads'
     width axis z_G, for centred poses X_WG (K, 4, 4); 0 and 0 where nothing is held.
 
     The object is the surface within the closing span (|x_G| <= width / 2) and the
     fingers' height (palm to fingertips), found slice by slice (VALLEY_BIN) along z_G
     out to +-ARM_REACH from the pads, as far as the slices stay occupied (one empty
-    slice is bridged). That runs on into whatever touches the object's end.
-    one_surface: count only the points of the smooth surfaces (``GraspScene.
-    smooth_surfaces``) that reach between the pads. A neighbour meets the held object at
-    a crease, so this stops at the object's end: a mustard bottle held at its cap read
-    236 mm long, 50 mm past the cap into the box below it, and 186 mm on its own
-    surfaces (the bottle is 191 mm).
+    slice is bridged).
     """
     K = len(X_WG)
     lo, hi = gripper.region_G(config.opening)
-    between = (lo, hi)
     n_half = int(round(ARM_REACH / VALLEY_BIN))
     lo = np.array([lo[0], gripper.palm_half_extents[1], -(n_half + 0.5) * VALLEY_BIN])
     hi = np.array([hi[0], hi[1], (n_half + 0.5) * VALLEY_BIN])
-    ci, pi, p_G = pairs_in_box(X_WG, scene, lo, hi, pairs)
+    ci, _, p_G = pairs_in_box(X_WG, scene, lo, hi, pairs)
     inside = np.abs(p_G[:, 0]) <= 0.5 * widths[ci] + TOL_SPAN
-    if one_surface:
-        inside &= _on_held_surface(ci, pi, p_G, scene, *between)
     ci, z = ci[inside], p_G[:, 2][inside]
     n = 2 * n_half + 1
     occupied = np.zeros((K, n), dtype=bool)
@@ -296,17 +287,6 @@ def held_span(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: G
     held = up > 0
     return (np.where(held, -(down - 0.5) * VALLEY_BIN, 0.0),
             np.where(held, (up - 0.5) * VALLEY_BIN, 0.0))
-
-
-def _on_held_surface(ci: np.ndarray, pi: np.ndarray, p_G: np.ndarray, scene: GraspScene,
-                     lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(P,) bool for (candidate ci, point pi) pairs at p_G: the point lies on a smooth
-    surface that some point of the same candidate's box [lo, hi] (between the pads)
-    lies on too."""
-    surface = scene.smooth_surfaces()[pi]
-    between = np.all((p_G >= lo) & (p_G <= hi), axis=1)
-    key = ci.astype(np.int64) * (int(surface.max(initial=0)) + 1) + surface
-    return np.isin(key, np.unique(key[between]))
 
 
 def on_wide_face(X_WG: np.ndarray, widths: np.ndarray, scene: GraspScene, config: GraspConfig,

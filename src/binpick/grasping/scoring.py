@@ -146,8 +146,7 @@ def _post_check(costs: CandidateCosts, index: np.ndarray, scene: GraspScene,
         costs = mark(costs, index[bad], CostReason.SECOND_OBJECT)
         index = index[~bad]
     if config.torque_check and len(index):
-        arm, half = torque_arm(costs.X_WG[index], costs.width[index], scene, config, gripper,
-                               one_surface=True)
+        arm, half = torque_arm(costs.X_WG[index], costs.width[index], scene, config, gripper)
         bad = arm > np.maximum(config.arm_tolerance, config.arm_fraction * half)
         costs = mark(costs, index[bad], CostReason.OFF_CENTRE)
     return costs
