@@ -10,13 +10,15 @@ to run when a test pile is among them.
 The learning curve (``--curve-data``) trains models on growing subsets of the
 labelled piles and scores each on the same validation piles (ROC-AUC, and how
 often the model's top-1 of a pile state succeeded against the geometric cost's),
-offline from the labels.
+offline from the labels; ``--curve-test`` scores the same models on labelled test
+piles too (``binpick data --seed 0`` labels the benchmark's own piles).
 
 Attempt tables go to results/learned/<code version>/<run>/; the summary goes to
 benchmarks/results/learned.{json,md}. Rows name their commit.
 
     python benchmarks/bench_learned.py [--model PATH] [--rounds 20] [--workers 2]
                                        [--sets all ycb] [--curve-data DIR ...]
+                                       [--curve-test DIR ...]
 """
 
 from __future__ import annotations
@@ -27,19 +29,21 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _provenance import code_version, short_version  # noqa: E402
 from binpick.experiments import dataset, metrics
 from binpick.experiments.clutter import round_scenario, round_seed, run_round
 from binpick.experiments.runner import RunSettings, run_rounds
-from binpick.grasping.learned import load_model, shipped_model
+from binpick.grasping.learned import MODEL_FILE, load_model, shipped_model
 from binpick.loader import load_scenario, replace_path, to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 RUNS_DIR = ROOT / "results" / "learned"
 OBJECTS = 10
-CURVE_SIZES = (250, 500, 1000, 2000, 4000, 8000)
+CURVE_SIZES = (500, 1000, 2000, 3000, 4000, 6000, 8000, 10000)
 
 
 def test_scenario(object_set: str, ranker: str, model: Path):
@@ -99,8 +103,6 @@ def planning_times(model: Path, piles: int) -> dict:
     the other workers."""
     import dataclasses
 
-    import numpy as np
-
     from binpick.experiments.clutter import camera_obstacles
     from binpick.grasping.scoring import plan_grasp
     from binpick.models.bins import station_bins
@@ -147,23 +149,41 @@ def merge_with_saved(results: list[dict], saved_file: Path) -> list[dict]:
     return sorted(rows, key=lambda r: (r["set"], r["ranker"] != "geometric", r["label"]))
 
 
-def learning_curve(folders: list[Path], seed: int, out: Path) -> list[dict]:
+def learning_curve(folders: list[Path], seed: int, out: Path,
+                   test_folders: list[Path] = ()) -> list[dict]:
     """Models trained on growing subsets of ``folders``' training piles, each scored on
-    the same validation piles."""
-    from binpick.experiments.training import read_labelled, split_by_pile, train_model
+    the same validation piles and, offline, on the labelled test piles of
+    ``test_folders`` (``binpick data`` on the benchmark's own pile seeds), one entry per
+    folder. A test pile among the training or validation piles is refused."""
+    from binpick.experiments.training import read_labelled, scores, split_by_pile, train_model
 
     data = read_labelled(folders)
+    tests = {Path(f).name: read_labelled([f]) for f in test_folders}
+    for name, test in tests.items():
+        seen = np.intersect1d(np.unique(test.pile), np.unique(data.pile))
+        if len(seen):
+            raise SystemExit(f"{len(seen)} test pile(s) of {name} are labelled for training "
+                             f"too (seeds {seen[:5].tolist()}); keep them apart")
     train, _ = split_by_pile(data, 0.2, seed)
     sizes = [n for n in CURVE_SIZES if n < len(train)] + [len(train)]
     rows = []
     for n in sizes:
         card = train_model(data, out / f"curve_{n}", seed=seed, limit=n)
         v = card.validation
-        rows.append({"train_labels": card.labels["train"], "piles": card.piles["train"],
-                     "auc": v["auc"], "auc_geometric": v["auc_geometric"],
-                     "top1_model": v["top1"]["model"], "top1_geometric": v["top1"]["geometric"],
-                     "top1_oracle": v["top1"]["oracle"], "states": v["top1"]["states"],
-                     "validation_labels": card.labels["validation"]})
+        row = {"train_labels": card.labels["train"], "piles": card.piles["train"],
+               "auc": v["auc"], "auc_geometric": v["auc_geometric"],
+               "top1_model": v["top1"]["model"], "top1_geometric": v["top1"]["geometric"],
+               "top1_oracle": v["top1"]["oracle"], "states": v["top1"]["states"],
+               "validation_labels": card.labels["validation"], "test": {}}
+        model = load_model(out / f"curve_{n}" / MODEL_FILE)
+        for name, test in tests.items():
+            s = scores(test, model.predict(test.X))
+            t = s["top1"]
+            row["test"][name] = {"labels": s["labels"], "auc": s["auc"],
+                                 "top1_model": t["model_within_tiers"],
+                                 "top1_geometric": t["geometric"], "top1_oracle": t["oracle"],
+                                 "states": t["states"]}
+        rows.append(row)
         print(f"  curve: {n} labels: AUC {v['auc']:.3f}", flush=True)
     return rows
 
@@ -195,6 +215,27 @@ def markdown(results: list[dict], curve: list[dict], meta: dict) -> str:
                          f"({c['auc_geometric']:.3f}) | {100 * c['top1_model']:.1f}% | "
                          f"{100 * c['top1_geometric']:.1f}% | {100 * c['top1_oracle']:.1f}% | "
                          f"{c['states']} |")
+        names = sorted({name for c in curve for name in c.get("test", {})})
+        if names:
+            lines += ["", "The same models on labelled test piles, offline: "
+                      + ", ".join(f"{name} ({curve[-1]['test'][name]['states']} pile states "
+                                  f"of {curve[-1]['test'][name]['labels']} labels)"
+                                  for name in names)
+                      + ", the benchmark's own pile seeds, labelled by `binpick data`. "
+                      "Top-1 within the check tiers, as the learned ranker orders (it also "
+                      "drops p < 0.5, which this leaves out).", "",
+                      "| training labels | " + " | ".join(
+                          f"{name}: ROC-AUC | {name}: top-1 model / geometric / best"
+                          for name in names) + " |",
+                      "|---:|" + "---|---|" * len(names)]
+            for c in curve:
+                cells = []
+                for name in names:
+                    t = c.get("test", {}).get(name)
+                    cells += ([f"{t['auc']:.3f}", f"{100 * t['top1_model']:.1f}% / "
+                               f"{100 * t['top1_geometric']:.1f}% / "
+                               f"{100 * t['top1_oracle']:.1f}%"] if t else ["-", "-"])
+                lines.append(f"| {c['train_labels']} | " + " | ".join(cells) + " |")
     timing = meta.get("timing")
     if timing:
         lines += ["", f"Planning time on {timing['perceive']['n']} clouds of the test piles, "
@@ -217,6 +258,9 @@ def main() -> None:
     p.add_argument("--rankers", nargs="+", default=["geometric", "learned"])
     p.add_argument("--curve-data", nargs="+", type=Path, default=[],
                    help="labelled folders (binpick data) for the learning curve")
+    p.add_argument("--curve-test", nargs="+", type=Path, default=[],
+                   help="labelled test piles (binpick data on the benchmark's pile seeds) "
+                        "the learning curve's models are also scored on")
     p.add_argument("--timing-piles", type=int, default=0,
                    help="also time planning alone on this many test piles (no rounds run "
                         "with --rounds 0)")
@@ -240,7 +284,7 @@ def main() -> None:
     if args.timing_piles:
         meta["timing"] = planning_times(model.path, args.timing_piles)
         meta["timing_code"] = code["version"]
-    curve = learning_curve(args.curve_data, 0, RUNS_DIR / code["version"]) \
+    curve = learning_curve(args.curve_data, 0, RUNS_DIR / code["version"], args.curve_test) \
         if args.curve_data else saved_curve
     results, merged = [], merge_with_saved([], saved_file)
     if args.rounds == 0:  # timing only

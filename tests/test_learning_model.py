@@ -20,6 +20,7 @@ pytest.importorskip("lightgbm")
 from binpick.experiments.training import (  # noqa: E402
     read_labelled,
     roc_auc,
+    scores,
     split_by_pile,
     train_model,
 )
@@ -53,6 +54,16 @@ def test_training_reproduces_bit_for_bit_with_the_same_seed(trained, tmp_path):
     train_model(read_labelled([data]), tmp_path / "again", seed=3)
     assert (tmp_path / "again" / MODEL_FILE).read_bytes() == \
         (base / "model" / MODEL_FILE).read_bytes()
+
+
+def test_a_model_is_scored_on_other_labels_as_on_its_validation_piles(trained):
+    base, data, card = trained
+    labelled = read_labelled([data])
+    s = scores(labelled, load_model(base / "model").predict(labelled.X))
+    assert s["labels"] == len(labelled) and s["auc"] > 0.8
+    assert s["top1"]["states"] == 12 * 2  # two stages a pile
+    assert s["top1"]["model_within_tiers"] > s["top1"]["geometric"]  # the rank is noise here
+    assert set(s) - {"labels"} == set(card.validation)
 
 
 def test_the_split_is_by_pile_and_seeded(trained):

@@ -193,6 +193,16 @@ def top1(data: LabelledSet, score: np.ndarray) -> dict:
             "geometric": geometric / n, "oracle": possible / n}
 
 
+def scores(data: LabelledSet, p: np.ndarray) -> dict:
+    """How the success probabilities ``p`` (N,) of ``data``'s rows rank and calibrate:
+    ROC-AUC (beside the geometric rank's), Brier score, calibration and ``top1``."""
+    p = np.asarray(p, float)
+    return {"labels": len(data), "auc": roc_auc(data.y, p),
+            "auc_geometric": roc_auc(data.y, -data.rank),
+            "brier": float(np.mean((p - data.y) ** 2)), "calibration": calibration(data.y, p),
+            "top1": top1(data, p)}
+
+
 @dataclass
 class ModelCard:
     """What a model was trained on and how it scored (``model_card.json``)."""
@@ -275,9 +285,7 @@ def train_model(data: LabelledSet, out: Path, *, seed: int = 0, validation: floa
                "train_seeds": sorted(int(s) for s in np.unique(tr.pile)),
                "validation_seeds": sorted(int(s) for s in np.unique(va.pile))},
         params=params, trees=int(trees), train_seconds=seconds,
-        validation={"auc": roc_auc(va.y, p), "auc_geometric": roc_auc(va.y, -va.rank),
-                    "brier": float(np.mean((p - va.y) ** 2)),
-                    "calibration": calibration(va.y, p), "top1": top1(va, p)},
+        validation={k: v for k, v in scores(va, p).items() if k != "labels"},
         curves={name: {k: [float(x) for x in v] for k, v in m.items()}
                 for name, m in curves.items()},
         importance=importance, lightgbm_version=str(lgb.__version__))
