@@ -172,6 +172,7 @@ def learning_curve(folders: list[Path], seed: int, out: Path,
         v = card.validation
         row = {"train_labels": card.labels["train"], "piles": card.piles["train"],
                "auc": v["auc"], "auc_geometric": v["auc_geometric"],
+               "auc_within": v["auc_within"], "auc_within_geometric": v["auc_within_geometric"],
                "top1_model": v["top1"]["model"], "top1_geometric": v["top1"]["geometric"],
                "top1_oracle": v["top1"]["oracle"], "states": v["top1"]["states"],
                "validation_labels": card.labels["validation"], "test": {}}
@@ -180,6 +181,8 @@ def learning_curve(folders: list[Path], seed: int, out: Path,
             s = scores(test, model.predict(test.X))
             t = s["top1"]
             row["test"][name] = {"labels": s["labels"], "auc": s["auc"],
+                                 "auc_within": s["auc_within"],
+                                 "auc_within_geometric": s["auc_within_geometric"],
                                  "top1_model": t["model_within_tiers"],
                                  "top1_geometric": t["geometric"], "top1_oracle": t["oracle"],
                                  "states": t["states"]}
@@ -207,12 +210,15 @@ def markdown(results: list[dict], curve: list[dict], meta: dict) -> str:
                   "(whole piles in a seeded order) and scored on the same validation piles. "
                   "Top-1: how often the best-scored candidate of a pile state succeeded in "
                   "physics.", "",
-                  "| training labels | piles | ROC-AUC (geometric rank) | top-1 model | "
-                  "top-1 geometric | top-1 best possible | pile states |",
-                  "|---:|---:|---|---:|---:|---:|---:|"]
+                  "| training labels | piles | ROC-AUC (geometric rank) | within pile states "
+                  "(geometric) | top-1 model | top-1 geometric | top-1 best possible | pile "
+                  "states |",
+                  "|---:|---:|---|---|---:|---:|---:|---:|"]
         for c in curve:
+            within = (f"{c['auc_within']:.3f} ({c['auc_within_geometric']:.3f})"
+                      if "auc_within" in c else "-")
             lines.append(f"| {c['train_labels']} | {c['piles']} | {c['auc']:.3f} "
-                         f"({c['auc_geometric']:.3f}) | {100 * c['top1_model']:.1f}% | "
+                         f"({c['auc_geometric']:.3f}) | {within} | {100 * c['top1_model']:.1f}% | "
                          f"{100 * c['top1_geometric']:.1f}% | {100 * c['top1_oracle']:.1f}% | "
                          f"{c['states']} |")
         names = sorted({name for c in curve for name in c.get("test", {})})
@@ -225,16 +231,18 @@ def markdown(results: list[dict], curve: list[dict], meta: dict) -> str:
                       "Top-1 within the check tiers, as the learned ranker orders (it also "
                       "drops p < 0.5, which this leaves out).", "",
                       "| training labels | " + " | ".join(
-                          f"{name}: ROC-AUC | {name}: top-1 model / geometric / best"
-                          for name in names) + " |",
-                      "|---:|" + "---|---|" * len(names)]
+                          f"{name}: ROC-AUC | {name}: within states (geometric) | "
+                          f"{name}: top-1 model / geometric / best" for name in names) + " |",
+                      "|---:|" + "---|---|---|" * len(names)]
             for c in curve:
                 cells = []
                 for name in names:
                     t = c.get("test", {}).get(name)
-                    cells += ([f"{t['auc']:.3f}", f"{100 * t['top1_model']:.1f}% / "
+                    cells += ([f"{t['auc']:.3f}", f"{t['auc_within']:.3f} "
+                               f"({t['auc_within_geometric']:.3f})",
+                               f"{100 * t['top1_model']:.1f}% / "
                                f"{100 * t['top1_geometric']:.1f}% / "
-                               f"{100 * t['top1_oracle']:.1f}%"] if t else ["-", "-"])
+                               f"{100 * t['top1_oracle']:.1f}%"] if t else ["-"] * 3)
                 lines.append(f"| {c['train_labels']} | " + " | ".join(cells) + " |")
     timing = meta.get("timing")
     if timing:

@@ -60,7 +60,8 @@ def test_a_model_is_scored_on_other_labels_as_on_its_validation_piles(trained):
     base, data, card = trained
     labelled = read_labelled([data])
     s = scores(labelled, load_model(base / "model").predict(labelled.X))
-    assert s["labels"] == len(labelled) and s["auc"] > 0.8
+    assert s["labels"] == len(labelled) and s["auc"] > 0.8 and s["auc_within"] > 0.8
+    assert abs(s["auc_within_geometric"] - 0.5) < 0.15  # the rank is the row's index here
     assert s["top1"]["states"] == 12 * 2  # two stages a pile
     assert s["top1"]["model_within_tiers"] > s["top1"]["geometric"]  # the rank is noise here
     assert set(s) - {"labels"} == set(card.validation)
@@ -82,6 +83,20 @@ def test_the_training_figure_is_written(trained, tmp_path):
     _, _, card = trained
     path = save_training_figure(card, tmp_path / "training.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_roc_auc_within_states_counts_only_pairs_of_the_same_state():
+    from binpick.experiments.training import LabelledSet, roc_auc_within_states
+
+    # Two states: each ordered right by the score, but state 1's scores all sit above
+    # state 0's, so the pooled AUC sees a failure of state 1 above a success of state 0.
+    y = np.array([0, 1, 0, 1])
+    score = np.array([0.1, 0.2, 0.8, 0.9])
+    data = LabelledSet(np.zeros((4, len(FEATURES))), y, np.array([5, 5, 6, 6]),
+                       np.zeros(4, int), np.arange(4.0), np.array(["x"] * 4, object), ())
+    assert roc_auc_within_states(data, score) == 1.0
+    assert roc_auc(y, score) == 0.75
+    assert np.isnan(roc_auc_within_states(data.take(np.array([0, 2])), score[[0, 2]]))
 
 
 def test_roc_auc_matches_its_definition():

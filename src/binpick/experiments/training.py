@@ -193,12 +193,30 @@ def top1(data: LabelledSet, score: np.ndarray) -> dict:
             "geometric": geometric / n, "oracle": possible / n}
 
 
+def roc_auc_within_states(data: LabelledSet, score: np.ndarray) -> float:
+    """ROC-AUC over the pairs (success, failure) of the same pile state only: how well
+    ``score`` orders the candidates a plan chooses among, which pooled ROC-AUC mixes
+    with how easy each state is. NaN when no state holds both outcomes."""
+    key = data.pile * 1000 + data.stage
+    concordant = pairs = 0.0
+    for state in np.unique(key):
+        rows = key == state
+        good, bad = score[rows & (data.y == 1)], score[rows & (data.y == 0)]
+        if len(good) and len(bad):
+            diff = good[:, None] - bad[None, :]
+            concordant += np.count_nonzero(diff > 0) + 0.5 * np.count_nonzero(diff == 0)
+            pairs += diff.size
+    return concordant / pairs if pairs else math.nan
+
+
 def scores(data: LabelledSet, p: np.ndarray) -> dict:
     """How the success probabilities ``p`` (N,) of ``data``'s rows rank and calibrate:
     ROC-AUC (beside the geometric rank's), Brier score, calibration and ``top1``."""
     p = np.asarray(p, float)
     return {"labels": len(data), "auc": roc_auc(data.y, p),
             "auc_geometric": roc_auc(data.y, -data.rank),
+            "auc_within": roc_auc_within_states(data, p),
+            "auc_within_geometric": roc_auc_within_states(data, -data.rank),
             "brier": float(np.mean((p - data.y) ** 2)), "calibration": calibration(data.y, p),
             "top1": top1(data, p)}
 
@@ -233,6 +251,8 @@ class ModelCard:
             f"| piles (train / validation) | {self.piles['train']} / {self.piles['validation']} |",
             f"| trees | {self.trees} (trained in {self.train_seconds:.1f} s) |",
             f"| validation ROC-AUC | {v['auc']:.3f} (geometric cost: {v['auc_geometric']:.3f}) |",
+            f"| validation ROC-AUC within pile states | {v['auc_within']:.3f} (geometric "
+            f"cost: {v['auc_within_geometric']:.3f}) |",
             f"| validation Brier score | {v['brier']:.3f} |",
             f"| validation calibration error | {v['calibration']['ece']:.3f} |",
             f"| top-1 success over {t1['states']} pile states | model "
