@@ -67,11 +67,13 @@ def check_held_out(model_info: dict, seed: int, rounds: int) -> None:
 
 
 def run_one(object_set: str, ranker: str, model: Path, rounds: int, workers: int,
-            code: dict) -> dict:
+            code: dict, tag: str = "") -> dict:
     scenario = test_scenario(object_set, ranker, model)
     kind = ranker
     if ranker == "learned" and scenario.grasp.min_p_success > 0:
         kind = f"learned (p >= {scenario.grasp.min_p_success:g})"
+    if tag and ranker == "learned":  # another model than the table's: its own rows
+        kind = f"{kind}, {tag}"
     label = f"{kind}, {object_set} set"
     slug = "".join(c if c.isalnum() else "_" for c in kind) + \
         f"_{object_set}_{OBJECTS}obj_{rounds}r_seed{scenario.seed}"
@@ -272,6 +274,9 @@ def main() -> None:
     p.add_argument("--timing-piles", type=int, default=0,
                    help="also time planning alone on this many test piles (no rounds run "
                         "with --rounds 0)")
+    p.add_argument("--tag", default="",
+                   help="names the learned rows of a --model other than the table's (e.g. "
+                        "'model of 1000 labels'); they keep the table's meta")
     p.add_argument("--out", type=Path, default=RESULTS)
     args = p.parse_args()
     model = load_model(args.model)
@@ -286,7 +291,9 @@ def main() -> None:
     saved_file = args.out / "learned.json"
     saved = json.loads(saved_file.read_text()) if saved_file.exists() else {}
     saved_curve = saved.get("curve", [])
-    for key in ("timing", "timing_code"):
+    kept = ("timing", "timing_code") + (("model", "model_labels", "model_piles")
+                                        if args.tag else ())
+    for key in kept:
         if key in saved.get("meta", {}):
             meta[key] = saved["meta"][key]
     if args.timing_piles:
@@ -304,7 +311,7 @@ def main() -> None:
     for object_set in args.sets:
         for ranker in args.rankers:
             results.append(run_one(object_set, ranker, model.path, args.rounds, args.workers,
-                                   code))
+                                   code, args.tag))
             # Written after every run: a long benchmark keeps what it measured so far.
             merged = merge_with_saved(results, saved_file)
             args.out.mkdir(parents=True, exist_ok=True)
