@@ -64,6 +64,11 @@ class LabelledSet:
     def __len__(self) -> int:
         return len(self.y)
 
+    @property
+    def state(self) -> np.ndarray:
+        """(N,) one key per pile state (pile, stage): the rows one plan chose among."""
+        return self.pile * 1000 + self.stage
+
 
 def read_labelled(folders: list[Path]) -> LabelledSet:
     """The labelled grasps of every finished pile in ``folders`` (a run in progress can
@@ -178,7 +183,7 @@ def top1(data: LabelledSet, score: np.ndarray) -> dict:
     """Success of the best-scored row of each pile state (pile, stage): by the score
     alone, by the score within the check tiers (how the learned ranker orders), by the
     geometric cost (the lowest rank), and the best possible (any success)."""
-    key = data.pile * 1000 + data.stage
+    key = data.state
     tier = check_tiers(data.X)
     states = np.unique(key)
     picked = tiered = geometric = possible = 0
@@ -197,7 +202,7 @@ def roc_auc_within_states(data: LabelledSet, score: np.ndarray) -> float:
     """ROC-AUC over the pairs (success, failure) of the same pile state only: how well
     ``score`` orders the candidates a plan chooses among, which pooled ROC-AUC mixes
     with how easy each state is. NaN when no state holds both outcomes."""
-    key = data.pile * 1000 + data.stage
+    key = data.state
     concordant = pairs = 0.0
     for state in np.unique(key):
         rows = key == state
